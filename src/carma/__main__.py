@@ -1,0 +1,5 @@
+import sys
+
+from carma.cli import main
+
+sys.exit(main())

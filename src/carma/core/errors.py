@@ -1,0 +1,38 @@
+"""The root of carma's exception tree.
+
+Every package defines its own small tree under :class:`CarmaError` and translates
+third-party errors at its boundary with ``raise ... from exc``.  The CLI prints
+``error: <message>`` for any CarmaError and exits with its ``exit_code``.
+"""
+
+from __future__ import annotations
+
+
+class CarmaError(Exception):
+    """Base of every error carma raises on purpose."""
+
+    exit_code: int = 1
+
+
+class ConfigError(CarmaError):
+    """A configuration file, key or value is wrong.  The message names file, key and reason."""
+
+
+class TransportError(CarmaError):
+    """A transport could not be opened or failed while in use."""
+
+
+class ServiceError(CarmaError):
+    """A service call failed (no server, handler raised, bad response)."""
+
+
+class ServiceTimeout(ServiceError):
+    """A service call got no response within its timeout."""
+
+
+class LifecycleError(CarmaError):
+    """A lifecycle transition was requested from a state that does not allow it."""
+
+
+class NameError_(CarmaError):
+    """A topic, service or node name is malformed."""

@@ -1,0 +1,3 @@
+# /<vehicle>/environment/tracked_objects
+std_msgs/Header header
+ExternalObject[] objects

@@ -1,0 +1,3 @@
+# A parameter as name plus YAML/JSON text of its value.
+string name
+string value_json
