@@ -1,0 +1,231 @@
+"""Executors: where every callback of a context runs.
+
+Both executors share one model: a FIFO *ready* queue of callbacks due now, and a heap of
+timed callbacks ordered by (due time, sequence number).  Messages published in-process
+are appended to the ready queue, so delivery order is defined: publish order, then
+subscription order; timers due at the same instant fire in creation order.
+
+- :class:`SimExecutor` owns a :class:`~carma.core.clock.SimClock` and jumps it from one
+  due time to the next: runs are deterministic and as fast as the callbacks allow.
+- :class:`RealtimeExecutor` follows the wall clock and also accepts callbacks from other
+  threads (transport threads) with :meth:`call_soon_threadsafe`.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import logging
+import queue
+import threading
+import time
+from collections import deque
+from typing import Any, Callable
+
+from carma.core.clock import SimClock, WallClock
+
+__all__ = ["Executor", "SimExecutor", "RealtimeExecutor", "TimerHandle"]
+
+_log = logging.getLogger("carma.executor")
+
+
+class TimerHandle:
+    """A scheduled callback; :meth:`cancel` stops it."""
+
+    __slots__ = ("due", "callback", "args", "cancelled")
+
+    def __init__(self, due: float, callback: Callable[..., Any], args: tuple) -> None:
+        self.due = due
+        self.callback = callback
+        self.args = args
+        self.cancelled = False
+
+    def cancel(self) -> None:
+        self.cancelled = True
+
+
+class Executor:
+    """Ready queue plus timer heap; subclasses decide how time advances."""
+
+    def __init__(self, clock) -> None:
+        self.clock = clock
+        self._ready: deque[tuple[Callable[..., Any], tuple]] = deque()
+        self._timers: list[tuple[float, int, TimerHandle]] = []
+        self._seq = itertools.count()
+        self._stopping = False
+        self.error_handler: Callable[[BaseException, Callable[..., Any]], None] = self._default_error
+        self.callbacks_run = 0
+
+    # -------------------------------------------------------------- scheduling
+    def call_soon(self, callback: Callable[..., Any], *args: Any) -> None:
+        self._ready.append((callback, args))
+
+    def call_at(self, due_s: float, callback: Callable[..., Any], *args: Any) -> TimerHandle:
+        handle = TimerHandle(due_s, callback, args)
+        heapq.heappush(self._timers, (due_s, next(self._seq), handle))
+        return handle
+
+    def call_later(self, delay_s: float, callback: Callable[..., Any], *args: Any) -> TimerHandle:
+        return self.call_at(self.clock.now() + delay_s, callback, *args)
+
+    def call_soon_threadsafe(self, callback: Callable[..., Any], *args: Any) -> None:
+        self.call_soon(callback, *args)
+
+    def stop(self) -> None:
+        self._stopping = True
+
+    # -------------------------------------------------------------- running
+    def _run_ready(self) -> None:
+        ready = self._ready
+        popleft = ready.popleft
+        run = 0
+        while ready:
+            callback, args = popleft()
+            try:
+                callback(*args)
+            except Exception as exc:  # a callback never takes the executor down
+                self.error_handler(exc, callback)
+            run += 1
+        self.callbacks_run += run
+
+    def _pop_due(self, now: float) -> bool:
+        """Move every timer due at or before ``now`` to the ready queue.  True if any."""
+        timers = self._timers
+        moved = False
+        while timers and timers[0][0] <= now:
+            _, _, handle = heapq.heappop(timers)
+            if not handle.cancelled:
+                self._ready.append((handle.callback, handle.args))
+                moved = True
+        return moved
+
+    def next_due(self) -> float | None:
+        timers = self._timers
+        while timers and timers[0][2].cancelled:
+            heapq.heappop(timers)
+        return timers[0][0] if timers else None
+
+    @staticmethod
+    def _default_error(exc: BaseException, callback: Callable[..., Any]) -> None:
+        _log.error("callback %r raised %s: %s", callback, type(exc).__name__, exc)
+
+    def spin_once(self) -> None:
+        self._run_ready()
+
+
+class SimExecutor(Executor):
+    """Deterministic executor over simulated time."""
+
+    def __init__(self, clock: SimClock | None = None) -> None:
+        super().__init__(clock if clock is not None else SimClock())
+
+    def spin_until(self, t_end_s: float) -> None:
+        """Run every callback due up to and including ``t_end_s``; the clock ends there."""
+        self._stopping = False
+        clock = self.clock
+        self._run_ready()
+        while not self._stopping:
+            due = self.next_due()
+            if due is None or due > t_end_s:
+                break
+            if due > clock.now():
+                clock.set(due)
+            self._pop_due(due)
+            self._run_ready()
+        if not self._stopping and clock.now() < t_end_s:
+            clock.set(t_end_s)
+
+    def spin_for(self, duration_s: float) -> None:
+        self.spin_until(self.clock.now() + duration_s)
+
+    def spin_until_done(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        """Advance until ``predicate()`` holds or ``timeout_s`` of simulated time passed."""
+        t_end = self.clock.now() + timeout_s
+        self._run_ready()
+        while not predicate():
+            due = self.next_due()
+            if due is None or due > t_end:
+                if self.clock.now() < t_end:
+                    self.clock.set(t_end)
+                return predicate()
+            if due > self.clock.now():
+                self.clock.set(due)
+            self._pop_due(due)
+            self._run_ready()
+        return True
+
+
+class RealtimeExecutor(Executor):
+    """Executor over wall time, fed also from other threads."""
+
+    def __init__(self, clock: WallClock | None = None) -> None:
+        super().__init__(clock if clock is not None else WallClock())
+        self._inbox: queue.SimpleQueue[tuple[Callable[..., Any], tuple]] = queue.SimpleQueue()
+        self._owner: threading.Thread | None = None
+
+    def call_soon_threadsafe(self, callback: Callable[..., Any], *args: Any) -> None:
+        self._inbox.put((callback, args))
+
+    def call_at(self, due_s: float, callback: Callable[..., Any], *args: Any) -> TimerHandle:
+        if self._owner is not None and threading.current_thread() is not self._owner:
+            handle = TimerHandle(due_s, callback, args)
+            self._inbox.put((self._push_timer, (handle,)))
+            return handle
+        return super().call_at(due_s, callback, *args)
+
+    def _push_timer(self, handle: TimerHandle) -> None:
+        heapq.heappush(self._timers, (handle.due, next(self._seq), handle))
+
+    def _drain_inbox(self, block_s: float) -> None:
+        inbox = self._inbox
+        try:
+            item = inbox.get(timeout=block_s) if block_s > 0 else inbox.get_nowait()
+        except queue.Empty:
+            return
+        self._ready.append(item)
+        while True:
+            try:
+                self._ready.append(inbox.get_nowait())
+            except queue.Empty:
+                return
+
+    def spin_until(self, t_end_s: float | None = None, predicate: Callable[[], bool] | None = None) -> None:
+        """Run until ``stop()``, the wall time ``t_end_s``, or ``predicate()`` holds."""
+        self._stopping = False
+        self._owner = threading.current_thread()
+        clock = self.clock
+        try:
+            while not self._stopping:
+                now = clock.now()
+                if t_end_s is not None and now >= t_end_s:
+                    break
+                self._pop_due(now)
+                self._drain_inbox(0)
+                self._run_ready()
+                if predicate is not None and predicate():
+                    break
+                due = self.next_due()
+                wait = 0.05
+                if due is not None:
+                    wait = min(wait, max(0.0, due - clock.now()))
+                if t_end_s is not None:
+                    wait = min(wait, max(0.0, t_end_s - clock.now()))
+                if not self._ready:
+                    self._drain_inbox(wait)
+        finally:
+            self._owner = None
+
+    def spin_for(self, duration_s: float) -> None:
+        self.spin_until(self.clock.now() + duration_s)
+
+    def spin_until_done(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        self.spin_until(self.clock.now() + timeout_s, predicate)
+        return predicate()
+
+    def spin(self) -> None:
+        self.spin_until(None)
+
+
+def wall_sleep(seconds: float) -> None:
+    """For tools outside logic only (CLI pacing)."""
+    time.sleep(seconds)

@@ -1,0 +1,269 @@
+"""The Zenoh transport: the same node API across processes and machines.
+
+- Topics are Zenoh key expressions: ``/veh1/guidance/state`` -> ``veh1/guidance/state``
+  (optionally under a prefix), payloads are ROS 2 CDR with encoding
+  ``application/cdr;<type name>``.
+- Services are queryables on the same key space; a request is a ``get`` whose payload is
+  the CDR request; the reply is the CDR response or an error reply with the reason.
+- The graph is announced as liveliness tokens ``@carma/graph/<kind>/<node>/<name>/<type>``
+  ('/' written as '%'), so ``carma node list`` sees every process.
+
+The default configuration is loopback only: peer mode, multicast and gossip scouting off,
+explicit ``tcp/127.0.0.1`` endpoints.  The first process to start listens on the hub port
+(7447 by default); later ones listen on an ephemeral port and connect to the hub.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from typing import Any, Callable
+
+import zenoh
+
+from carma import msgs
+from carma.core.errors import ServiceError, ServiceTimeout, TransportError
+
+__all__ = ["ZenohTransport", "loopback_config", "graph_key", "parse_graph_key", "GRAPH_PREFIX"]
+
+GRAPH_PREFIX = "@carma/graph"
+DEFAULT_HUB = "tcp/127.0.0.1:7447"
+
+
+def loopback_config(listen: list[str] | None = None, connect: list[str] | None = None,
+                    mode: str = "peer") -> zenoh.Config:
+    """A Zenoh config that talks to 127.0.0.1 only: no multicast, no gossip, explicit endpoints."""
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps(mode))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("scouting/gossip/enabled", "false")
+    config.insert_json5("listen/endpoints", json.dumps(listen or []))
+    config.insert_json5("connect/endpoints", json.dumps(connect or []))
+    if mode == "peer":
+        config.insert_json5("listen/exit_on_failure", "true")
+    return config
+
+
+def _encode(part: str) -> str:
+    return part.replace("/", "%") or "%"
+
+
+def graph_key(kind: str, node: str, name: str = "", type_: str = "") -> str:
+    return "/".join([GRAPH_PREFIX, kind, _encode(node), _encode(name or "-"), _encode(type_ or "-")])
+
+
+def parse_graph_key(key: str) -> tuple[str, str, str, str]:
+    parts = key[len(GRAPH_PREFIX) + 1:].split("/")
+    if len(parts) != 4:
+        raise ValueError(key)
+    kind, node, name, type_ = (p.replace("%", "/") for p in parts)
+    return kind, node, "" if name == "-" else name, "" if type_ == "-" else type_
+
+
+class ZenohTransport:
+    name = "zenoh"
+
+    def __init__(self, *, listen: list[str] | None = None, connect: list[str] | None = None,
+                 hub: str | None = DEFAULT_HUB, prefix: str = "", mode: str = "peer",
+                 config: zenoh.Config | None = None) -> None:
+        self.prefix = prefix.strip("/")
+        self._servers: dict[str, Any] = {}
+        self._pubs: dict[str, Any] = {}
+        self._subs: dict[int, Any] = {}
+        self._tokens: dict[str, Any] = {}
+        self._lock = threading.Lock()
+        self._executor = None
+        self._closed = False
+        self.session = self._open(config, listen, connect, hub, mode)
+
+    @staticmethod
+    def _open(config, listen, connect, hub, mode) -> zenoh.Session:
+        if config is not None:
+            return zenoh.open(config)
+        if listen is not None or connect is not None or hub is None or mode != "peer":
+            try:
+                return zenoh.open(loopback_config(listen, connect, mode))
+            except zenoh.ZError as exc:
+                raise TransportError(f"zenoh: cannot open session (listen={listen}, connect={connect}): {exc}") from exc
+        try:  # become the hub ...
+            return zenoh.open(loopback_config([hub], [], mode))
+        except zenoh.ZError:
+            pass
+        try:  # ... or join it
+            return zenoh.open(loopback_config(["tcp/127.0.0.1:0"], [hub], mode))
+        except zenoh.ZError as exc:
+            raise TransportError(f"zenoh: cannot listen on or connect to {hub}: {exc}") from exc
+
+    def attach(self, context: Any) -> None:
+        self._executor = context.executor
+        context.graph.add_listener(self._graph_changed)
+
+    def key(self, name: str) -> str:
+        key = name.strip("/")
+        return f"{self.prefix}/{key}" if self.prefix else key
+
+    # ------------------------------------------------------------------ graph
+    def _graph_changed(self, event: str, kind: str, node: str, name_and_type: str) -> None:
+        name, _, type_ = name_and_type.partition("\t")
+        key = graph_key(kind, node, "" if kind == "node" else name, type_)
+        with self._lock:
+            if event == "add" and key not in self._tokens and not self._closed:
+                self._tokens[key] = self.session.liveliness().declare_token(key)
+            elif event == "remove":
+                token = self._tokens.pop(key, None)
+                if token is not None:
+                    token.undeclare()
+
+    def graph_snapshot(self, timeout_s: float = 1.0) -> list[tuple[str, str, str, str]]:
+        """Every (kind, node, name, type) announced by any process."""
+        entries = []
+        for reply in self.session.liveliness().get(f"{GRAPH_PREFIX}/**", timeout=timeout_s):
+            if reply.ok is not None:
+                try:
+                    entries.append(parse_graph_key(str(reply.ok.key_expr)))
+                except ValueError:
+                    continue
+        return sorted(set(entries))
+
+    # ------------------------------------------------------------------ topics
+    def advertise(self, topic: str, msg_type: type) -> Callable[[Any], None]:
+        typename = msgs.typename_of(msg_type)
+        publisher = self.session.declare_publisher(
+            self.key(topic), encoding=zenoh.Encoding.APPLICATION_CDR.with_schema(typename),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+        )
+        put = publisher.put
+        serialize = msgs.serialize
+
+        def publish(msg: Any) -> None:
+            put(serialize(msg))
+
+        self._pubs[id(publish)] = publisher
+        return publish
+
+    def unadvertise(self, topic: str, publish: Callable[[Any], None]) -> None:
+        publisher = self._pubs.pop(id(publish), None)
+        if publisher is not None:
+            publisher.undeclare()
+
+    def subscribe(self, topic: str, msg_type: type, deliver: Callable[[Any], None]) -> Any:
+        executor = self._executor
+        post = executor.call_soon_threadsafe
+        typename = msgs.typename_of(msg_type)
+        deserialize = msgs.deserialize
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                msg = deserialize(sample.payload.to_bytes(), typename)
+            except msgs.MessageError:
+                return  # a foreign or corrupt payload never reaches node code
+            post(deliver, msg)
+
+        subscriber = self.session.declare_subscriber(self.key(topic), on_sample)
+        token = id(subscriber)
+        self._subs[token] = subscriber
+        return token
+
+    def subscribe_raw(self, key_expr: str, on_sample: Callable[[str, bytes, str], None]) -> Any:
+        """For tools: ``on_sample(key, payload, encoding)`` on a Zenoh thread."""
+        def handler(sample: zenoh.Sample) -> None:
+            on_sample(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding))
+        subscriber = self.session.declare_subscriber(key_expr, handler)
+        self._subs[id(subscriber)] = subscriber
+        return id(subscriber)
+
+    def unsubscribe(self, topic: str, token: Any) -> None:
+        subscriber = self._subs.pop(token, None)
+        if subscriber is not None:
+            subscriber.undeclare()
+
+    # ------------------------------------------------------------------ services
+    def serve(self, name: str, srv_type: Any, handle: Callable[[Any, Callable[[Any], None]], None]) -> Any:
+        post = self._executor.call_soon_threadsafe
+        request_type = msgs.typename_of(srv_type.Request)
+
+        def on_query(query: zenoh.Query) -> None:
+            payload = query.payload
+            try:
+                request = msgs.deserialize(payload.to_bytes() if payload is not None else b"", request_type)
+            except msgs.MessageError as exc:
+                query.reply_err(f"bad request: {exc}")
+                query.drop()
+                return
+
+            def reply(response: Any) -> None:
+                try:
+                    if isinstance(response, BaseException):
+                        query.reply_err(str(response))
+                    else:
+                        query.reply(query.key_expr, msgs.serialize(response))
+                finally:
+                    query.drop()
+
+            post(handle, request, reply)
+
+        queryable = self.session.declare_queryable(self.key(name), on_query)
+        self._servers[name] = queryable
+        return queryable
+
+    def unserve(self, name: str, token: Any) -> None:
+        if self._servers.get(name) is token:
+            del self._servers[name]
+            token.undeclare()
+
+    def has_server(self, name: str) -> bool:
+        if name in self._servers:
+            return True
+        return any(kind == "service" and n == name for kind, _node, n, _t in self.graph_snapshot(0.3))
+
+    def request(self, name: str, srv_type: Any, request: Any, on_reply: Callable[[Any], None],
+                timeout_s: float) -> None:
+        post = self._executor.call_soon_threadsafe
+        response_type = msgs.typename_of(srv_type.Response)
+        state = {"done": False}
+        lock = threading.Lock()
+
+        def finish(result: Any) -> None:
+            with lock:
+                if state["done"]:
+                    return
+                state["done"] = True
+            post(on_reply, result)
+
+        def on_answer(reply: zenoh.Reply) -> None:
+            if reply.ok is not None:
+                try:
+                    finish(msgs.deserialize(reply.ok.payload.to_bytes(), response_type))
+                except msgs.MessageError as exc:
+                    finish(ServiceError(f"service {name}: bad response: {exc}"))
+            else:
+                finish(ServiceError(f"service {name}: {reply.err.payload.to_string()}"))
+
+        def on_end() -> None:
+            finish(ServiceTimeout(f"service {name}: no response within {timeout_s:g} s"))
+
+        self.session.get(
+            self.key(name), zenoh.handlers.Callback(on_answer, on_end),
+            payload=msgs.serialize(request), timeout=timeout_s,
+            target=zenoh.QueryTarget.BEST_MATCHING,
+        )
+
+    # ------------------------------------------------------------------ teardown
+    def close(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            tokens = list(self._tokens.values())
+            self._tokens.clear()
+        for token in tokens:
+            token.undeclare()
+        for item in list(self._subs.values()) + list(self._pubs.values()) + list(self._servers.values()):
+            try:
+                item.undeclare()
+            except zenoh.ZError:
+                pass
+        self._subs.clear()
+        self._pubs.clear()
+        self._servers.clear()
+        self.session.close()
