@@ -16,7 +16,6 @@ from __future__ import annotations
 import heapq
 import itertools
 import logging
-import queue
 import threading
 import time
 from collections import deque
@@ -156,38 +155,48 @@ class SimExecutor(Executor):
 
 
 class RealtimeExecutor(Executor):
-    """Executor over wall time, fed also from other threads."""
+    """Executor over wall time, fed also from other threads.
+
+    Other threads append to an inbox (a deque: appends are atomic) and wake the executor
+    only when it sleeps, so a burst of messages costs one wake-up, not one per message."""
 
     def __init__(self, clock: WallClock | None = None) -> None:
         super().__init__(clock if clock is not None else WallClock())
-        self._inbox: queue.SimpleQueue[tuple[Callable[..., Any], tuple]] = queue.SimpleQueue()
+        self._inbox: deque[tuple[Callable[..., Any], tuple]] = deque()
+        self._wake = threading.Event()
+        self._sleeping = False
         self._owner: threading.Thread | None = None
 
     def call_soon_threadsafe(self, callback: Callable[..., Any], *args: Any) -> None:
-        self._inbox.put((callback, args))
+        self._inbox.append((callback, args))
+        if self._sleeping:
+            self._wake.set()
 
     def call_at(self, due_s: float, callback: Callable[..., Any], *args: Any) -> TimerHandle:
         if self._owner is not None and threading.current_thread() is not self._owner:
             handle = TimerHandle(due_s, callback, args)
-            self._inbox.put((self._push_timer, (handle,)))
+            self.call_soon_threadsafe(self._push_timer, handle)
             return handle
         return super().call_at(due_s, callback, *args)
 
     def _push_timer(self, handle: TimerHandle) -> None:
         heapq.heappush(self._timers, (handle.due, next(self._seq), handle))
 
+    def stop(self) -> None:
+        super().stop()
+        self._wake.set()
+
     def _drain_inbox(self, block_s: float) -> None:
-        inbox = self._inbox
-        try:
-            item = inbox.get(timeout=block_s) if block_s > 0 else inbox.get_nowait()
-        except queue.Empty:
-            return
-        self._ready.append(item)
-        while True:
-            try:
-                self._ready.append(inbox.get_nowait())
-            except queue.Empty:
-                return
+        inbox, ready = self._inbox, self._ready
+        if not inbox and block_s > 0:
+            self._sleeping = True
+            if not inbox:  # re-check after announcing sleep: no lost wake-ups
+                self._wake.wait(block_s)
+            self._sleeping = False
+            self._wake.clear()
+        popleft = inbox.popleft
+        while inbox:
+            ready.append(popleft())
 
     def spin_until(self, t_end_s: float | None = None, predicate: Callable[[], bool] | None = None) -> None:
         """Run until ``stop()``, the wall time ``t_end_s``, or ``predicate()`` holds."""

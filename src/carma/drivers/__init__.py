@@ -1,1 +1,56 @@
+"""The drivers layer: the driver contract, the registry and the simulated drivers.
 
+Public surface (imported lazily, so ``carma.drivers.registry`` stays cheap)::
+
+    from carma.drivers import Driver, DriverParams, StreamSpec, DriverState
+    from carma.drivers import load_driver, available_drivers, DriverSpec, start_driver
+
+Every driver publishes ``carma_msgs/DriverStatus`` at 1 Hz on ``/<vehicle>/drivers/discovery``,
+answers ``~/get_status`` and ``~/get_api``, runs a POST when activated and derives its health
+from the freshness of its declared device streams (see :mod:`carma.drivers.base`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = [
+    "Driver",
+    "DriverParams",
+    "DriverSpec",
+    "DriverState",
+    "HealthMonitor",
+    "StreamSpec",
+    "available_drivers",
+    "load_driver",
+    "start_driver",
+    "start_drivers",
+]
+
+_WHERE = {
+    "Driver": "carma.drivers.base",
+    "DriverParams": "carma.drivers.base",
+    "DriverState": "carma.drivers.health",
+    "HealthMonitor": "carma.drivers.health",
+    "StreamSpec": "carma.drivers.health",
+    "available_drivers": "carma.drivers.registry",
+    "load_driver": "carma.drivers.registry",
+    "DriverSpec": "carma.drivers.launch",
+    "start_driver": "carma.drivers.launch",
+    "start_drivers": "carma.drivers.launch",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'carma.drivers' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

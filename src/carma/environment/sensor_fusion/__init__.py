@@ -1,1 +1,73 @@
+"""Sensor fusion: the host's own state and a list of tracked neighbours, in SI units.
 
+The pure core has no runtime dependency:
+
+* :class:`MultiObjectTracker` fuses radar scans and BSMs into tracks with static ids
+  (constant-velocity Kalman filters in the map frame, chi-square gating, Hungarian
+  assignment, M-of-N confirmation, BSM-id binding);
+* :class:`HostStateEstimator` fuses CAN and GNSS speed by their variances, heading and
+  position;
+* :mod:`.units` normalises device units to SI.
+
+The node is :class:`carma.environment.sensor_fusion.node.SensorFusionNode` (imported from
+its module, so the core stays free of the runtime and message loader).
+"""
+
+from carma.environment.sensor_fusion.errors import (
+    FusionConfigError,
+    FusionInputError,
+    SensorFusionError,
+    UnitError,
+)
+from carma.environment.sensor_fusion.host_state import (
+    HostEstimate,
+    HostEstimatorConfig,
+    HostStateEstimator,
+)
+from carma.environment.sensor_fusion.inputs import (
+    BsmReport,
+    CanReading,
+    GnssReading,
+    HostPose,
+    RadarDetection,
+    RadarMount,
+    RadarScan,
+)
+from carma.environment.sensor_fusion.measurement import V2xNoise, V2xObservation, v2x_observation
+from carma.environment.sensor_fusion.tracker import (
+    SOURCE_RADAR,
+    SOURCE_V2X,
+    MultiObjectTracker,
+    TrackedObject,
+    TrackerConfig,
+    TrackerStats,
+)
+from carma.environment.sensor_fusion.units import normalise, normalise_variance
+
+__all__ = [
+    "SOURCE_RADAR",
+    "SOURCE_V2X",
+    "BsmReport",
+    "CanReading",
+    "FusionConfigError",
+    "FusionInputError",
+    "GnssReading",
+    "HostEstimate",
+    "HostEstimatorConfig",
+    "HostPose",
+    "HostStateEstimator",
+    "MultiObjectTracker",
+    "RadarDetection",
+    "RadarMount",
+    "RadarScan",
+    "SensorFusionError",
+    "TrackedObject",
+    "TrackerConfig",
+    "TrackerStats",
+    "UnitError",
+    "V2xNoise",
+    "V2xObservation",
+    "normalise",
+    "normalise_variance",
+    "v2x_observation",
+]

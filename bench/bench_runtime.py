@@ -1,0 +1,225 @@
+"""Runtime benchmark: in-process dispatch rate and latency; Zenoh latency and throughput
+between two OS processes on 127.0.0.1 for a ~200-byte typed message.
+
+    .venv/bin/python bench/bench_runtime.py [--quick] [--json out.json]
+
+Targets (issue 2): in-process >= 1,000,000 deliveries/s; Zenoh >= 100,000 typed
+messages/s and p50 < 300 us on loopback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import socket
+import statistics
+import subprocess
+import sys
+import time
+
+from carma import msgs
+from carma.core import Context, Node
+from carma.msgs import carma_msgs
+
+
+def sample_message(seq: int = 0):
+    """A SimVehicleTruth: about 200 bytes in CDR."""
+    return carma_msgs.SimVehicleTruth(
+        header=msgs.header(1.0 + seq * 1e-3, "earth/map/odom/base_link/host-0001"),
+        vehicle_id="USDOT-45100-research-vehicle-0001", latitude_deg=38.95,
+        longitude_deg=-77.15, altitude_m=50.0, heading_deg=90.0, speed_mps=25.0, accel_mps2=0.1,
+        lane_index=1, length_m=4.8, width_m=1.9, acc_switch_on=True)
+
+
+# ---------------------------------------------------------------- in-process
+
+def inproc_rate(subscribers: int, messages: int) -> float:
+    ctx = Context.simulated(rosout=False)
+    counter = [0]
+
+    def on_msg(msg, c=counter):
+        c[0] += 1
+
+    class Sub(Node):
+        def on_configure(self):
+            self.create_subscription(carma_msgs.SimVehicleTruth, "/bench", on_msg)
+
+    for i in range(subscribers):
+        ctx.add_node(Sub, f"sub{i}")
+    pub_node = ctx.add_node(Node, "pub")
+    pub = pub_node.create_publisher(carma_msgs.SimVehicleTruth, "/bench")
+    msg = sample_message()
+    publish = pub.publish
+    batch = 1000
+    t0 = time.perf_counter()
+    for _ in range(messages // batch):
+        for _ in range(batch):
+            publish(msg)
+        ctx.executor.spin_once()
+    elapsed = time.perf_counter() - t0
+    ctx.shutdown()
+    assert counter[0] == subscribers * (messages // batch) * batch
+    return counter[0] / elapsed
+
+
+def inproc_latency(round_trips: int) -> list[float]:
+    """Ping-pong between two nodes through the executor; one-way latency per hop in s."""
+    ctx = Context.simulated(rosout=False)
+    samples: list[float] = []
+
+    class Ponger(Node):
+        def on_configure(self):
+            self.pub = self.create_publisher(carma_msgs.SimVehicleTruth, "/pong")
+            self.create_subscription(carma_msgs.SimVehicleTruth, "/ping", self.pub.publish)
+
+    class Pinger(Node):
+        def on_configure(self):
+            self.pub = self.create_publisher(carma_msgs.SimVehicleTruth, "/ping")
+            self.create_subscription(carma_msgs.SimVehicleTruth, "/pong", self.on_pong)
+            self.t0 = 0.0
+
+        def on_pong(self, msg):
+            samples.append((time.perf_counter() - self.t0) / 2)
+
+    ctx.add_node(Ponger, "ponger")
+    pinger = ctx.add_node(Pinger, "pinger")
+    msg = sample_message()
+    for _ in range(round_trips):
+        pinger.t0 = time.perf_counter()
+        pinger.pub.publish(msg)
+        ctx.executor.spin_once()
+    ctx.shutdown()
+    return samples
+
+
+# ---------------------------------------------------------------- zenoh (two processes)
+
+def _endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def zenoh_child(role: str, endpoint: str, count: int) -> None:
+    """Runs in the second process: 'echo' answers pings; 'sink' counts a burst."""
+    ctx = Context.realtime(transport="zenoh", rosout=False,
+                           transport_options={"connect": [endpoint], "listen": []})
+    received = [0]
+    first = [0.0]
+
+    class Echo(Node):
+        def on_configure(self):
+            self.pub = self.create_publisher(carma_msgs.SimVehicleTruth, "/bench/pong")
+            self.create_subscription(carma_msgs.SimVehicleTruth, "/bench/ping", self.pub.publish)
+
+    class Sink(Node):
+        def on_configure(self):
+            self.create_subscription(carma_msgs.SimVehicleTruth, "/bench/burst", self.on_msg)
+
+        def on_msg(self, msg):
+            if received[0] == 0:
+                first[0] = time.perf_counter()
+            received[0] += 1
+            if received[0] == count:
+                elapsed = time.perf_counter() - first[0]
+                print(json.dumps({"received": received[0], "elapsed_s": elapsed}), flush=True)
+                ctx.stop()
+
+    ctx.add_node(Echo if role == "echo" else Sink, role)
+    print("ready", flush=True)
+    ctx.spin_for(120.0)
+    ctx.shutdown()
+
+
+def zenoh_latency(round_trips: int) -> list[float]:
+    endpoint = _endpoint()
+    ctx = Context.realtime(transport="zenoh", rosout=False,
+                           transport_options={"listen": [endpoint], "connect": []})
+    child = subprocess.Popen([sys.executable, __file__, "--child", "echo", endpoint, "0"],
+                             stdout=subprocess.PIPE, text=True)
+    assert child.stdout.readline().strip() == "ready"
+    samples: list[float] = []
+    state = {"t0": 0.0, "got": False}
+
+    class Pinger(Node):
+        def on_configure(self):
+            self.pub = self.create_publisher(carma_msgs.SimVehicleTruth, "/bench/ping")
+            self.create_subscription(carma_msgs.SimVehicleTruth, "/bench/pong", self.on_pong)
+
+        def on_pong(self, msg):
+            samples.append((time.perf_counter() - state["t0"]) / 2)
+            state["got"] = True
+
+    pinger = ctx.add_node(Pinger, "pinger")
+    msg = sample_message()
+    time.sleep(1.0)  # let the two sessions learn each other's interests
+    for i in range(round_trips + 50):
+        state["got"] = False
+        state["t0"] = time.perf_counter()
+        pinger.pub.publish(msg)
+        ctx.spin_until_done(lambda: state["got"], timeout_s=1.0)
+    child.terminate()
+    child.wait()
+    ctx.shutdown()
+    return samples[50:]  # drop warm-up
+
+
+def zenoh_throughput(count: int) -> dict:
+    endpoint = _endpoint()
+    ctx = Context.realtime(transport="zenoh", rosout=False,
+                           transport_options={"listen": [endpoint], "connect": []})
+    child = subprocess.Popen([sys.executable, __file__, "--child", "sink", endpoint, str(count)],
+                             stdout=subprocess.PIPE, text=True)
+    assert child.stdout.readline().strip() == "ready"
+    node = ctx.add_node(Node, "source")
+    pub = node.create_publisher(carma_msgs.SimVehicleTruth, "/bench/burst")
+    time.sleep(1.0)
+    msg = sample_message()
+    t0 = time.perf_counter()
+    for _ in range(count):
+        pub.publish(msg)
+    send_s = time.perf_counter() - t0
+    line = child.stdout.readline()
+    child.wait(timeout=60)
+    ctx.shutdown()
+    result = json.loads(line)
+    return {"sent_per_s": count / send_s, "received_per_s": result["received"] / result["elapsed_s"],
+            "received": result["received"]}
+
+
+def pct(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+
+def main() -> None:
+    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+        zenoh_child(sys.argv[2], sys.argv[3], int(sys.argv[4]))
+        return
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="fewer iterations")
+    parser.add_argument("--json", help="write results to this file")
+    args = parser.parse_args()
+    scale = 0.1 if args.quick else 1.0
+    size = len(msgs.serialize(sample_message()))
+    results: dict = {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()} {platform.processor()}",
+                     "python": platform.python_version(), "message": "carma_msgs/SimVehicleTruth",
+                     "message_cdr_bytes": size}
+    results["inproc_rate_1_sub_per_s"] = inproc_rate(1, int(1_000_000 * scale))
+    results["inproc_rate_10_subs_per_s"] = inproc_rate(10, int(300_000 * scale))
+    lat = inproc_latency(int(100_000 * scale))
+    results["inproc_latency_us"] = {"p50": pct(lat, 0.5) * 1e6, "p99": pct(lat, 0.99) * 1e6}
+    zlat = zenoh_latency(int(5_000 * scale))
+    results["zenoh_latency_us"] = {"p50": pct(zlat, 0.5) * 1e6, "p99": pct(zlat, 0.99) * 1e6,
+                                   "mean": statistics.fmean(zlat) * 1e6, "samples": len(zlat)}
+    results["zenoh_throughput"] = zenoh_throughput(int(200_000 * scale))
+    text = json.dumps(results, indent=2)
+    print(text)
+    if args.json:
+        with open(args.json, "w") as fh:
+            fh.write(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,265 @@
+"""Simulated forward radar (capability ``sensor``).
+
+Reads the ground-truth surroundings from ``/<vehicle>/sim/surroundings`` (objects in the
+host body frame, x forward, y left) and publishes ``carma_msgs/RadarObjectList`` on
+``/<vehicle>/drivers/radar/objects`` after the :class:`RadarModel`:
+
+* field of view (full angle, centred on the sensor +x axis) and range limits, applied
+  to the object's nearest point (a lead vehicle's rear face);
+* Gaussian noise on range, azimuth and range rate, reported as the variances;
+* missed detections (``detection_probability`` per object per scan);
+* clutter: a Poisson number of false returns per scan, uniform over the field of view,
+  with the range rate of stationary objects (so they look like roadside clutter);
+* device track ids, stable while an object keeps being seen and forgotten after
+  ``track_drop_s``; clutter gets fresh ids from the same counter, so an id says nothing
+  about whether a return is real.
+
+Occlusion is not modelled: an object behind another is still seen.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from carma.drivers.errors import DriverConfigError
+from carma.drivers.health import StreamSpec
+from carma.drivers.sim.base import SimDriver, SimDriverParams
+from carma.msgs import carma_msgs, header
+
+__all__ = ["RadarConfig", "RadarTarget", "RadarDetection", "RadarModel", "nearest_point",
+           "SimRadarDriver", "SimRadarParams"]
+
+_CLASS_UNKNOWN = 0
+_UINT32_MAX = 2**32 - 1
+
+
+@dataclass(frozen=True)
+class RadarConfig:
+    fov_deg: float = field(default=20.0, metadata={"min": 0.1, "max": 360.0, "unit": "deg",
+                           "help": "full field of view"})
+    max_range_m: float = field(default=150.0, metadata={"min": 0.1, "unit": "m"})
+    min_range_m: float = field(default=0.5, metadata={"min": 0.0, "unit": "m"})
+    mount_x_m: float = field(default=0.0, metadata={"unit": "m",
+                             "help": "sensor position in the body frame of /<vehicle>/sim/surroundings"})
+    mount_y_m: float = field(default=0.0, metadata={"unit": "m"})
+    range_sigma_m: float = field(default=0.25, metadata={"min": 0.0, "unit": "m"})
+    azimuth_sigma_deg: float = field(default=0.25, metadata={"min": 0.0, "unit": "deg"})
+    range_rate_sigma_mps: float = field(default=0.12, metadata={"min": 0.0, "unit": "m/s"})
+    detection_probability: float = field(default=0.95, metadata={"min": 0.0, "max": 1.0})
+    clutter_rate: float = field(default=0.1, metadata={"min": 0.0, "help": "mean false returns per scan"})
+    report_size: bool = True
+    report_class: bool = True
+    track_drop_s: float = field(default=1.0, metadata={"min": 0.0, "unit": "s"})
+
+    def __post_init__(self) -> None:
+        for name in ("fov_deg", "max_range_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise DriverConfigError(f"radar: {name} must be > 0, got {value!r}")
+        for name in ("min_range_m", "range_sigma_m", "azimuth_sigma_deg", "range_rate_sigma_mps",
+                     "clutter_rate", "track_drop_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise DriverConfigError(f"radar: {name} must be >= 0, got {value!r}")
+        if self.fov_deg > 360.0:
+            raise DriverConfigError(f"radar: fov_deg must be <= 360, got {self.fov_deg!r}")
+        if self.min_range_m >= self.max_range_m:
+            raise DriverConfigError(
+                f"radar: min_range_m {self.min_range_m} must be below max_range_m {self.max_range_m}")
+        if not 0.0 <= self.detection_probability <= 1.0:
+            raise DriverConfigError(
+                f"radar: detection_probability must be in [0, 1], got {self.detection_probability!r}")
+
+    @property
+    def half_fov_rad(self) -> float:
+        return math.radians(self.fov_deg) / 2.0
+
+
+@dataclass(frozen=True, slots=True)
+class RadarTarget:
+    """A true object as the world describes it (host body frame, relative velocity)."""
+
+    id: int
+    x_m: float
+    y_m: float
+    vx_mps: float
+    vy_mps: float
+    length_m: float = 0.0
+    width_m: float = 0.0
+    heading_rad: float = 0.0
+    object_class: int = _CLASS_UNKNOWN
+
+
+@dataclass(frozen=True, slots=True)
+class RadarDetection:
+    """One reported return.  ``truth_id`` is the world id (None for clutter); never published."""
+
+    id: int
+    range_m: float
+    azimuth_rad: float
+    range_rate_mps: float
+    range_variance: float
+    azimuth_variance: float
+    range_rate_variance: float
+    length_m: float
+    width_m: float
+    object_class: int
+    truth_id: int | None
+
+
+def nearest_point(cx: float, cy: float, length_m: float, width_m: float, heading_rad: float) -> tuple[float, float]:
+    """The point of an oriented rectangle (centre, size, heading) nearest the origin."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    # Origin in the object's frame.
+    ox, oy = -(c * cx + s * cy), -(-s * cx + c * cy)
+    qx = min(max(ox, -length_m / 2.0), length_m / 2.0)
+    qy = min(max(oy, -width_m / 2.0), width_m / 2.0)
+    return cx + c * qx - s * qy, cy + s * qx + c * qy
+
+
+class RadarModel:
+    """Ground truth -> radar returns (pure, seeded, time passed in)."""
+
+    def __init__(self, config: RadarConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self._rng = rng
+        self._tracks: dict[int, tuple[int, float]] = {}  # truth id -> (device id, last detected)
+        self._next_id = 1
+
+    def _new_id(self) -> int:
+        value = self._next_id
+        self._next_id = 1 if self._next_id >= _UINT32_MAX else self._next_id + 1
+        return value
+
+    def visible(self, target: RadarTarget) -> tuple[float, float, float] | None:
+        """(range, azimuth, range rate) without noise if ``target`` is inside the coverage."""
+        c = self.config
+        px, py = nearest_point(target.x_m - c.mount_x_m, target.y_m - c.mount_y_m,
+                               target.length_m, target.width_m, target.heading_rad)
+        rng_m = math.hypot(px, py)
+        if rng_m < c.min_range_m or rng_m > c.max_range_m:
+            return None
+        azimuth = math.atan2(py, px)
+        if abs(azimuth) > c.half_fov_rad:
+            return None
+        range_rate = (px * target.vx_mps + py * target.vy_mps) / rng_m
+        return rng_m, azimuth, range_rate
+
+    def scan(self, targets: Iterable[RadarTarget], host_speed_mps: float, now: float) -> list[RadarDetection]:
+        """One scan: the returns sorted by range."""
+        c = self.config
+        r_var = c.range_sigma_m**2
+        a_sig = math.radians(c.azimuth_sigma_deg)
+        a_var = a_sig**2
+        rr_var = c.range_rate_sigma_mps**2
+        out: list[RadarDetection] = []
+        for target in targets:
+            seen = self.visible(target)
+            if seen is None:
+                continue
+            if self._rng.random() >= c.detection_probability:
+                continue  # missed this scan; the track id is kept for track_drop_s
+            rng_m, azimuth, range_rate = seen
+            track = self._tracks.get(target.id)
+            device_id = track[0] if track is not None and now - track[1] <= c.track_drop_s else self._new_id()
+            self._tracks[target.id] = (device_id, now)
+            out.append(RadarDetection(
+                id=device_id,
+                range_m=max(0.0, rng_m + self._rng.normal(0.0, c.range_sigma_m)) if r_var else rng_m,
+                azimuth_rad=azimuth + self._rng.normal(0.0, a_sig) if a_var else azimuth,
+                range_rate_mps=range_rate + self._rng.normal(0.0, c.range_rate_sigma_mps) if rr_var else range_rate,
+                range_variance=max(r_var, 1e-6), azimuth_variance=max(a_var, 1e-8),
+                range_rate_variance=max(rr_var, 1e-6),
+                length_m=target.length_m if c.report_size else 0.0,
+                width_m=target.width_m if c.report_size else 0.0,
+                object_class=target.object_class if c.report_class else _CLASS_UNKNOWN,
+                truth_id=target.id,
+            ))
+        for _ in range(int(self._rng.poisson(c.clutter_rate)) if c.clutter_rate > 0.0 else 0):
+            rng_m = float(self._rng.uniform(c.min_range_m, c.max_range_m))
+            azimuth = float(self._rng.uniform(-c.half_fov_rad, c.half_fov_rad))
+            range_rate = -host_speed_mps * math.cos(azimuth) + (
+                self._rng.normal(0.0, c.range_rate_sigma_mps) if rr_var else 0.0)
+            out.append(RadarDetection(
+                id=self._new_id(), range_m=rng_m, azimuth_rad=azimuth, range_rate_mps=range_rate,
+                range_variance=max(r_var, 1e-6), azimuth_variance=max(a_var, 1e-8),
+                range_rate_variance=max(rr_var, 1e-6), length_m=0.0, width_m=0.0,
+                object_class=_CLASS_UNKNOWN, truth_id=None,
+            ))
+        for truth_id, (_, last) in list(self._tracks.items()):
+            if now - last > c.track_drop_s:
+                del self._tracks[truth_id]
+        out.sort(key=lambda d: d.range_m)
+        return out
+
+
+@dataclass
+class SimRadarParams(SimDriverParams):
+    scan_rate_hz: float = field(default=10.0, metadata={"min": 0.1, "max": 100.0, "unit": "Hz"})
+    surroundings_rate_hz: float = field(default=10.0, metadata={"min": 0.1, "unit": "Hz"})
+    truth_rate_hz: float = field(default=10.0, metadata={"min": 0.1, "unit": "Hz",
+                                 "help": "host speed for clutter range rates; optional stream"})
+    radar: RadarConfig = field(default_factory=RadarConfig)
+    objects_topic: str = "radar/objects"
+
+
+class SimRadarDriver(SimDriver):
+    """Forward object radar (capability ``sensor``)."""
+
+    Params = SimRadarParams
+    capabilities = ("sensor",)
+    default_device_name = "radar"
+
+    def declared_streams(self) -> tuple[StreamSpec, ...]:
+        p = self.params
+        return (StreamSpec("surroundings", p.surroundings_rate_hz),
+                StreamSpec("truth", p.truth_rate_hz, required=False))
+
+    def setup_device(self) -> None:
+        p = self.params
+        self._model = RadarModel(p.radar, self.noise_rng)
+        self._targets: list[RadarTarget] = []
+        self._targets_s = -math.inf
+        self._host_speed_mps = 0.0
+        self._pub = self.create_api_publisher(carma_msgs.RadarObjectList, p.objects_topic)
+        self.create_device_subscription(carma_msgs.SimObjectList, self.sim_topic("surroundings"),
+                                        self._on_surroundings, stream="surroundings")
+        self.create_device_subscription(carma_msgs.SimVehicleTruth, self.sim_topic("truth"),
+                                        self._on_truth, stream="truth")
+        self.create_timer(1.0 / p.scan_rate_hz, self._scan)
+
+    def post_device(self) -> str:
+        return f"radar head on {self.sim_topic('surroundings')}"
+
+    def _on_surroundings(self, msg: Any) -> None:
+        self._targets = [
+            RadarTarget(int(o.id), float(o.x_m), float(o.y_m), float(o.vx_mps), float(o.vy_mps),
+                        float(o.length_m), float(o.width_m), float(o.heading_rad), int(o.object_class))
+            for o in msg.objects
+        ]
+        self._targets_s = self.now()
+
+    def _on_truth(self, msg: Any) -> None:
+        self._host_speed_mps = float(msg.speed_mps)
+
+    def _scan(self) -> None:
+        now = self.now()
+        if not self.device_delivers or now - self._targets_s > 2.0 / self.params.surroundings_rate_hz + 1e-9:
+            return
+        c = self.params.radar
+        detections = self._model.scan(self._targets, self._host_speed_mps, now)
+        self._pub.publish(carma_msgs.RadarObjectList(
+            header=header(now, "radar"),
+            objects=[carma_msgs.RadarObject(
+                id=d.id, range_m=d.range_m, azimuth_rad=d.azimuth_rad, range_rate_mps=d.range_rate_mps,
+                range_variance=d.range_variance, azimuth_variance=d.azimuth_variance,
+                range_rate_variance=d.range_rate_variance, length_m=d.length_m, width_m=d.width_m,
+                object_class=d.object_class,
+            ) for d in detections],
+            max_range_m=c.max_range_m, fov_rad=math.radians(c.fov_deg),
+        ))

@@ -1,0 +1,204 @@
+"""Projection of points onto a polyline of straight segments (the route's geometry).
+
+A :class:`Polyline` is a sequence of 2-D points (east, north metres in some local frame)
+joined by straight segments.  Projecting a point gives the *distance along* the polyline
+(the sum of the earlier segments' lengths plus the perpendicular projection onto the
+chosen segment) and the *signed offset* from that segment, positive to the left of the
+direction of travel.  This is CARMA's downtrack / crosstrack definition: lateral wander
+does not change the distance along.
+
+Which segment a point belongs to is the segment nearest to it (distance to the segment,
+not to its infinite line).  At a joint this gives:
+
+* on the inside of a bend the point is over both segments; the nearer one is chosen,
+  so the distance along jumps by ``2 * |offset| * tan(turn / 2)`` where the bisector is
+  crossed (0.12 m for a 3.7 m offset and a 3.8 degree turn);
+* on the outside of a bend the point is beyond the end of one segment and before the
+  start of the next; the joint itself is nearest, so the distance along stays at the
+  joint's value and the offset is the distance to the joint (continuous in both).
+
+Before the first point and after the last, the end segments are extended, so the
+distance along is negative before the start and greater than the length past the end.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from carma.environment.geometry.errors import GeometryError
+
+__all__ = ["Polyline", "PolylineProjection", "project_onto_polyline", "MIN_SEGMENT_LENGTH_M"]
+
+MIN_SEGMENT_LENGTH_M = 0.01
+"""Segments shorter than this are rejected: their direction is undefined."""
+
+
+@dataclass(frozen=True, slots=True)
+class PolylineProjection:
+    """Where a point lies relative to a polyline."""
+
+    distance_along_m: float   # from the first point, along the segments
+    offset_m: float           # signed perpendicular offset, positive left of travel
+    segment_index: int        # segment i joins points i and i+1
+    segment_fraction: float   # position along the chosen segment, 0 at its start, 1 at its end (unclamped)
+
+
+class Polyline:
+    """An immutable 2-D polyline with precomputed segment lengths and directions.
+
+    ``points`` is an (N, 2) array-like of east, north metres, N >= 2, with no segment
+    shorter than :data:`MIN_SEGMENT_LENGTH_M`.
+    """
+
+    __slots__ = ("_points", "_starts", "_deltas", "_lengths", "_cumulative", "_units", "_length_sq")
+
+    def __init__(self, points) -> None:
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise GeometryError(f"polyline points must have shape (N, 2), got {pts.shape}")
+        if pts.shape[0] < 2:
+            raise GeometryError(f"polyline needs at least 2 points, got {pts.shape[0]}")
+        if not np.all(np.isfinite(pts)):
+            bad = int(np.argwhere(~np.isfinite(pts))[0][0])
+            raise GeometryError(f"polyline point {bad} is not finite: {pts[bad].tolist()}")
+        deltas = np.diff(pts, axis=0)
+        lengths = np.hypot(deltas[:, 0], deltas[:, 1])
+        short = np.flatnonzero(lengths < MIN_SEGMENT_LENGTH_M)
+        if short.size:
+            i = int(short[0])
+            raise GeometryError(
+                f"polyline segment {i} (points {i} and {i + 1}) is {lengths[i]:.4f} m long; "
+                f"minimum is {MIN_SEGMENT_LENGTH_M} m"
+            )
+        pts.setflags(write=False)
+        self._points = pts
+        self._starts = pts[:-1]
+        self._deltas = deltas
+        self._lengths = lengths
+        self._length_sq = lengths * lengths
+        self._units = deltas / lengths[:, None]
+        self._cumulative = np.concatenate(([0.0], np.cumsum(lengths)))
+        for arr in (self._deltas, self._lengths, self._units, self._cumulative, self._length_sq):
+            arr.setflags(write=False)
+
+    # -- properties ------------------------------------------------------------------
+    @property
+    def points(self) -> np.ndarray:
+        """(N, 2) read-only array of the points."""
+        return self._points
+
+    @property
+    def segment_count(self) -> int:
+        return int(self._lengths.size)
+
+    @property
+    def segment_lengths_m(self) -> np.ndarray:
+        return self._lengths
+
+    @property
+    def cumulative_m(self) -> np.ndarray:
+        """Distance along the polyline of each point (N values, first is 0)."""
+        return self._cumulative
+
+    @property
+    def length_m(self) -> float:
+        return float(self._cumulative[-1])
+
+    # -- queries ---------------------------------------------------------------------
+    def project(self, east_m: float, north_m: float, *, hint_segment: int | None = None,
+                window: int = 8) -> PolylineProjection:
+        """Project a point onto the nearest segment.
+
+        With ``hint_segment`` (e.g. the segment of the previous fix) only segments within
+        ``window`` of it are searched: faster, and it keeps a route that passes near
+        itself (a loop, an overpass) on the right branch.
+        """
+        if not (math.isfinite(east_m) and math.isfinite(north_m)):
+            raise GeometryError(f"cannot project a non-finite point ({east_m}, {north_m})")
+        n = self._lengths.size
+        if hint_segment is None:
+            lo, hi = 0, n
+        else:
+            if not 0 <= hint_segment < n:
+                raise GeometryError(f"hint_segment {hint_segment} is outside 0..{n - 1}")
+            lo, hi = max(0, hint_segment - window), min(n, hint_segment + window + 1)
+        starts = self._starts[lo:hi]
+        deltas = self._deltas[lo:hi]
+        rel_e = east_m - starts[:, 0]
+        rel_n = north_m - starts[:, 1]
+        t = (rel_e * deltas[:, 0] + rel_n * deltas[:, 1]) / self._length_sq[lo:hi]
+        tc = np.clip(t, 0.0, 1.0)
+        de = rel_e - tc * deltas[:, 0]
+        dn = rel_n - tc * deltas[:, 1]
+        dist_sq = de * de + dn * dn
+        # Ties (the outside of a bend, where the joint is nearest to both segments) go to
+        # the earlier segment: that joint is its end, so the distance along is the same.
+        k = int(np.argmin(dist_sq))
+        i = lo + k
+        if hint_segment is not None and ((i == lo and lo > 0) or (i == hi - 1 and hi < n)):
+            # The nearest segment is at the edge of the window: the point may have moved
+            # further than the window; search everything.
+            return self.project(east_m, north_m)
+        frac = float(t[k])
+        # Clamp to the chosen segment, except that the first segment extends backwards
+        # and the last one forwards (positions before the start and past the end).
+        lower = -math.inf if i == 0 else 0.0
+        upper = math.inf if i == n - 1 else 1.0
+        frac_used = min(max(frac, lower), upper)
+        along = float(self._cumulative[i] + frac_used * self._lengths[i])
+        ux, uy = self._units[i]
+        if frac_used == frac:
+            offset = float(ux * rel_n[k] - uy * rel_e[k])
+        else:
+            # Beyond a joint on the outside of a bend: offset is the distance to the joint,
+            # signed by the side of the segment.
+            side = ux * rel_n[k] - uy * rel_e[k]
+            offset = float(math.copysign(math.sqrt(float(dist_sq[k])), side))
+        return PolylineProjection(along, offset, i, frac)
+
+    def segment_at(self, distance_along_m: float) -> int:
+        """Index of the segment containing ``distance_along_m`` (clamped to the ends).
+
+        A joint belongs to the segment that starts there.
+        """
+        i = int(np.searchsorted(self._cumulative, distance_along_m, side="right")) - 1
+        return min(max(i, 0), self._lengths.size - 1)
+
+    def point_at(self, distance_along_m: float, offset_m: float = 0.0) -> tuple[float, float]:
+        """East, north of the point at ``distance_along_m`` and ``offset_m`` (left positive).
+
+        Beyond the ends the end segments are extended.
+        """
+        i = self.segment_at(distance_along_m)
+        s = distance_along_m - self._cumulative[i]
+        ux, uy = self._units[i]
+        sx, sy = self._starts[i]
+        return (float(sx + s * ux - offset_m * uy), float(sy + s * uy + offset_m * ux))
+
+    def yaw_at(self, distance_along_m: float) -> float:
+        """ENU yaw (rad, counter-clockwise from east) of the segment at ``distance_along_m``."""
+        ux, uy = self._units[self.segment_at(distance_along_m)]
+        return math.atan2(uy, ux)
+
+    def segment_yaw(self, index: int) -> float:
+        ux, uy = self._units[index]
+        return math.atan2(uy, ux)
+
+    def segment_unit(self, index: int) -> tuple[float, float]:
+        """Unit direction (east, north) of segment ``index``."""
+        ux, uy = self._units[index]
+        return float(ux), float(uy)
+
+
+def project_onto_polyline(points, p) -> tuple[float, float, int]:
+    """Project point ``p`` (east, north) onto the polyline through ``points``.
+
+    Returns ``(distance_along_m, signed_offset_m, segment_index)``; offset is positive to
+    the left of the direction of travel.  For repeated queries build a :class:`Polyline`.
+    """
+    pe, pn = p
+    proj = Polyline(points).project(float(pe), float(pn))
+    return proj.distance_along_m, proj.offset_m, proj.segment_index

@@ -1,0 +1,262 @@
+"""The sensor fusion node: ``sensor_fusion`` in ``/<vehicle>/environment``.
+
+Subscribes to the position, CAN and radar drivers and to decoded inbound BSMs; publishes
+``carma_msgs/HostState`` on ``host_state`` (every ``publish_period_s`` and on each GNSS
+fix) and ``carma_msgs/ExternalObjectList`` on ``tracked_objects`` (every
+``publish_period_s``), both in the map frame: ENU at the map origin parameter, or at the
+first GNSS fix when the origin is not given.
+
+A malformed input message is dropped with a one-line warning (at most one per kind every
+``warn_interval_s``); it never stops the node.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from carma import msgs
+from carma.core.node import Node
+from carma.environment.geometry.geodesy import GeoPoint
+from carma.environment.sensor_fusion.errors import SensorFusionError
+from carma.environment.sensor_fusion.host_state import (
+    HostEstimate,
+    HostEstimatorConfig,
+    HostStateEstimator,
+)
+from carma.environment.sensor_fusion.inputs import (
+    BsmReport,
+    CanReading,
+    GnssReading,
+    RadarMount,
+    RadarScan,
+    stamp_to_s,
+)
+from carma.environment.sensor_fusion.measurement import V2xNoise, v2x_observation
+from carma.environment.sensor_fusion.tracker import (
+    MultiObjectTracker,
+    TrackedObject,
+    TrackerConfig,
+)
+from carma.msgs import carma_msgs
+
+__all__ = ["SensorFusionNode", "SensorFusionParams", "bsm_report_from_msg"]
+
+MAP_FRAME_ID = "map"
+
+
+@dataclass
+class SensorFusionParams:
+    """Parameters of :class:`SensorFusionNode` (topics relative to the node's namespace
+    unless absolute; empty driver topics default to ``/<vehicle>/drivers/...``)."""
+
+    map_origin_latitude_deg: float | None = field(default=None, metadata={"min": -90.0, "max": 90.0})
+    map_origin_longitude_deg: float | None = field(default=None, metadata={"min": -180.0, "max": 180.0})
+    map_origin_altitude_m: float = 0.0
+    radar_mount_x_m: float = field(default=2.0, metadata={"unit": "m", "help": "from base_link"})
+    radar_mount_y_m: float = field(default=0.0, metadata={"unit": "m"})
+    radar_mount_yaw_rad: float = field(default=0.0, metadata={"unit": "rad"})
+    publish_period_s: float = field(default=0.1, metadata={"min": 1e-3, "unit": "s"})
+    publish_tentative: bool = False
+    warn_interval_s: float = field(default=5.0, metadata={"min": 0.0, "unit": "s"})
+    gnss_topic: str = ""
+    can_topic: str = ""
+    radar_topic: str = ""
+    bsm_topic: str = "bsm_inbound"
+    host_state_topic: str = "host_state"
+    tracked_objects_topic: str = "tracked_objects"
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    host: HostEstimatorConfig = field(default_factory=HostEstimatorConfig)
+    v2x_noise: V2xNoise = field(default_factory=V2xNoise)
+
+    def __post_init__(self) -> None:
+        if (self.map_origin_latitude_deg is None) != (self.map_origin_longitude_deg is None):
+            raise ValueError("map_origin_latitude_deg and map_origin_longitude_deg: give both or neither")
+
+
+def _optional(msg: Any, name: str) -> float | None:
+    """A BSM field that may be absent or flagged unknown by ``<name>_known`` = False."""
+    if not hasattr(msg, name):
+        return None
+    known = getattr(msg, f"{name}_known", True)
+    return float(getattr(msg, name)) if known else None
+
+
+def bsm_report_from_msg(msg: Any) -> BsmReport:
+    """Adapt a decoded ``carma_msgs/BSM`` into a :class:`BsmReport`.
+
+    Reads ``temporary_id`` (or ``bsm_id``) as a hex string (bytes are hex-encoded),
+    ``header.stamp``, ``latitude_deg``, ``longitude_deg`` and the optional
+    ``elevation_m``, ``speed_mps``, ``heading_deg``, ``accel_mps2``, ``length_m``,
+    ``width_m``, ``position_semi_major_m``, ``position_semi_minor_m``,
+    ``position_orientation_deg``, each honouring a ``<field>_known`` flag when present.
+    """
+    raw_id = getattr(msg, "temporary_id", None)
+    if raw_id is None:
+        raw_id = getattr(msg, "bsm_id", "")
+    if isinstance(raw_id, (bytes, bytearray)):
+        raw_id = raw_id.hex()
+    elif isinstance(raw_id, np.ndarray) or isinstance(raw_id, (list, tuple)):
+        raw_id = bytes(int(b) & 0xFF for b in raw_id).hex()
+    return BsmReport(
+        bsm_id=str(raw_id), stamp_s=stamp_to_s(msg.header.stamp),
+        latitude_deg=float(msg.latitude_deg), longitude_deg=float(msg.longitude_deg),
+        elevation_m=_optional(msg, "elevation_m"), speed_mps=_optional(msg, "speed_mps"),
+        heading_deg=_optional(msg, "heading_deg"), accel_mps2=_optional(msg, "accel_mps2"),
+        length_m=_optional(msg, "length_m"), width_m=_optional(msg, "width_m"),
+        position_semi_major_m=_optional(msg, "position_semi_major_m"),
+        position_semi_minor_m=_optional(msg, "position_semi_minor_m"),
+        position_orientation_deg=_optional(msg, "position_orientation_deg"),
+    )
+
+
+def _vehicle_namespace(namespace: str) -> str:
+    """``/veh1/environment`` -> ``/veh1`` (the root stays ``/``)."""
+    parent = namespace.rstrip("/").rpartition("/")[0]
+    return parent or "/"
+
+
+class SensorFusionNode(Node):
+    """Fuses GNSS, CAN, radar and BSMs into the host state and a tracked-object list."""
+
+    Params = SensorFusionParams
+
+    def on_configure(self) -> None:
+        p: SensorFusionParams = self.params
+        origin = None
+        if p.map_origin_latitude_deg is not None and p.map_origin_longitude_deg is not None:
+            origin = GeoPoint(p.map_origin_latitude_deg, p.map_origin_longitude_deg,
+                              p.map_origin_altitude_m)
+        self.host = HostStateEstimator(p.host, map_origin=origin)
+        self.tracker = MultiObjectTracker(p.tracker)
+        self.mount = RadarMount(p.radar_mount_x_m, p.radar_mount_y_m, p.radar_mount_yaw_rad)
+        self.dropped: dict[str, int] = {}
+        self._last_warn_s: dict[str, float] = {}
+
+        drivers = _vehicle_namespace(self.namespace).rstrip("/") + "/drivers"
+        self.host_pub = self.create_publisher(carma_msgs.HostState, p.host_state_topic)
+        self.objects_pub = self.create_publisher(carma_msgs.ExternalObjectList,
+                                                 p.tracked_objects_topic)
+        self.create_subscription(carma_msgs.GnssFix, p.gnss_topic or f"{drivers}/gnss/fix",
+                                 self.on_gnss)
+        self.create_subscription(carma_msgs.CanVehicleData,
+                                 p.can_topic or f"{drivers}/can/vehicle_data", self.on_can)
+        self.create_subscription(carma_msgs.RadarObjectList,
+                                 p.radar_topic or f"{drivers}/radar/objects", self.on_radar)
+        try:
+            bsm_type = msgs.get_type("carma_msgs/msg/BSM")
+        except msgs.MessageError:
+            bsm_type = None
+            self.log.warn("carma_msgs/BSM is not defined: V2X fusion takes reports only "
+                          "through on_bsm_report()")
+        if bsm_type is not None:
+            self.create_subscription(bsm_type, p.bsm_topic, self.on_bsm)
+        self.create_timer(p.publish_period_s, self.tick)
+
+    # ----------------------------------------------------------------- inputs
+    def _drop(self, kind: str, reason: str) -> None:
+        self.dropped[kind] = self.dropped.get(kind, 0) + 1
+        now = self.now()
+        last = self._last_warn_s.get(kind)
+        if last is None or now - last >= self.params.warn_interval_s:
+            self._last_warn_s[kind] = now
+            self.log.warn(f"dropped {kind} input ({self.dropped[kind]} so far): {reason}")
+
+    def on_gnss(self, msg: Any) -> None:
+        try:
+            self.host.update_gnss(GnssReading.from_msg(msg))
+        except SensorFusionError as exc:
+            self._drop("gnss", str(exc))
+            return
+        if msg.status == carma_msgs.GnssFix.STATUS_FIX:
+            self.publish_host_state(self.now())
+
+    def on_can(self, msg: Any) -> None:
+        try:
+            self.host.update_can(CanReading.from_msg(msg))
+        except SensorFusionError as exc:
+            self._drop("can", str(exc))
+
+    def on_radar(self, msg: Any) -> None:
+        try:
+            scan = RadarScan.from_msg(msg)
+            scan.validate()
+        except SensorFusionError as exc:
+            self._drop("radar", str(exc))
+            return
+        pose = self.host.pose(scan.stamp_s)
+        if pose is None:
+            self._drop("radar", "no valid host position and speed yet to place detections")
+            return
+        try:
+            self.tracker.update_radar(scan, pose, self.mount)
+        except SensorFusionError as exc:
+            self._drop("radar", str(exc))
+
+    def on_bsm(self, msg: Any) -> None:
+        try:
+            report = bsm_report_from_msg(msg)
+        except (AttributeError, TypeError, ValueError) as exc:
+            self._drop("bsm", f"unreadable BSM message: {exc}")
+            return
+        self.on_bsm_report(report)
+
+    def on_bsm_report(self, report: BsmReport) -> None:
+        """Fuse one decoded BSM (the subscription calls this; so may tests and adapters)."""
+        frame = self.host.frame
+        if frame is None:
+            self._drop("bsm", "no map origin yet (no origin parameter and no GNSS fix)")
+            return
+        try:
+            self.tracker.update_v2x(v2x_observation(report, frame, self.params.v2x_noise))
+        except SensorFusionError as exc:
+            self._drop("bsm", str(exc))
+
+    # ----------------------------------------------------------------- outputs
+    def tick(self) -> None:
+        now = self.now()
+        self.publish_host_state(now)
+        self.publish_objects(now)
+
+    def publish_host_state(self, now: float) -> None:
+        self.host_pub.publish(host_state_msg(self.host.estimate(now)))
+
+    def publish_objects(self, now: float) -> None:
+        objects = self.tracker.objects(now, include_tentative=self.params.publish_tentative)
+        self.objects_pub.publish(carma_msgs.ExternalObjectList(
+            header=msgs.header(now, MAP_FRAME_ID),
+            objects=[external_object_msg(o) for o in objects],
+        ))
+
+
+def _finite_or_zero(value: float) -> float:
+    return float(value) if math.isfinite(value) else 0.0
+
+
+def host_state_msg(est: HostEstimate) -> Any:
+    """``carma_msgs/HostState`` from an estimate; unknown variances are published as 0 with
+    the matching ``*_valid`` flag false."""
+    cov = np.where(np.isfinite(est.position_covariance), est.position_covariance, 0.0)
+    return carma_msgs.HostState(
+        header=msgs.header(est.stamp_s, MAP_FRAME_ID),
+        latitude_deg=est.latitude_deg, longitude_deg=est.longitude_deg, altitude_m=est.altitude_m,
+        position_covariance=cov.reshape(9).astype(float),
+        heading_deg=est.heading_deg, heading_variance_deg2=est.heading_variance_deg2,
+        speed_mps=est.speed_mps, speed_variance=_finite_or_zero(est.speed_variance),
+        accel_mps2=est.accel_mps2, yaw_rate_rps=est.yaw_rate_rps, x_m=est.x_m, y_m=est.y_m,
+        position_valid=est.position_valid, speed_valid=est.speed_valid,
+    )
+
+
+def external_object_msg(obj: TrackedObject) -> Any:
+    """``carma_msgs/ExternalObject`` from a tracker snapshot."""
+    return carma_msgs.ExternalObject(
+        id=obj.id, bsm_id=obj.bsm_id, static_id="", sources=obj.sources,
+        object_class=obj.object_class, x_m=obj.x_m, y_m=obj.y_m, vx_mps=obj.vx_mps,
+        vy_mps=obj.vy_mps, covariance=obj.covariance.reshape(16).astype(float),
+        length_m=obj.length_m, width_m=obj.width_m, heading_deg=obj.heading_deg,
+        speed_mps=obj.speed_mps, confidence=obj.confidence, last_update_s=obj.last_update_s,
+    )

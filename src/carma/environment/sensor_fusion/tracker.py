@@ -1,0 +1,625 @@
+"""Multi-object tracking of neighbours from radar detections and BSMs.
+
+Each track is a constant-velocity Kalman filter in the map frame (state
+``[x, y, vx, vy]``).  Radar scans are associated to tracks by global nearest neighbour:
+Mahalanobis gating (chi-square at ``gate_probability``), then the assignment that
+minimises the summed negative log-likelihood (``scipy.optimize.linear_sum_assignment``).
+A BSM binds its temporary id to a track: later BSMs with that id update that track
+directly, so the track keeps its static id when the radar loses the vehicle.  A BSM id
+not yet bound takes the best gated track that has no live binding, else starts a track.
+
+Tracks are born tentative and confirmed after ``confirm_hits`` hits among their first
+``confirm_window`` chances (a radar scan that should have seen the track, or a BSM); a
+tentative track failing that, or silent for ``tentative_timeout_s``, is deleted, and a
+confirmed one after ``delete_after_s`` without updates.  Static ids count up from 1 and
+are never reused.  Inputs are put in a canonical order before association and births, so
+ids do not depend on the order detections arrive in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.stats import chi2
+
+from carma.environment.geometry.geodesy import (
+    enu_yaw_rad_to_heading_deg,
+    heading_deg_to_enu_yaw_rad,
+)
+from carma.environment.sensor_fusion import kalman
+from carma.environment.sensor_fusion.errors import FusionConfigError
+from carma.environment.sensor_fusion.inputs import (
+    CLASS_CYCLIST,
+    CLASS_PEDESTRIAN,
+    CLASS_STATIC,
+    CLASS_UNKNOWN,
+    CLASS_VEHICLE,
+    HostPose,
+    RadarMount,
+    RadarScan,
+)
+from carma.environment.sensor_fusion.measurement import (
+    RadarGeometry,
+    V2xObservation,
+    FootprintOffset,
+    footprint_offset,
+    radar_geometry,
+    radar_measurement,
+)
+
+__all__ = [
+    "SOURCE_RADAR",
+    "SOURCE_V2X",
+    "TrackerConfig",
+    "TrackerStats",
+    "TrackedObject",
+    "MultiObjectTracker",
+]
+
+SOURCE_RADAR = 1   # equal to carma_msgs/ExternalObject.SOURCE_RADAR
+SOURCE_V2X = 2     # equal to carma_msgs/ExternalObject.SOURCE_V2X
+
+_INFEASIBLE = 1.0e9
+
+_DEFAULT_SIZES_M: dict[int, tuple[float, float]] = {
+    CLASS_UNKNOWN: (4.5, 1.8),      # a forward radar on a road mostly sees cars
+    CLASS_VEHICLE: (4.5, 1.8),
+    CLASS_PEDESTRIAN: (0.5, 0.5),
+    CLASS_CYCLIST: (1.8, 0.6),
+    CLASS_STATIC: (0.5, 0.5),
+}
+
+
+def _positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+        raise FusionConfigError(f"TrackerConfig.{name}: must be a number > 0, got {value!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class TrackerConfig:
+    """Tracker parameters (SI).  Invalid values raise :class:`FusionConfigError`."""
+
+    accel_psd_m2ps3: float = 3.0             # white-acceleration spectral density per axis
+    gate_probability: float = 0.999          # chi-square gate for association
+    confirm_hits: int = 3                    # M of M-of-N confirmation
+    confirm_window: int = 5                  # N of M-of-N confirmation
+    tentative_timeout_s: float = 0.5         # a tentative track silent this long is deleted
+    delete_after_s: float = 1.5              # a confirmed track silent this long is deleted
+    v2x_binding_timeout_s: float = 1.0       # a BSM binding is live this long after its last BSM
+    source_recent_s: float = 0.5             # a source counts in ``sources`` this long
+    max_lateness_s: float = 0.5              # measurements older than a track by more are dropped
+    init_tangential_speed_std_mps: float = 3.0   # radar birth: speed across the line of sight
+    init_speed_std_mps: float = 10.0         # V2X birth without speed/heading
+    radar_range_reference: str = "nearest_face"  # or "center": what radar range_m measures to
+    offset_std_fraction: float = 0.25        # centre-offset sigma when the size is a class default
+    known_size_offset_std_m: float = 0.2     # centre-offset sigma when the size is reported
+    min_heading_speed_mps: float = 1.0       # below this, heading is not taken from velocity
+    confidence_reference_m: float = 1.0      # position sigma at which confidence is 0.5
+    default_sizes_m: dict[int, tuple[float, float]] = field(
+        default_factory=lambda: dict(_DEFAULT_SIZES_M))
+
+    def __post_init__(self) -> None:
+        for name in ("accel_psd_m2ps3", "tentative_timeout_s", "delete_after_s",
+                     "v2x_binding_timeout_s", "source_recent_s", "max_lateness_s",
+                     "init_tangential_speed_std_mps", "init_speed_std_mps",
+                     "offset_std_fraction", "known_size_offset_std_m", "min_heading_speed_mps",
+                     "confidence_reference_m"):
+            _positive(name, getattr(self, name))
+        if not 0.0 < self.gate_probability < 1.0:
+            raise FusionConfigError(
+                f"TrackerConfig.gate_probability: must be in (0, 1), got {self.gate_probability}")
+        for name in ("confirm_hits", "confirm_window"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise FusionConfigError(f"TrackerConfig.{name}: must be an integer >= 1, got {value!r}")
+        if self.confirm_hits > self.confirm_window:
+            raise FusionConfigError(
+                f"TrackerConfig.confirm_hits ({self.confirm_hits}) exceeds confirm_window "
+                f"({self.confirm_window})")
+        if self.radar_range_reference not in ("nearest_face", "center"):
+            raise FusionConfigError(
+                "TrackerConfig.radar_range_reference: must be 'nearest_face' or 'center', "
+                f"got {self.radar_range_reference!r}")
+        for cls, size in self.default_sizes_m.items():
+            if len(size) != 2 or min(size) <= 0.0:
+                raise FusionConfigError(f"TrackerConfig.default_sizes_m[{cls}]: need (length, width) > 0")
+
+
+@dataclass(slots=True)
+class TrackerStats:
+    """Counters for diagnostics and benchmarks."""
+
+    radar_scans: int = 0
+    radar_detections: int = 0
+    radar_associations: int = 0
+    v2x_reports: int = 0
+    v2x_gate_bindings: int = 0
+    v2x_resets: int = 0
+    late_dropped: int = 0
+    births: int = 0
+    confirmations: int = 0
+    deletions: int = 0
+    merges: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class TrackedObject:
+    """A snapshot of one track, predicted to ``stamp_s`` (map frame, SI).
+
+    ``covariance`` is the 4x4 state covariance (``[x, y, vx, vy]``); ``confidence`` maps
+    the position uncertainty to 0..1 (0.5 when the position sigma equals
+    ``TrackerConfig.confidence_reference_m``).  ``sources`` is a bit set of
+    :data:`SOURCE_RADAR` and :data:`SOURCE_V2X` that updated it recently.
+    """
+
+    id: int
+    stamp_s: float
+    bsm_id: str
+    sources: int
+    object_class: int
+    x_m: float
+    y_m: float
+    vx_mps: float
+    vy_mps: float
+    covariance: np.ndarray
+    length_m: float
+    width_m: float
+    heading_deg: float
+    speed_mps: float
+    confidence: float
+    last_update_s: float
+    confirmed: bool
+
+
+@dataclass(slots=True)
+class _Track:
+    id: int
+    x: np.ndarray
+    p: np.ndarray
+    time_s: float
+    last_update_s: float
+    object_class: int
+    confirmed: bool = False
+    hits: int = 1
+    chances: int = 1
+    last_radar_s: float | None = None
+    last_v2x_s: float | None = None
+    bsm_id: str | None = None
+    radar_size_m: tuple[float, float] | None = None
+    v2x_size_m: tuple[float, float] | None = None
+    heading_yaw_rad: float | None = None
+
+    def predicted(self, t_s: float, accel_psd: float) -> tuple[np.ndarray, np.ndarray]:
+        return kalman.predict(self.x, self.p, t_s - self.time_s, accel_psd)
+
+
+def _canonical_key(geom: RadarGeometry) -> tuple[float, ...]:
+    d = geom.detection
+    return (round(d.range_m, 9), round(d.azimuth_rad, 12), round(d.range_rate_mps, 9),
+            d.length_m, d.width_m, float(d.object_class), float(d.device_id))
+
+
+class MultiObjectTracker:
+    """Fuses radar scans and V2X observations into tracks with static ids.
+
+    Call :meth:`update_radar` for each radar frame (with the host pose at the frame's
+    time), :meth:`update_v2x` for each BSM, and :meth:`objects` to read the tracks.
+    Time comes only from the measurements' stamps and the ``now_s`` passed in.
+    """
+
+    def __init__(self, config: TrackerConfig | None = None) -> None:
+        self.config = config if config is not None else TrackerConfig()
+        self.stats = TrackerStats()
+        self._tracks: dict[int, _Track] = {}
+        self._bindings: dict[str, int] = {}
+        self._next_id = 1
+        self._gate = {dof: float(chi2.ppf(self.config.gate_probability, dof)) for dof in (2, 3, 4)}
+
+    # ----------------------------------------------------------------- queries
+    @property
+    def track_ids(self) -> list[int]:
+        """Ids of all live tracks (tentative and confirmed), ascending."""
+        return sorted(self._tracks)
+
+    def track_for_bsm(self, bsm_id: str) -> int | None:
+        """The static id of the track a BSM temporary id is bound to, if any."""
+        return self._bindings.get(bsm_id.lower())
+
+    def gate_threshold(self, dof: int) -> float:
+        """Squared Mahalanobis distance beyond which a measurement of ``dof`` is gated out."""
+        return self._gate[dof]
+
+    def objects(self, now_s: float, *, include_tentative: bool = False) -> list[TrackedObject]:
+        """Delete stale tracks, then return tracks predicted to ``now_s``, sorted by id."""
+        self.prune(now_s)
+        out = []
+        for tid in sorted(self._tracks):
+            track = self._tracks[tid]
+            if track.confirmed or include_tentative:
+                out.append(self._snapshot(track, now_s))
+        return out
+
+    # ----------------------------------------------------------------- radar
+    def update_radar(self, scan: RadarScan, host: HostPose,
+                     mount: RadarMount | None = None) -> None:
+        """Associate one radar frame; ``host`` is the host pose at ``scan.stamp_s``."""
+        scan.validate()
+        mount = mount if mount is not None else RadarMount()
+        t = float(scan.stamp_s)
+        cfg = self.config
+        self.prune(t)
+        self.stats.radar_scans += 1
+        self.stats.radar_detections += len(scan.detections)
+
+        geoms = sorted((radar_geometry(d, host, mount) for d in scan.detections), key=_canonical_key)
+        tracks = []
+        for tid in sorted(self._tracks):
+            track = self._tracks[tid]
+            if track.time_s - t > cfg.max_lateness_s:
+                self.stats.late_dropped += 1
+                continue
+            tracks.append(track)
+
+        gate = self._gate[3]
+        cost = np.full((len(tracks), len(geoms)), _INFEASIBLE)
+        candidates: dict[tuple[int, int], tuple] = {}
+        predictions = []
+        for i, track in enumerate(tracks):
+            xp, pp = track.predicted(t, cfg.accel_psd_m2ps3)
+            predictions.append((xp, pp))
+            for j, geom in enumerate(geoms):
+                z, h, r = self._radar_model(track, geom, xp, host.yaw_rad)
+                innov = kalman.innovation(xp, pp, z, h, r)
+                if innov.nis <= gate:
+                    cost[i, j] = innov.nis + innov.log_det_s
+                    candidates[(i, j)] = (z, h, r, innov)
+
+        assigned_tracks: set[int] = set()
+        assigned_dets: set[int] = set()
+        if tracks and geoms:
+            rows, cols = linear_sum_assignment(cost)
+            for i, j in zip(rows.tolist(), cols.tolist()):
+                if (i, j) not in candidates:
+                    continue
+                z, h, r, innov = candidates[(i, j)]
+                track = tracks[i]
+                xp, pp = predictions[i]
+                track.x, track.p = kalman.update(xp, pp, z, h, r, innov)
+                track.time_s = t
+                det = geoms[j].detection
+                if det.length_m > 0.0 and det.width_m > 0.0:
+                    track.radar_size_m = (det.length_m, det.width_m)
+                if det.object_class != CLASS_UNKNOWN and track.v2x_size_m is None:
+                    track.object_class = det.object_class
+                track.last_radar_s = t if track.last_radar_s is None else max(track.last_radar_s, t)
+                self._record_hit(track, t)
+                assigned_tracks.add(i)
+                assigned_dets.add(j)
+                self.stats.radar_associations += 1
+
+        for i, track in enumerate(tracks):
+            if i in assigned_tracks or track.confirmed:
+                continue
+            if self._radar_should_see(predictions[i][0], scan, host, mount):
+                self._record_miss(track)
+
+        for j, geom in enumerate(geoms):
+            if j not in assigned_dets:
+                self._birth_from_radar(geom, t, host)
+        self._merge_duplicates(t, None)
+
+    def _radar_model(self, track: _Track, geom: RadarGeometry, xp: np.ndarray,
+                     host_yaw_rad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(z, H, R)`` of ``geom`` as a measurement of this track's centre."""
+        cfg = self.config
+        if cfg.radar_range_reference == "center":
+            return radar_measurement(geom, FootprintOffset(0.0, 0.0), 0.0)
+        det = geom.detection
+        if det.length_m > 0.0 and det.width_m > 0.0:
+            size, known = (det.length_m, det.width_m), True
+        elif track.v2x_size_m is not None:
+            size, known = track.v2x_size_m, True
+        elif track.radar_size_m is not None:
+            size, known = track.radar_size_m, True
+        else:
+            size, known = self._default_size(track.object_class, det.object_class), False
+        speed = math.hypot(xp[2], xp[3])
+        if speed >= cfg.min_heading_speed_mps:
+            yaw = math.atan2(xp[3], xp[2])
+        elif track.heading_yaw_rad is not None:
+            yaw = track.heading_yaw_rad
+        else:
+            yaw = host_yaw_rad
+        footprint = footprint_offset(geom.los_unit, yaw, size[0], size[1])
+        std = cfg.known_size_offset_std_m if known else cfg.offset_std_fraction * footprint.offset_m
+        return radar_measurement(geom, footprint, std)
+
+    def _default_size(self, *classes: int) -> tuple[float, float]:
+        for cls in classes:
+            if cls != CLASS_UNKNOWN and cls in self.config.default_sizes_m:
+                return self.config.default_sizes_m[cls]
+        return self.config.default_sizes_m.get(CLASS_UNKNOWN, _DEFAULT_SIZES_M[CLASS_UNKNOWN])
+
+    @staticmethod
+    def _radar_should_see(x: np.ndarray, scan: RadarScan, host: HostPose,
+                          mount: RadarMount) -> bool:
+        c, s = math.cos(host.yaw_rad), math.sin(host.yaw_rad)
+        sensor_x = host.x_m + c * mount.x_m - s * mount.y_m
+        sensor_y = host.y_m + s * mount.x_m + c * mount.y_m
+        dx, dy = x[0] - sensor_x, x[1] - sensor_y
+        azimuth = math.atan2(dy, dx) - host.yaw_rad - mount.yaw_rad
+        azimuth = (azimuth + math.pi) % (2.0 * math.pi) - math.pi
+        return scan.covers(math.hypot(dx, dy), azimuth)
+
+    def _birth_from_radar(self, geom: RadarGeometry, t: float, host: HostPose) -> None:
+        cfg = self.config
+        det = geom.detection
+        los = geom.los_unit
+        if cfg.radar_range_reference == "center":
+            footprint, offset_std = FootprintOffset(0.0, 0.0), 0.0
+        else:
+            # Assume it is aligned with the host (a lead, following or oncoming vehicle).
+            known = det.length_m > 0.0 and det.width_m > 0.0
+            size = (det.length_m, det.width_m) if known else self._default_size(det.object_class)
+            footprint = footprint_offset(los, host.yaw_rad, size[0], size[1])
+            offset_std = cfg.known_size_offset_std_m if known else \
+                cfg.offset_std_fraction * footprint.offset_m
+        z, _, r = radar_measurement(geom, footprint, offset_std)
+        across = np.array([-los[1], los[0]])
+        heading = np.array([math.cos(host.yaw_rad), math.sin(host.yaw_rad)])
+        cos_angle = float(heading @ los)
+        if abs(cos_angle) > 0.5:
+            # Assume it moves parallel to the host (a lead, following or oncoming vehicle).
+            velocity = (geom.los_speed_mps / cos_angle) * heading
+        else:
+            velocity = geom.los_speed_mps * los
+        x = np.array([z[0], z[1], velocity[0], velocity[1]])
+        p = np.zeros((4, 4))
+        p[:2, :2] = r[:2, :2]
+        p[2:, 2:] = (geom.los_speed_variance * np.outer(los, los)
+                     + cfg.init_tangential_speed_std_mps ** 2 * np.outer(across, across))
+        track = self._new_track(x, p, t, det.object_class, hits=1)
+        if det.length_m > 0.0 and det.width_m > 0.0:
+            track.radar_size_m = (det.length_m, det.width_m)
+        track.last_radar_s = t
+
+    # ----------------------------------------------------------------- V2X
+    def update_v2x(self, obs: V2xObservation) -> None:
+        """Fuse one BSM (already converted into the map frame)."""
+        cfg = self.config
+        t = float(obs.stamp_s)
+        bsm_id = obs.bsm_id.lower()
+        self.prune(t)
+        self.stats.v2x_reports += 1
+        z, h, r = obs.linear()
+        dof = len(z)
+
+        track = self._tracks.get(self._bindings.get(bsm_id, -1))
+        if track is not None:
+            if track.time_s - t > cfg.max_lateness_s:
+                self.stats.late_dropped += 1
+                return
+            xp, pp = track.predicted(t, cfg.accel_psd_m2ps3)
+            innov = kalman.innovation(xp, pp, z, h, r)
+            if innov.nis > self._gate[dof]:
+                # The id names the vehicle: trust the report over a state that drifted away.
+                track.x, track.p = self._state_from_v2x(obs)
+                self.stats.v2x_resets += 1
+            else:
+                track.x, track.p = kalman.update(xp, pp, z, h, r, innov)
+            track.time_s = t
+            self._apply_v2x(track, obs, t)
+            self._merge_duplicates(t, track.id)
+            return
+
+        best: tuple[float, int] | None = None
+        best_update = None
+        for tid in sorted(self._tracks):
+            candidate = self._tracks[tid]
+            if candidate.bsm_id is not None and self._binding_live(candidate, t):
+                continue
+            if candidate.time_s - t > cfg.max_lateness_s:
+                continue
+            xp, pp = candidate.predicted(t, cfg.accel_psd_m2ps3)
+            innov = kalman.innovation(xp, pp, z, h, r)
+            if innov.nis > self._gate[dof]:
+                continue
+            cost = innov.nis + innov.log_det_s
+            if best is None or (cost, tid) < best:
+                best = (cost, tid)
+                best_update = (xp, pp, innov)
+        if best is not None and best_update is not None:
+            track = self._tracks[best[1]]
+            xp, pp, innov = best_update
+            track.x, track.p = kalman.update(xp, pp, z, h, r, innov)
+            track.time_s = t
+            if track.bsm_id is not None:
+                self._bindings.pop(track.bsm_id, None)
+            self.stats.v2x_gate_bindings += 1
+        else:
+            x, p = self._state_from_v2x(obs)
+            track = self._new_track(x, p, t, CLASS_VEHICLE, hits=0)  # _apply_v2x counts the hit
+        track.bsm_id = bsm_id
+        self._bindings[bsm_id] = track.id
+        self._apply_v2x(track, obs, t)
+        self._merge_duplicates(t, track.id)
+
+    def _binding_live(self, track: _Track, t: float) -> bool:
+        return (track.last_v2x_s is not None
+                and t - track.last_v2x_s <= self.config.v2x_binding_timeout_s)
+
+    def _state_from_v2x(self, obs: V2xObservation) -> tuple[np.ndarray, np.ndarray]:
+        p = np.zeros((4, 4))
+        p[:2, :2] = obs.position_covariance
+        if obs.velocity_xy is not None and obs.velocity_covariance is not None:
+            velocity = obs.velocity_xy
+            p[2:, 2:] = obs.velocity_covariance
+        else:
+            velocity = np.zeros(2)
+            p[2:, 2:] = self.config.init_speed_std_mps ** 2 * np.eye(2)
+        return np.concatenate([obs.position_xy, velocity]), p
+
+    def _apply_v2x(self, track: _Track, obs: V2xObservation, t: float) -> None:
+        track.last_v2x_s = t if track.last_v2x_s is None else max(track.last_v2x_s, t)
+        track.object_class = obs.object_class
+        if obs.length_m > 0.0 and obs.width_m > 0.0:
+            track.v2x_size_m = (obs.length_m, obs.width_m)
+        if obs.heading_deg is not None:
+            track.heading_yaw_rad = heading_deg_to_enu_yaw_rad(obs.heading_deg)
+        self._record_hit(track, t)
+
+    # ----------------------------------------------------------------- duplicates
+    def _merge_duplicates(self, t: float, only_id: int | None) -> None:
+        """Merge tracks that are statistically the same object at ``t``.
+
+        Only tracks that were both bound to BSM ids, one of them no longer live, are
+        candidates: that is a vehicle whose temporary id changed while the radar kept
+        its old track alive.  They merge when the squared Mahalanobis distance between
+        their states (position and velocity, covariance ``P1 + P2``) is inside the 4-dof
+        gate; the older track (lower id) survives and takes the live binding.  Tracks seen
+        in one radar frame are distinct objects and never merge; nor do two live BSM ids.
+        With ``only_id`` only pairs involving that track are checked.
+        """
+        cfg = self.config
+        ids = [tid for tid in sorted(self._tracks)
+               if self._tracks[tid].time_s - t <= cfg.max_lateness_s]
+        if len(ids) < 2 or (only_id is not None and only_id not in ids):
+            return
+        states = {tid: self._tracks[tid].predicted(t, cfg.accel_psd_m2ps3) for tid in ids}
+        if only_id is None:
+            pairs = [(a, b) for i, a in enumerate(ids) for b in ids[i + 1:]]
+        else:
+            pairs = [(min(only_id, o), max(only_id, o)) for o in ids if o != only_id]
+        pairs = [(a, b) for a, b in pairs
+                 if self._tracks[a].bsm_id is not None and self._tracks[b].bsm_id is not None
+                 and not (self._binding_live(self._tracks[a], t)
+                          and self._binding_live(self._tracks[b], t))]
+        if not pairs:
+            return
+        diff = np.array([states[a][0] - states[b][0] for a, b in pairs])
+        cov = np.array([states[a][1] + states[b][1] for a, b in pairs])
+        d2 = np.einsum("ni,ni->n", diff, np.linalg.solve(cov, diff[:, :, None])[:, :, 0])
+        gate = self._gate[4]
+        merged: set[int] = set()
+        for (a, b), dist in sorted(zip(pairs, d2.tolist()), key=lambda item: (item[1], item[0])):
+            if dist > gate or a in merged or b in merged:
+                continue
+            self._merge(self._tracks[a], self._tracks[b], states[a], states[b], t)
+            merged.add(b)
+
+    def _merge(self, keep: _Track, drop: _Track, keep_state: tuple[np.ndarray, np.ndarray],
+               drop_state: tuple[np.ndarray, np.ndarray], t: float) -> None:
+        x, p = kalman.update(keep_state[0], keep_state[1], drop_state[0], np.eye(4), drop_state[1])
+        keep.x, keep.p, keep.time_s = x, p, t
+        if drop.bsm_id is not None and (keep.bsm_id is None or not self._binding_live(keep, t)):
+            if keep.bsm_id is not None and self._bindings.get(keep.bsm_id) == keep.id:
+                del self._bindings[keep.bsm_id]
+            keep.bsm_id = drop.bsm_id
+            self._bindings[drop.bsm_id] = keep.id
+            drop.bsm_id = None
+        keep.last_radar_s = max((v for v in (keep.last_radar_s, drop.last_radar_s) if v is not None),
+                                default=None)
+        keep.last_v2x_s = max((v for v in (keep.last_v2x_s, drop.last_v2x_s) if v is not None),
+                              default=None)
+        keep.last_update_s = max(keep.last_update_s, drop.last_update_s)
+        keep.v2x_size_m = keep.v2x_size_m or drop.v2x_size_m
+        keep.radar_size_m = keep.radar_size_m or drop.radar_size_m
+        if keep.object_class == CLASS_UNKNOWN:
+            keep.object_class = drop.object_class
+        if not keep.confirmed and drop.confirmed:
+            keep.confirmed = True
+        keep.hits = max(keep.hits, drop.hits)
+        self.stats.merges += 1
+        self._delete(drop.id)
+
+    # ----------------------------------------------------------------- lifecycle
+    def _new_track(self, x: np.ndarray, p: np.ndarray, t: float, object_class: int,
+                   hits: int) -> _Track:
+        track = _Track(id=self._next_id, x=x, p=0.5 * (p + p.T), time_s=t, last_update_s=t,
+                       object_class=object_class, hits=hits, chances=hits)
+        self._next_id += 1
+        self._tracks[track.id] = track
+        self.stats.births += 1
+        if hits:
+            self._check_confirmation(track)
+        return track
+
+    def _record_hit(self, track: _Track, t: float) -> None:
+        track.last_update_s = max(track.last_update_s, t)
+        speed = math.hypot(track.x[2], track.x[3])
+        if speed >= self.config.min_heading_speed_mps:
+            track.heading_yaw_rad = math.atan2(track.x[3], track.x[2])
+        if not track.confirmed:
+            track.hits += 1
+            track.chances += 1
+            self._check_confirmation(track)
+
+    def _record_miss(self, track: _Track) -> None:
+        track.chances += 1
+        self._check_confirmation(track)
+
+    def _check_confirmation(self, track: _Track) -> None:
+        cfg = self.config
+        if track.confirmed:
+            return
+        if track.hits >= cfg.confirm_hits:
+            track.confirmed = True
+            self.stats.confirmations += 1
+        elif track.chances >= cfg.confirm_window:
+            self._delete(track.id)
+
+    def prune(self, now_s: float) -> list[int]:
+        """Delete tracks without updates for too long at ``now_s``; return their ids."""
+        cfg = self.config
+        stale = []
+        for tid, track in self._tracks.items():
+            silent_s = now_s - track.last_update_s
+            limit = cfg.delete_after_s if track.confirmed else cfg.tentative_timeout_s
+            if silent_s > limit:
+                stale.append(tid)
+        for tid in stale:
+            self._delete(tid)
+        return stale
+
+    def _delete(self, tid: int) -> None:
+        track = self._tracks.pop(tid, None)
+        if track is None:
+            return
+        if track.bsm_id is not None and self._bindings.get(track.bsm_id) == tid:
+            del self._bindings[track.bsm_id]
+        self.stats.deletions += 1
+
+    # ----------------------------------------------------------------- output
+    def _snapshot(self, track: _Track, now_s: float) -> TrackedObject:
+        cfg = self.config
+        if now_s > track.time_s:
+            x, p = track.predicted(now_s, cfg.accel_psd_m2ps3)
+        else:
+            x, p = track.x, track.p
+        speed = math.hypot(x[2], x[3])
+        if speed >= cfg.min_heading_speed_mps:
+            yaw = math.atan2(x[3], x[2])
+        elif track.heading_yaw_rad is not None:
+            yaw = track.heading_yaw_rad
+        else:
+            yaw = math.pi / 2.0   # unknown: report north
+        sources = 0
+        if track.last_radar_s is not None and now_s - track.last_radar_s <= cfg.source_recent_s:
+            sources |= SOURCE_RADAR
+        if track.last_v2x_s is not None and now_s - track.last_v2x_s <= cfg.source_recent_s:
+            sources |= SOURCE_V2X
+        size = track.v2x_size_m or track.radar_size_m or (0.0, 0.0)
+        position_var = 0.5 * (p[0, 0] + p[1, 1])
+        ref2 = cfg.confidence_reference_m ** 2
+        return TrackedObject(
+            id=track.id, stamp_s=float(now_s), bsm_id=track.bsm_id or "", sources=sources,
+            object_class=track.object_class, x_m=float(x[0]), y_m=float(x[1]),
+            vx_mps=float(x[2]), vy_mps=float(x[3]), covariance=p.copy(),
+            length_m=float(size[0]), width_m=float(size[1]),
+            heading_deg=enu_yaw_rad_to_heading_deg(yaw), speed_mps=float(speed),
+            confidence=float(ref2 / (ref2 + position_var)), last_update_s=track.last_update_s,
+            confirmed=track.confirmed,
+        )

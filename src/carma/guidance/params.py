@@ -1,0 +1,153 @@
+"""Guidance parameters (CARMA v2 GuidanceParams defaults), validated when loaded.
+
+The guidance node validates its parameter mapping into :class:`GuidanceParams`
+(unknown keys and out-of-range values are refused naming the key); the ``*_params``
+methods build the typed settings of each component from it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from carma.guidance.arbitrator import DEFAULT_PRIORITY, ArbitratorParams, HorizonParams
+from carma.guidance.maneuvers import AccParams, VehicleLimits
+from carma.guidance.tracking import TrackingParams
+from carma.guidance.trajectory import VerificationLimits
+
+REQUIRED_PLUGINS: tuple[str, ...] = ("Cruising", "RouteFollowing", "LaneChange")
+
+
+def _pos(unit: str, help_: str = "", minimum: float = 1e-9) -> dict[str, Any]:
+    return {"min": minimum, "unit": unit, "help": help_}
+
+
+@dataclass
+class GuidanceParams:
+    """Every guidance setting; SI units, defaults from CARMA v2."""
+
+    # plug-ins
+    plugins: list[str] = field(default_factory=list, metadata={"help": "plug-ins to load; empty: every discovered one"})
+    required_plugins: list[str] = field(default_factory=lambda: list(REQUIRED_PLUGINS))
+    extra_plugins: dict[str, str] = field(
+        default_factory=dict, metadata={"help": "name -> 'module:Class' added to the registry (unpackaged plug-ins)"}
+    )
+    priority: list[str] = field(default_factory=lambda: list(DEFAULT_PRIORITY))
+    conflict_handler: str = field(default="Yield", metadata={"help": "plug-in notified of mobility conflicts"})
+    default_plugin_active: bool = True
+    plugin_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    plugin_budget_s: float = field(default=0.1, metadata=_pos("s", "planning time budget per plug-in call"))
+    # planning
+    initial_horizon_m: float = field(default=50.0, metadata=_pos("m"))
+    horizon_growth: float = field(default=1.25, metadata={"min": 1.0})
+    horizon_shrink: float = field(default=0.5, metadata={"min": 1e-3, "max": 0.999})
+    min_horizon_m: float = field(default=25.0, metadata=_pos("m"))
+    max_horizon_m: float = field(default=2000.0, metadata=_pos("m"))
+    min_horizon_time_s: float = field(default=10.0, metadata=_pos("s"))
+    max_horizon_time_s: float = field(default=30.0, metadata=_pos("s"))
+    max_planning_attempts: int = field(default=5, metadata={"min": 1})
+    max_extension_m: float = field(default=1000.0, metadata=_pos("m", minimum=0.0))
+    # limits
+    speed_cap_mps: float = field(default=34.0, metadata=_pos("m/s"))
+    max_accel_mps2: float = field(default=2.0, metadata=_pos("m/s^2"))
+    max_decel_mps2: float = field(default=2.0, metadata=_pos("m/s^2"))
+    speed_tolerance_mps: float = field(default=0.5, metadata=_pos("m/s", "allowed speed jump between maneuvers"))
+    lane_change_duration_s: float = field(default=5.0, metadata=_pos("s"))
+    min_lane_change_length_m: float = field(default=30.0, metadata=_pos("m", minimum=0.0))
+    # execution and tracking
+    executor_rate_hz: float = field(default=10.0, metadata={"min": 0.1, "max": 1000.0, "unit": "Hz"})
+    command_lookahead_s: float = field(
+        default=0.5, metadata=_pos("s", "command the planned speed this much later (about the controller lag)", 0.01))
+    replan_fraction: float = field(default=0.75, metadata={"min": 0.01, "max": 1.0})
+    max_speed_error_mps: float = field(default=3.0, metadata=_pos("m/s"))
+    speed_error_duration_s: float = field(default=1.0, metadata=_pos("s", minimum=0.0))
+    max_behind_m: float = field(default=20.0, metadata=_pos("m", minimum=0.0))
+    # ACC inside every longitudinal maneuver
+    acc_time_gap_s: float = field(default=0.5, metadata=_pos("s"))
+    acc_min_gap_m: float = field(default=5.0, metadata=_pos("m", minimum=0.0))
+    acc_kp: float = field(default=-2.0, metadata={"max": 0.0, "unit": "(m/s)/s"})
+    acc_ki: float = 0.0
+    acc_kd: float = 0.1
+    acc_max_accel_mps2: float = field(default=2.5, metadata=_pos("m/s^2"))
+    acc_max_decel_mps2: float = field(default=2.5, metadata=_pos("m/s^2"))
+    # wiring
+    route_directory: str = field(default="", metadata={"help": "route store; empty: the shipped routes"})
+    drivers_ready_at_start: bool = field(
+        default=False, metadata={"help": "skip waiting for the DRIVERS_READY alert (no interface manager)"}
+    )
+    state_period_s: float = field(default=1.0, metadata=_pos("s"))
+    service_timeout_s: float = field(default=1.0, metadata=_pos("s"))
+
+    def __post_init__(self) -> None:
+        if self.min_horizon_m > self.initial_horizon_m or self.initial_horizon_m > self.max_horizon_m:
+            raise ValueError("need min_horizon_m <= initial_horizon_m <= max_horizon_m")
+        if self.min_horizon_time_s > self.max_horizon_time_s:
+            raise ValueError("need min_horizon_time_s <= max_horizon_time_s")
+        if len(set(self.priority)) != len(self.priority):
+            raise ValueError(f"priority lists a plug-in twice: {self.priority}")
+        for key in ("acc_ki", "acc_kd"):
+            if not math.isfinite(getattr(self, key)):
+                raise ValueError(f"{key} must be finite")
+        for name, target in self.extra_plugins.items():
+            if ":" not in target:
+                raise ValueError(f"extra_plugins.{name}: {target!r} is not 'module:Class'")
+
+    # -- component settings --------------------------------------------------------
+    def vehicle_limits(self) -> VehicleLimits:
+        """Limits for the maneuver planner."""
+        return VehicleLimits(
+            max_accel_mps2=self.max_accel_mps2,
+            max_decel_mps2=self.max_decel_mps2,
+            speed_cap_mps=self.speed_cap_mps,
+            lane_change_duration_s=self.lane_change_duration_s,
+            min_lane_change_length_m=self.min_lane_change_length_m,
+        )
+
+    def acc_params(self) -> AccParams:
+        """Settings of the ACC override."""
+        return AccParams(
+            time_gap_s=self.acc_time_gap_s,
+            min_gap_m=self.acc_min_gap_m,
+            kp=self.acc_kp,
+            ki=self.acc_ki,
+            kd=self.acc_kd,
+            max_accel_mps2=self.acc_max_accel_mps2,
+            max_decel_mps2=self.acc_max_decel_mps2,
+        )
+
+    def arbitrator_params(self) -> ArbitratorParams:
+        """Settings of the arbitrator (horizon and verification limits included)."""
+        return ArbitratorParams(
+            priority=tuple(self.priority),
+            max_planning_attempts=self.max_planning_attempts,
+            plugin_budget_s=self.plugin_budget_s,
+            horizon=HorizonParams(
+                initial_m=self.initial_horizon_m,
+                growth=self.horizon_growth,
+                shrink=self.horizon_shrink,
+                min_m=self.min_horizon_m,
+                max_m=self.max_horizon_m,
+                min_time_s=self.min_horizon_time_s,
+                max_time_s=self.max_horizon_time_s,
+            ),
+            limits=VerificationLimits(
+                speed_cap_mps=self.speed_cap_mps,
+                max_accel_mps2=self.max_accel_mps2,
+                max_decel_mps2=self.max_decel_mps2,
+                speed_tolerance_mps=self.speed_tolerance_mps,
+            ),
+            max_extension_m=self.max_extension_m,
+        )
+
+    def tracking_params(self) -> TrackingParams:
+        """Settings of tracking."""
+        return TrackingParams(
+            replan_fraction=self.replan_fraction,
+            max_speed_error_mps=self.max_speed_error_mps,
+            error_duration_s=self.speed_error_duration_s,
+            max_behind_m=self.max_behind_m,
+        )
+
+
+__all__ = ["REQUIRED_PLUGINS", "GuidanceParams"]

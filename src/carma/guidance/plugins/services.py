@@ -1,0 +1,244 @@
+"""The service locator a plug-in receives: everything it may use, with no transport code.
+
+Guidance builds one :class:`PluginServices` per plug-in.  The route, roadway, vehicle
+state, mobility router, conflict detector, UI and pub/sub are reached through the
+small protocols below, so a test can hand a plug-in fakes and the guidance node can
+hand it adapters over topics.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+from carma.guidance.maneuvers import ManeuverPlanner
+
+if TYPE_CHECKING:
+    from carma.guidance.plugins.api import TacticalPlugin
+
+
+@runtime_checkable
+class RouteView(Protocol):
+    """The active route as plug-ins see it (implemented by ``carma.environment.route.Route``)."""
+
+    @property
+    def length_m(self) -> float:
+        """Total route length [m]."""
+        ...
+
+    def speed_limit_at(self, downtrack_m: float, now: float) -> float:
+        """Upper speed limit at ``downtrack_m`` [m/s]."""
+        ...
+
+    def lane_count_at(self, downtrack_m: float) -> int:
+        """Number of lanes at ``downtrack_m``."""
+        ...
+
+    def required_lane_at(self, downtrack_m: float) -> int | None:
+        """Lane the route requires at ``downtrack_m`` (0 = rightmost), None if any lane."""
+        ...
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """The host vehicle in route space, as last reported to guidance."""
+
+    now_s: float = 0.0
+    downtrack_m: float = 0.0
+    crosstrack_m: float = 0.0
+    speed_mps: float = 0.0
+    accel_mps2: float = 0.0
+    lane_index: int = 0
+    segment_index: int = 0
+    valid: bool = False
+
+
+@dataclass(frozen=True)
+class RoadwayObject:
+    """A tracked object in route space (from the roadway package).
+
+    ``speed_mps`` is along the route; ``lane_index`` -1 when off the lanes;
+    ``gap_m`` the bumper-to-bumper distance from the host along the route (None when
+    unknown; negative when overlapping).
+    """
+
+    id: int
+    downtrack_m: float
+    crosstrack_m: float
+    speed_mps: float
+    lane_index: int
+    length_m: float = 4.5
+    width_m: float = 1.8
+    static_id: str = ""
+    bsm_id: str = ""
+    gap_m: float | None = None
+
+
+class InstructionType(enum.IntEnum):
+    """Operator instruction kinds (values of ``carma_msgs/UiInstruction``)."""
+
+    INFO = 0
+    ACK_REQUIRED = 1
+    NO_ACK_REQUIRED = 2
+
+
+class InstructionAction(enum.IntEnum):
+    """What the operator is asked to do (values of ``carma_msgs/UiInstruction``)."""
+
+    NONE = 0
+    LANE_CHANGE_LEFT = 1
+    LANE_CHANGE_RIGHT = 2
+    TAKE_CONTROL = 3
+
+
+class UiInstructions(Protocol):
+    """Sends instructions to the operator UI."""
+
+    def instruct(self, text: str, kind: InstructionType = InstructionType.INFO,
+                 action: InstructionAction = InstructionAction.NONE) -> None:
+        """Show ``text`` to the operator."""
+        ...
+
+
+class Publisher(Protocol):
+    """A publisher handed out by :class:`PubSub`."""
+
+    def publish(self, msg: Any) -> None:
+        """Send ``msg``."""
+        ...
+
+
+class PubSub(Protocol):
+    """Topics without transport code; names are resolved under the guidance namespace."""
+
+    def publisher(self, msg_type: type, topic: str) -> Publisher:
+        """A publisher of ``msg_type`` on ``topic``."""
+        ...
+
+    def subscribe(self, msg_type: type, topic: str, callback: Callable[[Any], None]) -> None:
+        """Call ``callback(msg)`` for every ``msg_type`` message on ``topic``."""
+        ...
+
+
+class AlertLevel(enum.IntEnum):
+    """Alert severities a plug-in may raise (values of ``carma_msgs/SystemAlert``)."""
+
+    CAUTION = 1
+    WARNING = 2
+
+
+def _no_route() -> RouteView | None:
+    return None
+
+
+def _no_objects() -> Sequence[RoadwayObject]:
+    return ()
+
+
+def _no_state() -> VehicleState:
+    return VehicleState()
+
+
+def _zero_clock() -> float:
+    return 0.0
+
+
+def _no_tactical(name: str) -> TacticalPlugin | None:
+    return None
+
+
+def _drop_alert(level: AlertLevel, text: str) -> None:
+    return None
+
+
+class _NullUi:
+    def instruct(self, text: str, kind: InstructionType = InstructionType.INFO,
+                 action: InstructionAction = InstructionAction.NONE) -> None:
+        return None
+
+
+@dataclass
+class PluginServices:
+    """What a plug-in may use.  Every field has a harmless default so tests stay small.
+
+    Attributes:
+        name: the plug-in's name (used for its logger and alerts).
+        params: the plug-in's own parameters (its section of the guidance config).
+        clock: returns the current time [s] of the injected clock.
+        route_provider: returns the active route, or None before one is active.
+        vehicle_state_provider: returns the host vehicle state in route space.
+        roadway_provider: returns the tracked objects in route space.
+        maneuver_planner: builds maneuvers within the vehicle's limits.
+        mobility_router: guidance's mobility router (register handlers per strategy).
+        conflict_detector: guidance's conflict detector.
+        ui: sends operator instructions.
+        pubsub: topics without transport code (None when not wired).
+        tactical_lookup: finds another plug-in's tactical interface by name.
+        alert: raises a CAUTION/WARNING system alert.
+        log: the plug-in's logger.
+    """
+
+    name: str = "plugin"
+    params: Mapping[str, Any] = field(default_factory=dict)
+    clock: Callable[[], float] = _zero_clock
+    route_provider: Callable[[], RouteView | None] = _no_route
+    vehicle_state_provider: Callable[[], VehicleState] = _no_state
+    roadway_provider: Callable[[], Sequence[RoadwayObject]] = _no_objects
+    maneuver_planner: ManeuverPlanner = field(default_factory=ManeuverPlanner)
+    mobility_router: Any = None
+    conflict_detector: Any = None
+    ui: UiInstructions = field(default_factory=_NullUi)
+    pubsub: PubSub | None = None
+    tactical_lookup: Callable[[str], TacticalPlugin | None] = _no_tactical
+    alert: Callable[[AlertLevel, str], None] = _drop_alert
+    log: logging.Logger | Any = None
+
+    def __post_init__(self) -> None:
+        if self.log is None:
+            self.log = logging.getLogger(f"carma.guidance.plugins.{self.name}")
+
+    def now(self) -> float:
+        """Current time of the injected clock [s]."""
+        return self.clock()
+
+    @property
+    def route(self) -> RouteView | None:
+        """The active route, or None."""
+        return self.route_provider()
+
+    @property
+    def vehicle(self) -> VehicleState:
+        """The host vehicle's latest state in route space."""
+        return self.vehicle_state_provider()
+
+    def tracked_objects(self) -> Sequence[RoadwayObject]:
+        """Objects around the host in route space."""
+        return self.roadway_provider()
+
+    def leader(self, lane_index: int | None = None) -> RoadwayObject | None:
+        """The nearest object ahead of the host in ``lane_index`` (default: the host's lane)."""
+        host = self.vehicle
+        lane = host.lane_index if lane_index is None else lane_index
+        ahead = [o for o in self.tracked_objects() if o.lane_index == lane and o.downtrack_m > host.downtrack_m]
+        return min(ahead, key=lambda o: o.downtrack_m, default=None)
+
+    def tactical_plugin(self, name: str) -> TacticalPlugin | None:
+        """Another plug-in's tactical interface, when it is active and available."""
+        return self.tactical_lookup(name)
+
+
+__all__ = [
+    "RouteView",
+    "VehicleState",
+    "RoadwayObject",
+    "InstructionType",
+    "InstructionAction",
+    "UiInstructions",
+    "Publisher",
+    "PubSub",
+    "AlertLevel",
+    "PluginServices",
+]

@@ -1,0 +1,260 @@
+"""Yield: slow down to stay out of a conflict the conflict detector found.
+
+The plug-in registers itself as the conflict detector's handler (the CARMA v2
+default).  For the earliest conflict ahead it plans a SlowDown to a target speed
+followed by a SteadySpeed until the conflict is over, so that the host stays at least
+``gap_m`` behind the other vehicle from the conflict's start on.  It picks the highest
+target speed (at most the other vehicle's speed) and the gentlest deceleration that do
+this within ``max_decel_mps2``.  When nothing within the limit is enough it plans the
+best effort -- the hardest allowed braking -- and alerts the operator, who is the
+ultimate arbiter of safety.
+
+The search is :func:`plan_yield`, a pure function.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from carma.guidance.plugins import (
+    AlertLevel,
+    Dimension,
+    InstructionAction,
+    InstructionType,
+    LongitudinalManeuver,
+    PlanResponse,
+    PluginError,
+    PluginServices,
+    SlowDown,
+    SteadySpeed,
+    StrategicPlugin,
+    Trajectory,
+)
+from carma.plugins._params import check_known, param_float
+
+__all__ = ["YieldPlan", "plan_yield", "YieldPlugin"]
+
+_SPEED_EPS_MPS = 1e-6
+
+
+@dataclass(frozen=True, slots=True)
+class YieldPlan:
+    """The outcome of :func:`plan_yield`.
+
+    ``decel_mps2`` is the (positive) deceleration to ``target_speed_mps``, reached at
+    ``brake_end_m``; the target speed is held until ``hold_end_m``.  ``sufficient`` is
+    False for a best-effort plan that does not keep the gap.
+    """
+
+    start_dist_m: float
+    entry_speed_mps: float
+    target_speed_mps: float
+    decel_mps2: float
+    brake_end_m: float
+    hold_end_m: float
+    sufficient: bool
+
+
+def _host_position(t: float, t0: float, d0: float, v0: float, a: float, vt: float) -> float:
+    """Host downtrack at ``t``: brake at ``a`` from ``v0`` to ``vt`` from ``(t0, d0)``, then hold."""
+    dt = max(t - t0, 0.0)
+    if a <= 0.0 or v0 <= vt:
+        return d0 + v0 * dt
+    t_brake = (v0 - vt) / a
+    if dt <= t_brake:
+        return d0 + v0 * dt - 0.5 * a * dt * dt
+    return d0 + (v0 * v0 - vt * vt) / (2.0 * a) + vt * (dt - t_brake)
+
+
+def _keeps_gap(t0: float, d0: float, v0: float, a: float, vt: float, t_c: float, d_c: float, v_o: float,
+               t_until: float, gap_m: float, step_s: float = 0.05) -> bool:
+    n = max(int(math.ceil((t_until - t_c) / step_s)), 0) + 1
+    for k in range(n):
+        t = t_c + k * step_s
+        other = d_c + v_o * (t - t_c)
+        if _host_position(t, t0, d0, v0, a, vt) > other - gap_m + 1e-9:
+            return False
+    return True
+
+
+def plan_yield(start_dist_m: float, start_time_s: float, entry_speed_mps: float,
+               conflict_downtrack_m: float, conflict_time_s: float, conflict_end_time_s: float,
+               other_speed_mps: float, max_decel_mps2: float, gap_m: float = 10.0,
+               speed_step_mps: float = 0.5) -> YieldPlan:
+    """Slow-down that keeps ``gap_m`` behind a vehicle at ``conflict_downtrack_m`` at ``conflict_time_s``.
+
+    The other vehicle is modelled as moving at ``other_speed_mps`` from the conflict
+    point on.  Candidate target speeds run from ``min(entry, other)`` down to 0 in
+    ``speed_step_mps``; for each, the gentlest deceleration up to ``max_decel_mps2`` that
+    keeps the gap until ``conflict_end_time_s`` (and until the host has settled) is found
+    by bisection.  The first (fastest) feasible target wins; if none is, the best effort
+    is braking at ``max_decel_mps2`` to a stop.
+    """
+    for name, value in (("start_dist_m", start_dist_m), ("start_time_s", start_time_s),
+                        ("entry_speed_mps", entry_speed_mps), ("conflict_downtrack_m", conflict_downtrack_m),
+                        ("conflict_time_s", conflict_time_s), ("conflict_end_time_s", conflict_end_time_s),
+                        ("other_speed_mps", other_speed_mps), ("max_decel_mps2", max_decel_mps2), ("gap_m", gap_m)):
+        if not math.isfinite(value):
+            raise PluginError(f"plan_yield: {name} must be finite, got {value!r}")
+    if max_decel_mps2 <= 0.0 or speed_step_mps <= 0.0:
+        raise PluginError("plan_yield: max_decel_mps2 and speed_step_mps must be > 0")
+    v0 = max(entry_speed_mps, 0.0)
+    v_o = max(other_speed_mps, 0.0)
+    t_c = max(conflict_time_s, start_time_s)
+
+    def until(a: float, vt: float) -> float:
+        settle = start_time_s + ((v0 - vt) / a if a > 0 else 0.0)
+        return max(conflict_end_time_s, settle, t_c)
+
+    def feasible(a: float, vt: float) -> bool:
+        return _keeps_gap(start_time_s, start_dist_m, v0, a, vt, t_c, conflict_downtrack_m, v_o,
+                          until(a, vt), gap_m)
+
+    def make(a: float, vt: float, ok: bool) -> YieldPlan:
+        brake_end = start_dist_m + ((v0 * v0 - vt * vt) / (2.0 * a) if a > 0 and v0 > vt else 0.0)
+        hold_end = _host_position(until(a, vt), start_time_s, start_dist_m, v0, a, vt)
+        return YieldPlan(start_dist_m, v0, vt, a if v0 > vt else 0.0, brake_end, max(hold_end, brake_end), ok)
+
+    top = min(v0, v_o)
+    if feasible(0.0, v0) and top >= v0 - _SPEED_EPS_MPS:
+        return make(0.0, v0, True)
+    candidates = [top - k * speed_step_mps for k in range(int(top / speed_step_mps) + 1)] + [0.0]
+    for vt in candidates:
+        vt = max(vt, 0.0)
+        if vt >= v0 - _SPEED_EPS_MPS:
+            if feasible(0.0, v0):
+                return make(0.0, v0, True)
+            continue
+        if not feasible(max_decel_mps2, vt):
+            continue
+        lo, hi = 0.0, max_decel_mps2
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            if feasible(mid, vt):
+                hi = mid
+            else:
+                lo = mid
+        return make(hi, vt, True)
+    return make(max_decel_mps2, 0.0, False)
+
+
+def _field(obj: Any, name: str) -> float:
+    value = getattr(obj, name)
+    return float(value)
+
+
+class YieldPlugin(StrategicPlugin):
+    """Plans a slow-down around conflicts reported by the conflict detector.
+
+    Parameters: ``gap_m`` (10.0) distance to keep behind the other vehicle;
+    ``register_as_conflict_handler`` (True) whether to take the detector's handler slot
+    on ``initialize``.  The plug-in is available while it holds unexpired conflicts.
+    """
+
+    name = "Yield"
+    version = "1.0.0"
+    description = "Slows down to avoid conflicts with neighbours' planned paths."
+
+    def __init__(self, services: PluginServices) -> None:
+        super().__init__(services)
+        params = services.params
+        check_known(params, {"gap_m", "register_as_conflict_handler"}, self.name)
+        self._gap_m = param_float(params, "gap_m", 10.0, self.name, minimum=0.0)
+        self._register = bool(params.get("register_as_conflict_handler", True))
+        self._conflicts: list[Any] = []
+        self._alerted_for: set[tuple[float, float]] = set()
+        self.last_plan: YieldPlan | None = None
+
+    # -- lifecycle ------------------------------------------------------------------
+    def initialize(self) -> None:
+        detector = self.services.conflict_detector
+        if self._register and detector is not None:
+            detector.register_handler(self.on_conflicts)
+
+    def loop(self) -> None:
+        self._drop_expired()
+        self.set_available(bool(self._conflicts))
+
+    def terminate(self) -> None:
+        detector = self.services.conflict_detector
+        if self._register and detector is not None:
+            detector.register_handler(None)
+
+    # -- conflict handler -----------------------------------------------------------
+    def on_conflicts(self, conflicts: Sequence[Any]) -> None:
+        """Conflict-detector callback: remember the conflicts (ConflictSpace-like objects)."""
+        self._conflicts = sorted(conflicts, key=lambda c: _field(c, "start_time_s"))
+        self.set_available(bool(self._conflicts))
+
+    @property
+    def conflicts(self) -> tuple[Any, ...]:
+        """The conflicts the plug-in currently yields to."""
+        return tuple(self._conflicts)
+
+    def _drop_expired(self) -> None:
+        now = self.services.now()
+        self._conflicts = [c for c in self._conflicts if _field(c, "end_time_s") >= now]
+
+    # -- planning -------------------------------------------------------------------
+    def plan_trajectory(self, trajectory: Trajectory, expected_entry_speed_mps: float) -> PlanResponse | None:
+        self._drop_expired()
+        spans = trajectory.free_spans(Dimension.LONGITUDINAL)
+        if not self._conflicts or not spans:
+            return None
+        start, span_end = spans[0]
+        conflict = next((c for c in self._conflicts if _field(c, "start_downtrack_m") > start), None)
+        if conflict is None:
+            return None
+        entry = expected_entry_speed_mps
+        if start > trajectory.start_dist_m:
+            planned = trajectory.planned_speed_at(start)
+            entry = planned if planned is not None else entry
+        now = self.services.now()
+        vehicle = self.services.vehicle
+        ahead_m = max(start - vehicle.downtrack_m, 0.0) if vehicle.valid else 0.0
+        start_time = now + ahead_m / max(entry, 0.1)
+        limits = self.services.maneuver_planner.limits
+        plan = plan_yield(start, start_time, entry, _field(conflict, "start_downtrack_m"),
+                          _field(conflict, "start_time_s"), _field(conflict, "end_time_s"),
+                          _field(conflict, "other_speed_mps"), limits.max_decel_mps2, self._gap_m)
+        self.last_plan = plan
+        if not plan.sufficient:
+            self._alert_insufficient(conflict, plan)
+        response = None
+        for maneuver in self._maneuvers(plan, span_end, limits.max_decel_mps2, limits.max_accel_mps2):
+            trajectory.add_maneuver(maneuver)
+        if plan.hold_end_m > span_end + 1e-6 and span_end >= trajectory.end_dist_m - 1e-6:
+            response = PlanResponse(longer_trajectory_to_m=plan.hold_end_m)
+        return response
+
+    def _maneuvers(self, plan: YieldPlan, span_end: float, max_decel: float,
+                   max_accel: float) -> list[LongitudinalManeuver]:
+        maneuvers: list[LongitudinalManeuver] = []
+        cursor, speed = plan.start_dist_m, plan.entry_speed_mps
+        if plan.target_speed_mps < plan.entry_speed_mps - _SPEED_EPS_MPS and plan.brake_end_m > cursor + 0.05:
+            end = min(plan.brake_end_m, span_end)
+            reach = math.sqrt(max(speed**2 - 2.0 * plan.decel_mps2 * (end - cursor), 0.0))
+            maneuvers.append(SlowDown(cursor, end, start_speed_mps=speed, end_speed_mps=reach,
+                                      max_accel_mps2=max_decel, planner=self.name))
+            cursor, speed = end, reach
+        hold_end = min(plan.hold_end_m, span_end)
+        if hold_end > cursor + 0.05 and speed > _SPEED_EPS_MPS:
+            maneuvers.append(SteadySpeed(cursor, hold_end, start_speed_mps=speed, max_accel_mps2=max_accel,
+                                         planner=self.name))
+        return maneuvers
+
+    def _alert_insufficient(self, conflict: Any, plan: YieldPlan) -> None:
+        key = (round(_field(conflict, "start_downtrack_m"), 1), round(_field(conflict, "start_time_s"), 1))
+        if key in self._alerted_for:
+            return
+        self._alerted_for.add(key)
+        ids = ", ".join(getattr(conflict, "vehicle_ids", ()) or ("unknown",))
+        text = (f"Yield: cannot avoid the conflict with {ids} at {_field(conflict, 'start_downtrack_m'):.0f} m "
+                f"within {self.services.maneuver_planner.limits.max_decel_mps2:.1f} m/s^2; braking at the limit, "
+                f"driver take over if needed")
+        self.services.alert(AlertLevel.WARNING, text)
+        self.services.ui.instruct(text, InstructionType.ACK_REQUIRED, InstructionAction.TAKE_CONTROL)
+        self.services.log.warning(text)

@@ -1,0 +1,444 @@
+"""Scenario files: the road, the vehicles, traffic, radio, events and the run length.
+
+A scenario is YAML, validated when loaded into :class:`Scenario` (unknown keys, wrong
+types and out-of-range values are rejected with ``FILE: key 'a.b[2].c': reason``, a
+:class:`carma.sim.errors.ScenarioError`, which is a ``ConfigError``).  Shipped scenarios
+live in ``src/carma/data/scenarios/<name>.yaml`` and are found by name.
+
+Schema (every key but ``name`` and ``road`` optional)::
+
+    name: freeway_idm
+    description: one CARMA vehicle in IDM traffic
+    road: freeway_straight            # carma.sim.roads.ROADS
+    duration_s: 120.0
+    step_s: 0.1                       # fixed world step
+    world: {collision_policy: stop, surroundings_range_m: 300, world_state_rate_hz: 10,
+            signal_rate_hz: 10}
+    radio:
+      dsrc: {range_m: 300, base_loss: 0.0, distance_loss_exponent: 6, latency_s: 0.002,
+             jitter_s: 0.001}
+      cellular: {setup_delay_s: 3.0, setup_jitter_s: 0.0, latency_s: 0.06, jitter_s: 0.02,
+                 loss: 0.0}
+    infrastructure:                   # fixed radio nodes (RSUs)
+      - {id: rsu1, downtrack_m: 600, offset_m: 12}
+    vehicles:                         # CARMA vehicles and named human-driven ones
+      - id: veh1
+        type: carma                   # carma | human
+        lane: 1                       # road lane, 0 = rightmost
+        downtrack_m: 200              # front bumper along the road
+        speed_mps: 25
+        route: freeway_straight       # CARMA: route name (default: the road's shipped route)
+        config: {}                    # CARMA: free-form vehicle stack configuration
+        acc_switch_on: true
+        dynamics: {length_m, width_m, max_accel_mps2, max_decel_mps2, jerk_limit_mps3,
+                   actuator_lag_s, speed_gain_per_s, command_timeout_s}
+        driver: {desired_speed_mps, reaction_time_s, reaction_jitter_s, lane_change_duration_s,
+                 safe_decel_mps2, prompt_timeout_s, override_ttc_s, brake_tap_decel_mps2,
+                 brake_tap_duration_s, idm: {...}}
+        mobil: null                   # human type: MOBIL parameters to change lanes itself
+    traffic:                          # anonymous non-connected IDM/MOBIL traffic
+      dynamics: {...}
+      idm: {time_headway_s, max_accel_mps2, comfortable_decel_mps2, min_gap_m, delta}
+      mobil: {politeness, safe_decel_mps2, threshold_mps2, keep_right_bias_mps2,
+              lane_change_duration_s, cooldown_s}       # null: no lane changes
+      initial: {vehicles_per_km: 15, speed_mps: 25, lanes: [0, 1, 2],
+                desired_speed_factor_mean: 1.0, desired_speed_factor_std: 0.1}
+      flows:
+        - {lane: 0, rate_vph: 1200, entry_speed_mps: 25, desired_speed_factor_mean: 1.0,
+           desired_speed_factor_std: 0.1}
+    events:
+      - {type: speed_disturbance, vehicle: lead, at_s: 60, target_speed_mps: 20,
+         change_rate_mps2: 2, hold_s: 20, return_rate_mps2: 1, return_speed_mps: 25}
+      - {type: brake_tap, vehicle: veh1, at_s: 30}
+      - {type: acc_switch, vehicle: veh1, at_s: 40, "on": false}
+      - {type: driver_fault, vehicle: veh1, at_s: 50, device: gnss, kind: dropout, duration_s: 5}
+      - {type: radio_degradation, at_s: 70, duration_s: 10, extra_loss: 0.5, range_scale: 0.5,
+         extra_latency_s: 0.05, nodes: [veh1], channel: dsrc}
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from carma.core.errors import ConfigError
+from carma.core.params import load_yaml, validate_params
+from carma.sim.errors import RoadError, ScenarioError
+from carma.sim.events import AccSwitch, BrakeTap, DriverFault, SpeedDisturbance
+from carma.sim.radio import CellularConfig, Degradation, DsrcConfig
+from carma.sim.roads import ROADS, ROUTES_DIR, Road, get_road, route_document
+from carma.sim.traffic import IdmParams, MobilParams
+from carma.sim.rng import RngStreams
+from carma.sim.vehicles import (
+    KIND_CARMA,
+    KIND_HUMAN,
+    FlowSpec,
+    HumanDriverParams,
+    InitialTraffic,
+    VehicleDynamics,
+    VehicleSpawn,
+)
+from carma.sim.world import World, WorldConfig
+
+__all__ = [
+    "SCENARIOS_DIR",
+    "Scenario",
+    "VehicleSpec",
+    "InfrastructureSpec",
+    "TrafficSpec",
+    "WorldSpec",
+    "RadioSpec",
+    "load_scenario",
+    "parse_scenario",
+    "scenario_names",
+    "build_world",
+]
+
+SCENARIOS_DIR = Path(__file__).resolve().parent.parent / "data" / "scenarios"
+
+
+def _traffic_dynamics() -> VehicleDynamics:
+    return VehicleDynamics(actuator_lag_s=0.0, max_decel_mps2=9.0)
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    collision_policy: Literal["stop", "continue"] = "stop"
+    surroundings_range_m: float = field(default=300.0, metadata={"min": 1.0, "unit": "m"})
+    world_state_rate_hz: float = field(default=10.0, metadata={"min": 0.0, "unit": "Hz"})
+    signal_rate_hz: float = field(default=10.0, metadata={"min": 0.0, "unit": "Hz"})
+
+
+@dataclass(frozen=True)
+class RadioSpec:
+    dsrc: DsrcConfig = field(default_factory=DsrcConfig)
+    cellular: CellularConfig = field(default_factory=CellularConfig)
+
+
+@dataclass(frozen=True)
+class InfrastructureSpec:
+    """A fixed radio node at road coordinates (``offset_m`` left of the reference line)."""
+
+    id: str
+    downtrack_m: float
+    offset_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """A CARMA or named human-driven vehicle; for CARMA vehicles this is what the
+    vehicle factory receives (id, route, initial lane / position / speed, config)."""
+
+    id: str
+    type: Literal["carma", "human"] = "carma"
+    lane: int = field(default=0, metadata={"min": 0})
+    downtrack_m: float = field(default=0.0, metadata={"min": 0.0, "unit": "m"})
+    speed_mps: float = field(default=0.0, metadata={"min": 0.0, "unit": "m/s"})
+    route: str | None = None
+    config: dict[str, Any] = field(default_factory=dict)
+    acc_switch_on: bool = True
+    dynamics: VehicleDynamics = field(default_factory=VehicleDynamics)
+    driver: HumanDriverParams = field(default_factory=HumanDriverParams)
+    mobil: MobilParams | None = None
+
+
+@dataclass(frozen=True)
+class InitialSpec:
+    vehicles_per_km: float = field(metadata={"min": 1e-6, "unit": "veh/km/lane"})
+    speed_mps: float = field(metadata={"min": 0.0, "unit": "m/s"})
+    lanes: list[int] = field(default_factory=list)
+    desired_speed_factor_mean: float = field(default=1.0, metadata={"min": 0.1})
+    desired_speed_factor_std: float = field(default=0.1, metadata={"min": 0.0})
+
+
+@dataclass(frozen=True)
+class FlowEntry:
+    lane: int = field(metadata={"min": 0})
+    rate_vph: float = field(metadata={"min": 1e-6, "unit": "veh/h"})
+    entry_speed_mps: float = field(metadata={"min": 0.0, "unit": "m/s"})
+    desired_speed_factor_mean: float = field(default=1.0, metadata={"min": 0.1})
+    desired_speed_factor_std: float = field(default=0.1, metadata={"min": 0.0})
+
+
+@dataclass(frozen=True)
+class TrafficSpec:
+    dynamics: VehicleDynamics = field(default_factory=_traffic_dynamics)
+    idm: IdmParams = field(default_factory=IdmParams)
+    mobil: MobilParams | None = field(default_factory=MobilParams)
+    initial: InitialSpec | None = None
+    flows: list[FlowEntry] = field(default_factory=list)
+
+    def initial_traffic(self) -> InitialTraffic | None:
+        if self.initial is None:
+            return None
+        i = self.initial
+        return InitialTraffic(i.vehicles_per_km, i.speed_mps, tuple(i.lanes),
+                              i.desired_speed_factor_mean, i.desired_speed_factor_std,
+                              self.dynamics, self.idm, self.mobil)
+
+    def flow_specs(self) -> list[FlowSpec]:
+        return [FlowSpec(f.lane, f.rate_vph, f.entry_speed_mps, f.desired_speed_factor_mean,
+                         f.desired_speed_factor_std, self.dynamics, self.idm, self.mobil)
+                for f in self.flows]
+
+
+@dataclass(frozen=True)
+class _SpeedDisturbanceEntry:
+    type: str
+    vehicle: str
+    at_s: float = field(metadata={"min": 0.0, "unit": "s"})
+    target_speed_mps: float = field(metadata={"min": 0.0, "unit": "m/s"})
+    change_rate_mps2: float = field(default=2.0, metadata={"min": 1e-6})
+    hold_s: float = field(default=20.0, metadata={"min": 0.0})
+    return_rate_mps2: float = field(default=1.0, metadata={"min": 1e-6})
+    return_speed_mps: float | None = None
+
+    def build(self) -> SpeedDisturbance:
+        return SpeedDisturbance(self.vehicle, self.at_s, self.target_speed_mps,
+                                self.change_rate_mps2, self.hold_s, self.return_rate_mps2,
+                                self.return_speed_mps)
+
+
+@dataclass(frozen=True)
+class _BrakeTapEntry:
+    type: str
+    vehicle: str
+    at_s: float = field(metadata={"min": 0.0})
+
+    def build(self) -> BrakeTap:
+        return BrakeTap(self.vehicle, self.at_s)
+
+
+@dataclass(frozen=True)
+class _AccSwitchEntry:
+    type: str
+    vehicle: str
+    at_s: float = field(metadata={"min": 0.0})
+    on: bool = False
+
+    def build(self) -> AccSwitch:
+        return AccSwitch(self.vehicle, self.at_s, self.on)
+
+
+@dataclass(frozen=True)
+class _DriverFaultEntry:
+    type: str
+    vehicle: str
+    at_s: float = field(metadata={"min": 0.0})
+    device: str = "gnss"
+    kind: str = "dropout"
+    duration_s: float = field(default=0.0, metadata={"min": 0.0})
+
+    def build(self) -> DriverFault:
+        return DriverFault(self.vehicle, self.at_s, self.device, self.kind, self.duration_s)
+
+
+@dataclass(frozen=True)
+class _RadioDegradationEntry:
+    type: str
+    at_s: float = field(metadata={"min": 0.0})
+    duration_s: float = field(metadata={"min": 0.0})
+    extra_loss: float = field(default=0.0, metadata={"min": 0.0, "max": 1.0})
+    range_scale: float = field(default=1.0, metadata={"min": 0.0})
+    extra_latency_s: float = field(default=0.0, metadata={"min": 0.0})
+    nodes: list[str] = field(default_factory=list)
+    channel: Literal["dsrc", "cellular", "all"] = "all"
+
+    def build(self) -> Degradation:
+        return Degradation(self.at_s, self.at_s + self.duration_s, self.extra_loss,
+                           self.range_scale, self.extra_latency_s, frozenset(self.nodes),
+                           self.channel)
+
+
+_EVENT_TYPES = {
+    "speed_disturbance": _SpeedDisturbanceEntry,
+    "brake_tap": _BrakeTapEntry,
+    "acc_switch": _AccSwitchEntry,
+    "driver_fault": _DriverFaultEntry,
+    "radio_degradation": _RadioDegradationEntry,
+}
+
+
+@dataclass(frozen=True)
+class _ScenarioFile:
+    name: str
+    road: str
+    description: str = ""
+    duration_s: float = field(default=60.0, metadata={"min": 1e-3, "unit": "s"})
+    step_s: float = field(default=0.1, metadata={"min": 1e-4, "max": 1.0, "unit": "s"})
+    world: WorldSpec = field(default_factory=WorldSpec)
+    radio: RadioSpec = field(default_factory=RadioSpec)
+    infrastructure: list[InfrastructureSpec] = field(default_factory=list)
+    vehicles: list[VehicleSpec] = field(default_factory=list)
+    traffic: TrafficSpec = field(default_factory=TrafficSpec)
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario (see the module docstring for the file schema)."""
+
+    name: str
+    description: str
+    road: Road
+    duration_s: float
+    step_s: float
+    world: WorldSpec
+    radio: RadioSpec
+    infrastructure: tuple[InfrastructureSpec, ...]
+    vehicles: tuple[VehicleSpec, ...]
+    traffic: TrafficSpec
+    events: tuple[SpeedDisturbance | BrakeTap | AccSwitch | DriverFault, ...]
+    degradations: tuple[Degradation, ...]
+    source: str = "<scenario>"
+
+    @property
+    def carma_vehicles(self) -> tuple[VehicleSpec, ...]:
+        return tuple(v for v in self.vehicles if v.type == "carma")
+
+    def replace(self, **changes: Any) -> "Scenario":
+        return dataclasses.replace(self, **changes)
+
+
+def scenario_names() -> list[str]:
+    """Names of the shipped scenarios."""
+    return sorted(p.stem for p in SCENARIOS_DIR.glob("*.yaml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load and validate a scenario: a path to a YAML file, or the name of a shipped one."""
+    path = Path(name_or_path)
+    if not path.suffix and not path.exists():
+        path = SCENARIOS_DIR / f"{name_or_path}.yaml"
+        if not path.exists():
+            raise ScenarioError(f"{name_or_path}: no such scenario (shipped: "
+                                f"{', '.join(scenario_names()) or 'none'})")
+    try:
+        data = load_yaml(path, what="scenario file")
+    except ScenarioError:
+        raise
+    except ConfigError as exc:
+        raise ScenarioError(str(exc)) from exc
+    return parse_scenario(data, str(path))
+
+
+def _fail(source: str, key: str, reason: str) -> ScenarioError:
+    return ScenarioError(f"{source}: key '{key}': {reason}")
+
+
+def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+    """Validate a scenario mapping (as read from YAML); ``source`` names it in errors."""
+    try:
+        raw = validate_params(_ScenarioFile, data, source)
+    except ScenarioError:
+        raise
+    except ConfigError as exc:
+        raise ScenarioError(str(exc)) from exc
+    try:
+        road = get_road(raw.road)
+    except RoadError:
+        raise _fail(source, "road", f"unknown road {raw.road!r} (known: {', '.join(sorted(ROADS))})") from None
+    ids: set[str] = set()
+    vehicles = []
+    for k, v in enumerate(raw.vehicles):
+        where = f"vehicles[{k}]"
+        if not v.id or "/" in v.id or " " in v.id:
+            raise _fail(source, f"{where}.id", f"{v.id!r} must be non-empty, without '/' or spaces")
+        if v.id in ids:
+            raise _fail(source, f"{where}.id", f"duplicate id {v.id!r}")
+        ids.add(v.id)
+        if v.lane >= road.lane_count:
+            raise _fail(source, f"{where}.lane", f"road {road.name} has lanes 0..{road.lane_count - 1}")
+        lane = road.lane(v.lane)
+        if not lane.start_m + v.dynamics.length_m <= v.downtrack_m <= lane.end_m:
+            raise _fail(source, f"{where}.downtrack_m",
+                        f"{v.downtrack_m} m is not on lane {v.lane} (front bumper must be in "
+                        f"{lane.start_m + v.dynamics.length_m:.1f}..{lane.end_m:.1f} m)")
+        if v.type == "carma":
+            route = v.route
+            if route is None:  # the lane's own shipped route, else the road's
+                route = route_document(road, v.lane)["name"]
+                if not _lane_has_route(road, v.lane):
+                    route = route_document(road)["name"]
+            if not (ROUTES_DIR / f"{route}.yaml").exists() and not Path(route).exists():
+                raise _fail(source, f"{where}.route", f"no route {route!r} in {ROUTES_DIR}")
+            v = dataclasses.replace(v, route=route)
+        elif v.route is not None or v.config:
+            raise _fail(source, f"{where}", "route and config are for carma vehicles only")
+        vehicles.append(v)
+    infra_ids = set()
+    for k, node in enumerate(raw.infrastructure):
+        if not node.id or "/" in node.id or node.id in ids or node.id in infra_ids:
+            raise _fail(source, f"infrastructure[{k}].id", f"{node.id!r} is empty, has '/' or is taken")
+        infra_ids.add(node.id)
+    for k, f in enumerate(raw.traffic.flows):
+        if f.lane >= road.lane_count:
+            raise _fail(source, f"traffic.flows[{k}].lane", f"road {road.name} has lanes 0..{road.lane_count - 1}")
+    if raw.traffic.initial is not None:
+        for lane in raw.traffic.initial.lanes:
+            if not 0 <= lane < road.lane_count:
+                raise _fail(source, "traffic.initial.lanes", f"no lane {lane} on road {road.name}")
+    carma_ids = {v.id for v in vehicles if v.type == "carma"}
+    events, degradations = [], []
+    for k, entry in enumerate(raw.events):
+        where = f"events[{k}]"
+        kind = entry.get("type") if isinstance(entry, dict) else None
+        schema = _EVENT_TYPES.get(kind)
+        if schema is None:
+            raise _fail(source, f"{where}.type", f"{kind!r} is not one of {', '.join(_EVENT_TYPES)}")
+        try:
+            spec = validate_params(schema, entry, source, prefix=where)
+            built = spec.build()
+        except ConfigError as exc:
+            raise ScenarioError(str(exc)) from exc
+        except ValueError as exc:
+            raise _fail(source, where, str(exc)) from exc
+        if isinstance(built, Degradation):
+            unknown = [n for n in built.nodes if n not in carma_ids and n not in infra_ids]
+            if unknown:
+                raise _fail(source, f"{where}.nodes", f"{unknown[0]!r} is not a CARMA vehicle or "
+                                                      "infrastructure id")
+            degradations.append(built)
+            continue
+        allowed = ids if isinstance(built, SpeedDisturbance) else carma_ids
+        if built.vehicle_id not in allowed:
+            what = "named vehicle" if isinstance(built, SpeedDisturbance) else "CARMA vehicle"
+            raise _fail(source, f"{where}.vehicle", f"{built.vehicle_id!r} is not a {what} of this scenario")
+        events.append(built)
+    return Scenario(raw.name, raw.description, road, raw.duration_s, raw.step_s, raw.world,
+                    raw.radio, tuple(raw.infrastructure), tuple(vehicles), raw.traffic,
+                    tuple(events), tuple(degradations), source)
+
+
+def _lane_has_route(road: Road, lane: int) -> bool:
+    name = route_document(road, lane)["name"]
+    return (ROUTES_DIR / f"{name}.yaml").exists()
+
+
+def build_world(scenario: Scenario, seed: int, step_s: float | None = None) -> World:
+    """The :class:`World` of a scenario: road, radio, infrastructure, vehicles (placed in
+    file order), initial traffic, flows and scripted events.  Randomness comes from
+    ``RngStreams(seed)`` named sub-streams only."""
+    config = WorldConfig(step_s=step_s or scenario.step_s,
+                         collision_policy=scenario.world.collision_policy,
+                         surroundings_range_m=scenario.world.surroundings_range_m)
+    world = World(scenario.road, RngStreams(seed), config, scenario.radio.dsrc,
+                  scenario.radio.cellular)
+    for node in scenario.infrastructure:
+        world.add_infrastructure(node.id, node.downtrack_m, node.offset_m)
+    for v in scenario.vehicles:
+        kind = KIND_CARMA if v.type == "carma" else KIND_HUMAN
+        world.add_vehicle(VehicleSpawn(v.id, kind, v.lane, v.downtrack_m, v.speed_mps,
+                                       v.dynamics, v.driver, v.mobil, 1.0, v.acc_switch_on))
+    initial = scenario.traffic.initial_traffic()
+    if initial is not None:
+        world.add_initial_traffic(initial)
+    for flow in scenario.traffic.flow_specs():
+        world.add_flow(flow)
+    for event in scenario.events:
+        world.schedule(event)
+    for degradation in scenario.degradations:
+        world.add_radio_degradation(degradation)
+    return world

@@ -1,0 +1,236 @@
+"""The world as a node: the simulated device bus between the world and simulated drivers.
+
+``WorldNode`` (name ``world``, namespace ``/sim``) steps a :class:`World` on a timer of
+the context clock and talks to everything else only through messages, so it can run in
+another process:
+
+* publishes, every step, ``/<vehicle>/sim/truth`` (SimVehicleTruth) and
+  ``/<vehicle>/sim/surroundings`` (SimObjectList, host body frame) for each CARMA vehicle;
+* subscribes ``/<vehicle>/sim/actuator_cmd`` (SimActuatorCommand) and
+  ``/<vehicle>/ui/instructions`` (UiInstruction: lane-change prompts, take control);
+* subscribes ``/sim/radio/tx`` (SimRadioFrame) and publishes each surviving reception on
+  ``/<receiver>/sim/radio/rx`` at its delivery time (exact, not rounded to the step);
+* publishes ``/sim/events`` (SimEvent), ``/<vehicle>/sim/faults`` (SimFault),
+  ``/sim/world_state`` (SimWorldState) and ``/sim/signals`` (SimSignalState, one message per
+  intersection) at configurable rates.
+
+The world comes from the ``world=`` keyword (the runner builds it) or is built from the
+``scenario`` parameter and the context seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from carma import msgs
+from carma.core import Node
+from carma.msgs import carma_msgs
+from carma.sim.events import WorldEvent
+from carma.sim.radio import CHANNEL_CELLULAR, CHANNEL_DSRC, Frame
+from carma.sim.world import VehicleTruth, World
+
+__all__ = ["WorldNode", "truth_message"]
+
+
+def truth_message(t: VehicleTruth, stamp_s: float, header=None):
+    """A SimVehicleTruth message from a :class:`VehicleTruth` (``header`` may be shared)."""
+    return carma_msgs.SimVehicleTruth(
+        header=header if header is not None else msgs.header(stamp_s, "earth"),
+        vehicle_id=t.vehicle_id,
+        latitude_deg=t.latitude_deg, longitude_deg=t.longitude_deg, altitude_m=t.altitude_m,
+        heading_deg=t.heading_deg, speed_mps=t.speed_mps, accel_mps2=t.accel_mps2,
+        yaw_rate_rps=t.yaw_rate_rps, lane_index=t.lane_index, length_m=t.length_m,
+        width_m=t.width_m, brake_pedal=t.brake_pedal, throttle_pedal=t.throttle_pedal,
+        acc_switch_on=t.acc_switch_on, driver_override=t.driver_override,
+        actuators_enabled=t.actuators_enabled)
+
+
+def _every(rate_hz: float, step_s: float) -> int:
+    """Publish every N steps for ``rate_hz`` (0 = never)."""
+    if rate_hz <= 0.0:
+        return 0
+    return max(1, int(round(1.0 / (rate_hz * step_s))))
+
+
+class WorldNode(Node):
+    """The simulated world on the device bus (see the module docstring)."""
+
+    @dataclass
+    class Params:
+        scenario: str = ""  # used only when no world= is given: a shipped name or a path
+        step_s: float = field(default=0.0, metadata={"min": 0.0, "unit": "s"})  # 0: scenario's
+        world_state_rate_hz: float = field(default=-1.0, metadata={"unit": "Hz"})  # <0: scenario's
+        signal_rate_hz: float = field(default=-1.0, metadata={"unit": "Hz"})
+        publish_surroundings: bool = True
+
+    def __init__(self, context, name: str = "world", namespace: str = "/sim", params=None,
+                 *, world: World | None = None, **kwargs) -> None:
+        super().__init__(context, name, namespace, params, **kwargs)
+        self.world = world
+        self.scenario = None
+        self.stats = {"steps": 0, "frames_rx": 0, "bad_frames": 0, "bad_commands": 0}
+
+    # ------------------------------------------------------------------ lifecycle
+    def on_configure(self) -> None:
+        p = self.params
+        world_state_rate, signal_rate = p.world_state_rate_hz, p.signal_rate_hz
+        if self.world is None:
+            from carma.sim.scenario import build_world, load_scenario
+            if not p.scenario:
+                raise ValueError("world node: give world= or the 'scenario' parameter")
+            self.scenario = load_scenario(p.scenario)
+            self.world = build_world(self.scenario, self.context.seed, p.step_s or None)
+            if world_state_rate < 0:
+                world_state_rate = self.scenario.world.world_state_rate_hz
+            if signal_rate < 0:
+                signal_rate = self.scenario.world.signal_rate_hz
+        world = self.world
+        self.step_s = p.step_s or world.config.step_s
+        self._state_every = _every(10.0 if world_state_rate < 0 else world_state_rate, self.step_s)
+        self._signal_every = _every(10.0 if signal_rate < 0 else signal_rate, self.step_s)
+        self._truth_pub, self._surround_pub, self._fault_pub = {}, {}, {}
+        for vid in world.carma_ids:
+            self._truth_pub[vid] = self.create_publisher(carma_msgs.SimVehicleTruth, f"/{vid}/sim/truth")
+            self._surround_pub[vid] = self.create_publisher(carma_msgs.SimObjectList,
+                                                            f"/{vid}/sim/surroundings")
+            self._fault_pub[vid] = self.create_publisher(carma_msgs.SimFault, f"/{vid}/sim/faults")
+            self.create_subscription(carma_msgs.SimActuatorCommand, f"/{vid}/sim/actuator_cmd",
+                                     lambda m, v=vid: self._on_command(v, m))
+            self.create_subscription(carma_msgs.UiInstruction, f"/{vid}/ui/instructions",
+                                     lambda m, v=vid: self._on_instruction(v, m))
+        self._rx_pub = {node: self.create_publisher(carma_msgs.SimRadioFrame, f"/{node}/sim/radio/rx")
+                        for node in world.radio_positions()}
+        self.create_subscription(carma_msgs.SimRadioFrame, "/sim/radio/tx", self._on_tx)
+        self._event_pub = self.create_publisher(carma_msgs.SimEvent, "/sim/events")
+        self._state_pub = self.create_publisher(carma_msgs.SimWorldState, "/sim/world_state")
+        self._signal_pub = self.create_publisher(carma_msgs.SimSignalState, "/sim/signals")
+        self.create_timer(self.step_s, self._tick)
+
+    def on_activate(self) -> None:
+        if self.world.steps == 0:
+            self.world.start_at(self.now())
+
+    # ------------------------------------------------------------------ inputs
+    def _on_command(self, vehicle_id: str, msg) -> None:
+        if vehicle_id not in self.world.carma_ids:
+            return  # the vehicle has left the road
+        try:
+            self.world.set_actuator_command(vehicle_id, int(msg.mode), float(msg.speed_mps),
+                                            float(msg.accel_mps2))
+        except ValueError as exc:
+            self.stats["bad_commands"] += 1
+            self.log.warn(f"actuator command for {vehicle_id} rejected: {exc}")
+        except Exception as exc:  # noqa: BLE001 - a bad command must not stop the world
+            self.stats["bad_commands"] += 1
+            self.log.warn(f"actuator command for {vehicle_id} rejected: {exc}")
+
+    def _on_instruction(self, vehicle_id: str, msg) -> None:
+        if vehicle_id in self.world.carma_ids:
+            self.world.instruct(vehicle_id, int(msg.action))
+
+    def _on_tx(self, msg) -> None:
+        now = self.now()
+        channel = int(msg.channel)
+        if channel not in (CHANNEL_DSRC, CHANNEL_CELLULAR) or (
+                channel == CHANNEL_CELLULAR and not msg.target_id):
+            self.stats["bad_frames"] += 1
+            self.log.warn(f"radio frame from {msg.sender_id!r} dropped: channel {channel}, "
+                          f"target {msg.target_id!r}")
+            return
+        frame = Frame(channel, msg.sender_id, bytes(np.asarray(msg.payload, dtype=np.uint8)),
+                      msg.target_id, int(msg.psid), now)
+        deliveries = self.world.transmit(frame, now)
+        for t in sorted({d.time_s for d in deliveries}):
+            self.context.executor.call_at(max(t, now), self._deliver)
+
+    def _deliver(self) -> None:
+        if not self._active:
+            return
+        for d in self.world.radio.due(self.now()):
+            pub = self._rx_pub.get(d.receiver_id)
+            if pub is None:
+                continue
+            f = d.frame
+            pub.publish(carma_msgs.SimRadioFrame(
+                header=msgs.header(d.time_s), channel=f.channel, sender_id=f.sender_id,
+                target_id=f.target_id, psid=f.psid,
+                payload=np.frombuffer(f.payload, dtype=np.uint8).copy()))
+            self.stats["frames_rx"] += 1
+
+    # ------------------------------------------------------------------ the step
+    def _tick(self) -> None:
+        world = self.world
+        world.step(self.step_s)
+        now = self.now()
+        if abs(world.time_s - now) > 1e-6:  # keep the world on the context clock
+            world.time_s = now
+        self.stats["steps"] += 1
+        for ev in world.drain_events():
+            self._publish_event(ev)
+        carma_ids = world.carma_ids
+        if carma_ids:
+            for truth in world.truth(carma_ids):
+                self._truth_pub[truth.vehicle_id].publish(truth_message(truth, now))
+            if self.params.publish_surroundings:
+                for vid in carma_ids:
+                    self._publish_surroundings(vid, now)
+        if self._state_every and world.steps % self._state_every == 0:
+            self._publish_world_state(now)
+        if self._signal_every and world.road.signals and world.steps % self._signal_every == 0:
+            self._publish_signals(now)
+
+    def _publish_event(self, ev: WorldEvent) -> None:
+        value = float(ev.data.get("relative_speed_mps", ev.data.get("duration_s", 0.0)))
+        self._event_pub.publish(carma_msgs.SimEvent(
+            header=msgs.header(ev.time_s), kind=ev.code, kind_name=ev.kind,
+            vehicle_ids=list(ev.vehicle_ids), detail=ev.detail, value=value))
+        if ev.kind == "collision":
+            self.log.warn(f"collision {ev.vehicle_ids[0]} / {ev.vehicle_ids[1]}: {ev.detail}")
+        if ev.kind == "driver_fault":
+            vid = ev.vehicle_ids[0]
+            pub = self._fault_pub.get(vid)
+            if pub is not None:
+                pub.publish(carma_msgs.SimFault(
+                    header=msgs.header(ev.time_s), vehicle_id=vid, device=ev.data["device"],
+                    kind=ev.data["fault"], duration_s=float(ev.data["duration_s"])))
+
+    def _publish_surroundings(self, vehicle_id: str, now: float) -> None:
+        objects = [carma_msgs.SimObject(
+            id=o.uid, x_m=o.x_m, y_m=o.y_m, vx_mps=o.vx_mps, vy_mps=o.vy_mps,
+            length_m=o.length_m, width_m=o.width_m, heading_rad=o.heading_rad,
+            object_class=carma_msgs.ExternalObject.CLASS_VEHICLE, connected=o.connected,
+            vehicle_id=o.vehicle_id) for o in self.world.surroundings(vehicle_id)]
+        self._surround_pub[vehicle_id].publish(carma_msgs.SimObjectList(
+            header=msgs.header(now, f"{vehicle_id}/base_link"), vehicle_id=vehicle_id,
+            objects=objects))
+
+    def _publish_world_state(self, now: float) -> None:
+        truths = self.world.truth()
+        head = msgs.header(now, "earth")
+        self._state_pub.publish(carma_msgs.SimWorldState(
+            header=head, road=self.world.road.name, step=self.world.steps,
+            collisions=self.world.collision_count,
+            vehicles=[truth_message(t, now, head) for t in truths],
+            kinds=np.array([t.kind for t in truths], dtype=np.uint8),
+            downtrack_m=np.array([t.s_m for t in truths], dtype=float)))
+
+    def _publish_signals(self, now: float) -> None:
+        road = self.world.road
+        states = self.world.signal_states()
+        for plan in road.signals:
+            groups = []
+            for g_spec, st in zip(plan.groups, [s for s in states if s.intersection_id == plan.intersection_id]):
+                point = road.stop_line_point(g_spec)
+                groups.append(carma_msgs.SimSignalGroup(
+                    group_id=st.group_id, state=st.state, time_to_change_s=st.time_to_change_s,
+                    lanes=np.array(st.lanes, dtype=np.int8),
+                    stop_line_latitude_deg=point.latitude_deg,
+                    stop_line_longitude_deg=point.longitude_deg,
+                    stop_line_downtrack_m=st.stop_line_m))
+            self._signal_pub.publish(carma_msgs.SimSignalState(
+                header=msgs.header(now), intersection_id=plan.intersection_id, name=plan.name,
+                cycle_s=plan.cycle_s, cycle_time_s=math.fmod(now - plan.offset_s, plan.cycle_s) % plan.cycle_s,
+                groups=groups))

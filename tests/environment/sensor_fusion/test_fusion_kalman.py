@@ -1,0 +1,45 @@
+import numpy as np
+import pytest
+
+from carma.environment.sensor_fusion import kalman
+
+
+def test_predict_moves_position_by_velocity_and_grows_covariance():
+    x = np.array([0.0, 0.0, 10.0, -2.0])
+    p = np.eye(4)
+    x1, p1 = kalman.predict(x, p, 0.5, accel_psd=2.0)
+    np.testing.assert_allclose(x1, [5.0, -1.0, 10.0, -2.0])
+    # P' = F P F^T + Q: position variance 1 + 0.25 * 1 + q dt^3 / 3
+    assert p1[0, 0] == pytest.approx(1.0 + 0.25 + 2.0 * 0.125 / 3.0)
+    assert p1[2, 2] == pytest.approx(1.0 + 2.0 * 0.5)
+
+
+def test_retrodiction_adds_process_noise_too():
+    x = np.array([0.0, 0.0, 10.0, 0.0])
+    x1, p1 = kalman.predict(x, np.eye(4), -0.5, accel_psd=2.0)
+    assert x1[0] == pytest.approx(-5.0)
+    assert p1[2, 2] == pytest.approx(2.0)
+
+
+def test_update_is_inverse_variance_weighting_for_a_direct_measurement():
+    x = np.array([0.0, 0.0, 0.0, 0.0])
+    p = np.diag([4.0, 4.0, 1.0, 1.0])
+    h = np.zeros((2, 4))
+    h[0, 0] = h[1, 1] = 1.0
+    z = np.array([1.0, 2.0])
+    r = np.diag([1.0, 4.0])
+    x1, p1 = kalman.update(x, p, z, h, r)
+    assert x1[0] == pytest.approx(4.0 / 5.0)
+    assert x1[1] == pytest.approx(1.0)
+    assert p1[0, 0] == pytest.approx(0.8)
+    assert p1[1, 1] == pytest.approx(2.0)
+
+
+def test_innovation_nis_is_the_squared_mahalanobis_distance():
+    x = np.zeros(4)
+    p = np.eye(4)
+    h = np.zeros((2, 4))
+    h[0, 0] = h[1, 1] = 1.0
+    innov = kalman.innovation(x, p, np.array([2.0, 0.0]), h, np.eye(2))
+    assert innov.nis == pytest.approx(2.0)   # 2^2 / (1 + 1)
+    assert innov.log_det_s == pytest.approx(np.log(4.0))

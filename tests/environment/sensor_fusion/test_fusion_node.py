@@ -1,0 +1,146 @@
+"""SensorFusionNode end to end on the simulated context (inproc transport)."""
+
+
+import numpy as np
+import pytest
+
+from carma import msgs
+from carma.core import Context, Node
+from carma.environment.geometry.geodesy import GeoPoint, LocalFrame
+from carma.environment.sensor_fusion import testing as synth
+from carma.environment.sensor_fusion.node import SensorFusionNode
+from carma.msgs import carma_msgs
+
+ORIGIN = GeoPoint(38.9548, -77.1498, 100.0)
+FRAME = LocalFrame(ORIGIN)
+HOST_SPEED_MPS = 20.0
+LEAD = synth.TruthTarget("lead", 40.0, 0.0, 20.0, 0.0, bsm_id="a1b2c3d4")
+
+
+class Feeder(Node):
+    """Plays the drivers: GNSS (mi/h) and radar at 10 Hz, CAN (ft/s) at 20 Hz."""
+
+    def on_configure(self) -> None:
+        self.noise_rng = np.random.default_rng(3)
+        self.gnss = self.create_publisher(carma_msgs.GnssFix, "/veh1/drivers/gnss/fix")
+        self.can = self.create_publisher(carma_msgs.CanVehicleData, "/veh1/drivers/can/vehicle_data")
+        self.radar = self.create_publisher(carma_msgs.RadarObjectList, "/veh1/drivers/radar/objects")
+        self.bad_can_unit = ""
+        self.fusion: SensorFusionNode | None = None
+        self.create_timer(0.05, self.tick)
+
+    def tick(self) -> None:
+        t = self.now()
+        east = HOST_SPEED_MPS * t
+        can_unit = self.bad_can_unit or "ft/s"
+        self.can.publish(carma_msgs.CanVehicleData(
+            header=msgs.header(t), wheel_speed=HOST_SPEED_MPS / 0.3048, wheel_speed_unit=can_unit,
+            wheel_speed_variance=0.05, accel=0.0, accel_unit="m/s^2"))
+        if round(t * 20) % 2:
+            return
+        lat, lon, alt = FRAME.to_geodetic(east, 0.0, 0.0)
+        self.gnss.publish(carma_msgs.GnssFix(
+            header=msgs.header(t), status=carma_msgs.GnssFix.STATUS_FIX,
+            latitude_deg=float(lat), longitude_deg=float(lon), altitude_m=float(alt),
+            position_covariance=np.array([0.04, 0, 0, 0, 0.04, 0, 0, 0, 0.1]),
+            heading_deg=90.0, heading_variance_deg2=0.25, speed=HOST_SPEED_MPS / 0.44704,
+            speed_unit="mi/h", speed_variance=0.1))
+        host = synth.host_pose(t, speed_mps=HOST_SPEED_MPS)
+        scan = synth.radar_scan(t, [LEAD], host, self.noise_rng)
+        self.radar.publish(carma_msgs.RadarObjectList(
+            header=msgs.header(t), max_range_m=scan.max_range_m, fov_rad=scan.fov_rad,
+            objects=[carma_msgs.RadarObject(
+                id=d.device_id, range_m=d.range_m, azimuth_rad=d.azimuth_rad,
+                range_rate_mps=d.range_rate_mps, range_variance=d.range_variance,
+                azimuth_variance=d.azimuth_variance, range_rate_variance=d.range_rate_variance,
+                object_class=d.object_class) for d in scan.detections]))
+        if self.fusion is not None and t > 0.0:
+            self.fusion.on_bsm_report(synth.bsm(t, LEAD, FRAME, self.noise_rng))
+
+
+class Recorder(Node):
+    def on_configure(self) -> None:
+        self.host_states = []
+        self.object_lists = []
+        self.create_subscription(carma_msgs.HostState, "/veh1/environment/host_state",
+                                 self.host_states.append)
+        self.create_subscription(carma_msgs.ExternalObjectList,
+                                 "/veh1/environment/tracked_objects", self.object_lists.append)
+
+
+@pytest.fixture
+def system():
+    ctx = Context.simulated(seed=1)
+    recorder = ctx.add_node(Recorder, "recorder", namespace="/test")
+    fusion = ctx.add_node(SensorFusionNode, "sensor_fusion", namespace="/veh1/environment",
+                          params={"map_origin_latitude_deg": ORIGIN.latitude_deg,
+                                  "map_origin_longitude_deg": ORIGIN.longitude_deg,
+                                  "map_origin_altitude_m": ORIGIN.altitude_m})
+    feeder = ctx.add_node(Feeder, "feeder", namespace="/test")
+    feeder.fusion = fusion
+    yield ctx, fusion, feeder, recorder
+    ctx.shutdown()
+
+
+def test_host_state_is_published_at_10_hz_and_on_each_fix(system):
+    ctx, fusion, _, recorder = system
+    ctx.spin_for(2.0)
+    timer_msgs = [m for m in recorder.host_states]
+    assert len(timer_msgs) >= 2 * 20 - 2   # 20 timer ticks + 20 fixes in 2 s
+    assert ctx.callback_errors == []
+
+
+def test_host_state_is_fused_forward_speed_in_m_s(system):
+    ctx, _, _, recorder = system
+    ctx.spin_for(2.0)
+    last = recorder.host_states[-1]
+    assert last.speed_valid and last.position_valid
+    assert last.speed_mps == pytest.approx(HOST_SPEED_MPS, abs=0.05)
+    assert last.x_m == pytest.approx(HOST_SPEED_MPS * msgs.to_seconds(last.header.stamp), abs=0.5)
+    assert last.header.frame_id == "map"
+
+
+def test_tracked_objects_hold_one_fused_vehicle_with_a_stable_id(system):
+    ctx, _, _, recorder = system
+    ctx.spin_for(3.0)
+    lists = [m for m in recorder.object_lists if msgs.to_seconds(m.header.stamp) >= 1.0]
+    assert lists
+    ids = {o.id for m in lists for o in m.objects}
+    assert len(ids) == 1
+    last = recorder.object_lists[-1]
+    [obj] = last.objects
+    t = msgs.to_seconds(last.header.stamp)
+    assert obj.bsm_id == LEAD.bsm_id
+    assert obj.sources == carma_msgs.ExternalObject.SOURCE_RADAR | carma_msgs.ExternalObject.SOURCE_V2X
+    assert obj.x_m == pytest.approx(LEAD.position(t)[0], abs=1.0)
+    assert obj.speed_mps == pytest.approx(20.0, abs=0.5)
+    assert len(obj.covariance) == 16
+
+
+def test_a_malformed_message_is_dropped_and_the_node_keeps_running(system):
+    ctx, fusion, feeder, recorder = system
+    ctx.spin_for(0.5)
+    feeder.bad_can_unit = "parsecs/s"
+    ctx.spin_for(0.5)
+    assert fusion.dropped.get("can", 0) >= 9
+    assert fusion.state == "active"
+    assert ctx.callback_errors == []
+    assert recorder.host_states[-1].speed_valid   # GNSS speed still arrives
+
+
+def test_radar_before_any_host_position_is_dropped():
+    ctx = Context.simulated(seed=1)
+    fusion = ctx.add_node(SensorFusionNode, "sensor_fusion", namespace="/veh1/environment")
+    fusion.on_radar(carma_msgs.RadarObjectList(header=msgs.header(0.0), max_range_m=100.0,
+                                               fov_rad=0.5))
+    assert fusion.dropped == {"radar": 1}
+    ctx.shutdown()
+
+
+def test_bad_parameter_is_rejected_naming_the_key():
+    from carma.core.errors import ConfigError
+    ctx = Context.simulated(seed=1)
+    with pytest.raises(ConfigError, match="confirm_hits"):
+        ctx.add_node(SensorFusionNode, "sensor_fusion", namespace="/veh1/environment",
+                     params={"tracker": {"confirm_hits": 0}})
+    ctx.shutdown()

@@ -1,0 +1,95 @@
+"""The simulated human driver of a CARMA vehicle: prompted lane changes."""
+
+import pytest
+from conftest import carma, human, run, state
+
+from carma.sim.vehicles import HumanDriverParams
+from carma.sim.world import ACTION_LANE_CHANGE_LEFT, ACTION_LANE_CHANGE_RIGHT, ACTION_TAKE_CONTROL
+
+DRIVER = HumanDriverParams(reaction_time_s=1.0, reaction_jitter_s=0.0, lane_change_duration_s=4.0,
+                           desired_speed_mps=25.0)
+
+
+def _lane_change_times(world, seconds):
+    times = {}
+    for _ in range(int(round(seconds / world.config.step_s))):
+        world.step()
+        for e in world.drain_events():
+            times.setdefault(e.kind, e.time_s)
+    return times
+
+
+def test_prompted_lane_change_starts_after_reaction_time(make_world):
+    w = make_world()
+    w.add_vehicle(carma("veh1", 1, 500.0, 25.0, driver=DRIVER))
+    run(w, 2.0)
+    w.instruct("veh1", ACTION_LANE_CHANGE_LEFT)
+    times = _lane_change_times(w, 8.0)
+    assert times["lane_change_started"] == pytest.approx(3.0, abs=1e-6)
+    assert times["lane_change_completed"] == pytest.approx(7.0, abs=0.11)
+    assert state(w, "veh1").road_lane == 2
+    assert state(w, "veh1").d_m == pytest.approx(2.5 * 3.7)
+
+
+def test_lateral_motion_is_smooth_and_heading_follows_it(make_world):
+    w = make_world()
+    w.add_vehicle(carma("veh1", 1, 500.0, 25.0, driver=DRIVER))
+    w.instruct("veh1", ACTION_LANE_CHANGE_RIGHT)
+    run(w, 2.5)  # 1 s reaction, then 1.5 s of a 4 s lane change
+    t = state(w, "veh1")
+    road_heading = 60.0
+    assert 1.0 * 3.7 < t.d_m < 1.5 * 3.7
+    assert t.heading_deg > road_heading  # turning right: clockwise of the road heading
+
+
+def test_prompted_driver_waits_while_target_lane_occupied(make_world):
+    w = make_world()
+    w.add_vehicle(carma("veh1", 1, 500.0, 25.0, driver=DRIVER))
+    w.add_vehicle(human("beside", 2, 505.0, 25.0, desired_mps=25.0))  # alongside, left lane
+    w.instruct("veh1", ACTION_LANE_CHANGE_LEFT)
+    times = _lane_change_times(w, 10.0)
+    assert "lane_change_started" not in times
+    assert state(w, "veh1").road_lane == 1
+
+
+def test_prompted_driver_goes_once_the_lane_clears(make_world):
+    w = make_world()
+    w.add_vehicle(carma("veh1", 1, 500.0, 25.0, driver=DRIVER))
+    w.add_vehicle(human("beside", 2, 505.0, 25.0, desired_mps=32.0))  # pulls away
+    w.instruct("veh1", ACTION_LANE_CHANGE_LEFT)
+    times = _lane_change_times(w, 20.0)
+    assert times["lane_change_started"] > 2.0
+    assert state(w, "veh1").road_lane == 2
+    assert w.collision_count == 0
+
+
+def test_prompt_abandoned_after_timeout(make_world):
+    w = make_world()
+    driver = HumanDriverParams(reaction_time_s=0.5, reaction_jitter_s=0.0, prompt_timeout_s=3.0,
+                               desired_speed_mps=25.0)
+    w.add_vehicle(carma("veh1", 2, 500.0, 25.0, driver=driver))
+    w.instruct("veh1", ACTION_LANE_CHANGE_LEFT)  # there is no lane left of lane 2
+    times = _lane_change_times(w, 5.0)
+    assert times["lane_change_abandoned"] == pytest.approx(3.5, abs=0.11)
+
+
+def test_take_control_instruction_disengages(make_world):
+    w = make_world()
+    w.add_vehicle(carma("veh1", 1, 500.0, 25.0, driver=DRIVER))
+    w.instruct("veh1", ACTION_TAKE_CONTROL)
+    w.set_actuator_command("veh1", 1, 25.0)
+    w.step()
+    t = state(w, "veh1")
+    assert t.driver_override and not t.actuators_enabled
+
+
+def test_reaction_time_jitter_comes_from_the_seed(make_world):
+    def start_time(seed):
+        w = make_world(seed=seed)
+        w.add_vehicle(carma("veh1", 1, 500.0, 25.0,
+                            driver=HumanDriverParams(reaction_time_s=1.0, reaction_jitter_s=1.0)))
+        w.instruct("veh1", ACTION_LANE_CHANGE_LEFT)
+        return _lane_change_times(w, 4.0)["lane_change_started"]
+    assert start_time(3) == start_time(3)
+    assert 1.0 <= start_time(3) <= 2.1
+    assert {start_time(s) for s in range(1, 6)} != {start_time(3)}
