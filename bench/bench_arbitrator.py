@@ -131,7 +131,13 @@ def report(res: dict) -> str:
         lines.append(f"| {name} | {len(ms)} | {_percentile(ms, 50):.3f} | {_percentile(ms, 99):.3f} | {max(ms):.3f} |")
     if res["alerts"]:
         lines += ["", "Alerts raised during the run:", ""] + [f"- {a}" for a in sorted(set(res["alerts"]))]
-    lines += ["", f"Mean {statistics.fmean(lat_ms):.3f} ms per replan.", ""]
+    totals = {name: sum(values) for name, values in res["per_plugin_s"].items()}
+    top = max(totals, key=totals.get) if totals else "none"
+    share = 100.0 * totals.get(top, 0.0) / max(sum(res["latencies_s"]), 1e-12)
+    lines += ["", f"Mean {statistics.fmean(lat_ms):.3f} ms per replan. The arbitrator's own work is "
+              f"{_percentile(over_ms, 99):.3f} ms at p99; the rest is plug-in planning time, "
+              f"{share:.0f} % of it in {top}. Plug-ins that were not available (Yield without a conflict) "
+              "or are tactical only (LaneChange, called by RouteFollowing) do not appear as calls.", ""]
     return "\n".join(lines)
 
 

@@ -104,6 +104,12 @@ class Rig:
     feed: DeviceFeed
     statuses: list[Any]
 
+    def __enter__(self) -> "Rig":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.ctx.shutdown()  # frees the device (sockets, ports) for the next check
+
     def mine(self) -> list[Any]:
         return [s for s in self.statuses if s.name == self.driver.fqn]
 
@@ -150,104 +156,104 @@ def check_registered_by_name(h: DriverHarness) -> None:
 
 
 def check_status_published_at_1hz(h: DriverHarness) -> None:
-    rig = make_rig(h)
-    rig.ctx.spin_for(10.5)
-    stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in rig.mine()]
-    steady = [t for t in stamps if t >= 2.0]
-    assert 8 <= len(steady) <= 10, stamps
-    gaps = [b - a for a, b in zip(stamps, stamps[1:])]
-    assert max(gaps) <= 1.0 + 1e-6, gaps
-    _no_errors(rig)
+    with make_rig(h) as rig:
+        rig.ctx.spin_for(10.5)
+        stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in rig.mine()]
+        steady = [t for t in stamps if t >= 2.0]
+        assert 8 <= len(steady) <= 10, stamps
+        gaps = [b - a for a, b in zip(stamps, stamps[1:])]
+        assert max(gaps) <= 1.0 + 1e-6, gaps
+        _no_errors(rig)
 
 
 def check_post_runs_then_operational(h: DriverHarness) -> None:
-    rig = make_rig(h)
-    rig.ctx.spin_for(3.0)
-    mine = rig.mine()
-    assert mine[0].status == OFF and "POST" in mine[0].message, mine[0]
-    assert rig.last().status == OPERATIONAL, rig.last()
-    assert rig.last().message.startswith("POST passed"), rig.last().message
+    with make_rig(h) as rig:
+        rig.ctx.spin_for(3.0)
+        mine = rig.mine()
+        assert mine[0].status == OFF and "POST" in mine[0].message, mine[0]
+        assert rig.last().status == OPERATIONAL, rig.last()
+        assert rig.last().message.startswith("POST passed"), rig.last().message
 
 
 def check_capabilities_declared(h: DriverHarness) -> None:
-    rig = make_rig(h)
-    rig.ctx.spin_for(1.5)
-    caps = set(rig.last().capabilities)
-    assert caps == set(h.capabilities)
-    assert caps <= KNOWN_CAPABILITIES
+    with make_rig(h) as rig:
+        rig.ctx.spin_for(1.5)
+        caps = set(rig.last().capabilities)
+        assert caps == set(h.capabilities)
+        assert caps <= KNOWN_CAPABILITIES
 
 
 def check_get_status_matches_discovery(h: DriverHarness) -> None:
-    rig = make_rig(h)
-    rig.ctx.spin_for(2.5)
-    client = rig.driver.create_client(carma_msgs.GetStatus, f"{rig.driver.fqn}/get_status")
-    status = client.call(carma_msgs.GetStatus.Request()).status
-    last = rig.last()
-    assert (status.name, status.status, list(status.capabilities), list(status.api)) == \
-        (last.name, last.status, list(last.capabilities), list(last.api))
+    with make_rig(h) as rig:
+        rig.ctx.spin_for(2.5)
+        client = rig.driver.create_client(carma_msgs.GetStatus, f"{rig.driver.fqn}/get_status")
+        status = client.call(carma_msgs.GetStatus.Request()).status
+        last = rig.last()
+        assert (status.name, status.status, list(status.capabilities), list(status.api)) == \
+            (last.name, last.status, list(last.capabilities), list(last.api))
 
 
 def check_api_names_real_endpoints(h: DriverHarness) -> None:
-    rig = make_rig(h)
-    rig.ctx.spin_for(1.5)
-    client = rig.driver.create_client(carma_msgs.GetDriverApi, f"{rig.driver.fqn}/get_api")
-    api = list(client.call(carma_msgs.GetDriverApi.Request()).api)
-    assert api and api == list(rig.last().api)
-    entry = rig.ctx.graph.nodes[rig.driver.fqn]
-    offered = set(entry.publishers) | set(entry.subscriptions) | set(entry.services)
-    assert all(name.startswith(f"/{VEHICLE}/") for name in api), api
-    assert set(api) <= offered, (api, offered)
+    with make_rig(h) as rig:
+        rig.ctx.spin_for(1.5)
+        client = rig.driver.create_client(carma_msgs.GetDriverApi, f"{rig.driver.fqn}/get_api")
+        api = list(client.call(carma_msgs.GetDriverApi.Request()).api)
+        assert api and api == list(rig.last().api)
+        entry = rig.ctx.graph.nodes[rig.driver.fqn]
+        offered = set(entry.publishers) | set(entry.subscriptions) | set(entry.services)
+        assert all(name.startswith(f"/{VEHICLE}/") for name in api), api
+        assert set(api) <= offered, (api, offered)
 
 
 def check_missing_device_is_reported_not_fatal(h: DriverHarness) -> None:
-    rig = make_rig(h, device_on=False)
-    rig.ctx.spin_for(h.post_timeout_s + 1.5)
-    last = rig.last()
-    if _has_required_streams(rig.driver):
-        assert last.status == FAULT, last
-        assert last.message.startswith("POST failed") and "no data on" in last.message, last.message
-    else:
-        assert last.status == OPERATIONAL, last
-    _no_errors(rig)
+    with make_rig(h, device_on=False) as rig:
+        rig.ctx.spin_for(h.post_timeout_s + 1.5)
+        last = rig.last()
+        if _has_required_streams(rig.driver):
+            assert last.status == FAULT, last
+            assert last.message.startswith("POST failed") and "no data on" in last.message, last.message
+        else:
+            assert last.status == OPERATIONAL, last
+        _no_errors(rig)
 
 
 def check_silent_device_faults_and_recovers(h: DriverHarness) -> None:
-    rig = make_rig(h)
-    rig.ctx.spin_for(3.0)
-    assert rig.last().status == OPERATIONAL
-    rig.feed.stop()
-    rig.ctx.spin_for(2.0)
-    assert rig.last().status == (FAULT if _has_required_streams(rig.driver) else OPERATIONAL), rig.last()
-    rig.feed.resume()
-    rig.ctx.spin_for(2.0)
-    assert rig.last().status == OPERATIONAL, rig.last()
-    _no_errors(rig)
+    with make_rig(h) as rig:
+        rig.ctx.spin_for(3.0)
+        assert rig.last().status == OPERATIONAL
+        rig.feed.stop()
+        rig.ctx.spin_for(2.0)
+        assert rig.last().status == (FAULT if _has_required_streams(rig.driver) else OPERATIONAL), rig.last()
+        rig.feed.resume()
+        rig.ctx.spin_for(2.0)
+        assert rig.last().status == OPERATIONAL, rig.last()
+        _no_errors(rig)
 
 
 def check_late_device_is_picked_up(h: DriverHarness) -> None:
-    rig = make_rig(h, device_on=False)
-    rig.ctx.spin_for(h.post_timeout_s + 1.0)
-    rig.feed.resume()
-    rig.ctx.spin_for(2.0)
-    assert rig.last().status == OPERATIONAL, rig.last()
+    with make_rig(h, device_on=False) as rig:
+        rig.ctx.spin_for(h.post_timeout_s + 1.0)
+        rig.feed.resume()
+        rig.ctx.spin_for(2.0)
+        assert rig.last().status == OPERATIONAL, rig.last()
 
 
 def check_deactivate_reports_off(h: DriverHarness) -> None:
-    rig = make_rig(h)
-    rig.ctx.spin_for(2.0)
-    assert rig.driver.deactivate()
-    rig.ctx.spin_for(0.5)
-    assert rig.last().status == OFF and rig.last().message == "driver stopped"
+    with make_rig(h) as rig:
+        rig.ctx.spin_for(2.0)
+        assert rig.driver.deactivate()
+        rig.ctx.spin_for(0.5)
+        assert rig.last().status == OFF and rig.last().message == "driver stopped"
 
 
 def check_shutdown_is_idempotent(h: DriverHarness) -> None:
-    rig = make_rig(h)
-    rig.ctx.spin_for(1.0)
-    rig.driver.shutdown()
-    rig.driver.shutdown()
-    rig.ctx.spin_for(1.0)
-    assert rig.driver.state == "finalized"
-    assert rig.ctx.callback_errors == []
+    with make_rig(h) as rig:
+        rig.ctx.spin_for(1.0)
+        rig.driver.shutdown()
+        rig.driver.shutdown()
+        rig.ctx.spin_for(1.0)
+        assert rig.driver.state == "finalized"
+        assert rig.ctx.callback_errors == []
 
 
 CONTRACT_CHECKS: list[Callable[[DriverHarness], None]] = [

@@ -13,7 +13,7 @@ from carma.drivers.errors import DriverConfigError
 from carma.drivers.sim.radar import RadarConfig, RadarModel, RadarTarget, SimRadarDriver, nearest_point
 from carma.msgs import carma_msgs, header
 
-EXACT = dict(range_sigma_m=0.0, azimuth_sigma_deg=0.0, range_rate_sigma_mps=0.0,
+EXACT = dict(mount_x_m=0.0, range_sigma_m=0.0, azimuth_sigma_deg=0.0, range_rate_sigma_mps=0.0,
              detection_probability=1.0, clutter_rate=0.0)
 
 
@@ -52,6 +52,11 @@ def test_range_is_to_the_rear_face_of_a_lead_vehicle() -> None:
 def test_mount_offset_moves_the_sensor() -> None:
     d = model(mount_x_m=2.0).scan([car(30.0, 0.0)], 0.0, 0.0)[0]
     assert d.range_m == pytest.approx(26.0)
+
+
+def test_default_mount_is_the_front_bumper() -> None:
+    m = RadarModel(RadarConfig(**{**EXACT, "mount_x_m": None}), np.random.default_rng(1), host_length_m=5.0)
+    assert m.scan([car(30.0, 0.0)], 0.0, 0.0)[0].range_m == pytest.approx(25.5)  # 30 - 2 - 2.5
 
 
 def test_azimuth_is_positive_to_the_left() -> None:
@@ -148,9 +153,10 @@ class Bus(Node):
 
     def tick(self) -> None:
         now = self.now()
-        self.truth.publish(carma_msgs.SimVehicleTruth(header=header(now), vehicle_id="veh1", speed_mps=20.0))
+        self.truth.publish(carma_msgs.SimVehicleTruth(header=header(now), vehicle_id="veh1", speed_mps=20.0,
+                                                      length_m=4.5))
         self.sur.publish(carma_msgs.SimObjectList(header=header(now), vehicle_id="veh1", objects=[
-            carma_msgs.SimObject(id=1, x_m=42.25, y_m=0.0, vx_mps=-2.0, length_m=4.5, width_m=1.8, object_class=1),
+            carma_msgs.SimObject(id=1, x_m=44.5, y_m=0.0, vx_mps=-2.0, length_m=4.5, width_m=1.8, object_class=1),
             carma_msgs.SimObject(id=2, x_m=30.0, y_m=30.0, length_m=4.5, width_m=1.8),   # outside the FOV
             carma_msgs.SimObject(id=3, x_m=400.0, y_m=0.0, length_m=4.5, width_m=1.8),   # beyond range
         ]))
@@ -160,7 +166,7 @@ def test_node_publishes_what_the_radar_sees() -> None:
     ctx = Context.simulated(seed=1)
     bus = ctx.add_node(Bus, "bus", "/test")
     ctx.add_node(SimRadarDriver, "radar", "/veh1/drivers",
-                 {"seed": 3, "radar": {**EXACT, "fov_deg": 20.0, "max_range_m": 150.0}})
+                 {"seed": 3, "radar": {**EXACT, "mount_x_m": None, "fov_deg": 20.0, "max_range_m": 150.0}})
     ctx.spin_for(2.0)
     last = bus.lists[-1]
     assert last.max_range_m == 150.0 and last.fov_rad == pytest.approx(math.radians(20.0))

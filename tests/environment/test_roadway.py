@@ -7,14 +7,14 @@ import pytest
 
 from carma import msgs
 from carma.core import Node
-from carma.environment.geometry import GeoPoint, LocalFrame, geodetic_to_ecef
+from carma.environment.geometry import GeoPoint, LocalFrame
 from carma.environment.roadway import MapToRoute, RoadwayError, RoadwayModel
 from carma.environment.roadway.node import RoadwayNode, recover_map_origin
-from carma.environment.route import RouteWorkerState, load_route_text
+from carma.environment.route import load_route_text
 from carma.environment.route.node import RouteNode
 from carma.environment.transform.node import TransformServerNode
 from carma.msgs import carma_msgs
-from route_helpers import ORIGIN, document, dump, l_route_points
+from route_helpers import document, dump, l_route_points
 
 ROUTE = load_route_text(dump(document(l_route_points(200.0), name="ell")))
 # A map frame 1.5 km from the route's first waypoint.

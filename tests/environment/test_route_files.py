@@ -1,7 +1,5 @@
 """Route files: every rejection names file, waypoint and reason; good files load in SI."""
 
-import copy
-import math
 from pathlib import Path
 
 import pytest
@@ -207,6 +205,13 @@ def test_waypoint_that_is_not_a_mapping_is_rejected():
     doc["waypoints"][1] = [1, 2]
     err = rejected(doc)
     assert err.waypoint_index == 1 and "must be a mapping" in err.reason
+
+
+def test_non_text_key_is_rejected():
+    doc = flat_document()
+    doc["waypoints"][1][7] = "x"
+    err = rejected(doc)
+    assert (err.waypoint_index, err.key) == (1, "7") and "unknown key" in err.reason
 
 
 def test_yaml_syntax_error_names_line():

@@ -1,7 +1,5 @@
 """The route node: services, route_state per host state, events, overrides."""
 
-import math
-
 import pytest
 
 from carma import msgs

@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 
-from carma import msgs
 from carma.environment.geometry import GeoPoint, LocalFrame
 from carma.environment.transform import (
     COULD_NOT_EXTRAPOLATE,

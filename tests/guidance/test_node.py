@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import pytest
@@ -253,3 +252,18 @@ def test_unknown_parameter_is_refused(world) -> None:
     ctx, vehicle, recorder, start, *_ = world
     with pytest.raises(ConfigError, match="horizon_m"):
         start({"horizon_m": 10.0})
+
+
+def test_builtin_plugins_cruise(world) -> None:
+    """The shipped plug-ins (Cruising, RouteFollowing, LaneChange, Yield) drive the same loop."""
+    ctx, vehicle, recorder, start, alerts, plans, _ = world
+    guidance = start({"plugins": [], "required_plugins": ["Cruising", "RouteFollowing", "LaneChange"],
+                      "extra_plugins": {}, "priority": ["Yield", "RouteFollowing", "Cruising"]})
+    assert sorted(guidance.plugin_manager.names()) == ["Cruising", "LaneChange", "RouteFollowing", "Yield"]
+    assert _engage(ctx, recorder).success
+    ctx.spin_for(60.0)
+    assert guidance.state_machine.state is GuidanceState.ENGAGED
+    assert vehicle.v == pytest.approx(20.0, abs=0.3)
+    assert guidance.tracker.rms_speed_error_mps < 0.5
+    assert vehicle.max_abs_accel <= 2.0 + 1e-9
+    assert {m.planner for p in plans for m in p.maneuvers} >= {"Cruising", "RouteFollowing"}

@@ -62,14 +62,15 @@ def test_encode_reports_bad_json_line(monkeypatch: pytest.MonkeyPatch, capsys: p
     monkeypatch.setattr("sys.stdin", io.StringIO('{"messageId": 20}\n{not json\n'))
     assert main(["v2x", "encode", "-"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[0].startswith("error: line 1: ") and err[1].startswith("error: line 2: not JSON")
+    assert err[0] == "error: line 1: value: missing mandatory field"
+    assert err[1].startswith("error: line 2: <top>: not JSON")
 
 
 def test_sae_file_handles_other_message_types() -> None:
     codec = J2735Codec(OTHER_ASN)
     frame: dict[str, Any] = {
         "messageId": 250,
-        "value": {"count": 5, "tag": "ABCD", "flags": {"value": "80", "length": 3}, "mode": {"slow": 4}},
+        "value": {"count": 5, "tag": "ABCD", "flags": {"value": "A0", "length": 3}, "mode": {"slow": 4}},
     }
     data = codec.encode(frame)
     assert codec.decode(data) == frame

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -10,13 +12,14 @@ from carma.environment.v2x import get_path
 
 from .conftest import load_vectors
 
-VECTORS = load_vectors()
+EXTRA_PATH = Path(__file__).parent / "data" / "extra_vectors.json"
+# The shared golden vectors, plus public vectors the team checked by hand (data/extra_vectors.json).
+VECTORS = load_vectors() + json.loads(EXTRA_PATH.read_text())
 FIELD_CASES = [
     pytest.param(v["hex"], path, expected, id=f"{i}-{v['type']}-{path}")
     for i, v in enumerate(VECTORS)
     for path, expected in v["expected"].items()
 ]
-pytestmark = pytest.mark.skipif(not VECTORS, reason="shared interop vectors not present")
 
 
 @pytest.mark.parametrize("hex_text", [v["hex"] for v in VECTORS], ids=[f"{i}-{v['type']}" for i, v in enumerate(VECTORS)])

@@ -89,7 +89,7 @@ def run_encode(args: argparse.Namespace, stdin: TextIO | None = None, stdout: Te
             raise V2xError(f"cannot read {args.source}: {exc.strerror}") from exc
     codec = _codec(args)
     failures = _each(
-        ((n, lambda frame=frame: codec.encode_hex(frame)) for n, frame in _json_frames(text)),
+        ((n, lambda frame=frame: _encode_one(codec, frame)) for n, frame in _json_frames(text)),
         lambda hex_text: hex_text,
         stdout,
     )
@@ -117,6 +117,12 @@ def _json_frames(text: str) -> Iterator[tuple[int | None, Any]]:
             yield number, _BadJson(f"not JSON: {exc.msg} at column {exc.colno}")
 
 
+def _encode_one(codec: J2735Codec, frame: Any) -> str:
+    if isinstance(frame, _BadJson):
+        raise EncodeError(frame.reason)
+    return codec.encode_hex(frame)
+
+
 class _BadJson:
     def __init__(self, reason: str) -> None:
         self.reason = reason
@@ -128,8 +134,6 @@ def _each(jobs: Iterable[tuple[int | None, Any]], render: Any, stdout: TextIO) -
         where = f"line {number}: " if number is not None else ""
         try:
             result = job()
-            if isinstance(result, _BadJson):
-                raise EncodeError(result.reason)
         except CodecError as exc:
             failures += 1
             print(f"error: {where}{exc}", file=sys.stderr)

@@ -21,7 +21,7 @@ import enum
 import logging
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from carma.guidance.errors import GuidanceConfigError, PlanningError

@@ -1,1 +1,66 @@
+"""The simulated world: roads, vehicle dynamics, IDM/MOBIL traffic, radio channel,
+collisions, scenarios and the runner.
 
+Pure models (no runtime dependency): :class:`World` (``World.step(dt)``), roads
+(:data:`ROADS`), :class:`RadioChannel`, IDM/MOBIL (:mod:`carma.sim.traffic`), collision
+checks (:mod:`carma.sim.collision`).  On the node runtime: :class:`WorldNode` (the
+simulated device bus) and :class:`ScenarioRunner`, imported lazily.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from carma.sim.errors import (
+    InvalidValueError,
+    RadioError,
+    RoadError,
+    ScenarioError,
+    SimError,
+    UnknownVehicleError,
+)
+from carma.sim.radio import CellularConfig, Degradation, DsrcConfig, Frame, RadioChannel
+from carma.sim.rng import RngStreams
+from carma.sim.roads import ROADS, Road, get_road, write_route_files
+from carma.sim.scenario import Scenario, VehicleSpec, build_world, load_scenario
+from carma.sim.world import World, WorldConfig
+
+__all__ = [
+    "CellularConfig",
+    "Degradation",
+    "DsrcConfig",
+    "Frame",
+    "InvalidValueError",
+    "ROADS",
+    "RadioChannel",
+    "RadioError",
+    "RngStreams",
+    "Road",
+    "RoadError",
+    "Scenario",
+    "ScenarioError",
+    "ScenarioRunner",
+    "SimError",
+    "UnknownVehicleError",
+    "VehicleSpec",
+    "World",
+    "WorldConfig",
+    "WorldNode",
+    "build_world",
+    "get_road",
+    "load_scenario",
+    "write_route_files",
+]
+
+_LAZY = {"WorldNode": "carma.sim.world_node", "ScenarioRunner": "carma.sim.runner"}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'carma.sim' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value

@@ -68,7 +68,6 @@ ACTION_LANE_CHANGE_LEFT, ACTION_LANE_CHANGE_RIGHT, ACTION_TAKE_CONTROL = 1, 2, 3
 _YELLOW_STOP_DECEL_MPS2 = 3.0  # a human stops at yellow if it needs no harder braking
 _SIGNAL_SIGHT_M = 250.0
 _MERGE_URGENCY_MPS2 = 1.0  # extra MOBIL incentive to leave a lane that ends
-_INSERT_DECEL_MPS2 = 3.0  # inserted vehicles must be able to stop behind their leader with this
 
 
 @dataclass(frozen=True, slots=True)
@@ -327,7 +326,7 @@ class World:
                     continue
                 limit = lane.speed_limit_at(s)
                 v = self._insertion_speed(lane_idx, s, length,
-                                          min(spec.speed_mps, limit * factors[k]), spec.idm.min_gap_m)
+                                          min(spec.speed_mps, limit * factors[k]), spec.idm)
                 if v is None:
                     continue
                 self._add_traffic(lane_idx, s, v, spec.dynamics, spec.idm, spec.mobil, factors[k])
@@ -541,30 +540,37 @@ class World:
         return np.clip(rng.normal(mean, std, size=n), 0.6, 1.4) if std > 0 else np.full(n, mean)
 
     def _insertion_speed(self, lane: int, s: float, length: float, speed: float,
-                         s0: float) -> float | None:
-        """The speed at which a vehicle can be inserted with its front at ``s`` in ``lane``
-        (at most ``speed``), so that it can stop behind its leader at comfortable-emergency
-        braking (3 m/s^2) and its follower keeps a safe gap; None when there is no room."""
+                         idm) -> float | None:
+        """The highest speed (at most ``speed``, in 0.5 m/s steps) at which a vehicle can be
+        inserted with its front at ``s`` in ``lane`` so that neither it nor its new follower
+        needs more than comfortable IDM braking; None when there is no room at all."""
         f = self._fleet
-        if not len(f):
-            return speed
-        occ = (f.lane == lane) | (self._second_lane() == lane)
-        ahead = occ & (f.s >= s)
-        behind = occ & (f.s < s)
-        v = speed
-        if np.any(ahead):
-            k = np.nonzero(ahead)[0][np.argmin(f.s[ahead])]
-            gap = f.s[k] - f.length[k] - s
-            if gap < s0 + 1.0:
-                return None
-            v = min(v, float(f.v[k]) + math.sqrt(2.0 * _INSERT_DECEL_MPS2 * (gap - s0)))
-        if np.any(behind):
-            k = np.nonzero(behind)[0][np.argmax(f.s[behind])]
-            gap = s - length - f.s[k]
-            closing = max(0.0, float(f.v[k]) - v)
-            if gap < s0 + 1.0 or gap - s0 < closing ** 2 / (2.0 * _INSERT_DECEL_MPS2):
-                return None
-        return v
+        candidates = np.concatenate([np.arange(speed, 0.0, -0.5), [0.0]])
+        ok = np.ones(len(candidates), dtype=bool)
+        if len(f):
+            occ = (f.lane == lane) | (self._second_lane() == lane)
+            ahead = occ & (f.s >= s)
+            behind = occ & (f.s < s)
+            if np.any(ahead):
+                k = np.nonzero(ahead)[0][np.argmin(f.s[ahead])]
+                gap = f.s[k] - f.length[k] - s
+                if gap < idm.min_gap_m + 0.5:
+                    return None
+                a = idm_accel(candidates, max(speed, 0.1), gap, f.v[k], idm.time_headway_s,
+                              idm.max_accel_mps2, idm.comfortable_decel_mps2, idm.min_gap_m,
+                              idm.delta)
+                ok &= a >= -idm.comfortable_decel_mps2
+            if np.any(behind):
+                k = np.nonzero(behind)[0][np.argmax(f.s[behind])]
+                gap = s - length - f.s[k]
+                if gap < f.s0[k] + 0.5:
+                    return None
+                a = idm_accel(np.full(len(candidates), f.v[k]), 30.0, gap, candidates, f.T[k],
+                              f.a_idm[k], f.b_idm[k], f.s0[k], f.delta[k])
+                ok &= a >= -f.b_idm[k]
+        if not np.any(ok):
+            return None
+        return float(candidates[np.argmax(ok)])
 
     def _add_traffic(self, lane: int, s: float, speed: float, dyn: VehicleDynamics, idm,
                      mobil, factor: float) -> None:
@@ -589,8 +595,7 @@ class World:
                 fs.factor = float(self._draw_factors(rng, 1, spec.desired_speed_factor_mean,
                                                      spec.desired_speed_factor_std)[0])
             speed = min(spec.entry_speed_mps, fs.factor * lane.speed_limit_at(s))
-            v = self._insertion_speed(spec.lane, s, spec.dynamics.length_m, speed,
-                                      spec.idm.min_gap_m)
+            v = self._insertion_speed(spec.lane, s, spec.dynamics.length_m, speed, spec.idm)
             if v is not None:
                 self._add_traffic(spec.lane, s, v, spec.dynamics, spec.idm, spec.mobil, fs.factor)
                 fs.pending -= 1
@@ -779,8 +784,22 @@ class World:
                 better = gain > np.maximum(best_gain[cand], 0.0)
                 best_gain[cand] = np.where(better, gain, best_gain[cand])
                 best_lane[cand] = np.where(better, target, best_lane[cand])
-        for k in np.nonzero(best_lane >= 0)[0]:
-            self._start_lane_change(int(k), int(best_lane[k]), float(f.lc_dur_mobil[k]))
+        # resolve conflicts: of two vehicles moving into the same lane at once near each
+        # other (from both sides, or one just behind the other), only the larger gain goes
+        chosen = np.nonzero(best_lane >= 0)[0]
+        accepted: list[int] = []
+        for k in chosen[np.argsort(-best_gain[chosen], kind="stable")]:
+            clash = False
+            for j in accepted:
+                if best_lane[j] == best_lane[k]:
+                    reach = max(f.length[j], f.length[k]) + f.s0[k] + f.T[k] * max(f.v[j], f.v[k])
+                    clash = abs(f.s[j] - f.s[k]) < reach
+                    if clash:
+                        break
+            if not clash:
+                accepted.append(int(k))
+        for k in accepted:
+            self._start_lane_change(k, int(best_lane[k]), float(f.lc_dur_mobil[k]))
         # prompted humans of CARMA vehicles; without the robotic controller engaged, the
         # human also leaves a lane that ends on their own
         for name, st in self._carma.items():

@@ -8,7 +8,12 @@ from carma import msgs
 from carma.core import Context, Node
 from carma.environment.geometry.geodesy import GeoPoint, LocalFrame
 from carma.environment.sensor_fusion import testing as synth
-from carma.environment.sensor_fusion.node import SensorFusionNode
+from carma.environment.sensor_fusion.errors import FusionInputError
+from carma.environment.sensor_fusion.node import (
+    SensorFusionNode,
+    bsm_report_from_msg,
+    bsm_state_time_s,
+)
 from carma.msgs import carma_msgs
 
 ORIGIN = GeoPoint(38.9548, -77.1498, 100.0)
@@ -25,8 +30,8 @@ class Feeder(Node):
         self.gnss = self.create_publisher(carma_msgs.GnssFix, "/veh1/drivers/gnss/fix")
         self.can = self.create_publisher(carma_msgs.CanVehicleData, "/veh1/drivers/can/vehicle_data")
         self.radar = self.create_publisher(carma_msgs.RadarObjectList, "/veh1/drivers/radar/objects")
+        self.bsm = self.create_publisher(carma_msgs.BSM, "/veh1/environment/bsm_inbound")
         self.bad_can_unit = ""
-        self.fusion: SensorFusionNode | None = None
         self.create_timer(0.05, self.tick)
 
     def tick(self) -> None:
@@ -54,8 +59,21 @@ class Feeder(Node):
                 range_rate_mps=d.range_rate_mps, range_variance=d.range_variance,
                 azimuth_variance=d.azimuth_variance, range_rate_variance=d.range_rate_variance,
                 object_class=d.object_class) for d in scan.detections]))
-        if self.fusion is not None and t > 0.0:
-            self.fusion.on_bsm_report(synth.bsm(t, LEAD, FRAME, self.noise_rng))
+        if t > 0.0:
+            self.bsm.publish(bsm_msg(synth.bsm(t - 0.03, LEAD, FRAME, self.noise_rng), t))
+
+
+def bsm_msg(report, received_s):
+    """A decoded BSM as the Message node publishes it, received at ``received_s``."""
+    return carma_msgs.BSM(
+        header=msgs.header(received_s), temporary_id=report.bsm_id.upper(),
+        sec_mark_ms=int(round(report.stamp_s * 1000.0)) % 60000, sec_mark_known=True,
+        latitude_deg=report.latitude_deg, longitude_deg=report.longitude_deg,
+        position_known=True, elevation_m=report.elevation_m, elevation_known=True,
+        semi_major_m=1.0, semi_major_known=True, semi_minor_m=1.0, semi_minor_known=True,
+        orientation_deg=0.0, orientation_known=True, speed_mps=report.speed_mps,
+        speed_known=True, heading_deg=report.heading_deg, heading_known=True,
+        length_m=report.length_m, width_m=report.width_m, size_known=True)
 
 
 class Recorder(Node):
@@ -77,7 +95,6 @@ def system():
                                   "map_origin_longitude_deg": ORIGIN.longitude_deg,
                                   "map_origin_altitude_m": ORIGIN.altitude_m})
     feeder = ctx.add_node(Feeder, "feeder", namespace="/test")
-    feeder.fusion = fusion
     yield ctx, fusion, feeder, recorder
     ctx.shutdown()
 
@@ -110,7 +127,7 @@ def test_tracked_objects_hold_one_fused_vehicle_with_a_stable_id(system):
     last = recorder.object_lists[-1]
     [obj] = last.objects
     t = msgs.to_seconds(last.header.stamp)
-    assert obj.bsm_id == LEAD.bsm_id
+    assert obj.bsm_id == LEAD.bsm_id.lower()
     assert obj.sources == carma_msgs.ExternalObject.SOURCE_RADAR | carma_msgs.ExternalObject.SOURCE_V2X
     assert obj.x_m == pytest.approx(LEAD.position(t)[0], abs=1.0)
     assert obj.speed_mps == pytest.approx(20.0, abs=0.5)
@@ -143,4 +160,36 @@ def test_bad_parameter_is_rejected_naming_the_key():
     with pytest.raises(ConfigError, match="confirm_hits"):
         ctx.add_node(SensorFusionNode, "sensor_fusion", namespace="/veh1/environment",
                      params={"tracker": {"confirm_hits": 0}})
+    ctx.shutdown()
+
+
+@pytest.mark.parametrize(("received_s", "sec_mark_ms", "expected_s"), [
+    (12.345, 12300, 12.300),        # 45 ms latency
+    (60.020, 59990, 59.990),        # across the minute boundary
+    (125.0, 10000, 125.0),          # 55 s "latency": clocks disagree, use reception
+])
+def test_bsm_state_time_comes_from_sec_mark(received_s, sec_mark_ms, expected_s):
+    assert bsm_state_time_s(received_s, sec_mark_ms) == pytest.approx(expected_s)
+
+
+def test_bsm_unknown_fields_become_none():
+    msg = carma_msgs.BSM(header=msgs.header(5.0), temporary_id="0A0B0C0D", latitude_deg=38.9,
+                         longitude_deg=-77.1, position_known=True, speed_mps=0.0,
+                         speed_known=False, heading_known=True, heading_deg=45.0)
+    report = bsm_report_from_msg(msg)
+    assert report.stamp_s == 5.0
+    assert report.speed_mps is None
+    assert report.heading_deg == 45.0
+    assert report.length_m is None and report.position_semi_major_m is None
+
+
+def test_bsm_without_position_is_dropped():
+    ctx = Context.simulated(seed=1)
+    fusion = ctx.add_node(SensorFusionNode, "sensor_fusion", namespace="/veh1/environment",
+                          params={"map_origin_latitude_deg": ORIGIN.latitude_deg,
+                                  "map_origin_longitude_deg": ORIGIN.longitude_deg})
+    with pytest.raises(FusionInputError, match=r"BSM\[0A0B0C0D\]: position unknown"):
+        bsm_report_from_msg(carma_msgs.BSM(temporary_id="0A0B0C0D"))
+    fusion.on_bsm(carma_msgs.BSM(temporary_id="0A0B0C0D"))
+    assert fusion.dropped == {"bsm": 1}
     ctx.shutdown()

@@ -4,6 +4,8 @@ Reads the ground-truth surroundings from ``/<vehicle>/sim/surroundings`` (object
 host body frame, x forward, y left) and publishes ``carma_msgs/RadarObjectList`` on
 ``/<vehicle>/drivers/radar/objects`` after the :class:`RadarModel`:
 
+* the sensor sits at the host's front bumper (``mount_x_m`` overrides), the sensor frame
+  is x forward, y left;
 * field of view (full angle, centred on the sensor +x axis) and range limits, applied
   to the object's nearest point (a lead vehicle's rear face);
 * Gaussian noise on range, azimuth and range rate, reported as the variances;
@@ -44,8 +46,9 @@ class RadarConfig:
                            "help": "full field of view"})
     max_range_m: float = field(default=150.0, metadata={"min": 0.1, "unit": "m"})
     min_range_m: float = field(default=0.5, metadata={"min": 0.0, "unit": "m"})
-    mount_x_m: float = field(default=0.0, metadata={"unit": "m",
-                             "help": "sensor position in the body frame of /<vehicle>/sim/surroundings"})
+    mount_x_m: float | None = field(default=None, metadata={"unit": "m", "help": (
+        "sensor position ahead of the host centre (the body-frame origin of /<vehicle>/sim/surroundings); "
+        "default: the front bumper, half the host length from truth")})
     mount_y_m: float = field(default=0.0, metadata={"unit": "m"})
     range_sigma_m: float = field(default=0.25, metadata={"min": 0.0, "unit": "m"})
     azimuth_sigma_deg: float = field(default=0.25, metadata={"min": 0.0, "unit": "deg"})
@@ -125,9 +128,11 @@ def nearest_point(cx: float, cy: float, length_m: float, width_m: float, heading
 class RadarModel:
     """Ground truth -> radar returns (pure, seeded, time passed in)."""
 
-    def __init__(self, config: RadarConfig, rng: np.random.Generator) -> None:
+    def __init__(self, config: RadarConfig, rng: np.random.Generator, host_length_m: float = 0.0) -> None:
         self.config = config
         self._rng = rng
+        #: Used for the default mount (front bumper) when ``config.mount_x_m`` is None.
+        self.host_length_m = host_length_m
         self._tracks: dict[int, tuple[int, float]] = {}  # truth id -> (device id, last detected)
         self._next_id = 1
 
@@ -136,10 +141,16 @@ class RadarModel:
         self._next_id = 1 if self._next_id >= _UINT32_MAX else self._next_id + 1
         return value
 
+    @property
+    def mount_x_m(self) -> float:
+        """Sensor position ahead of the host centre."""
+        c = self.config
+        return c.mount_x_m if c.mount_x_m is not None else self.host_length_m / 2.0
+
     def visible(self, target: RadarTarget) -> tuple[float, float, float] | None:
         """(range, azimuth, range rate) without noise if ``target`` is inside the coverage."""
         c = self.config
-        px, py = nearest_point(target.x_m - c.mount_x_m, target.y_m - c.mount_y_m,
+        px, py = nearest_point(target.x_m - self.mount_x_m, target.y_m - c.mount_y_m,
                                target.length_m, target.width_m, target.heading_rad)
         rng_m = math.hypot(px, py)
         if rng_m < c.min_range_m or rng_m > c.max_range_m:
@@ -246,6 +257,7 @@ class SimRadarDriver(SimDriver):
 
     def _on_truth(self, msg: Any) -> None:
         self._host_speed_mps = float(msg.speed_mps)
+        self._model.host_length_m = float(msg.length_m)
 
     def _scan(self) -> None:
         now = self.now()

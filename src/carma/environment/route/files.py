@@ -190,6 +190,10 @@ def _parse_waypoint(raw: Any, defaults: Mapping[str, Any], index: int,
     if not isinstance(raw, Mapping):
         problems.add(f"must be a mapping of keys, got {type(raw).__name__}", index)
         return None
+    bad_keys = [k for k in raw if not isinstance(k, str)]
+    for k in bad_keys:
+        problems.add("unknown key (keys are text)", index, str(k))
+    raw = {k: v for k, v in raw.items() if isinstance(k, str)}
     wp = dict(defaults)
     # A waypoint's own speed key replaces a default given in another spelling.
     for base in _SPEED_BASES:
@@ -200,7 +204,7 @@ def _parse_waypoint(raw: Any, defaults: Mapping[str, Any], index: int,
         wp.pop("altitude", None)
         wp.pop("altitude_m", None)
     wp.update(raw)
-    before = len(problems.items)
+    before = len(problems.items) - len(bad_keys)
     for key in wp:
         if not isinstance(key, str) or key not in _WAYPOINT_KEYS:
             problems.add(_unknown_key_reason(str(key)), index, str(key))

@@ -1,6 +1,7 @@
 """The sensor fusion node: ``sensor_fusion`` in ``/<vehicle>/environment``.
 
-Subscribes to the position, CAN and radar drivers and to decoded inbound BSMs; publishes
+Subscribes to the position, CAN and radar drivers and to decoded inbound BSMs
+(``carma_msgs/BSM`` on ``bsm_inbound``, timed by their ``secMark``); publishes
 ``carma_msgs/HostState`` on ``host_state`` (every ``publish_period_s`` and on each GNSS
 fix) and ``carma_msgs/ExternalObjectList`` on ``tracked_objects`` (every
 ``publish_period_s``), both in the map frame: ENU at the map origin parameter, or at the
@@ -21,7 +22,7 @@ import numpy as np
 from carma import msgs
 from carma.core.node import Node
 from carma.environment.geometry.geodesy import GeoPoint
-from carma.environment.sensor_fusion.errors import SensorFusionError
+from carma.environment.sensor_fusion.errors import FusionInputError, SensorFusionError
 from carma.environment.sensor_fusion.host_state import (
     HostEstimate,
     HostEstimatorConfig,
@@ -43,7 +44,8 @@ from carma.environment.sensor_fusion.tracker import (
 )
 from carma.msgs import carma_msgs
 
-__all__ = ["SensorFusionNode", "SensorFusionParams", "bsm_report_from_msg"]
+__all__ = ["SensorFusionNode", "SensorFusionParams", "bsm_report_from_msg", "bsm_state_time_s",
+           "host_state_msg", "external_object_msg"]
 
 MAP_FRAME_ID = "map"
 
@@ -66,6 +68,8 @@ class SensorFusionParams:
     can_topic: str = ""
     radar_topic: str = ""
     bsm_topic: str = "bsm_inbound"
+    max_bsm_latency_s: float = field(default=1.0, metadata={"min": 0.0, "unit": "s",
+                                     "help": "secMark older than this: use the reception time"})
     host_state_topic: str = "host_state"
     tracked_objects_topic: str = "tracked_objects"
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
@@ -77,39 +81,48 @@ class SensorFusionParams:
             raise ValueError("map_origin_latitude_deg and map_origin_longitude_deg: give both or neither")
 
 
-def _optional(msg: Any, name: str) -> float | None:
-    """A BSM field that may be absent or flagged unknown by ``<name>_known`` = False."""
-    if not hasattr(msg, name):
-        return None
-    known = getattr(msg, f"{name}_known", True)
-    return float(getattr(msg, name)) if known else None
+def bsm_state_time_s(received_s: float, sec_mark_ms: int, max_latency_s: float = 1.0) -> float:
+    """The time a BSM's state refers to, from its reception time and ``secMark``.
 
-
-def bsm_report_from_msg(msg: Any) -> BsmReport:
-    """Adapt a decoded ``carma_msgs/BSM`` into a :class:`BsmReport`.
-
-    Reads ``temporary_id`` (or ``bsm_id``) as a hex string (bytes are hex-encoded),
-    ``header.stamp``, ``latitude_deg``, ``longitude_deg`` and the optional
-    ``elevation_m``, ``speed_mps``, ``heading_deg``, ``accel_mps2``, ``length_m``,
-    ``width_m``, ``position_semi_major_m``, ``position_semi_minor_m``,
-    ``position_orientation_deg``, each honouring a ``<field>_known`` flag when present.
+    ``secMark`` is milliseconds within the UTC minute, so the state time is the latest
+    time not after reception whose phase in the minute matches it.  This assumes sender
+    and receiver clocks share the minute's phase (GNSS-disciplined clocks, or one
+    simulated clock); a latency above ``max_latency_s`` means they do not, and the
+    reception time is used instead.
     """
-    raw_id = getattr(msg, "temporary_id", None)
-    if raw_id is None:
-        raw_id = getattr(msg, "bsm_id", "")
-    if isinstance(raw_id, (bytes, bytearray)):
-        raw_id = raw_id.hex()
-    elif isinstance(raw_id, np.ndarray) or isinstance(raw_id, (list, tuple)):
-        raw_id = bytes(int(b) & 0xFF for b in raw_id).hex()
+    latency_ms = (round(received_s * 1000.0) - int(sec_mark_ms)) % 60000
+    latency_s = latency_ms / 1000.0
+    return received_s - latency_s if latency_s <= max_latency_s else received_s
+
+
+def bsm_report_from_msg(msg: Any, max_latency_s: float = 1.0) -> BsmReport:
+    """Adapt a decoded ``carma_msgs/BSM`` into a :class:`BsmReport` (unknowns -> ``None``).
+
+    Raises :class:`FusionInputError` when the BSM has no position.
+    """
+    bsm_id = str(msg.temporary_id)
+    if not msg.position_known:
+        raise FusionInputError(f"BSM[{bsm_id}]: position unknown")
+    received_s = stamp_to_s(msg.header.stamp)
+    stamp_s = (bsm_state_time_s(received_s, msg.sec_mark_ms, max_latency_s)
+               if msg.sec_mark_known else received_s)
+
+    def known(value: float, flag: bool) -> float | None:
+        return float(value) if flag else None
+
+    ellipse = msg.semi_major_known and msg.semi_minor_known
     return BsmReport(
-        bsm_id=str(raw_id), stamp_s=stamp_to_s(msg.header.stamp),
+        bsm_id=bsm_id, stamp_s=stamp_s,
         latitude_deg=float(msg.latitude_deg), longitude_deg=float(msg.longitude_deg),
-        elevation_m=_optional(msg, "elevation_m"), speed_mps=_optional(msg, "speed_mps"),
-        heading_deg=_optional(msg, "heading_deg"), accel_mps2=_optional(msg, "accel_mps2"),
-        length_m=_optional(msg, "length_m"), width_m=_optional(msg, "width_m"),
-        position_semi_major_m=_optional(msg, "position_semi_major_m"),
-        position_semi_minor_m=_optional(msg, "position_semi_minor_m"),
-        position_orientation_deg=_optional(msg, "position_orientation_deg"),
+        elevation_m=known(msg.elevation_m, msg.elevation_known),
+        speed_mps=known(msg.speed_mps, msg.speed_known),
+        heading_deg=known(msg.heading_deg, msg.heading_known),
+        accel_mps2=known(msg.accel_long_mps2, msg.accel_long_known),
+        length_m=known(msg.length_m, msg.size_known),
+        width_m=known(msg.width_m, msg.size_known),
+        position_semi_major_m=known(msg.semi_major_m, ellipse),
+        position_semi_minor_m=known(msg.semi_minor_m, ellipse),
+        position_orientation_deg=known(msg.orientation_deg, ellipse and msg.orientation_known),
     )
 
 
@@ -146,14 +159,7 @@ class SensorFusionNode(Node):
                                  p.can_topic or f"{drivers}/can/vehicle_data", self.on_can)
         self.create_subscription(carma_msgs.RadarObjectList,
                                  p.radar_topic or f"{drivers}/radar/objects", self.on_radar)
-        try:
-            bsm_type = msgs.get_type("carma_msgs/msg/BSM")
-        except msgs.MessageError:
-            bsm_type = None
-            self.log.warn("carma_msgs/BSM is not defined: V2X fusion takes reports only "
-                          "through on_bsm_report()")
-        if bsm_type is not None:
-            self.create_subscription(bsm_type, p.bsm_topic, self.on_bsm)
+        self.create_subscription(carma_msgs.BSM, p.bsm_topic, self.on_bsm)
         self.create_timer(p.publish_period_s, self.tick)
 
     # ----------------------------------------------------------------- inputs
@@ -198,9 +204,9 @@ class SensorFusionNode(Node):
 
     def on_bsm(self, msg: Any) -> None:
         try:
-            report = bsm_report_from_msg(msg)
-        except (AttributeError, TypeError, ValueError) as exc:
-            self._drop("bsm", f"unreadable BSM message: {exc}")
+            report = bsm_report_from_msg(msg, self.params.max_bsm_latency_s)
+        except SensorFusionError as exc:
+            self._drop("bsm", str(exc))
             return
         self.on_bsm_report(report)
 

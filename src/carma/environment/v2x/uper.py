@@ -976,16 +976,17 @@ class _Compiler:
         ext = node.ext
         alternatives = ", ".join(name for name, _ in root + adds)
 
+        head_bits = nbits + 1 if ext else nbits
+
         def enc(w: BitWriter, v: Any) -> None:
             if type(v) is not dict or len(v) != 1:
                 raise EncodeError(f"a CHOICE needs an object with exactly one of: {alternatives}")
-            (name, value), = v.items()
+            for name, value in v.items():
+                pass
             hit = index.get(name)
             if hit is not None:
-                if ext:
-                    w.write(0, 1)
-                w.acc = (w.acc << nbits) | hit[0]
-                w.nbits += nbits
+                w.acc = (w.acc << head_bits) | hit[0]
+                w.nbits += head_bits
                 try:
                     hit[1].encode(w, value)
                 except EncodeError as exc:
@@ -1014,6 +1015,9 @@ class _Compiler:
             write_length(w, len(data))
             w.write_bytes(data)
 
+        mask = (1 << nbits) - 1
+        count = len(root)
+
         def dec(r: BitReader) -> dict[str, Any]:
             if ext and r.read(1):
                 j = read_small(r)
@@ -1028,10 +1032,14 @@ class _Compiler:
                         exc.path.insert(0, name)
                         raise
                 return {f"...{j}": data.hex().upper()}
-            at = r.offset()
-            i = r.read(nbits) if nbits else 0
-            if i >= len(root):
-                raise DecodeError(f"CHOICE index {i} is out of range 0..{len(root) - 1}", at)
+            pos = r.pos
+            end = pos + nbits
+            if end > r.total:
+                _short(r, pos, nbits)
+            r.pos = end
+            i = (r.big >> (r.total - end)) & mask
+            if i >= count:
+                raise DecodeError(f"CHOICE index {i} is out of range 0..{count - 1}", r.base + pos)
             name, child = root[i]
             try:
                 return {name: child.decode(r)}
@@ -1159,6 +1167,19 @@ def _hex_bytes(v: Any) -> bytes:
 
 def _bit_value(v: Any, named: dict[str, int], fixed: int | None, root_lo: int) -> tuple[int, int, bool]:
     """(bits as int, length, extended flag) from the JSON forms of a BIT STRING."""
+    if type(v) is dict and len(v) == 2 and type(v.get("length")) is int and type(v.get("value")) is str:
+        length = v["length"]
+        text = v["value"]
+        if length >= 0 and len(text) == 2 * ((length + 7) // 8):
+            try:
+                data = binascii.unhexlify(text)
+            except (binascii.Error, ValueError) as exc:
+                raise EncodeError(f"{text!r:.40} is not an even-length hex string") from exc
+            raw = int.from_bytes(data, "big") if data else 0
+            pad = len(data) * 8 - length
+            if raw & ((1 << pad) - 1):
+                raise EncodeError("BIT STRING has set bits beyond its length")
+            return raw >> pad, length, False
     if type(v) is dict:
         unknown = set(v) - {"value", "length", "extended"}
         if unknown:
