@@ -28,7 +28,10 @@ sys.path.insert(0, str(ROOT / "src"))
 from carma.environment.v2x import J2735Codec, bundled_schema_path  # noqa: E402
 from carma.environment.v2x.uper import TypeNode  # noqa: E402
 
-VECTORS = Path("/work/shared/interop/j2735_vectors.json")
+VECTORS = next(
+    (p for p in (ROOT.parent / "shared" / "interop" / "j2735_vectors.json", Path("/work/shared/interop/j2735_vectors.json")) if p.is_file()),
+    Path("/work/shared/interop/j2735_vectors.json"),
+)
 
 BSM_CORE_HEX = "001425067C0EB5842562E66E8A2B9EA6C96408B97FFFFFFF900027D9637D07D0007FFF8000640FA0"
 

@@ -1,6 +1,5 @@
 """Seeded sub-streams: reproducible, independent of the order components ask."""
 
-import numpy as np
 import pytest
 from conftest import carma
 

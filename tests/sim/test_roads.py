@@ -29,7 +29,7 @@ def test_shipped_route_file_matches_road_definition(road_name, lane):
     name = route_document(road, lane)["name"]
     path = ROUTES_DIR / f"{name}.yaml"
     assert path.read_text(encoding="utf-8") == route_file_text(road, lane), (
-        f"{path} is stale: run python -m carma.sim.roads")
+        f"{path} is stale: run python -m carma.sim.make_routes")
 
 
 @pytest.mark.parametrize("road_name, lane", SHIPPED)

@@ -237,3 +237,27 @@ def test_world_node_builds_its_world_from_the_scenario_parameter():
     ctx.spin_for(1.0)
     assert node.world.road.name == "arterial_signal" and node.world.steps == 10
     ctx.shutdown()
+
+
+def _world_state_trace(seed):
+    runner = ScenarioRunner(load_scenario("freeway_idm"), seed=seed)
+    ctx = runner.build()
+    probe = ctx.add_node(Probe, "probe", namespace="/test",
+                         topics=[("/sim/world_state", carma_msgs.SimWorldState)])
+    ctx.spin_for(10.0)
+    trace = [msgs.serialize(m) for _, m in probe.got["/sim/world_state"]]
+    ctx.shutdown()
+    return trace
+
+
+def test_same_seed_same_trace_message_for_message():
+    a, b = _world_state_trace(8), _world_state_trace(8)
+    assert len(a) == 100 and a == b
+
+
+def test_bad_actuator_mode_is_rejected_without_stopping_the_world(bus):
+    runner, ctx, probe = bus
+    probe.cmd.publish(carma_msgs.SimActuatorCommand(vehicle_id="veh1", mode=9))
+    ctx.spin_for(0.35)
+    assert runner.world_node.stats["bad_commands"] == 1
+    assert runner.world_node.world.steps == 3 and ctx.callback_errors == []

@@ -10,14 +10,19 @@ import pytest
 
 from carma.environment.v2x import J2735Codec
 
-VECTORS_PATH = Path("/work/shared/interop/j2735_vectors.json")
+# shared/ sits beside the repository (CI) or at /work/shared (developer machines).
+_CANDIDATES = [
+    Path(__file__).resolve().parents[3] / "shared" / "interop" / "j2735_vectors.json",
+    Path("/work/shared/interop/j2735_vectors.json"),
+]
 
 
 def load_vectors() -> list[dict[str, Any]]:
     """The shared golden vectors (empty when the shared folder is absent)."""
-    if not VECTORS_PATH.is_file():
-        return []
-    return json.loads(VECTORS_PATH.read_text())
+    for path in _CANDIDATES:
+        if path.is_file():
+            return json.loads(path.read_text())
+    return []
 
 
 @pytest.fixture(scope="session")

@@ -6,13 +6,15 @@ steady speeds and speed changes.  It slows down *before* a span where the limit 
 the vehicle's acceleration limits; each span ends at the speed the next planned
 maneuver starts with.  Being last in priority, it guarantees the trajectory is full.
 
-The profile itself is :func:`plan_speed_profile`, a pure function of the limits.
+The limits come from the route's span query (``route.speed_limit_spans``: one entry
+per change of limit, overrides included), never from sampling.  The profile itself is
+:func:`plan_speed_profile`, a pure function of the limits.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from carma.guidance.plugins import (
@@ -22,6 +24,7 @@ from carma.guidance.plugins import (
     PluginError,
     PluginServices,
     SlowDown,
+    SpeedLimitSpan,
     SpeedUp,
     SteadySpeed,
     StrategicPlugin,
@@ -33,7 +36,6 @@ __all__ = [
     "SpeedLimitSpan",
     "ProfilePiece",
     "plan_speed_profile",
-    "speed_limit_spans",
     "profile_maneuvers",
     "CruisingPlugin",
 ]
@@ -42,15 +44,6 @@ __all__ = [
 _MIN_PIECE_M = 0.05
 #: Speeds closer than this are one speed [m/s].
 _SPEED_EPS_MPS = 1e-6
-
-
-@dataclass(frozen=True, slots=True)
-class SpeedLimitSpan:
-    """A stretch of route ``[start_dist_m, end_dist_m)`` with one speed limit [m/s]."""
-
-    start_dist_m: float
-    end_dist_m: float
-    speed_limit_mps: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,40 +171,6 @@ def _u_slope(piece: ProfilePiece) -> float:
     return (piece.end_speed_mps**2 - piece.start_speed_mps**2) / (piece.end_dist_m - piece.start_dist_m)
 
 
-def speed_limit_spans(limit_at: Callable[[float], float], start_dist_m: float, end_dist_m: float,
-                      step_m: float = 1.0, tolerance_m: float = 1e-3) -> list[SpeedLimitSpan]:
-    """Spans of constant limit over ``[start, end]`` from a point look-up ``limit_at(d)``.
-
-    Samples every ``step_m`` and bisects each change to ``tolerance_m``.  Boundaries
-    are placed conservatively: a lower limit starts at the earliest point it may apply,
-    a higher one at the latest, so a profile planned on the spans respects the route.
-    A change narrower than ``step_m`` between two samples can be missed.
-    """
-    if not (step_m > 0.0 and tolerance_m > 0.0):
-        raise PluginError("speed_limit_spans: step_m and tolerance_m must be > 0")
-    spans: list[SpeedLimitSpan] = []
-    span_start, current = start_dist_m, limit_at(start_dist_m)
-    d = start_dist_m
-    while d < end_dist_m:
-        nxt = min(d + step_m, end_dist_m)
-        value = limit_at(nxt)
-        if value != current:
-            lo, hi = d, nxt
-            while hi - lo > tolerance_m:
-                mid = 0.5 * (lo + hi)
-                if limit_at(mid) == current:
-                    lo = mid
-                else:
-                    hi = mid
-            boundary = lo if limit_at(hi) < current else hi
-            if boundary > span_start:
-                spans.append(SpeedLimitSpan(span_start, boundary, current))
-            span_start, current = boundary, limit_at(hi)
-        d = nxt
-    spans.append(SpeedLimitSpan(span_start, max(end_dist_m, span_start + tolerance_m), current))
-    return spans
-
-
 def profile_maneuvers(pieces: Sequence[ProfilePiece], max_accel_mps2: float, max_decel_mps2: float,
                       planner: str) -> list[LongitudinalManeuver]:
     """SpeedUp / SlowDown / SteadySpeed maneuvers for the profile ``pieces``."""
@@ -233,20 +192,19 @@ def profile_maneuvers(pieces: Sequence[ProfilePiece], max_accel_mps2: float, max
 class CruisingPlugin(StrategicPlugin):
     """Fills free longitudinal spans with the speed-limit profile of the route.
 
-    Parameters (``services.params``): ``limit_sample_m`` (1.0) spacing of the speed
-    limit look-ups; ``speed_limit_margin_mps`` (0.0) planned below the limit.
-    Without an active route it holds the entry speed (and reports itself unavailable).
+    Parameters (``services.params``): ``speed_limit_margin_mps`` (0.0) planned below
+    the limit.  Without an active route it holds the entry speed (and reports itself
+    unavailable).
     """
 
     name = "Cruising"
-    version = "1.0.0"
+    version = "1.1.0"
     description = "Follows the route's speed limits with acceleration-limited ramps between segments."
 
     def __init__(self, services: PluginServices) -> None:
         super().__init__(services)
         params = services.params
-        check_known(params, {"limit_sample_m", "speed_limit_margin_mps"}, self.name)
-        self._sample_m = param_float(params, "limit_sample_m", 1.0, self.name, strictly_positive=True)
+        check_known(params, {"speed_limit_margin_mps"}, self.name)
         self._margin_mps = param_float(params, "speed_limit_margin_mps", 0.0, self.name, minimum=0.0)
 
     def loop(self) -> None:
@@ -256,7 +214,7 @@ class CruisingPlugin(StrategicPlugin):
         limits = self.services.maneuver_planner.limits
         route = self.services.route
         now = self.services.now()
-        sample_m, margin = self._sample_m, self._margin_mps
+        margin = self._margin_mps
         for start, end in trajectory.free_spans(Dimension.LONGITUDINAL, min_length_m=_MIN_PIECE_M):
             entry = expected_entry_speed_mps
             if start > trajectory.start_dist_m:
@@ -269,8 +227,8 @@ class CruisingPlugin(StrategicPlugin):
                 # Look far enough past the span to stop from the cap before any lower limit.
                 reach = limits.speed_cap_mps**2 / (2.0 * limits.max_decel_mps2)
                 look_end = min(end + reach, max(route.length_m, end))
-                spans = speed_limit_spans(lambda d: max(route.speed_limit_at(d, now) - margin, 0.0),
-                                          start, look_end, sample_m)
+                spans = [SpeedLimitSpan(span.start_dist_m, span.end_dist_m, max(span.speed_limit_mps - margin, 0.0))
+                         for span in route.speed_limit_spans(start, look_end, now)]
             pieces = plan_speed_profile(start, end, entry, spans, limits.max_accel_mps2, limits.max_decel_mps2,
                                         limits.speed_cap_mps, exit_speed)
             for maneuver in profile_maneuvers(pieces, limits.max_accel_mps2, limits.max_decel_mps2, self.name):

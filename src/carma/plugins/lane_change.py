@@ -2,8 +2,8 @@
 
 Asked (usually by Route Following) to plan within ``[start, end]`` of a trajectory, it
 
-1. picks the lane one step toward the target (the route's required lane at ``end``,
-   or one set with :meth:`LaneChangePlugin.set_target_lane`);
+1. picks the lane one step toward the target (the caller's ``target_lane``, else the
+   route's required lane at ``end``);
 2. checks the target lane in the fused objects (route space): a vehicle that comes
    within ``min_gap_m + time_gap_s * speed`` of the host during the change makes a
    conflict possible;
@@ -110,7 +110,8 @@ class LaneChangePlugin(TacticalPlugin):
     """Plans lane changes, negotiating through mobility requests when a conflict is possible.
 
     Parameters: ``negotiation_wait_s`` (1.5), ``retry_delay_s`` (3.0), ``max_attempts``
-    (3), ``min_gap_m`` (5.0), ``time_gap_s`` (1.0), ``lane_width_m`` (3.7),
+    (3), ``min_gap_m`` (5.0), ``time_gap_s`` (1.0), ``lane_width_m`` (3.7: used for the
+    requested path only where the route cannot give the target lane's centre),
     ``cleared_valid_s`` (5.0: how long a cleared negotiation stays usable),
     ``respond_to_requests`` (True: answer other hosts' lane-change requests).
     """
@@ -134,7 +135,6 @@ class LaneChangePlugin(TacticalPlugin):
         self.lane_width_m = param_float(p, "lane_width_m", 3.7, owner, strictly_positive=True)
         self.cleared_valid_s = param_float(p, "cleared_valid_s", 5.0, owner, strictly_positive=True)
         self._respond = bool(p.get("respond_to_requests", True))
-        self._target_override: int | None = None
         self._reset()
 
     def _reset(self) -> None:
@@ -171,12 +171,6 @@ class LaneChangePlugin(TacticalPlugin):
         self._reset()
 
     # -- the tactical interface -----------------------------------------------------
-    def set_target_lane(self, lane: int | None) -> None:
-        """Aim for ``lane`` instead of the route's required lane (None: back to the route)."""
-        if lane is not None and (not isinstance(lane, int) or lane < 0):
-            raise PluginError(f"LaneChange: target lane must be an int >= 0, got {lane!r}")
-        self._target_override = lane
-
     def pending_delay_ms(self) -> int | None:
         """While waiting on a negotiation or a retry: ms until planning again is useful."""
         now = self.services.now()
@@ -186,12 +180,17 @@ class LaneChangePlugin(TacticalPlugin):
             return max(int(math.ceil((self._retry_at_s - now) * 1000.0)), 0)
         return None
 
-    def plan_subtrajectory(self, trajectory: Trajectory, start_dist_m: float, end_dist_m: float) -> bool:
-        """Add one lane change toward the target lane within ``[start, end]``; True when added."""
+    def plan_subtrajectory(self, trajectory: Trajectory, start_dist_m: float, end_dist_m: float,
+                           target_lane: int | None = None) -> bool:
+        """Add one lane change toward ``target_lane`` (default: the route's required lane at
+        ``end_dist_m``) within ``[start, end]``; True when added."""
+        if target_lane is not None and (isinstance(target_lane, bool) or not isinstance(target_lane, int)
+                                        or target_lane < 0):
+            raise PluginError(f"LaneChange: target_lane must be an int >= 0, got {target_lane!r}")
         route = self.services.route
         vehicle = self.services.vehicle
         from_lane = self._lane_at(trajectory, start_dist_m, vehicle.lane_index)
-        target = self._target_override
+        target = target_lane
         if target is None and route is not None:
             target = route.required_lane_at(max(end_dist_m - 1e-3, start_dist_m))
         if target is None or target == from_lane:
@@ -252,7 +251,7 @@ class LaneChangePlugin(TacticalPlugin):
         vehicle = self.services.vehicle
         v = max(vehicle.speed_mps, 0.1)
         c0 = vehicle.crosstrack_m
-        c1 = c0 + (to_lane - from_lane) * self.lane_width_m
+        c1 = self._lane_center(start_dist_m + length_m, to_lane, c0 + (to_lane - from_lane) * self.lane_width_m)
         t_start = max(start_dist_m - vehicle.downtrack_m, 0.0) / v
         t_end = t_start + length_m / v
         path = [(now, vehicle.downtrack_m, c0), (now + t_start, vehicle.downtrack_m + v * t_start, c0),
@@ -267,6 +266,15 @@ class LaneChangePlugin(TacticalPlugin):
                                        on_outcome=self._on_outcome, timeout_s=self.wait_s)
         self.services.log.info(f"LaneChange: possible conflict in lane {to_lane}; asked neighbours (plan {self._plan_id})")
 
+    def _lane_center(self, downtrack_m: float, lane: int, fallback_m: float) -> float:
+        route = self.services.route
+        if route is None:
+            return fallback_m
+        try:
+            return float(route.lane_center_crosstrack_m(downtrack_m, lane))
+        except Exception:  # the lane does not exist there (the route's own error type)
+            return fallback_m
+
     def _on_outcome(self, outcome: Any) -> None:
         now = self.services.now()
         if getattr(outcome, "plan_id", None) != self._plan_id:
@@ -275,6 +283,7 @@ class LaneChangePlugin(TacticalPlugin):
         if outcome.accepted:
             self.state = NegotiationState.CLEARED
             self._state_since_s = now
+            self.services.request_replan(f"lane change into lane {self._key[1] if self._key else '?'} cleared")
         else:
             self._on_rejected(now, tuple(getattr(outcome, "nacked_by", ())))
 

@@ -25,22 +25,17 @@ from carma.plugins._params import check_known, param_float
 __all__ = ["RouteFollowingPlugin", "find_required_lane_change"]
 
 
-def find_required_lane_change(route: RouteView, lane: int, start_dist_m: float, end_dist_m: float,
-                              step_m: float = 1.0) -> tuple[float, int] | None:
-    """First ``(downtrack, required lane)`` in ``[start, end]`` whose required lane is not ``lane``."""
-    d = start_dist_m
-    while d <= end_dist_m:
-        required = route.required_lane_at(d)
-        if required is not None and required != lane:
-            lo, hi = max(d - step_m, start_dist_m), d
-            while hi - lo > 1e-3 and lo < hi:  # refine the start of the requirement
-                mid = 0.5 * (lo + hi)
-                if route.required_lane_at(mid) not in (None, lane):
-                    hi = mid
-                else:
-                    lo = mid
-            return hi, required
-        d += step_m
+def find_required_lane_change(route: RouteView, lane: int, start_dist_m: float,
+                              end_dist_m: float) -> tuple[float, int] | None:
+    """First ``(downtrack, required lane)`` in ``[start, end]`` whose required lane is not ``lane``.
+
+    Exact: reads the route's lane spans (one entry per change of lane layout).
+    """
+    if end_dist_m < start_dist_m:
+        return None
+    for span in route.lane_spans(start_dist_m, end_dist_m):
+        if span.required_lane is not None and span.required_lane != lane:
+            return max(span.start_dist_m, start_dist_m), span.required_lane
     return None
 
 
@@ -48,8 +43,7 @@ class RouteFollowingPlugin(StrategicPlugin):
     """Lane keeping everywhere free, with route-required lane changes through LaneChange.
 
     Parameters: ``lane_change_lead_m`` (300.0) how far before the required stretch a
-    change may start; ``lookahead_sample_m`` (1.0) spacing of required-lane look-ups;
-    ``lane_change_plugin`` ("LaneChange") the tactical plug-in to use.
+    change may start; ``lane_change_plugin`` ("LaneChange") the tactical plug-in to use.
     """
 
     name = "RouteFollowing"
@@ -59,9 +53,8 @@ class RouteFollowingPlugin(StrategicPlugin):
     def __init__(self, services: PluginServices) -> None:
         super().__init__(services)
         p = services.params
-        check_known(p, {"lane_change_lead_m", "lookahead_sample_m", "lane_change_plugin"}, self.name)
+        check_known(p, {"lane_change_lead_m", "lane_change_plugin"}, self.name)
         self.lead_m = param_float(p, "lane_change_lead_m", 300.0, self.name, minimum=0.0)
-        self.sample_m = param_float(p, "lookahead_sample_m", 1.0, self.name, strictly_positive=True)
         self.tactical_name = str(p.get("lane_change_plugin", "LaneChange"))
         self._warned_no_tactical = False
 
@@ -77,8 +70,8 @@ class RouteFollowingPlugin(StrategicPlugin):
             while cursor < span_end - 0.01:
                 change = None
                 if route is not None:
-                    change = find_required_lane_change(route, lane, cursor, min(span_end + self.lead_m, route.length_m),
-                                                       self.sample_m)
+                    change = find_required_lane_change(route, lane, cursor,
+                                                       min(span_end + self.lead_m, route.length_m))
                 window_start = cursor if change is None else max(cursor, change[0] - self.lead_m)
                 if change is None or window_start >= span_end - 0.01:
                     self._keep(trajectory, cursor, span_end, lane)
@@ -102,26 +95,25 @@ class RouteFollowingPlugin(StrategicPlugin):
                                     f"RouteFollowing: the route needs a lane change but {self.tactical_name} "
                                     f"is not available; keeping the lane")
             return None
-        before = set(id(m) for m in trajectory.lateral)
-        # The tactical interface carries only the window; a lane-change plug-in that can
-        # be told the target (the built-in can) is told, else it reads the route itself.
-        set_target = getattr(tactical, "set_target_lane", None)
-        if callable(set_target):
-            set_target(target_lane)
+        before = {id(m) for m in (*trajectory.longitudinal, *trajectory.lateral)}
+        work = trajectory.copy()
         try:
-            planned = tactical.plan_subtrajectory(trajectory, start, end)
-        finally:
-            if callable(set_target):
-                set_target(None)
+            planned = tactical.plan_subtrajectory(work, start, end, target_lane=target_lane)
+        except Exception as exc:  # another plug-in's code: keep the lane rather than fail the plan
+            self.services.alert(AlertLevel.WARNING, f"RouteFollowing: {self.tactical_name}.plan_subtrajectory "
+                                                    f"raised {type(exc).__name__}: {exc}; keeping the lane")
+            return None
         if not planned:
             return None
+        for maneuver in (*work.longitudinal, *work.lateral):  # what it planned, checked again
+            if id(maneuver) not in before:
+                trajectory.add_maneuver(maneuver)
         added = [m for m in trajectory.lateral if id(m) not in before]
         return max(added, key=lambda m: m.end_dist_m) if added else None
 
     def _pending_delay(self, current: int | None) -> int | None:
         tactical = self.services.tactical_plugin(self.tactical_name)
-        hint = getattr(tactical, "pending_delay_ms", None)
-        value = hint() if callable(hint) else None
+        value = tactical.pending_delay_ms() if tactical is not None else None
         if value is None:
             return current
         return value if current is None else min(current, value)

@@ -151,7 +151,9 @@ class YieldPlugin(StrategicPlugin):
 
     Parameters: ``gap_m`` (10.0) distance to keep behind the other vehicle;
     ``register_as_conflict_handler`` (True) whether to take the detector's handler slot
-    on ``initialize``.  The plug-in is available while it holds unexpired conflicts.
+    on ``initialize``; ``replan_time_tolerance_s`` (0.5) how much earlier than planned
+    for a known conflict must start to ask for an immediate replan.  The plug-in is
+    available while it holds unexpired conflicts.
     """
 
     name = "Yield"
@@ -161,8 +163,10 @@ class YieldPlugin(StrategicPlugin):
     def __init__(self, services: PluginServices) -> None:
         super().__init__(services)
         params = services.params
-        check_known(params, {"gap_m", "register_as_conflict_handler"}, self.name)
+        check_known(params, {"gap_m", "register_as_conflict_handler", "replan_time_tolerance_s"}, self.name)
         self._gap_m = param_float(params, "gap_m", 10.0, self.name, minimum=0.0)
+        self._replan_tolerance_s = param_float(params, "replan_time_tolerance_s", 0.5, self.name, minimum=0.0)
+        self._planned_for: dict[tuple[str, ...], float] = {}
         self._register = bool(params.get("register_as_conflict_handler", True))
         self._conflicts: list[Any] = []
         self._alerted_for: set[tuple[float, float]] = set()
@@ -185,9 +189,24 @@ class YieldPlugin(StrategicPlugin):
 
     # -- conflict handler -----------------------------------------------------------
     def on_conflicts(self, conflicts: Sequence[Any]) -> None:
-        """Conflict-detector callback: remember the conflicts (ConflictSpace-like objects)."""
+        """Conflict-detector callback: remember the conflicts (ConflictSpace-like objects).
+
+        A conflict the current plan did not yield to -- new neighbours, or one that now
+        starts more than ``replan_time_tolerance_s`` earlier than planned for -- asks
+        guidance for an immediate replan; one already planned around does not (so the
+        plan the host publishes after yielding does not trigger another replan).
+        """
         self._conflicts = sorted(conflicts, key=lambda c: _field(c, "start_time_s"))
         self.set_available(bool(self._conflicts))
+        news = [c for c in self._conflicts if self._is_new(c)]
+        if news:
+            first = news[0]
+            ids = ", ".join(getattr(first, "vehicle_ids", ()) or ("unknown",))
+            self.services.request_replan(f"conflict with {ids} at {_field(first, 'start_downtrack_m'):.0f} m")
+
+    def _is_new(self, conflict: Any) -> bool:
+        planned = self._planned_for.get(tuple(sorted(getattr(conflict, "vehicle_ids", ()) or ())))
+        return planned is None or _field(conflict, "start_time_s") < planned - self._replan_tolerance_s
 
     @property
     def conflicts(self) -> tuple[Any, ...]:
@@ -221,6 +240,8 @@ class YieldPlugin(StrategicPlugin):
                           _field(conflict, "start_time_s"), _field(conflict, "end_time_s"),
                           _field(conflict, "other_speed_mps"), limits.max_decel_mps2, self._gap_m)
         self.last_plan = plan
+        self._planned_for = {tuple(sorted(getattr(c, "vehicle_ids", ()) or ())): _field(c, "start_time_s")
+                             for c in self._conflicts}
         if not plan.sufficient:
             self._alert_insufficient(conflict, plan)
         response = None

@@ -11,10 +11,11 @@ Lane 0 is the rightmost lane.  The reference line is the right edge of the mainl
 lowest lane; lane ``i``'s centre is at ``d = (i + 0.5) * lane_width_m`` except where a
 lane is tapered in from the right (an on-ramp), when its centre is further right.
 
-Three roads ship (:data:`ROADS`): a straight three-lane freeway, a freeway with an on-ramp
-and a merge zone, and an arterial approach to a signalized intersection with a fixed
-phase plan.  :func:`write_route_files` writes the route file of each into
-``src/carma/data/routes`` so they stay in sync with these definitions.
+Four roads ship (:data:`ROADS`): a straight three-lane freeway, a freeway with an on-ramp
+and a merge zone, an arterial approach to a signalized intersection with a fixed phase
+plan, and a long straight two-lane freeway for platoon runs.  :func:`write_route_files` writes the route file of each into
+``src/carma/data/routes`` so they stay in sync with these definitions (regenerate with
+``python -m carma.sim.make_routes``; a test checks the shipped files match).
 """
 
 from __future__ import annotations
@@ -487,7 +488,18 @@ ARTERIAL_SIGNAL = Road(
     ),
 )
 
-ROADS: dict[str, Road] = {r.name: r for r in (FREEWAY_STRAIGHT, FREEWAY_ONRAMP, ARTERIAL_SIGNAL)}
+FREEWAY_LONG = Road(
+    name="freeway_long",
+    description="Straight two-lane freeway, 6 km, heading 075, 65 mph (long platoon runs)",
+    road_type="freeway",
+    reference=(GeoPoint(38.9300000, -77.2000000, 85.0), GeoPoint(38.9439693, -77.1331498, 85.0)),
+    lane_width_m=3.7,
+    lanes=tuple(Lane(i, 0.0, 6000.0, _FREEWAY_LIMIT) for i in range(2)),
+    route_lane=0,
+)
+
+ROADS: dict[str, Road] = {r.name: r for r in (FREEWAY_STRAIGHT, FREEWAY_ONRAMP, ARTERIAL_SIGNAL,
+                                              FREEWAY_LONG)}
 
 
 def get_road(name: str) -> Road:
@@ -497,7 +509,3 @@ def get_road(name: str) -> Road:
     except KeyError:
         raise RoadError(f"unknown road {name!r} (known: {', '.join(sorted(ROADS))})") from None
 
-
-if __name__ == "__main__":  # python -m carma.sim.roads: regenerate the shipped route files
-    for written in write_route_files():
-        print(written)

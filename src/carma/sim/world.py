@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from carma.environment.geometry import enu_yaw_rad_to_heading_deg
 from carma.sim.collision import overlapping_pairs
 from carma.sim.errors import RoadError, SimError, UnknownVehicleError
 from carma.sim.events import AccSwitch, BrakeTap, DriverFault, SpeedDisturbance, WorldEvent
@@ -38,7 +37,6 @@ from carma.sim.roads import SIGNAL_RED, SIGNAL_YELLOW, Road
 from carma.sim.traffic import FREE_GAP_M, NO_VEHICLE, LaneIndex, idm_accel
 from carma.sim.vehicles import (
     KIND_CARMA,
-    KIND_HUMAN,
     KIND_TRAFFIC,
     FlowSpec,
     HumanDriverParams,
@@ -707,7 +705,8 @@ class World:
             k = f.names.index(name)
             v_ref, dv_ref = dist.spec.reference_speed(self.time_s, dist.v_start, dist.v_return)
             track = dv_ref + 2.0 * (v_ref - f.v[k])
-            follow = self._pair_accel(np.array([k]), leaders[:, k][:1], v0=np.array([1e3]))[0]
+            follow = min(float(self._pair_accel(np.array([k]), leaders[row, k:k + 1],
+                                                v0=np.array([1e3]))[0]) for row in (0, 1))
             acc[k] = min(track, follow, self._obstacle_accel(np.array([k]), f.lane[[k]],
                                                              np.array([1e3]))[0])
         self._human_acc = acc.copy()

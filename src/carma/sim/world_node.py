@@ -28,6 +28,7 @@ import numpy as np
 from carma import msgs
 from carma.core import Node
 from carma.msgs import carma_msgs
+from carma.sim.errors import SimError
 from carma.sim.events import WorldEvent
 from carma.sim.radio import CHANNEL_CELLULAR, CHANNEL_DSRC, Frame
 from carma.sim.world import VehicleTruth, World
@@ -120,10 +121,7 @@ class WorldNode(Node):
         try:
             self.world.set_actuator_command(vehicle_id, int(msg.mode), float(msg.speed_mps),
                                             float(msg.accel_mps2))
-        except ValueError as exc:
-            self.stats["bad_commands"] += 1
-            self.log.warn(f"actuator command for {vehicle_id} rejected: {exc}")
-        except Exception as exc:  # noqa: BLE001 - a bad command must not stop the world
+        except SimError as exc:  # a bad command is logged; it must not stop the world
             self.stats["bad_commands"] += 1
             self.log.warn(f"actuator command for {vehicle_id} rejected: {exc}")
 

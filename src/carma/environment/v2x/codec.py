@@ -177,7 +177,7 @@ class J2735Codec:
             return content.hex().upper()
         try:
             return _from_asn1tools(self._sae.decode(type_name, content))
-        except asn1tools.Error as exc:
+        except (asn1tools.Error, ValueError, IndexError, KeyError, TypeError) as exc:
             raise DecodeError(f"{type_name}: {exc}", path=["value"]) from exc
 
     def _sae_encode(self, message_id: int, value: Any) -> bytes:

@@ -4,8 +4,9 @@ A plug-in is a class deriving from :class:`StrategicPlugin` (fills trajectories 
 the arbitrator asks) and/or :class:`TacticalPlugin` (plans a piece on request of
 another plug-in).  It receives a :class:`PluginServices` locator giving it the route,
 roadway objects, vehicle state, its parameters, the mobility router, the conflict
-detector, the maneuver planner, operator instructions and pub/sub, with no transport
-code.  It is registered under the ``carma.guidance_plugins`` entry-point group (or in
+detector, the maneuver planner, operator instructions, pub/sub and replan requests,
+with no transport code.  The route answers span queries (where the speed limit or
+lane layout changes), so plug-ins plan without sampling it.  It is registered under the ``carma.guidance_plugins`` entry-point group (or in
 :data:`BUILTIN_PLUGINS`) and appears when guidance restarts.  See docs/PLUGINS.md.
 
 Example::
@@ -54,8 +55,16 @@ from carma.guidance.maneuvers import (
     SteadySpeed,
     VehicleLimits,
 )
+from carma.guidance.conflict_detector import ConflictSpace
+from carma.guidance.mobility_router import (
+    MobilityAnswer,
+    RequestDecision,
+    RequestOutcome,
+    ResponseReason,
+)
 from carma.guidance.plugins.api import NO_REQUESTS, PlanResponse, Plugin, StrategicPlugin, TacticalPlugin
 from carma.guidance.plugins.lifecycle import PluginEvent, PluginState
+from carma.guidance.plugins.route import LaneSpan, PiecewiseRoute, RouteView, SpeedLimitSpan
 from carma.guidance.plugins.registry import BUILTIN_PLUGINS, ENTRY_POINT_GROUP, discover_plugins, load_plugin_class
 from carma.guidance.plugins.services import (
     AlertLevel,
@@ -65,7 +74,6 @@ from carma.guidance.plugins.services import (
     PubSub,
     Publisher,
     RoadwayObject,
-    RouteView,
     UiInstructions,
     VehicleState,
 )
@@ -83,6 +91,9 @@ __all__ = [
     # services
     "PluginServices",
     "RouteView",
+    "SpeedLimitSpan",
+    "LaneSpan",
+    "PiecewiseRoute",
     "VehicleState",
     "RoadwayObject",
     "UiInstructions",
@@ -110,6 +121,12 @@ __all__ = [
     "ComplexManeuver",
     "AccController",
     "AccParams",
+    # mobility
+    "ConflictSpace",
+    "RequestDecision",
+    "RequestOutcome",
+    "MobilityAnswer",
+    "ResponseReason",
     # registry
     "ENTRY_POINT_GROUP",
     "BUILTIN_PLUGINS",

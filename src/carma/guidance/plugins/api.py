@@ -130,11 +130,23 @@ class StrategicPlugin(Plugin, ABC):
 
 
 class TacticalPlugin(Plugin, ABC):
-    """A plug-in other plug-ins ask to plan one piece of a trajectory."""
+    """A plug-in other plug-ins ask to plan one piece of a trajectory (e.g. a lane change)."""
 
     @abstractmethod
-    def plan_subtrajectory(self, trajectory: Trajectory, start_dist_m: float, end_dist_m: float) -> bool:
-        """Plan within ``[start_dist_m, end_dist_m]`` of ``trajectory``; True when it did."""
+    def plan_subtrajectory(self, trajectory: Trajectory, start_dist_m: float, end_dist_m: float,
+                           target_lane: int | None = None) -> bool:
+        """Plan within ``[start_dist_m, end_dist_m]`` of ``trajectory``; True when it did.
+
+        ``target_lane`` is the lane the caller wants to reach (0 = rightmost), for
+        lateral tactical plug-ins; None lets the plug-in decide (e.g. from the route).
+        Plug-ins that have no use for it ignore it.
+        """
+
+    def pending_delay_ms(self) -> int | None:
+        """While the plug-in waits on something (a negotiation, a retry delay): in how many
+        ms asking it again is useful, so the caller can ask for a delayed replan.  None
+        when it is not waiting (the default)."""
+        return None
 
 
 __all__ = ["PlanResponse", "NO_REQUESTS", "Plugin", "StrategicPlugin", "TacticalPlugin"]

@@ -12,34 +12,13 @@ import enum
 import logging
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol
 
 from carma.guidance.maneuvers import ManeuverPlanner
+from carma.guidance.plugins.route import RouteView
 
 if TYPE_CHECKING:
     from carma.guidance.plugins.api import TacticalPlugin
-
-
-@runtime_checkable
-class RouteView(Protocol):
-    """The active route as plug-ins see it (implemented by ``carma.environment.route.Route``)."""
-
-    @property
-    def length_m(self) -> float:
-        """Total route length [m]."""
-        ...
-
-    def speed_limit_at(self, downtrack_m: float, now: float) -> float:
-        """Upper speed limit at ``downtrack_m`` [m/s]."""
-        ...
-
-    def lane_count_at(self, downtrack_m: float) -> int:
-        """Number of lanes at ``downtrack_m``."""
-        ...
-
-    def required_lane_at(self, downtrack_m: float) -> int | None:
-        """Lane the route requires at ``downtrack_m`` (0 = rightmost), None if any lane."""
-        ...
 
 
 @dataclass(frozen=True)
@@ -154,6 +133,10 @@ def _drop_alert(level: AlertLevel, text: str) -> None:
     return None
 
 
+def _no_replan(reason: str) -> None:
+    return None
+
+
 class _NullUi:
     def instruct(self, text: str, kind: InstructionType = InstructionType.INFO,
                  action: InstructionAction = InstructionAction.NONE) -> None:
@@ -178,6 +161,7 @@ class PluginServices:
         pubsub: topics without transport code (None when not wired).
         tactical_lookup: finds another plug-in's tactical interface by name.
         alert: raises a CAUTION/WARNING system alert.
+        replan_requester: asks guidance for a new plan now (see :meth:`request_replan`).
         log: the plug-in's logger.
     """
 
@@ -194,6 +178,7 @@ class PluginServices:
     pubsub: PubSub | None = None
     tactical_lookup: Callable[[str], TacticalPlugin | None] = _no_tactical
     alert: Callable[[AlertLevel, str], None] = _drop_alert
+    replan_requester: Callable[[str], None] = _no_replan
     log: logging.Logger | Any = None
 
     def __post_init__(self) -> None:
@@ -224,6 +209,16 @@ class PluginServices:
         lane = host.lane_index if lane_index is None else lane_index
         ahead = [o for o in self.tracked_objects() if o.lane_index == lane and o.downtrack_m > host.downtrack_m]
         return min(ahead, key=lambda o: o.downtrack_m, default=None)
+
+    def request_replan(self, reason: str) -> None:
+        """Ask guidance to replan from the vehicle's position as soon as it can.
+
+        For news that arrives between plans (a conflict, an accepted negotiation).
+        While engaged, guidance replaces the executing trajectory at its next executor
+        period; requests are rate-limited (``plugin_replan_min_interval_s``) and are
+        ignored while guidance is not engaged.  ``reason`` goes to the log.
+        """
+        self.replan_requester(reason)
 
     def tactical_plugin(self, name: str) -> TacticalPlugin | None:
         """Another plug-in's tactical interface, when it is active and available."""

@@ -1,0 +1,140 @@
+"""The plug-ins' view of a route-package :class:`~carma.environment.route.Route`.
+
+:class:`RouteAdapter` implements :class:`carma.guidance.plugins.RouteView` over a
+``Route``: the point look-ups delegate to it, the span queries walk its segments (and
+the boundaries of the overrides in force), and it converts between route space and
+ECEF for the mobility router.  Overrides are read live from the route, so an override
+received by guidance shows in the next plan.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from typing import Any
+
+from carma.environment.geometry import ecef_to_geodetic, geodetic_to_ecef
+from carma.environment.route import Route, RouteError
+from carma.environment.route.overrides import OverrideType
+from carma.guidance.errors import GuidanceConfigError, GuidanceError
+from carma.guidance.plugins.route import LaneSpan, RouteView, SpeedLimitSpan, merge_equal, split_at
+
+__all__ = ["RouteAdapter", "as_route_view", "RouteConversionError"]
+
+_SPEED_OVERRIDES = (OverrideType.VARIABLE_SPEED_LIMIT, OverrideType.ADVISORY)
+_VIEW_METHODS = ("speed_limit_at", "lane_count_at", "required_lane_at", "speed_limit_spans", "lane_spans",
+                 "lane_center_crosstrack_m")
+
+
+class RouteConversionError(GuidanceError):
+    """A position could not be converted between route space and ECEF."""
+
+
+class RouteAdapter:
+    """A :class:`RouteView` (plus ECEF conversions) over a route-package ``Route``."""
+
+    def __init__(self, route: Route) -> None:
+        if not isinstance(route, Route):
+            raise GuidanceConfigError(f"RouteAdapter needs a carma.environment.route.Route, got {type(route).__name__}")
+        self.route = route
+        self.name = route.name
+        self._starts = [seg.start_downtrack_m for seg in route.segments]
+
+    def __repr__(self) -> str:
+        return f"RouteAdapter({self.route!r})"
+
+    # -- point look-ups --------------------------------------------------------------
+    @property
+    def length_m(self) -> float:
+        """Total route length [m]."""
+        return self.route.length_m
+
+    def speed_limit_at(self, downtrack_m: float, now: float | None = None) -> float:
+        """Speed limit at ``downtrack_m`` with the overrides in force at ``now`` [m/s]."""
+        return self.route.speed_limit_at(downtrack_m, now)
+
+    def lane_count_at(self, downtrack_m: float) -> int:
+        """Number of lanes at ``downtrack_m``."""
+        return self.route.lane_count_at(downtrack_m)
+
+    def required_lane_at(self, downtrack_m: float) -> int | None:
+        """Lane the route requires at ``downtrack_m``, None if any."""
+        return self.route.required_lane_at(downtrack_m)
+
+    def lane_center_crosstrack_m(self, downtrack_m: float, lane: int) -> float:
+        """Crosstrack of the centre of ``lane`` at ``downtrack_m`` [m]; RouteError for a lane not there."""
+        return self.route.segment_at(downtrack_m).lane_center_crosstrack_m(lane)
+
+    # -- span queries ----------------------------------------------------------------
+    def _segment_edges(self, start_m: float, end_m: float) -> list[float]:
+        lo = bisect.bisect_right(self._starts, start_m)
+        hi = bisect.bisect_left(self._starts, end_m)
+        return self._starts[lo:hi]
+
+    def speed_limit_spans(self, start_m: float, end_m: float, now: float | None = None) -> list[SpeedLimitSpan]:
+        """Where the limit changes in ``[start_m, end_m]``: segment limits lowered by overrides at ``now``."""
+        edges = self._segment_edges(start_m, end_m)
+        for override in self.route.overrides:
+            if override.kind in _SPEED_OVERRIDES and override.speed_limit_mps is not None and override.in_force(now):
+                edges.extend((override.start_downtrack_m, override.end_downtrack_m))
+
+        def limit(a: float, b: float) -> float:
+            return self.route.speed_limit_at(0.5 * (a + b), now)
+
+        return [SpeedLimitSpan(a, b, limit(a, b)) for a, b in merge_equal(split_at(start_m, end_m, edges), limit)]
+
+    def lane_spans(self, start_m: float, end_m: float) -> list[LaneSpan]:
+        """Where the lane count or required lane changes in ``[start_m, end_m]``."""
+
+        def layout(a: float, b: float) -> tuple[int, int | None]:
+            seg = self.route.segment_at(0.5 * (a + b))
+            return seg.lane_count, seg.required_lane
+
+        return [LaneSpan(a, b, *layout(a, b))
+                for a, b in merge_equal(split_at(start_m, end_m, self._segment_edges(start_m, end_m)), layout)]
+
+    # -- conversions for the mobility router -------------------------------------------
+    def to_route_space(self, ecef_xyz: tuple[float, float, float]) -> tuple[float, float]:
+        """``(downtrack_m, crosstrack_m)`` of an ECEF position [m]."""
+        try:
+            lat, lon, _alt = ecef_to_geodetic(*ecef_xyz)
+            pos = self.route.locate(float(lat), float(lon))
+        except (RouteError, ValueError) as exc:
+            raise RouteConversionError(f"route {self.name!r}: cannot locate ECEF {ecef_xyz}: {exc}") from exc
+        return pos.downtrack_m, pos.crosstrack_m
+
+    def to_ecef(self, downtrack_m: float, crosstrack_m: float) -> tuple[float, float, float]:
+        """ECEF position [m] of a route-space position (altitude interpolated along the segment)."""
+        if not (math.isfinite(downtrack_m) and math.isfinite(crosstrack_m)):
+            raise RouteConversionError(f"route {self.name!r}: non-finite route position ({downtrack_m}, {crosstrack_m})")
+        seg = self.route.segment_at(downtrack_m)
+        frac = min(max((downtrack_m - seg.start_downtrack_m) / seg.length_m, 0.0), 1.0) if seg.length_m > 0 else 0.0
+        alt = seg.start.altitude_m + frac * (seg.end.altitude_m - seg.start.altitude_m)
+        lat, lon = self.route.point_at(downtrack_m, crosstrack_m)
+        x, y, z = geodetic_to_ecef(lat, lon, alt)
+        return float(x), float(y), float(z)
+
+    # -- what the guidance node also needs -----------------------------------------------
+    def add_override(self, override: Any) -> None:
+        """Add an infrastructure override to the route."""
+        self.route.add_override(override)
+
+    def remove_override(self, override_id: str) -> bool:
+        """Remove an override by id."""
+        return self.route.remove_override(override_id)
+
+
+def as_route_view(route: Any) -> RouteView:
+    """The :class:`RouteView` guidance hands plug-ins for ``route``.
+
+    A route-package ``Route`` is wrapped in a :class:`RouteAdapter`; an object that
+    already implements every RouteView method (a test route) is used as is; anything
+    else is refused with :class:`GuidanceConfigError`.
+    """
+    if isinstance(route, Route):
+        return RouteAdapter(route)
+    missing = [name for name in _VIEW_METHODS if not callable(getattr(route, name, None))]
+    if missing or not hasattr(route, "length_m"):
+        raise GuidanceConfigError(
+            f"route object {type(route).__name__} is not a RouteView: missing {', '.join(missing) or 'length_m'}")
+    return route
