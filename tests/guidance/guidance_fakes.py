@@ -9,6 +9,7 @@ from carma.guidance.plugins import (
     Dimension,
     LongitudinalCommand,
     ManeuverInputs,
+    PiecewiseRoute,
     PlanResponse,
     StrategicPlugin,
     TacticalPlugin,
@@ -159,9 +160,10 @@ class LaneChangeTactical(TacticalPlugin):
     def initialize(self) -> None:
         self.set_available(True)
 
-    def plan_subtrajectory(self, trajectory: Trajectory, start_dist_m: float, end_dist_m: float) -> bool:
+    def plan_subtrajectory(self, trajectory: Trajectory, start_dist_m: float, end_dist_m: float,
+                           target_lane: int | None = None) -> bool:
         planner = self.services.maneuver_planner
-        change = planner.lane_change(start_dist_m, 10.0, 0, 1)
+        change = planner.lane_change(start_dist_m, 10.0, 0, 1 if target_lane is None else target_lane)
         if change.end_dist_m > end_dist_m:
             return False
         trajectory.add_maneuver(change)
@@ -216,26 +218,13 @@ class FakeTimer:
         self.t += seconds
 
 
-class FlatRoute:
+class FlatRoute(PiecewiseRoute):
     """A straight route with one speed limit and lane count (a RouteView)."""
 
     def __init__(self, length_m: float = 5000.0, speed_limit_mps: float = 20.0, lanes: int = 2) -> None:
-        self._length_m = length_m
+        super().__init__(length_m, ((0.0, speed_limit_mps),), ((0.0, lanes, None),))
         self.limit = speed_limit_mps
         self.lanes = lanes
-
-    @property
-    def length_m(self) -> float:
-        return self._length_m
-
-    def speed_limit_at(self, downtrack_m: float, now: float | None = None) -> float:
-        return self.limit
-
-    def lane_count_at(self, downtrack_m: float) -> int:
-        return self.lanes
-
-    def required_lane_at(self, downtrack_m: float) -> int | None:
-        return None
 
 
 FAKE_TABLE = {

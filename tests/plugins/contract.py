@@ -18,7 +18,8 @@ an empty environment raises nothing; planning in a busy environment (route with 
 changes and a required lane, neighbours, a conflict) adds maneuvers only in the
 dimensions the plug-in says it fills, only inside the free spans and the asked window,
 each tagged with the plug-in's name, without touching what was already planned;
-a fully planned trajectory is left alone; planning is deterministic.
+a fully planned trajectory is left alone; planning is deterministic; tactical plug-ins
+take a target lane; planning reads the route's spans rather than sampling it.
 """
 
 from __future__ import annotations
@@ -105,6 +106,40 @@ class _Router:
 
     def is_broadcast_message(self, msg) -> bool:
         return True
+
+
+class _CountingRoute:
+    """Wraps a RouteView and counts its point look-ups."""
+
+    def __init__(self, inner: Any) -> None:
+        self._inner = inner
+        self.point_lookups = 0
+
+    @property
+    def length_m(self) -> float:
+        return self._inner.length_m
+
+    def _count(self, name: str, *args: Any) -> Any:
+        self.point_lookups += 1
+        return getattr(self._inner, name)(*args)
+
+    def speed_limit_at(self, downtrack_m, now=None):
+        return self._count("speed_limit_at", downtrack_m, now)
+
+    def lane_count_at(self, downtrack_m):
+        return self._count("lane_count_at", downtrack_m)
+
+    def required_lane_at(self, downtrack_m):
+        return self._count("required_lane_at", downtrack_m)
+
+    def lane_center_crosstrack_m(self, downtrack_m, lane):
+        return self._count("lane_center_crosstrack_m", downtrack_m, lane)
+
+    def speed_limit_spans(self, start_m, end_m, now=None):
+        return self._inner.speed_limit_spans(start_m, end_m, now)
+
+    def lane_spans(self, start_m, end_m):
+        return self._inner.lane_spans(start_m, end_m)
 
 
 def _busy_services(case: PluginCase, name: str) -> PluginServices:
@@ -215,6 +250,29 @@ class PluginContract:
             _plan(plugin, trajectory, 20.0, (0.0, 300.0))
             prints.append(_fingerprint(trajectory))
         assert prints[0] == prints[1]
+
+    def test_tactical_plugins_take_a_target_lane(self, case: PluginCase) -> None:
+        plugin = case.plugin_class(_busy_services(case, case.plugin_class.plugin_name()))
+        _run_hooks(plugin)
+        if not isinstance(plugin, TacticalPlugin):
+            assert not hasattr(plugin, "plan_subtrajectory")
+            return
+        trajectory = Trajectory(0.0, 300.0)
+        result = plugin.plan_subtrajectory(trajectory, 0.0, 300.0, target_lane=1)
+        self._check_result(plugin, result)
+        self._check_added(case, plugin, [], trajectory, (0.0, 300.0))
+        delay = plugin.pending_delay_ms()
+        assert delay is None or (isinstance(delay, int) and delay >= 0)
+
+    def test_plans_without_sampling_the_route(self, case: PluginCase) -> None:
+        svc = _busy_services(case, case.plugin_class.plugin_name())
+        route = _CountingRoute(svc.route)
+        svc.route_provider = lambda: route
+        plugin = case.plugin_class(svc)
+        _run_hooks(plugin)
+        route.point_lookups = 0
+        _plan(plugin, Trajectory(0.0, 1000.0), 20.0, (0.0, 1000.0))
+        assert route.point_lookups <= 20, f"{route.point_lookups} point look-ups for one 1 km plan: use the spans"
 
     # -- helpers --------------------------------------------------------------------
     @staticmethod

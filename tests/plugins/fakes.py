@@ -6,37 +6,26 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from carma.guidance.plugins import PluginServices, RoadwayObject, VehicleLimits, ManeuverPlanner, VehicleState
+from carma.guidance.plugins import (
+    ManeuverPlanner,
+    PiecewiseRoute,
+    PluginServices,
+    RoadwayObject,
+    VehicleLimits,
+    VehicleState,
+)
 
 
-@dataclass
-class FakeRoute:
-    """Speed limits as ``(start_m, limit_mps)`` steps; lanes; optional required lanes."""
-
-    limits: Sequence[tuple[float, float]] = ((0.0, 25.0),)
-    length: float = 5000.0
-    lanes: int = 3
-    required: Sequence[tuple[float, float, int]] = ()  # (start_m, end_m, lane)
-
-    @property
-    def length_m(self) -> float:
-        return self.length
-
-    def speed_limit_at(self, downtrack_m: float, now: float) -> float:
-        value = self.limits[0][1]
-        for start, limit in self.limits:
-            if downtrack_m >= start:
-                value = limit
-        return value
-
-    def lane_count_at(self, downtrack_m: float) -> int:
-        return self.lanes
-
-    def required_lane_at(self, downtrack_m: float) -> int | None:
-        for start, end, lane in self.required:
-            if start <= downtrack_m < end:
-                return lane
-        return None
+def FakeRoute(limits: Sequence[tuple[float, float]] = ((0.0, 25.0),), length: float = 5000.0, lanes: int = 3,
+              required: Sequence[tuple[float, float, int]] = ()) -> PiecewiseRoute:
+    """Speed limits as ``(start_m, limit_mps)`` steps; ``lanes`` lanes, 3.7 m wide, the route
+    line on lane 0's centre; required lanes as ``(start_m, end_m, lane)`` stretches."""
+    steps: list[tuple[float, int, int | None]] = [(0.0, lanes, None)]
+    for start, end, lane in sorted(required):
+        if steps[-1][0] == start:
+            steps.pop()
+        steps += [(start, lanes, lane), (end, lanes, None)]
+    return PiecewiseRoute(length, limits, steps, lane_width_m=3.7, reference_lane=0)
 
 
 @dataclass

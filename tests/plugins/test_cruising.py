@@ -7,7 +7,8 @@ import pytest
 
 from carma.guidance.plugins import Dimension, SteadySpeed, Trajectory, VehicleLimits, PluginError
 from carma.guidance.trajectory import VerificationLimits, verify_trajectory
-from carma.plugins.cruising import CruisingPlugin, SpeedLimitSpan, plan_speed_profile, speed_limit_spans
+from carma.guidance.plugins import PiecewiseRoute
+from carma.plugins.cruising import CruisingPlugin, SpeedLimitSpan, plan_speed_profile
 
 from .fakes import FakeRoute, services
 
@@ -105,12 +106,51 @@ def test_above_limit_at_entry_brakes_at_max_decel() -> None:
     assert pieces[-1].end_speed_mps == pytest.approx(10.0)
 
 
-def test_speed_limit_spans_are_conservative() -> None:
-    route = FakeRoute(limits=((0.0, 25.0), (100.3, 15.0), (200.7, 25.0)))
-    spans = speed_limit_spans(lambda d: route.speed_limit_at(d, 0.0), 0.0, 300.0)
-    assert [s.speed_limit_mps for s in spans] == [25.0, 15.0, 25.0]
-    assert spans[1].start_dist_m <= 100.3 and spans[1].start_dist_m > 100.3 - 1e-2
-    assert spans[2].start_dist_m >= 200.7 and spans[2].start_dist_m < 200.7 + 1e-2
+class CountingRoute(PiecewiseRoute):
+    """Counts look-ups: planning must use the span query, not sample point look-ups."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.point_lookups = 0
+        self.span_queries = 0
+
+    def speed_limit_at(self, downtrack_m, now=None):
+        self.point_lookups += 1
+        return super().speed_limit_at(downtrack_m, now)
+
+    def speed_limit_spans(self, start_m, end_m, now=None):
+        self.span_queries += 1
+        saved, self.point_lookups = self.point_lookups, 0
+        spans = super().speed_limit_spans(start_m, end_m, now)
+        self.point_lookups = saved
+        return spans
+
+
+def test_plans_from_the_span_query_without_sampling() -> None:
+    route = CountingRoute(speed_limits=((0.0, 25.0), (100.3, 15.0), (200.7, 25.0)))
+    trajectory = plan(route, 0.0, 300.0, 15.0)
+    assert route.span_queries == 1 and route.point_lookups == 0
+    d, v = sampled(trajectory)
+    allowed = np.array([route.speed_limit_at(x, 0.0) for x in d])
+    assert np.all(v <= allowed + 1e-6)
+
+
+def test_a_limit_override_is_respected() -> None:
+    route = PiecewiseRoute(speed_limits=((0.0, 25.0),))
+    route.limit_overrides.append((300.0, 400.0, 12.0))
+    trajectory = plan(route, 0.0, 600.0, 25.0)
+    assert trajectory.planned_speed_at(300.0) == pytest.approx(12.0, abs=1e-6)
+    assert trajectory.planned_speed_at(399.0) <= 12.0 + 1e-6
+    # (25^2 - 12^2) / (2 * 1.5) = 160.3 m of braking at the limit, ending at the override
+    assert trajectory.planned_speed_at(300.0 - 481.0 / 3.0 - 0.5) == pytest.approx(25.0)
+
+
+def test_margin_plans_below_the_limit() -> None:
+    plugin = CruisingPlugin(services("Cruising", route=FakeRoute(limits=((0.0, 20.0),)), limits=LIMITS,
+                                     params={"speed_limit_margin_mps": 1.0}))
+    trajectory = Trajectory(0.0, 300.0)
+    plugin.plan_trajectory(trajectory, 19.0)
+    assert [(m.kind, m.start_speed_mps) for m in trajectory.longitudinal] == [("SteadySpeed", 19.0)]
 
 
 def test_no_route_holds_entry_speed() -> None:
@@ -120,9 +160,9 @@ def test_no_route_holds_entry_speed() -> None:
     assert [(m.kind, m.start_speed_mps) for m in trajectory.longitudinal] == [("SteadySpeed", 12.0)]
 
 
-@pytest.mark.parametrize("params", [{"limit_sample_m": 0.0}, {"speed_limit_margin_mps": -1.0},
-                                    {"limit_sample_m": "x"}, {"unknown": 1}],
-                         ids=["zero-sample", "negative-margin", "not-a-number", "unknown-key"])
+@pytest.mark.parametrize("params", [{"speed_limit_margin_mps": -1.0}, {"speed_limit_margin_mps": "x"},
+                                    {"limit_sample_m": 1.0}, {"unknown": 1}],
+                         ids=["negative-margin", "not-a-number", "sampling-is-gone", "unknown-key"])
 def test_bad_params_are_rejected(params) -> None:
     with pytest.raises(PluginError):
         CruisingPlugin(services("Cruising", params=params))

@@ -10,6 +10,8 @@ import pytest
 from carma.guidance.plugins import (
     AlertLevel,
     Dimension,
+    LaneKeeping,
+    PiecewiseRoute,
     PluginError,
     RoadwayObject,
     Trajectory,
@@ -79,7 +81,6 @@ def make(objects=(), router: FakeRouter | None = None, clock: Clock | None = Non
                    alerts=alerts or Alerts(), mobility_router=router, params=params or {})
     plugin = LaneChangePlugin(svc)
     plugin.initialize()
-    plugin.set_target_lane(1)
     return plugin
 
 
@@ -87,7 +88,7 @@ def test_clear_target_lane_changes_at_once() -> None:
     router = FakeRouter()
     plugin = make(objects=(), router=router)
     trajectory = Trajectory(0.0, 300.0)
-    assert plugin.plan_subtrajectory(trajectory, 10.0, 250.0) is True
+    assert plugin.plan_subtrajectory(trajectory, 10.0, 250.0, target_lane=1) is True
     (change,) = trajectory.lateral
     assert (change.kind, change.from_lane, change.to_lane, change.start_dist_m) == ("LaneChange", 0, 1, 10.0)
     assert router.requests == []
@@ -97,7 +98,7 @@ def test_possible_conflict_broadcasts_request_and_waits() -> None:
     router = FakeRouter()
     plugin = make(objects=(NEIGHBOUR,), router=router)
     trajectory = Trajectory(0.0, 300.0)
-    assert plugin.plan_subtrajectory(trajectory, 10.0, 250.0) is False
+    assert plugin.plan_subtrajectory(trajectory, 10.0, 250.0, target_lane=1) is False
     assert trajectory.lateral == ()
     (req,) = router.requests
     assert req["strategy"] == LANE_CHANGE_STRATEGY and req["plan_type"] == PLAN_TYPE_CHANGE_LANE_LEFT
@@ -107,17 +108,17 @@ def test_possible_conflict_broadcasts_request_and_waits() -> None:
     assert plugin.state is NegotiationState.WAITING
     assert plugin.pending_delay_ms() is not None
     # Asked again while waiting: still no change and no second request.
-    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0) is False
+    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=1) is False
     assert len(router.requests) == 1
 
 
 def test_no_nack_lets_the_change_proceed() -> None:
     router = FakeRouter()
     plugin = make(objects=(NEIGHBOUR,), router=router)
-    plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0)
+    plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=1)
     router.resolve(accepted=True)  # the wait ended with no NACK
     trajectory = Trajectory(0.0, 300.0)
-    assert plugin.plan_subtrajectory(trajectory, 10.0, 250.0) is True
+    assert plugin.plan_subtrajectory(trajectory, 10.0, 250.0, target_lane=1) is True
     assert trajectory.lateral[0].to_lane == 1
 
 
@@ -125,15 +126,15 @@ def test_nack_delays_the_change_until_retry() -> None:
     clock = Clock(0.0)
     router = FakeRouter()
     plugin = make(objects=(NEIGHBOUR,), router=router, clock=clock, params={"retry_delay_s": 3.0})
-    plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0)
+    plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=1)
     clock.t = 0.5
     router.resolve(accepted=False, nacked_by=("N-7",))
     assert plugin.state is NegotiationState.REJECTED and plugin.last_nacked_by == ("N-7",)
     clock.t = 2.0
-    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0) is False
+    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=1) is False
     assert len(router.requests) == 1  # no new request before the retry delay
     clock.t = 3.6
-    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0) is False
+    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=1) is False
     assert len(router.requests) == 2  # retried: asked again
 
 
@@ -143,24 +144,24 @@ def test_gives_up_after_max_attempts_with_operator_alert() -> None:
                   params={"max_attempts": 2, "retry_delay_s": 1.0})
     for k in range(2):
         clock.t = 10.0 * k
-        plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0)
+        plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=1)
         router.resolve(accepted=False, nacked_by=("N-7",))
     assert plugin.state is NegotiationState.GAVE_UP
     assert [level for level, _ in alerts.raised] == [AlertLevel.CAUTION]
     clock.t = 100.0
-    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0) is False
+    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=1) is False
     assert len(router.requests) == 2
 
 
 def test_without_router_a_possible_conflict_is_a_refusal() -> None:
     plugin = make(objects=(NEIGHBOUR,), router=None)
-    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0) is False
+    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=1) is False
     assert plugin.state is NegotiationState.REJECTED
 
 
 def test_change_that_does_not_fit_the_window_is_refused() -> None:
     plugin = make(router=FakeRouter())
-    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 40.0) is False  # needs 100 m at 20 m/s
+    assert plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 40.0, target_lane=1) is False  # needs 100 m at 20 m/s
 
 
 @pytest.mark.parametrize(
@@ -197,7 +198,7 @@ def test_responds_to_lane_change_requests(conflicts, message, expected) -> None:
 def test_terminate_unregisters_and_cancels() -> None:
     router = FakeRouter()
     plugin = make(objects=(NEIGHBOUR,), router=router)
-    plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0)
+    plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=1)
     plugin.terminate()
     assert router.handlers[LANE_CHANGE_STRATEGY] == [] and router.cancelled == ["plan-0"]
 
@@ -265,7 +266,82 @@ def test_route_following_without_lane_change_plugin_alerts_and_keeps_lane() -> N
     assert len(alerts.raised) == 1
 
 
-def test_find_required_lane_change_refines_start() -> None:
+def test_find_required_lane_change_is_exact() -> None:
     route = FakeRoute(required=((123.4, 500.0, 2),))
-    found = find_required_lane_change(route, 0, 0.0, 600.0)
-    assert found is not None and found[1] == 2 and found[0] == pytest.approx(123.4, abs=2e-3)
+    assert find_required_lane_change(route, 0, 0.0, 600.0) == (123.4, 2)
+
+
+@pytest.mark.parametrize(
+    ("lane", "start", "end", "expected"),
+    [(0, 0.0, 100.0, None), (2, 0.0, 600.0, None), (0, 200.0, 600.0, (200.0, 2)), (0, 600.0, 500.0, None)],
+    ids=["before-the-stretch", "already-in-the-lane", "inside-the-stretch", "empty-window"],
+)
+def test_find_required_lane_change_cases(lane, start, end, expected) -> None:
+    route = FakeRoute(required=((123.4, 500.0, 2),))
+    assert find_required_lane_change(route, lane, start, end) == expected
+
+
+def test_route_following_passes_the_target_lane_to_the_tactical_plugin() -> None:
+    route = FakeRoute(required=((400.0, 1000.0, 2),))
+
+    class Recorder(LaneChangePlugin):
+        def plan_subtrajectory(self, trajectory, start_dist_m, end_dist_m, target_lane=None):
+            self.asked = target_lane
+            return False
+
+    svc = services("LaneChange", route=route, state=HOST)
+    recorder = Recorder(svc)
+    rf = route_following(route, recorder)
+    rf.plan_trajectory(Trajectory(0.0, 300.0), 20.0)
+    assert recorder.asked == 2
+
+
+def test_route_following_survives_a_raising_tactical_plugin() -> None:
+    route = FakeRoute(required=((100.0, 1000.0, 1),))
+    alerts = Alerts()
+
+    class Broken(LaneChangePlugin):
+        def plan_subtrajectory(self, trajectory, start_dist_m, end_dist_m, target_lane=None):
+            trajectory.add_maneuver(LaneKeeping(start_dist_m, start_dist_m + 1.0, lane_index=0, planner="x"))
+            raise RuntimeError("broken")
+
+    broken = Broken(services("LaneChange", route=route, state=HOST))
+    rf = RouteFollowingPlugin(services("RouteFollowing", route=route, state=HOST, alerts=alerts,
+                                       tactical_lookup=lambda name: broken))
+    trajectory = Trajectory(0.0, 200.0)
+    rf.plan_trajectory(trajectory, 20.0)
+    assert [(m.kind, m.planner) for m in trajectory.lateral] == [("LaneKeeping", "RouteFollowing")]
+    assert any("broken" in text for _, text in alerts.raised)
+
+
+@pytest.mark.parametrize("target", [-1, 1.5, True], ids=["negative", "float", "bool"])
+def test_bad_target_lane_is_refused(target) -> None:
+    plugin = make(router=FakeRouter())
+    with pytest.raises(PluginError, match="target_lane"):
+        plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=target)
+
+
+def test_requested_path_ends_on_the_route_lane_centre() -> None:
+    route = PiecewiseRoute(lanes=((0.0, 3, None),), lane_width_m=3.5)  # roadbed centre: lane 1 at 0 m
+    router = FakeRouter()
+    state = VehicleState(downtrack_m=0.0, crosstrack_m=-3.5, speed_mps=20.0, lane_index=0, valid=True)
+    neighbour = RoadwayObject(id=7, downtrack_m=5.0, crosstrack_m=0.0, speed_mps=20.0, lane_index=1)
+    plugin = LaneChangePlugin(services("LaneChange", route=route, state=state, objects=(neighbour,),
+                                       mobility_router=router))
+    plugin.initialize()
+    plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=1)
+    (req,) = router.requests
+    assert req["path"][0][2] == pytest.approx(-3.5) and req["path"][-1][2] == pytest.approx(0.0)
+
+
+def test_cleared_negotiation_asks_for_an_immediate_replan() -> None:
+    asked: list[str] = []
+    router = FakeRouter()
+    svc = services("LaneChange", route=FakeRoute(lanes=3), state=HOST, objects=(NEIGHBOUR,),
+                   mobility_router=router, replan_requester=asked.append)
+    plugin = LaneChangePlugin(svc)
+    plugin.initialize()
+    plugin.plan_subtrajectory(Trajectory(0.0, 300.0), 10.0, 250.0, target_lane=1)
+    assert asked == []
+    router.resolve(accepted=True)
+    assert len(asked) == 1 and "cleared" in asked[0]

@@ -73,7 +73,6 @@ def setup(b_downtrack_m: float) -> tuple[Clock, Host, Host]:
     a = Host("A-1", clock, a_state, objects=(seen_b,))
     b = Host("B-2", clock, b_state)
     b.router.set_host_plan(straight(100.0, b_downtrack_m, 20.0, 3.7), now=100.0)
-    a.lane_change.set_target_lane(1)
     return clock, a, b
 
 
@@ -89,7 +88,7 @@ def test_path_round_trip_through_real_messages() -> None:
 
 def test_nack_delays_the_lane_change() -> None:
     clock, a, b = setup(b_downtrack_m=4.0)  # B alongside, just ahead, in the target lane
-    assert a.lane_change.plan_subtrajectory(Trajectory(0.0, 300.0), 0.0, 250.0) is False
+    assert a.lane_change.plan_subtrajectory(Trajectory(0.0, 300.0), 0.0, 250.0, target_lane=1) is False
     (request,) = a.out_requests
     assert isinstance(request, carma_msgs.MobilityRequest)
     assert request.strategy == "Carma/LaneChange"
@@ -105,21 +104,21 @@ def test_nack_delays_the_lane_change() -> None:
     assert a.lane_change.last_nacked_by == ("B-2",)
     clock.t = 101.0
     trajectory = Trajectory(0.0, 300.0)
-    assert a.lane_change.plan_subtrajectory(trajectory, 0.0, 250.0) is False  # delayed
+    assert a.lane_change.plan_subtrajectory(trajectory, 0.0, 250.0, target_lane=1) is False  # delayed
     assert trajectory.lateral == ()
 
 
 def test_silence_lets_the_lane_change_proceed() -> None:
     clock, a, b = setup(b_downtrack_m=150.0)  # B in the target lane but well ahead of A's path
     a.lane_change.min_gap_m = 200.0            # A's own check still sees a possible conflict
-    assert a.lane_change.plan_subtrajectory(Trajectory(0.0, 300.0), 0.0, 250.0) is False
+    assert a.lane_change.plan_subtrajectory(Trajectory(0.0, 300.0), 0.0, 250.0, target_lane=1) is False
     deliver(a, b, 100.1)
     assert b.out_responses == []  # broadcast, no conflict with B's plan: B stays silent
     clock.t = 101.6
     a.router.tick(101.6)  # the 1.5 s wait ends with no NACK
     assert a.lane_change.state is NegotiationState.CLEARED
     trajectory = Trajectory(0.0, 300.0)
-    assert a.lane_change.plan_subtrajectory(trajectory, 0.0, 250.0) is True
+    assert a.lane_change.plan_subtrajectory(trajectory, 0.0, 250.0, target_lane=1) is True
     assert trajectory.lateral[0].to_lane == 1
 
 
@@ -128,7 +127,7 @@ def test_accepted_request_reaches_b_conflict_handler() -> None:
     notified = []
     b.router.conflict_detector.register_handler(notified.append)
     a.lane_change.min_gap_m = 200.0
-    a.lane_change.plan_subtrajectory(Trajectory(0.0, 300.0), 0.0, 250.0)
+    a.lane_change.plan_subtrajectory(Trajectory(0.0, 300.0), 0.0, 250.0, target_lane=1)
     deliver(a, b, 100.1)
     # B stored A's requested path (it did not refuse it), so its Yield would plan around it.
     assert "A-1" in b.router.conflict_detector.stored_vehicle_ids(100.1)

@@ -166,3 +166,41 @@ def test_yield_with_the_real_conflict_detector() -> None:
     plugin.plan_trajectory(trajectory, 25.0)
     assert trajectory.longitudinal[0].kind == "SlowDown"
     assert plugin.last_plan.sufficient and alerts.raised == []
+
+
+def _yield_with_replans() -> tuple[YieldPlugin, Detector, list[str]]:
+    detector, asked = Detector(), []
+    svc = services("Yield", route=FakeRoute(), state=VehicleState(valid=True, speed_mps=25.0),
+                   conflict_detector=detector, replan_requester=asked.append,
+                   limits=VehicleLimits(max_decel_mps2=3.0))
+    plugin = YieldPlugin(svc)
+    plugin.initialize()
+    return plugin, detector, asked
+
+
+def test_a_new_conflict_asks_for_an_immediate_replan() -> None:
+    plugin, detector, asked = _yield_with_replans()
+    detector.handler([Conflict(100.0, 140.0, 4.0, 8.0, 10.0)])
+    assert len(asked) == 1 and "OTHER" in asked[0]
+
+
+def test_a_conflict_already_planned_around_does_not_replan_again() -> None:
+    plugin, detector, asked = _yield_with_replans()
+    conflict = Conflict(100.0, 140.0, 4.0, 8.0, 10.0)
+    detector.handler([conflict])
+    plugin.plan_trajectory(Trajectory(0.0, 300.0), 25.0)
+    detector.handler([Conflict(100.0, 140.0, 4.2, 8.0, 10.0)])  # the same conflict, slightly later
+    assert len(asked) == 1
+
+
+@pytest.mark.parametrize(
+    "update",
+    [Conflict(100.0, 140.0, 3.0, 8.0, 10.0), Conflict(100.0, 140.0, 4.0, 8.0, 10.0, vehicle_ids=("NEW",))],
+    ids=["earlier-than-planned-for", "another-vehicle"],
+)
+def test_a_changed_conflict_replans(update) -> None:
+    plugin, detector, asked = _yield_with_replans()
+    detector.handler([Conflict(100.0, 140.0, 4.0, 8.0, 10.0)])
+    plugin.plan_trajectory(Trajectory(0.0, 300.0), 25.0)
+    detector.handler([update])
+    assert len(asked) == 2

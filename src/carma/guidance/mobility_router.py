@@ -258,13 +258,15 @@ class RouterStats:
     nacks_sent: int = 0
     paths_published: int = 0
     handler_errors: int = 0
+    unlocated_paths: int = 0
 
 
 class MobilityRouter:
     """Routes incoming mobility messages to per-strategy handlers and answers requests.
 
     ``to_route_space`` converts incoming paths for the conflict detector and ``to_ecef``
-    converts the host plan for publication; both come from the route package.  Plan ids
+    converts the host plan for publication; both come from the route package and may
+    raise a :class:`GuidanceError` (no active route): the path is then treated as absent.  Plan ids
     are drawn from ``rng`` (default: seeded from the host id, so runs repeat).  A handler
     that raises is reported to ``on_handler_error(strategy, exc)`` and counts as no
     response (without that callback the exception propagates).  Without
@@ -441,8 +443,12 @@ class MobilityRouter:
         geometry = self.messages.geometry(msg)
         if geometry is None:
             return None
-        return route_path_from_ecef(geometry.start_ecef_m, geometry.offsets_m, geometry.start_time_s,
-                                    self.to_route_space, self.config.path_point_period_s)
+        try:
+            return route_path_from_ecef(geometry.start_ecef_m, geometry.offsets_m, geometry.start_time_s,
+                                        self.to_route_space, self.config.path_point_period_s)
+        except GuidanceError:  # no route to locate it on, or a malformed path: treat as no path
+            self.stats.unlocated_paths += 1
+            return None
 
     # -- outgoing -------------------------------------------------------------------
     def send_request(self, request: Any, now: float, on_outcome: OutcomeCallback | None = None,
@@ -538,8 +544,11 @@ class MobilityRouter:
         sampled = sample_host_path(plan, now, cfg.path_point_period_s, cfg.path_max_points)
         if len(sampled) == 0:
             return None
-        ecef = np.array([self.to_ecef(float(d), float(c))
-                         for d, c in zip(sampled.downtrack_m, sampled.crosstrack_m)], dtype=float)
+        try:
+            ecef = np.array([self.to_ecef(float(d), float(c))
+                             for d, c in zip(sampled.downtrack_m, sampled.crosstrack_m)], dtype=float)
+        except GuidanceError:  # no route to place the path on
+            return None
         return PathGeometry((float(ecef[0, 0]), float(ecef[0, 1]), float(ecef[0, 2])), np.diff(ecef, axis=0),
                             float(sampled.time_s[0]))
 

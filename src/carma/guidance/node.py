@@ -6,13 +6,17 @@ Subscribes
     ``/<veh>/environment/host_state`` (HostState), ``.../route_state`` (RouteState),
     ``.../route_event`` (RouteEvent), ``.../roadway_obstacles`` (RoadwayObstacleList),
     ``.../route_overrides`` (RouteOverride), ``/<veh>/system_alert`` (SystemAlert),
-    ``/<veh>/drivers/controller/robot_status`` (RobotStatus).
+    ``/<veh>/drivers/controller/robot_status`` (RobotStatus), and the Message node's
+    ``.../mobility_{request,response,path,operation}_inbound`` (Mobility*), routed by the
+    mobility router.
 Publishes
     ``state`` (GuidanceState), ``plan`` (TrajectoryPlan), ``/<veh>/system_alert``,
     ``/<veh>/ui/instructions`` (UiInstruction), and the controller commands: SpeedAccel on
     the ``.../cmd`` topic of the ``lon_controller`` driver and LateralControl on that of
     the ``lat_controller`` driver, both asked of the interface manager
-    (defaults ``/<veh>/drivers/controller/cmd`` and ``/<veh>/drivers/steering/cmd``).
+    (defaults ``/<veh>/drivers/controller/cmd`` and ``/<veh>/drivers/steering/cmd``);
+    ``.../environment/mobility_{request,response,path,operation}_outbound`` (the router's
+    requests, answers, host path and operations; the Message node fills hostBSMId).
 Serves
     ``engage`` (SetGuidanceEngaged), ``set_plugin_activation`` (SetPluginActivation),
     ``get_plugins`` (GetPlugins).
@@ -24,7 +28,13 @@ Event sources of the guidance state machine: DRIVERS_READY alert -> FOUND_DRIVER
 engage service -> ACTIVATE / DISENGAGE; robot_status robot_active rising -> START_ROUTE,
 driver_override or robot_active falling -> ROBOT_DISABLED; route_event ROUTE_COMPLETED ->
 FINISH_ROUTE, LEFT_ROUTE -> LEFT_ROUTE, ROUTE_ABORTED -> DISENGAGE; FATAL alert -> PANIC;
-SHUTDOWN alert -> SHUTDOWN.
+SHUTDOWN alert -> SHUTDOWN.  The interface manager re-announces its readiness every
+``state_alert_period_s``, so guidance started after the first DRIVERS_READY still finds
+the drivers (or set ``drivers_ready_at_start`` without an interface manager).
+
+Replans: when 75 % of the trajectory is consumed (tracking), when a plug-in's delayed
+replan falls due, and when a plug-in calls ``services.request_replan`` (at most once
+per ``plugin_replan_min_interval_s``).
 """
 
 from __future__ import annotations
@@ -46,19 +56,33 @@ from carma.guidance.arbitrator import Arbitrator, ArbitratorEvent, ArbitratorSta
 from carma.guidance.conflict_detector import ConflictDetector, RoutePath
 from carma.guidance.errors import GuidanceError, PlanningError
 from carma.guidance.executor import ExecutorOutput, TrajectoryExecutor
-from carma.guidance.maneuvers import AccController, ComplexManeuver, Dimension, ManeuverInputs, ManeuverPlanner
+from carma.guidance.maneuvers import (
+    AccController,
+    ComplexManeuver,
+    Dimension,
+    LaneChange,
+    ManeuverInputs,
+    ManeuverPlanner,
+)
+from carma.guidance.mobility_router import (
+    CarmaMobilityMessages,
+    MobilityOutbox,
+    MobilityRouter,
+    MobilityRouterConfig,
+)
 from carma.guidance.params import GuidanceParams
 from carma.guidance.plugins.manager import PluginManager
 from carma.guidance.plugins.registry import discover_plugins
+from carma.guidance.plugins.route import RouteView
 from carma.guidance.plugins.services import (
     AlertLevel,
     InstructionAction,
     InstructionType,
     PluginServices,
     RoadwayObject,
-    RouteView,
     VehicleState,
 )
+from carma.guidance.route_view import RouteAdapter, RouteConversionError, as_route_view
 from carma.guidance.state_machine import (
     GuidanceAction,
     GuidanceEvent,
@@ -70,7 +94,16 @@ from carma.guidance.tracking import TrackingEvent, TrajectoryTracker
 from carma.guidance.trajectory import Trajectory
 from carma.msgs import carma_msgs
 
-__all__ = ["GuidanceNode", "trajectory_plan_msg"]
+__all__ = ["GuidanceNode", "trajectory_plan_msg", "planned_crosstrack_m", "MOBILITY_KINDS"]
+
+#: Mobility message kinds and types, as the Message node names its topics
+#: (``/<veh>/environment/mobility_<kind>_inbound`` and ``..._outbound``).
+MOBILITY_KINDS: tuple[tuple[str, Any], ...] = (
+    ("request", carma_msgs.MobilityRequest),
+    ("response", carma_msgs.MobilityResponse),
+    ("path", carma_msgs.MobilityPath),
+    ("operation", carma_msgs.MobilityOperation),
+)
 
 _STATE_CODES = {
     GuidanceState.STARTUP: 0,
@@ -182,10 +215,12 @@ class GuidanceNode(Node):
 
     Extra constructor arguments (through ``Context.add_node(..., mobility_router=...)``):
     ``mobility_router`` and ``conflict_detector`` objects to hand to plug-ins; by
-    default a :class:`ConflictDetector` is created and no mobility router.
+    default a :class:`ConflictDetector` is created, and a :class:`MobilityRouter` on the
+    Message node's mobility topics (unless ``mobility_enabled`` is false).
     ``timer`` is the monotonic timer used for planning budgets (``time.perf_counter``).
     ``routes`` (name -> route object) replaces loading the route store, for simulations
-    that already hold the routes.
+    that already hold the routes: route-package ``Route`` objects (wrapped in a
+    :class:`RouteAdapter`) or objects implementing the whole ``RouteView``.
     """
 
     Params = GuidanceParams
@@ -212,11 +247,17 @@ class GuidanceNode(Node):
         self.maneuver_planner = ManeuverPlanner(p.vehicle_limits())
         self.executor = TrajectoryExecutor(AccController(p.acc_params()), p.max_accel_mps2)
         self.tracker = TrajectoryTracker(p.tracking_params())
+        self.static_id = p.static_id or self.vehicle_id
         self.conflict_detector = self._conflict_detector or ConflictDetector()
-        self.mobility_router = self._mobility_router
         self.route: RouteView | None = None
         self.route_name = ""
-        self.routes = dict(self._given_routes) if self._given_routes is not None else self._load_routes(p.route_directory)
+        raw_routes = dict(self._given_routes) if self._given_routes is not None else self._load_routes(p.route_directory)
+        self.routes: dict[str, RouteView] = {name: as_route_view(r) for name, r in raw_routes.items()}
+        self._replan_request: tuple[str, str] | None = None
+        self._last_requested_replan_s = -math.inf
+        self.mobility_router = self._mobility_router
+        if self.mobility_router is None and p.mobility_enabled:
+            self.mobility_router = self._make_mobility_router(f"{base}/environment")
         self.route_state: Any = None
         self.host_speed_mps = 0.0
         self.host_accel_mps2 = 0.0
@@ -304,8 +345,59 @@ class GuidanceNode(Node):
             pubsub=_NodePubSub(self, name),
             tactical_lookup=lambda other: self.plugin_manager.tactical(other),
             alert=lambda level, text: self.raise_alert(int(level), f"{name}: {text}"),
+            replan_requester=lambda reason: self._request_replan(name, reason),
             log=_PluginLog(self, name),
         )
+
+    def _request_replan(self, plugin: str, reason: str) -> None:
+        if self.state_machine.state is GuidanceState.ENGAGED:
+            self._replan_request = (plugin, str(reason))
+
+    # ------------------------------------------------------------------ mobility
+    def _make_mobility_router(self, env: str) -> MobilityRouter:
+        p: GuidanceParams = self.params
+        pubs = {kind: self.create_publisher(msg_type, f"{env}/mobility_{kind}_outbound")
+                for kind, msg_type in MOBILITY_KINDS}
+        outbox = MobilityOutbox(pubs["request"].publish, pubs["response"].publish, pubs["path"].publish,
+                                pubs["operation"].publish)
+        # host_bsm_id "" lets the Message node fill hostBSMId with the BSM id it is using now.
+        config = MobilityRouterConfig(host_static_id=self.static_id, host_bsm_id="",
+                                      request_timeout_s=p.mobility_request_timeout_s,
+                                      path_period_s=p.host_path_period_s)
+        router = MobilityRouter(config, outbox, CarmaMobilityMessages(), self.conflict_detector,
+                                to_route_space=self._to_route_space, to_ecef=self._to_ecef, rng=self.rng,
+                                on_handler_error=self._on_mobility_handler_error)
+        handlers = {"request": router.handle_request, "response": router.handle_response,
+                    "path": router.handle_path, "operation": router.handle_operation}
+        for kind, msg_type in MOBILITY_KINDS:
+            self.create_subscription(msg_type, f"{env}/mobility_{kind}_inbound",
+                                     self._mobility_inbound(kind, handlers[kind]))
+        return router
+
+    def _mobility_inbound(self, kind: str, handle: Callable[[Any, float], Any]) -> Callable[[Any], None]:
+        def on_message(msg: Any) -> None:
+            try:
+                handle(msg, self.now())
+            except Exception as exc:  # a malformed message must not break guidance
+                sender = getattr(getattr(msg, "m_header", None), "sender_id", "?")
+                self.log.warn(f"mobility {kind} from {sender} dropped: {exc}")
+
+        return on_message
+
+    def _on_mobility_handler_error(self, strategy: str, exc: Exception) -> None:
+        self.log.error(f"mobility handler for {strategy} raised {type(exc).__name__}: {exc}")
+
+    def _to_route_space(self, ecef_xyz: tuple[float, float, float]) -> tuple[float, float]:
+        route = self.route
+        if not isinstance(route, RouteAdapter):
+            raise RouteConversionError("no active route with geometry to locate mobility paths on")
+        return route.to_route_space(ecef_xyz)
+
+    def _to_ecef(self, downtrack_m: float, crosstrack_m: float) -> tuple[float, float, float]:
+        route = self.route
+        if not isinstance(route, RouteAdapter):
+            raise RouteConversionError("no active route with geometry to place the host path on")
+        return route.to_ecef(downtrack_m, crosstrack_m)
 
     def _plugin_alert(self, level: AlertLevel, text: str) -> None:
         self.log.warn(text)
@@ -391,7 +483,7 @@ class GuidanceNode(Node):
 
     def _on_route_override(self, msg: Any) -> None:
         route = self.route
-        if route is None or not hasattr(route, "add_override"):
+        if not isinstance(route, RouteAdapter):
             return
         if msg.route_name and msg.route_name != self.route_name:
             return
@@ -554,6 +646,13 @@ class GuidanceNode(Node):
         self.executor.abort()
         self.tracker.track(None)
         self.replan_at_s = None
+        self._replan_request = None
+        router = self.mobility_router
+        if router is not None and hasattr(router, "set_host_plan"):
+            try:
+                router.set_host_plan(RoutePath.empty(), self.now())  # no plan: stop announcing one
+            except Exception as exc:
+                self.log.warn(f"mobility router refused to clear the host plan: {exc}")
         self.arbitrator.state_machine.handle(ArbitratorEvent.CLEAN_RESTART)
 
     # ------------------------------------------------------------------ the loop
@@ -565,8 +664,20 @@ class GuidanceNode(Node):
         if self.mobility_router is not None and hasattr(self.mobility_router, "tick"):
             self.mobility_router.tick(now)
         if self.state_machine.state is not GuidanceState.ENGAGED:
+            self._replan_request = None
             return
         arb = self.arbitrator.state_machine
+        if self._replan_request is not None:
+            if arb.planning:
+                self._replan_request = None  # the plan about to be made answers it
+            elif (arb.state is ArbitratorState.AWAITING_REPLAN
+                  and now - self._last_requested_replan_s >= self.params.plugin_replan_min_interval_s):
+                plugin, reason = self._replan_request
+                self._replan_request = None
+                self._last_requested_replan_s = now
+                self.log.info(f"replanning now at the request of {plugin}: {reason}")
+                self.replan_at_s = None
+                arb.handle(ArbitratorEvent.TRAJECTORY_FAILED_EXECUTION)  # replan from here, now
         if (self.replan_at_s is not None and now >= self.replan_at_s
                 and arb.state is ArbitratorState.AWAITING_REPLAN):
             self.replan_at_s = None
@@ -645,8 +756,11 @@ class GuidanceNode(Node):
                                            max_points=max(1, 61 - len(points)))
             points += tail[1:]
         arr = np.asarray(points, dtype=float)
+        plans = (source,) if trajectory is source else (source, trajectory)
+        crosstrack = np.array([planned_crosstrack_m(plans, float(d), self.route, self.vehicle.crosstrack_m)
+                               for d in arr[:, 1]])
         try:
-            router.set_host_plan(RoutePath(arr[:, 0], arr[:, 1], np.zeros(len(arr))), now)
+            router.set_host_plan(RoutePath(arr[:, 0], arr[:, 1], crosstrack), now)
         except Exception as exc:
             self.log.warn(f"mobility router refused the host plan: {exc}")
 
@@ -693,6 +807,49 @@ class GuidanceNode(Node):
             if best is None or gap < best[0]:
                 best = (gap, obj.speed_mps)
         return best
+
+
+def planned_crosstrack_m(trajectories: tuple[Trajectory, ...], downtrack_m: float, route: RouteView | None,
+                         fallback_m: float) -> float:
+    """Planned crosstrack at ``downtrack_m``: the centre of the planned lane [m].
+
+    The first of ``trajectories`` covering ``downtrack_m`` decides: lane keeping and
+    complex maneuvers give their lane's centre, a lane change moves linearly from the
+    centre of the lane it leaves to that of the lane it enters.  ``fallback_m`` (the
+    vehicle's crosstrack) where nothing is planned, there is no route, or the lane does
+    not exist there.
+    """
+    if route is None:
+        return fallback_m
+
+    def centre(lane: int) -> float | None:
+        try:
+            return float(route.lane_center_crosstrack_m(downtrack_m, lane))
+        except Exception:  # the route's own error for a lane that is not there
+            return None
+
+    for trajectory in trajectories:
+        if not trajectory.start_dist_m - 0.01 <= downtrack_m <= trajectory.end_dist_m + 0.01:
+            continue
+        cplx = trajectory.complex_maneuver
+        if cplx is not None and downtrack_m >= cplx.start_dist_m:
+            value = centre(cplx.lane_index)
+            return fallback_m if value is None else value
+        maneuver = trajectory.lateral_at(downtrack_m)
+        if maneuver is None and trajectory.lateral and abs(downtrack_m - trajectory.lateral[-1].end_dist_m) <= 0.5:
+            maneuver = trajectory.lateral[-1]
+        if maneuver is None:
+            continue
+        if isinstance(maneuver, LaneChange):
+            a, b = centre(maneuver.from_lane), centre(maneuver.to_lane)
+            if a is None or b is None:
+                return fallback_m
+            span = maneuver.end_dist_m - maneuver.start_dist_m
+            f = min(max((downtrack_m - maneuver.start_dist_m) / span, 0.0), 1.0) if span > 0 else 1.0
+            return a + f * (b - a)
+        value = centre(maneuver.end_lane)
+        return fallback_m if value is None else value
+    return fallback_m
 
 
 def _end_lane(trajectory: Trajectory | None) -> int | None:

@@ -20,7 +20,7 @@ from carma.drivers.errors import DriverConfigError
 from carma.drivers.health import StreamSpec
 from carma.drivers.sim.base import SimDriver, SimDriverParams
 from carma.drivers.units import ACCEL_UNITS, SPEED_UNITS
-from carma.msgs import carma_msgs, header
+from carma.msgs import carma_msgs, header, to_seconds
 
 __all__ = ["OemCanConfig", "OemCanFrame", "OemCanEncoder", "SimCanDriver", "SimCanParams"]
 
@@ -145,7 +145,7 @@ class SimCanDriver(SimDriver):
         f = self._encoder.encode(t.speed_mps, t.accel_mps2, t.brake_pedal, t.throttle_pedal,
                                  t.acc_switch_on, t.driver_override)
         self._pub.publish(carma_msgs.CanVehicleData(
-            header=header(now, "base_link"), wheel_speed=f.wheel_speed, wheel_speed_unit=f.wheel_speed_unit,
+            header=header(to_seconds(t.header.stamp), "base_link"), wheel_speed=f.wheel_speed, wheel_speed_unit=f.wheel_speed_unit,
             wheel_speed_variance=f.wheel_speed_variance, accel=f.accel, accel_unit=f.accel_unit,
             brake_position=f.brake_position, throttle_position=f.throttle_position,
             acc_switch_on=f.acc_switch_on, driver_override=f.driver_override,

@@ -19,7 +19,7 @@ from carma.drivers.errors import DriverConfigError
 from carma.drivers.health import StreamSpec
 from carma.drivers.sim.base import SimDriver, SimDriverParams
 from carma.drivers.units import SPEED_UNITS, speed_from_mps
-from carma.msgs import carma_msgs, header
+from carma.msgs import carma_msgs, header, to_seconds
 
 __all__ = ["GnssNoiseConfig", "GnssSample", "GnssNoiseModel", "SimGnssDriver", "SimGnssParams",
            "enu_offset_to_geodetic"]
@@ -193,15 +193,17 @@ class SimGnssDriver(SimDriver):
         if not self.device_delivers or self._truth is None or now - self._truth_s > 2.0 / self.params.truth_rate_hz + 1e-9:
             return
         t = self._truth
+        # A receiver stamps a solution with its measurement epoch: the truth it came from.
+        epoch = to_seconds(t.header.stamp)
         s = self._model.sample(t.latitude_deg, t.longitude_deg, t.altitude_m, t.heading_deg, t.speed_mps, now)
         if not s.has_fix:
-            self._fix_pub.publish(carma_msgs.GnssFix(header=header(now, "gnss"),
+            self._fix_pub.publish(carma_msgs.GnssFix(header=header(epoch, "gnss"),
                                                      status=carma_msgs.GnssFix.STATUS_NO_FIX,
                                                      speed_unit=self.params.speed_unit))
             return
         k = self._unit_factor
         self._fix_pub.publish(carma_msgs.GnssFix(
-            header=header(now, "gnss"), status=carma_msgs.GnssFix.STATUS_FIX,
+            header=header(epoch, "gnss"), status=carma_msgs.GnssFix.STATUS_FIX,
             latitude_deg=s.latitude_deg, longitude_deg=s.longitude_deg, altitude_m=s.altitude_m,
             position_covariance=np.asarray(s.position_covariance, dtype=np.float64),
             heading_deg=s.heading_deg, heading_variance_deg2=s.heading_variance_deg2,

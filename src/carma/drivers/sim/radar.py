@@ -31,7 +31,7 @@ import numpy as np
 from carma.drivers.errors import DriverConfigError
 from carma.drivers.health import StreamSpec
 from carma.drivers.sim.base import SimDriver, SimDriverParams
-from carma.msgs import carma_msgs, header
+from carma.msgs import carma_msgs, header, to_seconds
 
 __all__ = ["RadarConfig", "RadarTarget", "RadarDetection", "RadarModel", "nearest_point",
            "SimRadarDriver", "SimRadarParams"]
@@ -236,6 +236,7 @@ class SimRadarDriver(SimDriver):
         self._model = RadarModel(p.radar, self.noise_rng)
         self._targets: list[RadarTarget] = []
         self._targets_s = -math.inf
+        self._targets_epoch_s = -math.inf
         self._host_speed_mps = 0.0
         self._pub = self.create_api_publisher(carma_msgs.RadarObjectList, p.objects_topic)
         self.create_device_subscription(carma_msgs.SimObjectList, self.sim_topic("surroundings"),
@@ -254,6 +255,7 @@ class SimRadarDriver(SimDriver):
             for o in msg.objects
         ]
         self._targets_s = self.now()
+        self._targets_epoch_s = to_seconds(msg.header.stamp)
 
     def _on_truth(self, msg: Any) -> None:
         self._host_speed_mps = float(msg.speed_mps)
@@ -266,7 +268,7 @@ class SimRadarDriver(SimDriver):
         c = self.params.radar
         detections = self._model.scan(self._targets, self._host_speed_mps, now)
         self._pub.publish(carma_msgs.RadarObjectList(
-            header=header(now, "radar"),
+            header=header(self._targets_epoch_s, "radar"),  # the scan's measurement epoch
             objects=[carma_msgs.RadarObject(
                 id=d.id, range_m=d.range_m, azimuth_rad=d.azimuth_rad, range_rate_mps=d.range_rate_mps,
                 range_variance=d.range_variance, azimuth_variance=d.azimuth_variance,

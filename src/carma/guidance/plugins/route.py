@@ -96,14 +96,17 @@ class PiecewiseRoute:
 
     ``speed_limits`` are ``(start_m, limit_mps)`` steps and ``lanes`` ``(start_m,
     lane_count, required_lane)`` steps, each in force from its start to the next one
-    (the first also before it).  Lane ``k``'s centre is at crosstrack
-    ``(k - (lane_count - 1) / 2) * lane_width_m`` (waypoints on the roadbed centre).
+    (the first also before it).  As in route files, lane ``k``'s centre is at crosstrack
+    ``(k - (lane_count - 1) / 2) * lane_width_m`` (the route line on the roadbed centre)
+    or, with ``reference_lane``, at ``(k - reference_lane) * lane_width_m`` (the route
+    line on that lane's centre).  ``limit_overrides`` holds ``(start_m, end_m,
+    limit_mps)`` caps (like variable speed limits), applied whatever ``now``.
     """
 
     def __init__(self, length_m: float = 5000.0,
                  speed_limits: Sequence[tuple[float, float]] = ((0.0, 25.0),),
                  lanes: Sequence[tuple[float, int, int | None]] = ((0.0, 2, None),),
-                 lane_width_m: float = 3.7) -> None:
+                 lane_width_m: float = 3.7, reference_lane: int | None = None) -> None:
         if not (math.isfinite(length_m) and length_m > 0.0):
             raise PluginError(f"PiecewiseRoute: length_m must be > 0, got {length_m!r}")
         if not speed_limits or not lanes:
@@ -112,6 +115,9 @@ class PiecewiseRoute:
             raise PluginError(f"PiecewiseRoute: lane_width_m must be > 0, got {lane_width_m!r}")
         self._length_m = float(length_m)
         self.lane_width_m = float(lane_width_m)
+        if reference_lane is not None and (not isinstance(reference_lane, int) or reference_lane < 0):
+            raise PluginError(f"PiecewiseRoute: reference_lane must be an int >= 0, got {reference_lane!r}")
+        self.reference_lane = reference_lane
         self._limits = _steps("speed_limits", [(float(s), (float(v),)) for s, v in speed_limits])
         for _, (limit,) in self._limits:
             if not (math.isfinite(limit) and limit >= 0.0):
@@ -156,6 +162,8 @@ class PiecewiseRoute:
         count = self.lane_count_at(downtrack_m)
         if not 0 <= lane < count:
             raise PluginError(f"PiecewiseRoute: lanes at {downtrack_m:.1f} m are 0..{count - 1}, not {lane}")
+        if self.reference_lane is not None:
+            return (lane - self.reference_lane) * self.lane_width_m
         return (lane - (count - 1) / 2.0) * self.lane_width_m
 
 

@@ -1,0 +1,182 @@
+"""One CARMA vehicle: the nodes of every layer, composed in a namespace ``/<vehicle_id>``.
+
+This is the seed's "Deployment Configuration" in code: drivers (by registry name), the
+interface manager, the transform server, the vehicle environment (route, sensor fusion,
+roadway, Message node) and guidance.  It is used by ``carma sim run`` for each CARMA
+vehicle of a scenario and works the same over either transport.
+
+The per-vehicle configuration (a scenario vehicle's ``config`` mapping, or a file) is
+validated here, when it is loaded: every section is checked against the schema of the
+node it configures, and errors name the source, the dotted key and the reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from carma.core.errors import ConfigError
+from carma.core.params import ConfigLayers, validate_params
+from carma.core.vehicle import VEHICLES_DIR, VehicleCharacteristics, load_vehicle_characteristics
+
+__all__ = ["DriverEntry", "StackConfig", "VehicleStack", "add_vehicle_stack", "DEFAULT_DRIVERS"]
+
+
+@dataclass
+class DriverEntry:
+    driver: str
+    enabled: bool = True
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+def _default_drivers() -> dict[str, DriverEntry]:
+    return {
+        "gnss": DriverEntry("sim_gnss"),
+        "can": DriverEntry("sim_can"),
+        "controller": DriverEntry("sim_controller"),
+        "steering": DriverEntry("sim_steering"),
+        "radar": DriverEntry("sim_radar"),
+        "dsrc": DriverEntry("sim_dsrc"),
+        "cellular": DriverEntry("sim_cellular"),
+    }
+
+
+DEFAULT_DRIVERS = tuple(_default_drivers())
+
+
+@dataclass
+class StackConfig:
+    """Configuration of one vehicle's platform, section by section."""
+
+    vehicle: str = field(default="default", metadata={"help": "vehicle file: a name in data/vehicles or a path"})
+    characteristics: dict[str, Any] = field(default_factory=dict)
+    drivers: dict[str, DriverEntry] = field(default_factory=_default_drivers)
+    interface_manager: dict[str, Any] = field(default_factory=dict)
+    transform: dict[str, Any] = field(default_factory=dict)
+    route: dict[str, Any] = field(default_factory=dict)
+    sensor_fusion: dict[str, Any] = field(default_factory=dict)
+    roadway: dict[str, Any] = field(default_factory=dict)
+    message: dict[str, Any] = field(default_factory=dict)
+    guidance: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class VehicleStack:
+    vehicle_id: str
+    characteristics: VehicleCharacteristics
+    nodes: dict[str, Any]
+
+
+def load_stack_config(data: dict[str, Any] | None, source: str) -> StackConfig:
+    data = dict(data or {})
+    drivers = data.pop("drivers", None)
+    config = validate_params(StackConfig, data, source)
+    if drivers is not None:
+        if not isinstance(drivers, dict):
+            raise ConfigError(f"{source}: key 'drivers': expected a mapping of driver entries")
+        merged = _default_drivers()
+        for name, entry in drivers.items():
+            where = f"{source}: key 'drivers.{name}'"
+            if entry is None or entry is False:
+                merged.pop(name, None)
+                continue
+            if not isinstance(entry, dict):
+                raise ConfigError(f"{where}: expected a mapping (driver, enabled, params)")
+            base = merged.get(name)
+            raw = {"driver": base.driver, "params": dict(base.params)} if base else {}
+            raw.update(entry)
+            merged[name] = validate_params(DriverEntry, raw, source, prefix=f"drivers.{name}")
+        config.drivers = merged
+    return config
+
+
+def _characteristics(config: StackConfig, source: str) -> VehicleCharacteristics:
+    path = Path(config.vehicle)
+    if not path.suffix:
+        path = VEHICLES_DIR / f"{config.vehicle}.yaml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in VEHICLES_DIR.glob("*.yaml")))
+        raise ConfigError(f"{source}: key 'vehicle': no vehicle file {config.vehicle!r} (shipped: {known})")
+    layers: list[Any] = [] if path.samefile(VEHICLES_DIR / "default.yaml") else [path]
+    if config.characteristics:
+        layers.append((f"{source} (characteristics)", config.characteristics))
+    return load_vehicle_characteristics(*layers)
+
+
+def _route_origin(route_name: str, route_dir: str) -> dict[str, float]:
+    """The map origin: the route's first waypoint (so the map frame is the route's frame)."""
+    from carma.environment.route import load_route_directory
+    from carma.environment.route.node import DEFAULT_ROUTE_DIRECTORY
+
+    directory = Path(route_dir) if route_dir else DEFAULT_ROUTE_DIRECTORY
+    routes, _errors = load_route_directory(directory)
+    route = routes.get(route_name)
+    if route is None:
+        raise ConfigError(f"route {route_name!r}: not found in {directory} (known: {', '.join(sorted(routes))})")
+    origin = route.frame.origin
+    return {"map_origin_latitude_deg": origin.latitude_deg, "map_origin_longitude_deg": origin.longitude_deg,
+            "map_origin_altitude_m": origin.altitude_m}
+
+
+def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
+                      config: StackConfig | dict[str, Any] | None = None, *,
+                      source: str = "vehicle config") -> VehicleStack:
+    """Add every node of one CARMA vehicle to ``ctx`` under ``/<vehicle_id>``."""
+    from carma.drivers.launch import DriverSpec, start_driver
+    from carma.environment.roadway.node import RoadwayNode
+    from carma.environment.route.node import RouteNode
+    from carma.environment.sensor_fusion.node import SensorFusionNode
+    from carma.environment.transform.node import TransformServerNode
+    from carma.environment.v2x.node import MessageNode
+    from carma.guidance.node import GuidanceNode
+    from carma.interface_manager.node import InterfaceManagerNode
+
+    if not isinstance(config, StackConfig):
+        config = load_stack_config(config, source)
+    vehicle = _characteristics(config, source)
+    base = f"/{vehicle_id}"
+    env = f"{base}/environment"
+    nodes: dict[str, Any] = {}
+
+    def section(name: str, defaults: dict[str, Any]) -> dict[str, Any]:
+        merged = dict(defaults)
+        merged.update(getattr(config, name))
+        return merged
+
+    for name, entry in config.drivers.items():
+        if not entry.enabled:
+            continue
+        params = {"vehicle_id": vehicle_id, **entry.params}
+        nodes[f"drivers/{name}"] = start_driver(ctx, vehicle_id, DriverSpec(entry.driver, name, params))
+    nodes["interface_manager"] = ctx.add_node(
+        InterfaceManagerNode, "interface_manager", base, section("interface_manager", {}),
+        params_source=f"{source}: interface_manager")
+    nodes["transform"] = ctx.add_node(TransformServerNode, "transform_server", base,
+                                      section("transform", {}), params_source=f"{source}: transform")
+    route_params = section("route", {"auto_start": True})
+    if route_name:
+        route_params.setdefault("route_name", route_name)
+    origin = _route_origin(route_params.get("route_name", ""), route_params.get("route_directory", "")) \
+        if route_params.get("route_name") else {}
+    nodes["route"] = ctx.add_node(RouteNode, "route", env, route_params, params_source=f"{source}: route")
+    nodes["sensor_fusion"] = ctx.add_node(
+        SensorFusionNode, "sensor_fusion", env,
+        section("sensor_fusion", {**origin, "radar_mount_x_m": vehicle.radar_offset_m[0],
+                                  "radar_mount_y_m": vehicle.radar_offset_m[1]}),
+        params_source=f"{source}: sensor_fusion")
+    nodes["roadway"] = ctx.add_node(RoadwayNode, "roadway", env, section("roadway", {}),
+                                    params_source=f"{source}: roadway")
+    nodes["message"] = ctx.add_node(
+        MessageNode, "message", env,
+        section("message", {"static_id": vehicle_id, "vehicle_length_m": vehicle.length_m,
+                            "vehicle_width_m": vehicle.width_m}),
+        params_source=f"{source}: message")
+    # Planning limits never exceed what the vehicle can do.
+    guidance_params = section("guidance", {"max_accel_mps2": min(2.0, vehicle.max_accel_mps2),
+                                            "max_decel_mps2": min(2.0, vehicle.max_decel_mps2)})
+    if route_params.get("route_directory"):
+        guidance_params.setdefault("route_directory", route_params["route_directory"])
+    nodes["guidance"] = ctx.add_node(GuidanceNode, "guidance", f"{base}/guidance", guidance_params,
+                                     params_source=f"{source}: guidance")
+    return VehicleStack(vehicle_id, vehicle, nodes)

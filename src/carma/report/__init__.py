@@ -1,0 +1,1 @@
+"""Reports: scenario metrics, and later plots and HTML."""

@@ -1,0 +1,219 @@
+"""Per-vehicle scenario metrics, measured from topics only (so they work on recordings too).
+
+:class:`VehicleMetrics` compares what the platform believes with the simulator's ground
+truth and what guidance planned with what the vehicle did:
+
+- ``downtrack_error_rms_m`` and ``lane_index_correct_fraction``: route state against the
+  truth located on the same route;
+- ``speed_tracking_rms_mps``: actual speed against the planned speed at the actual
+  downtrack, while guidance is engaged;
+- ``max_accel_mps2`` / ``max_decel_mps2``: ground-truth acceleration while engaged;
+- ``min_time_to_collision_s``: ground truth, to the nearest road user ahead in the host's
+  lane that it is closing on (``null`` when it never closed on anyone);
+- ``guidance_engaged_s`` and the guidance states seen.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from carma import msgs
+from carma.core.node import Node
+from carma.msgs import carma_msgs
+
+__all__ = ["VehicleMetrics", "planned_speed_at"]
+
+
+def planned_speed_at(plan: Any, downtrack_m: float) -> float | None:
+    """Planned speed of a TrajectoryPlan at ``downtrack_m`` (constant-acceleration maneuvers)."""
+    for maneuver in plan.maneuvers:
+        if maneuver.dimension != carma_msgs.ManeuverPlan.LONGITUDINAL:
+            continue
+        d0, d1 = maneuver.start_dist_m, maneuver.end_dist_m
+        if d0 <= downtrack_m <= d1:
+            v0, v1 = maneuver.start_speed_mps, maneuver.end_speed_mps
+            if not (math.isfinite(v0) and math.isfinite(v1)):
+                return None
+            if d1 - d0 < 1e-6:
+                return v1
+            fraction = (downtrack_m - d0) / (d1 - d0)
+            return math.sqrt(max(0.0, v0 * v0 + (v1 * v1 - v0 * v0) * fraction))
+    return None
+
+
+@dataclass
+class _Series:
+    count: int = 0
+    sum_sq: float = 0.0
+
+    def add(self, error: float) -> None:
+        self.count += 1
+        self.sum_sq += error * error
+
+    def rms(self) -> float | None:
+        return math.sqrt(self.sum_sq / self.count) if self.count else None
+
+
+@dataclass
+class _State:
+    truth_times: list[float] = field(default_factory=list)
+    truth_downtrack: list[float] = field(default_factory=list)
+    truth_lane: list[int] = field(default_factory=list)
+    downtrack: _Series = field(default_factory=_Series)
+    lane_checks: int = 0
+    lane_right: int = 0
+    speed: _Series = field(default_factory=_Series)
+    max_accel: float = 0.0
+    max_decel: float = 0.0
+    min_ttc: float = math.inf
+    engaged_s: float = 0.0
+    engaged: bool = False
+    engaged_since: float | None = None
+    first_engaged_s: float | None = None
+    states: list[str] = field(default_factory=list)
+    plans: list[Any] = field(default_factory=list)
+    last_message: str = ""
+    route_events: list[str] = field(default_factory=list)
+
+
+class _MetricsNode(Node):
+    """Subscribes the topics the metrics need; owned by :class:`VehicleMetrics`."""
+
+    def on_configure(self) -> None:
+        owner: VehicleMetrics = self.params["owner"]
+        v = owner.vehicle_id
+        self.create_subscription(carma_msgs.SimVehicleTruth, f"/{v}/sim/truth", owner.on_truth)
+        self.create_subscription(carma_msgs.SimObjectList, f"/{v}/sim/surroundings", owner.on_surroundings)
+        self.create_subscription(carma_msgs.RouteState, f"/{v}/environment/route_state", owner.on_route_state)
+        self.create_subscription(carma_msgs.RouteEvent, f"/{v}/environment/route_event", owner.on_route_event)
+        self.create_subscription(carma_msgs.TrajectoryPlan, f"/{v}/guidance/plan", owner.on_plan)
+        self.create_subscription(carma_msgs.GuidanceState, f"/{v}/guidance/state", owner.on_guidance_state)
+
+
+class VehicleMetrics:
+    """A metric collector (``attach(ctx)``, ``finish() -> dict``) for one CARMA vehicle."""
+
+    def __init__(self, vehicle_id: str, route: Any | None, *, host_length_m: float = 4.8,
+                 lane_band_m: float = 1.6, truth_window: int = 600) -> None:
+        self.vehicle_id = vehicle_id
+        self.name = vehicle_id
+        self.route = route
+        self.host_length_m = host_length_m
+        self.lane_band_m = lane_band_m
+        self.truth_window = truth_window
+        self.s = _State()
+        self._ctx = None
+
+    def attach(self, ctx: Any) -> None:
+        self._ctx = ctx
+        ctx.add_node(_MetricsNode, "metrics", f"/{self.vehicle_id}/report", {"owner": self})
+
+    # ------------------------------------------------------------------ inputs
+    def on_truth(self, msg: Any) -> None:
+        s, t = self.s, msgs.to_seconds(msg.header.stamp)
+        if self.route is not None:
+            position = self.route.locate(msg.latitude_deg, msg.longitude_deg)
+            s.truth_times.append(t)
+            s.truth_downtrack.append(position.downtrack_m)
+            s.truth_lane.append(int(msg.lane_index))
+            if len(s.truth_times) > self.truth_window:
+                del s.truth_times[: self.truth_window // 2]
+                del s.truth_downtrack[: self.truth_window // 2]
+                del s.truth_lane[: self.truth_window // 2]
+            if s.engaged:
+                plan_speed = self._planned_speed(position.downtrack_m)
+                if plan_speed is not None:
+                    s.speed.add(msg.speed_mps - plan_speed)
+        if s.engaged:
+            s.max_accel = max(s.max_accel, msg.accel_mps2)
+            s.max_decel = max(s.max_decel, -msg.accel_mps2)
+
+    def _truth_at(self, t: float) -> int | None:
+        s = self.s
+        i = bisect.bisect_right(s.truth_times, t + 1e-6) - 1
+        if i < 0 or t - s.truth_times[i] > 0.051:
+            return None
+        return i
+
+    def on_route_state(self, msg: Any) -> None:
+        if not msg.position_valid:
+            return
+        s = self.s
+        i = self._truth_at(msgs.to_seconds(msg.header.stamp))
+        if i is None:
+            return
+        s.downtrack.add(msg.downtrack_m - s.truth_downtrack[i])
+        s.lane_checks += 1
+        s.lane_right += int(msg.lane_index == s.truth_lane[i])
+
+    def on_surroundings(self, msg: Any) -> None:
+        s = self.s
+        for obj in msg.objects:
+            if obj.x_m <= 0 or abs(obj.y_m) > self.lane_band_m:
+                continue
+            closing = -obj.vx_mps
+            if closing <= 0.05:
+                continue
+            gap = obj.x_m - obj.length_m / 2 - self.host_length_m / 2
+            s.min_ttc = min(s.min_ttc, max(gap, 0.0) / closing)
+
+    def on_route_event(self, msg: Any) -> None:
+        names = {v: k for k, v in vars(carma_msgs.RouteEvent).items() if k.isupper() and isinstance(v, int)}
+        self.s.route_events.append(names.get(msg.event, str(msg.event)))
+
+    def on_plan(self, msg: Any) -> None:
+        plans = self.s.plans
+        plans.append(msg)
+        if len(plans) > 8:
+            del plans[0]
+
+    def _planned_speed(self, downtrack_m: float) -> float | None:
+        for plan in reversed(self.s.plans):
+            if plan.start_dist_m <= downtrack_m <= plan.end_dist_m:
+                return planned_speed_at(plan, downtrack_m)
+        return None
+
+    def on_guidance_state(self, msg: Any) -> None:
+        s, t = self.s, msgs.to_seconds(msg.header.stamp)
+        if not s.states or s.states[-1] != msg.state_name:
+            s.states.append(msg.state_name)
+        engaged = msg.state_name == "ENGAGED"
+        if engaged and not s.engaged:
+            s.engaged_since = t
+            if s.first_engaged_s is None:
+                s.first_engaged_s = t
+        elif not engaged and s.engaged and s.engaged_since is not None:
+            s.engaged_s += t - s.engaged_since
+            s.engaged_since = None
+        s.engaged = engaged
+        if msg.message:
+            s.last_message = msg.message
+
+    # ------------------------------------------------------------------ output
+    def finish(self) -> dict[str, Any]:
+        s = self.s
+        engaged_s = s.engaged_s
+        if s.engaged and s.engaged_since is not None and self._ctx is not None:
+            engaged_s += self._ctx.now() - s.engaged_since
+
+        def rnd(value: float | None, digits: int = 4) -> float | None:
+            return None if value is None or not math.isfinite(value) else round(value, digits)
+
+        return {
+            "downtrack_error_rms_m": rnd(s.downtrack.rms()),
+            "downtrack_samples": s.downtrack.count,
+            "lane_index_correct_fraction": rnd(s.lane_right / s.lane_checks if s.lane_checks else None),
+            "speed_tracking_rms_mps": rnd(s.speed.rms()),
+            "speed_tracking_samples": s.speed.count,
+            "max_accel_mps2": rnd(s.max_accel),
+            "max_decel_mps2": rnd(s.max_decel),
+            "min_time_to_collision_s": rnd(s.min_ttc, 3),
+            "guidance_engaged_s": rnd(engaged_s, 3),
+            "first_engaged_s": rnd(s.first_engaged_s, 3),
+            "guidance_states": s.states,
+            "guidance_last_message": s.last_message,
+            "route_events": s.route_events,
+        }

@@ -1,0 +1,91 @@
+"""A scenario session: the simulated world plus a full CARMA platform per CARMA vehicle,
+a simulated operator for each, and the metric collectors that feed the report.
+
+Used by ``carma sim run`` and ``make run``; tests use it to assert physical outcomes.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Iterable
+
+from carma.core.errors import ConfigError
+from carma.core.params import parse_set_arguments
+
+__all__ = ["run_session", "build_session"]
+
+
+def _split_overrides(overrides: Iterable[str], vehicle_ids: list[str]) -> dict[str, list[tuple[str, dict]]]:
+    by_vehicle: dict[str, list[tuple[str, dict]]] = {v: [] for v in vehicle_ids}
+    for source, data in parse_set_arguments(overrides):
+        (vehicle, rest), = data.items()
+        if vehicle not in by_vehicle:
+            raise ConfigError(f"{source}: no CARMA vehicle {vehicle!r} in the scenario "
+                              f"(CARMA vehicles: {', '.join(vehicle_ids) or 'none'})")
+        if not isinstance(rest, dict):
+            raise ConfigError(f"{source}: expected VEHICLE.SECTION.KEY=VALUE")
+        by_vehicle[vehicle].append((source, rest))
+    return by_vehicle
+
+
+def build_session(scenario: Any, *, seed: int = 1, step_s: float | None = None,
+                  overrides: Iterable[str] = (), platform: bool = True, log_file: str | None = None):
+    """The runner, ready to run; ``runner.stacks`` maps vehicle ids to their stacks."""
+    from carma.core.params import ConfigLayers
+    from carma.environment.route import load_route_directory
+    from carma.environment.route.node import DEFAULT_ROUTE_DIRECTORY
+    from carma.platform import add_vehicle_stack, load_stack_config
+    from carma.report.metrics import VehicleMetrics
+    from carma.sim.operator import OperatorParams, SimOperatorNode
+    from carma.sim.runner import ScenarioRunner, load_scenario
+
+    scenario = load_scenario(scenario) if not hasattr(scenario, "carma_vehicles") else scenario
+    ids = [spec.id for spec in scenario.carma_vehicles]
+    extra = _split_overrides(overrides, ids)
+    stacks: dict[str, Any] = {}
+    metrics = []
+    routes: dict[str, Any] = {}
+
+    def factory(ctx: Any, spec: Any) -> None:
+        source = f"{scenario.source or scenario.name}: vehicles[{spec.id}].config"
+        layers = ConfigLayers().add(source, spec.config)
+        for layer_source, data in extra[spec.id]:
+            layers.add(layer_source, data)
+        raw = dict(layers.merged)
+        operator = raw.pop("operator", {})
+        config = load_stack_config(raw, source)
+        stack = add_vehicle_stack(ctx, spec.id, spec.route, config, source=source)
+        stacks[spec.id] = stack
+        ctx.add_node(SimOperatorNode, "operator", f"/{spec.id}/ui", operator,
+                     params_source=f"{source}.operator")
+        route_dir = config.route.get("route_directory") or DEFAULT_ROUTE_DIRECTORY
+        if not routes:
+            routes.update(load_route_directory(route_dir)[0])
+        metric = VehicleMetrics(spec.id, routes.get(spec.route), host_length_m=stack.characteristics.length_m)
+        metric.attach(ctx)
+        metrics.append(metric)
+
+    options = {"log_file": log_file} if log_file else None
+    runner = ScenarioRunner(scenario, seed, vehicle_factory=factory if platform else None,
+                            step_s=step_s, context_options=options)
+    runner.stacks = stacks
+    runner.vehicle_metrics = metrics
+    return runner
+
+
+def run_session(scenario: Any, *, seed: int = 1, duration_s: float | None = None,
+                step_s: float | None = None, overrides: Iterable[str] = (), platform: bool = True,
+                log_file: str | None = None) -> dict[str, Any]:
+    """Run a scenario and return the report with per-vehicle platform metrics merged in."""
+    runner = build_session(scenario, seed=seed, step_s=step_s, overrides=overrides,
+                           platform=platform, log_file=log_file)
+    report = runner.run(duration_s)
+    for metric in runner.vehicle_metrics:
+        report["vehicles"].setdefault(metric.vehicle_id, {}).update(metric.finish())
+    for vid, stack in runner.stacks.items():
+        guidance = stack.nodes.get("guidance")
+        if guidance is not None:
+            report["vehicles"][vid]["guidance_final_state"] = guidance.state_machine.state.name
+    if runner.ctx is not None:
+        report["node_failures"] = [list(f) for f in runner.ctx.failures]
+        runner.ctx.shutdown()
+    return report
