@@ -17,6 +17,7 @@ import argparse
 import datetime
 import os
 import platform
+import re
 import sys
 import time
 from pathlib import Path
@@ -58,7 +59,8 @@ def run(route_name: str, replans: int, step_m: float, conflict_every: int = 4) -
     def services(name: str) -> PluginServices:
         return PluginServices(name=name, clock=lambda: clock["now"], route_provider=lambda: route,
                               vehicle_state_provider=lambda: vehicle["state"], maneuver_planner=planner,
-                              conflict_detector=detector, alert=lambda level, text: alerts.append(text))
+                              conflict_detector=detector, alert=lambda level, text: alerts.append(text),
+                              tactical_lookup=lambda other: manager.tactical(other))
 
     manager = PluginManager(services, alert=lambda level, text: alerts.append(text),
                             required=params.required_plugins)
@@ -76,9 +78,11 @@ def run(route_name: str, replans: int, step_m: float, conflict_every: int = 4) -
     length = route.length_m
     for k in range(replans):
         now = clock["now"]
-        if d > length - 60.0:
+        if d > length - 60.0:  # start the route again, later (so old conflicts have expired)
             d, speed = 0.0, 0.0
             arbitrator.horizon.reset()
+            clock["now"] += 60.0
+            now = clock["now"]
         lane = route.required_lane_at(d)
         vehicle["state"] = VehicleState(now_s=now, downtrack_m=d, speed_mps=speed,
                                         lane_index=lane if lane is not None else 0, valid=True)
@@ -109,9 +113,11 @@ def run(route_name: str, replans: int, step_m: float, conflict_every: int = 4) -
             searches.append(time.perf_counter() - t0)
             next_d = min(d + step_m, result.trajectory.end_dist_m - 1.0)
             planned = result.trajectory.planned_speed_at(next_d)
+            travelled = max(next_d - d, 0.0)
+            clock["now"] += travelled / max(0.5 * (speed + (planned if planned is not None else speed)), 1.0)
             speed = planned if planned is not None else speed
             d = next_d
-        clock["now"] += 1.0
+        clock["now"] += 0.1
     return {
         "route": route_name,
         "replans": replans,
@@ -166,11 +172,17 @@ def report(results: list[dict], command: str) -> str:
     search = [x * 1e3 for res in results for x in res["searches_s"]]
     lines.append(f"| conflict search of the new plan (not in Arbitrator.plan) | {len(search)} | "
                  f"{_percentile(search, 50):.3f} | {_percentile(search, 99):.3f} | {max(search):.3f} |")
-    alerts = sorted({a for res in results for a in res["alerts"]})
-    if alerts:
-        lines += ["", "Alerts raised during the run:", ""] + [f"- {a}" for a in alerts]
-    lines += ["", "LaneChange is tactical (called inside RouteFollowing's time); it negotiates only with "
-              "neighbours in the target lane, which this benchmark does not place.", ""]
+    kinds: dict[str, int] = {}
+    for res in results:
+        for text in res["alerts"]:
+            key = re.sub(r"\d+(\.\d+)?", "#", text)
+            kinds[key] = kinds.get(key, 0) + 1
+    if kinds:
+        lines += ["", "Alerts raised during the run (numbers replaced by #):", ""]
+        lines += [f"- {count} x {text}" for text, count in sorted(kinds.items())]
+    lines += ["", "LaneChange is tactical: its time is inside RouteFollowing's (it plans the route's lane "
+              "changes; it negotiates only with neighbours in the target lane, which this benchmark does "
+              "not place).", ""]
     return "\n".join(lines)
 
 

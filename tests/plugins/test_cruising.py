@@ -166,3 +166,13 @@ def test_no_route_holds_entry_speed() -> None:
 def test_bad_params_are_rejected(params) -> None:
     with pytest.raises(PluginError):
         CruisingPlugin(services("Cruising", params=params))
+
+
+def test_fills_a_sliver_left_by_another_plugin() -> None:
+    route = FakeRoute(limits=((0.0, 25.0),))
+    plugin = CruisingPlugin(services("Cruising", route=route, limits=LIMITS))
+    trajectory = Trajectory(0.0, 100.0)
+    trajectory.add_maneuver(SteadySpeed(0.0, 99.97, start_speed_mps=20.0, planner="Other"))
+    plugin.plan_trajectory(trajectory, 20.0)
+    assert trajectory.free_spans(Dimension.LONGITUDINAL) == []
+    assert [i for i in verify_trajectory(trajectory, 20.0, VERIFY) if "lateral" not in i.detail] == []

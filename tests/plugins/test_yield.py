@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import pytest
 
 from carma.guidance.plugins import AlertLevel, InstructionAction, PluginError, Trajectory, VehicleLimits, VehicleState
@@ -204,3 +205,17 @@ def test_a_changed_conflict_replans(update) -> None:
     plugin.plan_trajectory(Trajectory(0.0, 300.0), 25.0)
     detector.handler([update])
     assert len(asked) == 2
+
+
+@pytest.mark.parametrize(
+    ("v0", "a", "vt", "t_c", "d_c", "v_o", "t_until"),
+    [(25.0, 3.0, 10.0, 4.0, 100.0, 10.0, 12.0), (25.0, 1.0, 10.0, 4.0, 100.0, 10.0, 30.0),
+     (20.0, 0.0, 20.0, 2.0, 80.0, 25.0, 10.0), (30.0, 2.0, 5.0, 1.0, 40.0, 12.0, 20.0),
+     (15.0, 0.5, 14.0, 0.0, 30.0, 14.5, 50.0)],
+    ids=["brake-to-other-speed", "gentle-long", "no-braking-faster-other", "hard-close", "slow-closing"],
+)
+def test_gap_check_matches_dense_sampling(v0, a, vt, t_c, d_c, v_o, t_until) -> None:
+    from carma.plugins.yield_ import _host_position, _keeps_gap
+    sampled = all(_host_position(t, 0.0, 0.0, v0, a, vt) <= d_c + v_o * (t - t_c) - 10.0 + 1e-9
+                  for t in np.linspace(t_c, t_until, 20001))
+    assert _keeps_gap(0.0, 0.0, v0, a, vt, t_c, d_c, v_o, t_until, 10.0) is sampled

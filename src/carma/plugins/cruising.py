@@ -215,12 +215,16 @@ class CruisingPlugin(StrategicPlugin):
         route = self.services.route
         now = self.services.now()
         margin = self._margin_mps
-        for start, end in trajectory.free_spans(Dimension.LONGITUDINAL, min_length_m=_MIN_PIECE_M):
+        for start, end in trajectory.free_spans(Dimension.LONGITUDINAL):
             entry = expected_entry_speed_mps
             if start > trajectory.start_dist_m:
                 before = trajectory.planned_speed_at(start)
                 entry = before if before is not None else entry
             exit_speed = _speed_entering(trajectory, end)
+            if end - start < _MIN_PIECE_M:  # a sliver another plug-in left: too short to change speed in
+                trajectory.add_maneuver(SteadySpeed(start, end, start_speed_mps=max(entry, 0.0),
+                                                    max_accel_mps2=limits.max_accel_mps2, planner=self.name))
+                continue
             if route is None:
                 spans = [SpeedLimitSpan(start, end, max(entry, exit_speed or 0.0))]
             else:

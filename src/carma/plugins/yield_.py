@@ -70,13 +70,27 @@ def _host_position(t: float, t0: float, d0: float, v0: float, a: float, vt: floa
 
 
 def _keeps_gap(t0: float, d0: float, v0: float, a: float, vt: float, t_c: float, d_c: float, v_o: float,
-               t_until: float, gap_m: float, step_s: float = 0.05) -> bool:
-    n = max(int(math.ceil((t_until - t_c) / step_s)), 0) + 1
-    for k in range(n):
-        t = t_c + k * step_s
-        other = d_c + v_o * (t - t_c)
-        if _host_position(t, t0, d0, v0, a, vt) > other - gap_m + 1e-9:
-            return False
+               t_until: float, gap_m: float) -> bool:
+    """True when the host (braking at ``a`` from ``v0`` to ``vt`` from ``(t0, d0)``, then
+    holding ``vt``) stays ``gap_m`` behind the other vehicle (at ``d_c`` at ``t_c``, moving
+    at ``v_o``) over ``[t_c, t_until]``.
+
+    Exact and O(1): the margin ``other - gap - host`` is convex while braking (host
+    quadratic, other linear) and linear while holding, so its minimum over the interval
+    is at an end, at the switch from braking to holding, or at the braking vertex.
+    """
+    if t_until < t_c:
+        return True
+    times = [t_c, t_until]
+    if a > 0.0 and v0 > vt:
+        t_switch = t0 + (v0 - vt) / a
+        times.append(t_switch)
+        times.append(t0 + (v0 - v_o) / a)  # where host and other speeds are equal while braking
+    for t in times:
+        if t_c <= t <= t_until:
+            other = d_c + v_o * (t - t_c)
+            if _host_position(t, t0, d0, v0, a, vt) > other - gap_m + 1e-9:
+                return False
     return True
 
 

@@ -82,11 +82,16 @@ class Lane:
     change_from_m: float = 0.0
     enter_allowed: bool = True
     ramp_speed_limit_mps: float | None = None  # speed limit before taper_end_m (ramps)
+    speed_zones: tuple[tuple[float, float], ...] = ()  # (from_m, limit_mps), ascending
 
     def speed_limit_at(self, s_m: float) -> float:
         if self.ramp_speed_limit_mps is not None and s_m < self.taper_end_m:
             return self.ramp_speed_limit_mps
-        return self.speed_limit_mps
+        limit = self.speed_limit_mps
+        for start_m, zone_limit in self.speed_zones:
+            if s_m >= start_m:
+                limit = zone_limit
+        return limit
 
 
 @dataclass(frozen=True, slots=True)
@@ -345,6 +350,7 @@ class Road:
         events = {0.0, self.length_m}
         for other in self.lanes:
             events.update((other.start_m, other.end_m, other.taper_end_m, other.change_from_m))
+            events.update(start for start, _limit in other.speed_zones)
         for sig in self.signals:
             events.update(g.stop_line_m for g in sig.groups)
         points: list[tuple[int, float]] = []
@@ -447,6 +453,20 @@ FREEWAY_STRAIGHT = Road(
     route_lane=1,
 )
 
+# Speed limits that change along the road (the cruise scenario): 65, 50, 60, 40 mph.
+_ZONES = ((800.0, 50 * MPH_TO_MPS), (1600.0, 60 * MPH_TO_MPS), (2400.0, 40 * MPH_TO_MPS))
+
+FREEWAY_SPEED_ZONES = Road(
+    name="freeway_speed_zones",
+    description="Straight two-lane freeway, 3 km, heading 045, speed limit 65 mph, then 50 mph "
+                "from 800 m, 60 mph from 1600 m and 40 mph from 2400 m",
+    road_type="freeway",
+    reference=(GeoPoint(38.9700000, -77.1000000, 70.0), GeoPoint(38.9891000, -77.0755000, 70.0)),
+    lane_width_m=3.7,
+    lanes=tuple(Lane(i, 0.0, 3000.0, _FREEWAY_LIMIT, speed_zones=_ZONES) for i in range(2)),
+    route_lane=0,
+)
+
 FREEWAY_ONRAMP = Road(
     name="freeway_onramp",
     description="Two-lane freeway, 2 km, with an on-ramp joining at 400 m and a "
@@ -498,8 +518,8 @@ FREEWAY_LONG = Road(
     route_lane=0,
 )
 
-ROADS: dict[str, Road] = {r.name: r for r in (FREEWAY_STRAIGHT, FREEWAY_ONRAMP, ARTERIAL_SIGNAL,
-                                              FREEWAY_LONG)}
+ROADS: dict[str, Road] = {r.name: r for r in (FREEWAY_STRAIGHT, FREEWAY_SPEED_ZONES, FREEWAY_ONRAMP,
+                                              ARTERIAL_SIGNAL, FREEWAY_LONG)}
 
 
 def get_road(name: str) -> Road:
