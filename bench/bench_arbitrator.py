@@ -180,6 +180,9 @@ def report(results: list[dict], command: str) -> str:
     if kinds:
         lines += ["", "Alerts raised during the run (numbers replaced by #):", ""]
         lines += [f"- {count} x {text}" for text, count in sorted(kinds.items())]
+    lines += ["", "History: before the route span queries (Cruising and RouteFollowing sampled the route "
+              "every metre), the same command on `freeway_onramp` alone, without conflicts, measured "
+              "p50 4.536 ms, p99 19.603 ms per replan."]
     lines += ["", "LaneChange is tactical: its time is inside RouteFollowing's (it plans the route's lane "
               "changes; it negotiates only with neighbours in the target lane, which this benchmark does "
               "not place).", ""]

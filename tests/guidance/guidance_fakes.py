@@ -250,3 +250,12 @@ class KeepLanePlugin(StrategicPlugin):
         for start, end in trajectory.free_spans(Dimension.LATERAL):
             trajectory.add_maneuver(planner.lane_keeping(start, end, lane, planner=self.name))
         return None
+
+
+class ReplanAskerPlugin(StrategicPlugin):
+    """Never plans; the test calls ``services.request_replan`` through it."""
+
+    name = "ReplanAsker"
+
+    def plan_trajectory(self, trajectory: Trajectory, expected_entry_speed_mps: float) -> PlanResponse | None:
+        return None

@@ -26,6 +26,7 @@ from carma.plugins.lane_change import LANE_CHANGE_STRATEGY, NegotiationState
 
 ROUTE_NAME = "freeway_straight"  # 3 lanes, route line on lane 1 (the required lane), 29 m/s
 LANE_CENTRE_M = {0: -3.7, 1: 0.0, 2: 3.7}
+SPEED_LIMIT_MPS = 29.0576  # both cars cruise at the limit: the requested path (constant speed) is their plan
 
 
 @pytest.fixture(scope="module")
@@ -127,7 +128,8 @@ def two_vehicles(shipped_route, veh2_ahead_m: float):
     radio = ctx.add_node(Radio, "radio", namespace="/channel")
     cars, guidance = {}, {}
     for veh, x0, lane in (("veh1", 100.0, 0), ("veh2", 100.0 + veh2_ahead_m, 1)):
-        cars[veh] = ctx.add_node(Car, "car", namespace=f"/{veh}/sim", params={"x0_m": x0, "lane": lane})
+        cars[veh] = ctx.add_node(Car, "car", namespace=f"/{veh}/sim",
+                                 params={"x0_m": x0, "lane": lane, "v0_mps": SPEED_LIMIT_MPS})
         guidance[veh] = ctx.add_node(GuidanceNode, "guidance", namespace=f"/{veh}/guidance",
                                      params=GUIDANCE_PARAMS, routes={ROUTE_NAME: shipped_route})
     radio.cars = cars
@@ -170,7 +172,9 @@ def test_host_path_carries_the_planned_lane_centre(shipped_route) -> None:
                                           adapter.to_route_space)
         assert len(route_path) == 60
         assert np.allclose(route_path.crosstrack_m, LANE_CENTRE_M[1], atol=0.05)
-        assert route_path.downtrack_m[0] == pytest.approx(cars["veh2"].x, abs=2.0)
+        published_s = radio.times[("veh2", "path")][-1]
+        car = cars["veh2"]
+        assert route_path.downtrack_m[0] == pytest.approx(car.x - car.v * (ctx.now() - published_s), abs=2.0)
     finally:
         ctx.shutdown()
 
@@ -196,7 +200,7 @@ def test_lane_change_request_nacked_by_the_vehicle_alongside(shipped_route) -> N
 def test_nack_delays_the_next_request_by_the_retry_delay(shipped_route) -> None:
     ctx, radio, cars, guidance = two_vehicles(shipped_route, veh2_ahead_m=2.0)
     try:
-        ctx.spin_for(6.0)
+        ctx.spin_for(5.5)
         request_times = [t for t, m in zip(radio.times[("veh1", "request")], radio.sent[("veh1", "request")])
                          if m.strategy == LANE_CHANGE_STRATEGY]
         nack_times = radio.times[("veh2", "response")]
@@ -336,5 +340,60 @@ def test_guidance_started_after_drivers_ready_still_finds_the_drivers() -> None:
         assert guidance.state_machine.state is GuidanceState.STARTUP
         ctx.spin_for(1.1)  # one re-announcement period
         assert guidance.state_machine.state is GuidanceState.DRIVERS_READY
+    finally:
+        ctx.shutdown()
+
+
+class Channel(Node):
+    """Carries each vehicle's outbound V2X frames to the other's comms driver (a perfect radio)."""
+
+    def on_configure(self) -> None:
+        self.frames: dict[str, int] = {"veh1": 0, "veh2": 0}
+        for src, dst in (("veh1", "veh2"), ("veh2", "veh1")):
+            pub = self.create_publisher(carma_msgs.V2xFrame, f"/{dst}/drivers/comms/inbound")
+            self.create_subscription(carma_msgs.V2xFrame, f"/{src}/drivers/comms/outbound", self._relay(src, pub))
+
+    def _relay(self, src: str, pub):
+        def relay(frame) -> None:
+            self.frames[src] += 1
+            pub.publish(frame)
+
+        return relay
+
+
+def test_negotiation_through_the_message_nodes_and_the_j2735_codec(shipped_route) -> None:
+    from carma.environment.v2x.node import MessageNode
+
+    ctx = Context.simulated(seed=4)
+    try:
+        ctx.add_node(Channel, "channel", namespace="/channel")
+        seen: list = []
+        cars, guidance = {}, {}
+        for veh, x0, lane in (("veh1", 100.0, 0), ("veh2", 102.0, 1)):
+            cars[veh] = ctx.add_node(Car, "car", namespace=f"/{veh}/sim",
+                                     params={"x0_m": x0, "lane": lane, "v0_mps": SPEED_LIMIT_MPS})
+            ctx.add_node(MessageNode, "message", namespace=f"/{veh}/environment")
+            guidance[veh] = ctx.add_node(GuidanceNode, "guidance", namespace=f"/{veh}/guidance",
+                                         params=GUIDANCE_PARAMS, routes={ROUTE_NAME: shipped_route})
+        guidance["veh1"].create_subscription(carma_msgs.MobilityResponse, "/veh1/environment/mobility_response_inbound",
+                                             seen.append)
+        obstacles = guidance["veh1"].create_publisher(carma_msgs.RoadwayObstacleList,
+                                                      "/veh1/environment/roadway_obstacles")
+        ctx.spin_for(0.3)
+        for veh in ("veh2", "veh1"):
+            client = guidance[veh].create_client(carma_msgs.SetGuidanceEngaged, f"/{veh}/guidance/engage")
+            assert client.call(carma_msgs.SetGuidanceEngaged.Request(engage=True)).success
+            other = cars["veh2"]
+            obstacles.publish(carma_msgs.RoadwayObstacleList(obstacles=[carma_msgs.RoadwayObstacle(
+                id=2, static_id="veh2", downtrack_m=other.x, crosstrack_m=0.0, lane_index=1, length_m=4.5,
+                width_m=1.8, speed_mps=other.v, gap_m=other.x - cars["veh1"].x - 4.5)]))
+            ctx.spin_for(0.3)
+        ctx.spin_for(1.0)
+        assert len(seen) == 1 and not seen[0].is_accepted
+        header = seen[0].m_header
+        assert header.sender_id == "veh2" and header.recipient_id == "veh1"
+        assert len(header.sender_bsm_id) == 8 and header.sender_bsm_id != "00000000"  # filled by veh2's Message node
+        lane_change = guidance["veh1"].plugin_manager.handle("LaneChange").plugin
+        assert lane_change.state is NegotiationState.REJECTED and lane_change.last_nacked_by == ("veh2",)
     finally:
         ctx.shutdown()

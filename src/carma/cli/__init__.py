@@ -33,9 +33,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _quiet_logging() -> None:
+    """Nodes log to /rosout and to a log file when one is configured; the terminal shows
+    only what a verb prints.  Without this, Python would print warnings to stderr."""
+    import logging
+
+    logger = logging.getLogger("carma")
+    if not logger.handlers:
+        logger.addHandler(logging.NullHandler())
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     debug = "--debug" in argv
+    _quiet_logging()
     try:
         parser = build_parser()
         args = parser.parse_args(argv)

@@ -618,10 +618,17 @@ class ManeuverPlanner:
             if speed > self.limits.speed_cap_mps + SPEED_EPSILON_MPS:
                 raise ManeuverError(f"{where}: speed {speed:.2f} m/s exceeds the cap {self.limits.speed_cap_mps:.2f}")
 
+    def _check_change(self, where: str, entry_speed_mps: float, target_speed_mps: float) -> None:
+        """Like _check_speeds, but a slow-down may start above the cap."""
+        if target_speed_mps < entry_speed_mps and math.isfinite(entry_speed_mps):
+            self._check_speeds(where, target_speed_mps)
+        else:
+            self._check_speeds(where, entry_speed_mps, target_speed_mps)
+
     def distance_to_change_speed(self, entry_speed_mps: float, target_speed_mps: float,
                                  accel_mps2: float | None = None) -> float:
         """Distance to go from entry to target speed at ``accel_mps2`` (default: the limit) [m]."""
-        self._check_speeds("distance_to_change_speed", entry_speed_mps, target_speed_mps)
+        self._check_change("distance_to_change_speed", entry_speed_mps, target_speed_mps)
         accel = accel_mps2 if accel_mps2 is not None else self._limit_for(entry_speed_mps, target_speed_mps)
         if accel <= 0:
             raise ManeuverError(f"distance_to_change_speed: accel_mps2 must be > 0, got {accel}")
@@ -633,7 +640,7 @@ class ManeuverPlanner:
 
         The acceleration defaults to the vehicle limit; a larger one is refused.
         """
-        self._check_speeds("speed_change", entry_speed_mps, target_speed_mps)
+        self._check_change("speed_change", entry_speed_mps, target_speed_mps)
         if abs(target_speed_mps - entry_speed_mps) <= SPEED_EPSILON_MPS:
             raise ManeuverError(f"speed_change: entry and target speed are both {entry_speed_mps:.2f} m/s")
         limit = self._limit_for(entry_speed_mps, target_speed_mps)
@@ -648,7 +655,7 @@ class ManeuverPlanner:
     def speed_change_over(self, start_dist_m: float, end_dist_m: float, entry_speed_mps: float,
                           target_speed_mps: float, planner: str = "") -> SpeedUp | SlowDown:
         """A speed change that spans exactly ``[start, end]``; refused if it needs more than the limit."""
-        self._check_speeds("speed_change_over", entry_speed_mps, target_speed_mps)
+        self._check_change("speed_change_over", entry_speed_mps, target_speed_mps)
         if end_dist_m <= start_dist_m:
             raise ManeuverError(f"speed_change_over: end {end_dist_m:.2f} must be after start {start_dist_m:.2f}")
         limit = self._limit_for(entry_speed_mps, target_speed_mps)
@@ -663,7 +670,7 @@ class ManeuverPlanner:
         When the full change does not fit, the maneuver ends at ``max_end_dist_m`` with
         the speed reachable there.
         """
-        self._check_speeds("speed_change_within", entry_speed_mps, target_speed_mps)
+        self._check_change("speed_change_within", entry_speed_mps, target_speed_mps)
         full = self.speed_change(start_dist_m, entry_speed_mps, target_speed_mps, planner=planner)
         if full.end_dist_m <= max_end_dist_m + DISTANCE_EPSILON_M:
             return full

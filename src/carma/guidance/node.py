@@ -25,8 +25,8 @@ Calls
     ``enable_robotic`` (SetEnableRobotic).
 
 Event sources of the guidance state machine: DRIVERS_READY alert -> FOUND_DRIVERS;
-engage service -> ACTIVATE / DISENGAGE; robot_status robot_active rising -> START_ROUTE,
-driver_override or robot_active falling -> ROBOT_DISABLED; route_event ROUTE_COMPLETED ->
+engage service -> ACTIVATE / DISENGAGE; robot_status robot_enabled (armed) rising -> START_ROUTE,
+driver_override or robot_enabled falling -> ROBOT_DISABLED; route_event ROUTE_COMPLETED ->
 FINISH_ROUTE, LEFT_ROUTE -> LEFT_ROUTE, ROUTE_ABORTED -> DISENGAGE; FATAL alert -> PANIC;
 SHUTDOWN alert -> SHUTDOWN.  The interface manager re-announces its readiness every
 ``state_alert_period_s``, so guidance started after the first DRIVERS_READY still finds
@@ -104,6 +104,9 @@ MOBILITY_KINDS: tuple[tuple[str, Any], ...] = (
     ("path", carma_msgs.MobilityPath),
     ("operation", carma_msgs.MobilityOperation),
 )
+
+#: At most this many 0.1 s points of the host plan are shared with the mobility router (60 s).
+HOST_PLAN_MAX_POINTS = 600
 
 _STATE_CODES = {
     GuidanceState.STARTUP: 0,
@@ -270,6 +273,7 @@ class GuidanceNode(Node):
         self.last_plan: PlanResult | None = None
         self.replan_at_s: float | None = None
         self.plan_count = 0
+        self.last_plan_time_s: float | None = None
 
         self.plugin_manager = PluginManager(self._services_for, self._plugin_alert,
                                             required=p.required_plugins, default_active=p.default_plugin_active)
@@ -509,15 +513,17 @@ class GuidanceNode(Node):
             self.state_machine.handle(event)
 
     def _on_robot_status(self, msg: Any) -> None:
-        active = bool(msg.robot_active) and not bool(msg.driver_override)
+        # Armed (robot_enabled) is what guidance waits for: the controller applies commands
+        # only once it receives them, so waiting for robot_active would wait forever.
+        armed = bool(msg.robot_enabled) and not bool(msg.driver_override)
         was = self.robot_active
-        self.robot_active = active
+        self.robot_active = armed
         if msg.driver_override and self.state_machine.state is GuidanceState.ENGAGED:
             self.message = "driver override"
             self.state_machine.handle(GuidanceEvent.ROBOT_DISABLED)
-        elif active and not was:
+        elif armed and not was:
             self.state_machine.handle(GuidanceEvent.START_ROUTE)
-        elif was and not active:
+        elif was and not armed:
             self.state_machine.handle(GuidanceEvent.ROBOT_DISABLED)
 
     # ------------------------------------------------------------------ services
@@ -730,6 +736,7 @@ class GuidanceNode(Node):
             return
         trajectory = result.trajectory
         self.plan_count += 1
+        self.last_plan_time_s = now
         if queued:
             self.executor.queue(trajectory)
         else:
@@ -750,10 +757,12 @@ class GuidanceNode(Node):
         current = self.executor.current
         source = current if current is not None else trajectory
         d0 = max(self.vehicle.downtrack_m, source.start_dist_m)
-        points = source.time_profile(now, d0, self.host_speed_mps)
+        # The whole plan (up to HOST_PLAN_MAX_POINTS): the router publishes 6 s of it from
+        # "now" every 3 s, and the conflict detector checks requests against all of it.
+        points = source.time_profile(now, d0, self.host_speed_mps, max_points=HOST_PLAN_MAX_POINTS)
         if trajectory is not source:
             tail = trajectory.time_profile(points[-1][0], max(points[-1][1], trajectory.start_dist_m), entry,
-                                           max_points=max(1, 61 - len(points)))
+                                           max_points=max(1, HOST_PLAN_MAX_POINTS + 1 - len(points)))
             points += tail[1:]
         arr = np.asarray(points, dtype=float)
         plans = (source,) if trajectory is source else (source, trajectory)
@@ -785,8 +794,13 @@ class GuidanceNode(Node):
             self.tracker.track(self.executor.current)
         header = msgs.header(now)
         if out.longitudinal is not None:
-            self.lon_pub.publish(carma_msgs.SpeedAccel(header=header, speed_mps=out.longitudinal.speed_mps,
-                                                       max_accel_mps2=out.longitudinal.max_accel_mps2))
+            speed = out.longitudinal.speed_mps
+            limit = out.longitudinal.max_accel_mps2
+            if not getattr(out.longitudinal, "acc_active", False):
+                # Plans use planning_accel_fraction of the limits; the controller may use all of them.
+                p = self.params
+                limit = max(limit, p.max_accel_mps2 if speed > self.host_speed_mps else p.max_decel_mps2)
+            self.lon_pub.publish(carma_msgs.SpeedAccel(header=header, speed_mps=speed, max_accel_mps2=limit))
         if out.lateral is not None:
             self.lat_pub.publish(carma_msgs.LateralControl(header=header, maneuver=int(out.lateral.action),
                                                            target_lane=out.lateral.target_lane,

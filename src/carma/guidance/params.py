@@ -52,13 +52,18 @@ class GuidanceParams:
     speed_cap_mps: float = field(default=34.0, metadata=_pos("m/s"))
     max_accel_mps2: float = field(default=2.0, metadata=_pos("m/s^2"))
     max_decel_mps2: float = field(default=2.0, metadata=_pos("m/s^2"))
+    planning_accel_fraction: float = field(default=0.8, metadata={
+        "min": 0.1, "max": 1.0,
+        "help": "maneuvers are planned at this fraction of max_accel/max_decel; the controller gets the "
+                "full limits, so it has authority left to catch up with the plan after actuator lag"})
     speed_tolerance_mps: float = field(default=0.5, metadata=_pos("m/s", "allowed speed jump between maneuvers"))
     lane_change_duration_s: float = field(default=5.0, metadata=_pos("s"))
     min_lane_change_length_m: float = field(default=30.0, metadata=_pos("m", minimum=0.0))
     # execution and tracking
     executor_rate_hz: float = field(default=10.0, metadata={"min": 0.1, "max": 1000.0, "unit": "Hz"})
     command_lookahead_s: float = field(
-        default=0.5, metadata=_pos("s", "command the planned speed this much later (about the controller lag)", 0.01))
+        default=1.0, metadata=_pos("s", "command the planned speed this much later: about the actuator lag "
+                                   "plus the low-level speed loop's time constant", 0.01))
     replan_fraction: float = field(default=0.75, metadata={"min": 0.01, "max": 1.0})
     max_speed_error_mps: float = field(default=3.0, metadata=_pos("m/s"))
     speed_error_duration_s: float = field(default=1.0, metadata=_pos("s", minimum=0.0))
@@ -110,8 +115,8 @@ class GuidanceParams:
     def vehicle_limits(self) -> VehicleLimits:
         """Limits for the maneuver planner."""
         return VehicleLimits(
-            max_accel_mps2=self.max_accel_mps2,
-            max_decel_mps2=self.max_decel_mps2,
+            max_accel_mps2=self.max_accel_mps2 * self.planning_accel_fraction,
+            max_decel_mps2=self.max_decel_mps2 * self.planning_accel_fraction,
             speed_cap_mps=self.speed_cap_mps,
             lane_change_duration_s=self.lane_change_duration_s,
             min_lane_change_length_m=self.min_lane_change_length_m,

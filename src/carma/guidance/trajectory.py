@@ -354,7 +354,10 @@ def verify_trajectory(
                 issues.append(TrajectoryIssue(kind, m.start_dist_m,
                                               f"{m.kind} starts at {m.start_speed_mps:.2f} m/s after "
                                               f"{previous_speed:.2f} m/s"))
-        for speed in (m.start_speed_mps, m.end_speed_mps):
+        # A slow-down may start above the cap (the vehicle was handed over faster): only
+        # where it ends must be within it.
+        checked = (m.end_speed_mps,) if m.end_speed_mps < m.start_speed_mps else (m.start_speed_mps, m.end_speed_mps)
+        for speed in checked:
             if speed > lim.speed_cap_mps + 1e-9:
                 issues.append(TrajectoryIssue(IssueKind.SPEED_LIMIT, m.start_dist_m,
                                               f"{m.kind} plans {speed:.2f} m/s, above the cap {lim.speed_cap_mps:.2f}"))

@@ -76,7 +76,13 @@ class RouteFollowingPlugin(StrategicPlugin):
                 if change is None or window_start >= span_end - 0.01:
                     self._keep(trajectory, cursor, span_end, lane)
                     break
-                planned = self._ask_lane_change(trajectory, window_start, min(change[0], span_end), change[1])
+                window_end = min(change[0], span_end)
+                speed = trajectory.planned_speed_at(window_start)
+                needed = self.services.maneuver_planner.lane_change_length_m(
+                    max(speed if speed is not None else self.services.vehicle.speed_mps, 0.0))
+                if window_end - window_start < needed:
+                    window_end = span_end  # too late to finish before the stretch: change as soon as possible
+                planned = self._ask_lane_change(trajectory, window_start, window_end, change[1])
                 if planned is not None:
                     self._keep(trajectory, cursor, planned.start_dist_m, lane)
                     cursor, lane = planned.end_dist_m, planned.end_lane

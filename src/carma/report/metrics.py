@@ -77,6 +77,16 @@ class _State:
     plans: list[Any] = field(default_factory=list)
     last_message: str = ""
     route_events: list[str] = field(default_factory=list)
+    requests_sent: int = 0
+    first_request_s: float | None = None
+    requests_received: int = 0
+    acks_received: int = 0
+    nacks_received: int = 0
+    responses_sent: int = 0
+    nacks_sent: int = 0
+    lane_changes: list[dict] = field(default_factory=list)
+    planners: dict[str, int] = field(default_factory=dict)
+    first_plan_by: dict[str, float] = field(default_factory=dict)
 
 
 class _MetricsNode(Node):
@@ -91,6 +101,13 @@ class _MetricsNode(Node):
         self.create_subscription(carma_msgs.RouteEvent, f"/{v}/environment/route_event", owner.on_route_event)
         self.create_subscription(carma_msgs.TrajectoryPlan, f"/{v}/guidance/plan", owner.on_plan)
         self.create_subscription(carma_msgs.GuidanceState, f"/{v}/guidance/state", owner.on_guidance_state)
+        env = f"/{v}/environment"
+        self.create_subscription(carma_msgs.MobilityRequest, f"{env}/mobility_request_outbound", owner.on_request_out)
+        self.create_subscription(carma_msgs.MobilityRequest, f"{env}/mobility_request_inbound", owner.on_request_in)
+        self.create_subscription(carma_msgs.MobilityResponse, f"{env}/mobility_response_inbound", owner.on_response_in)
+        self.create_subscription(carma_msgs.MobilityResponse, f"{env}/mobility_response_outbound",
+                                 owner.on_response_out)
+        self.create_subscription(carma_msgs.SimEvent, "/sim/events", owner.on_sim_event)
 
 
 class VehicleMetrics:
@@ -164,7 +181,36 @@ class VehicleMetrics:
         names = {v: k for k, v in vars(carma_msgs.RouteEvent).items() if k.isupper() and isinstance(v, int)}
         self.s.route_events.append(names.get(msg.event, str(msg.event)))
 
+    def on_request_out(self, msg: Any) -> None:
+        s = self.s
+        s.requests_sent += 1
+        if s.first_request_s is None and self._ctx is not None:
+            s.first_request_s = self._ctx.now()
+
+    def on_request_in(self, msg: Any) -> None:
+        self.s.requests_received += 1
+
+    def on_response_in(self, msg: Any) -> None:
+        if msg.is_accepted:
+            self.s.acks_received += 1
+        else:
+            self.s.nacks_received += 1
+
+    def on_response_out(self, msg: Any) -> None:
+        self.s.responses_sent += 1
+        self.s.nacks_sent += int(not msg.is_accepted)
+
+    def on_sim_event(self, msg: Any) -> None:
+        if self.vehicle_id in msg.vehicle_ids and msg.kind_name.startswith("lane_change"):
+            self.s.lane_changes.append({"t_s": round(msgs.to_seconds(msg.header.stamp), 3),
+                                        "event": msg.kind_name, "detail": msg.detail})
+
     def on_plan(self, msg: Any) -> None:
+        s = self.s
+        t = msgs.to_seconds(msg.header.stamp)
+        for planner in {m.planner for m in msg.maneuvers if m.planner}:
+            s.planners[planner] = s.planners.get(planner, 0) + 1
+            s.first_plan_by.setdefault(planner, round(t, 3))
         plans = self.s.plans
         plans.append(msg)
         if len(plans) > 8:
@@ -216,4 +262,13 @@ class VehicleMetrics:
             "guidance_states": s.states,
             "guidance_last_message": s.last_message,
             "route_events": s.route_events,
+            "mobility": {
+                "requests_sent": s.requests_sent, "first_request_s": rnd(s.first_request_s, 3),
+                "acks_received": s.acks_received, "nacks_received": s.nacks_received,
+                "requests_received": s.requests_received, "responses_sent": s.responses_sent,
+                "nacks_sent": s.nacks_sent,
+            },
+            "lane_changes": s.lane_changes,
+            "plans_by_planner": dict(sorted(s.planners.items())),
+            "first_plan_by_planner_s": dict(sorted(s.first_plan_by.items())),
         }

@@ -61,7 +61,7 @@ __all__ = [
 
 # Same numbers as SimActuatorCommand / UiInstruction constants.
 MODE_DISABLED, MODE_SPEED, MODE_ACCEL = 0, 1, 2
-ACTION_LANE_CHANGE_LEFT, ACTION_LANE_CHANGE_RIGHT, ACTION_TAKE_CONTROL = 1, 2, 3
+ACTION_NONE, ACTION_LANE_CHANGE_LEFT, ACTION_LANE_CHANGE_RIGHT, ACTION_TAKE_CONTROL = 0, 1, 2, 3
 
 _YELLOW_STOP_DECEL_MPS2 = 3.0  # a human stops at yellow if it needs no harder braking
 _SIGNAL_SIGHT_M = 250.0
@@ -366,6 +366,11 @@ class World:
         """A UI instruction to the human driver (UiInstruction.action)."""
         state = self._carma_state(vehicle_id)
         if action in (ACTION_LANE_CHANGE_LEFT, ACTION_LANE_CHANGE_RIGHT):
+            f = self._fleet
+            if vehicle_id in f.names and f.lc_to[f.names.index(vehicle_id)] >= 0:
+                return  # already changing lanes: a repeated prompt is the same instruction
+            if state.prompt_action == action:
+                return  # already about to act on it
             rng = self.streams.stream(f"driver/{vehicle_id}")
             delay = state.driver.reaction_time_s + rng.random() * state.driver.reaction_jitter_s
             state.prompt_action = action
@@ -373,6 +378,8 @@ class World:
             state.prompt_deadline_s = self.time_s + delay + state.driver.prompt_timeout_s
         elif action == ACTION_TAKE_CONTROL:
             self._brake_tap(vehicle_id, "operator asked to take control")
+        elif action == ACTION_NONE:
+            state.prompt_action = 0  # "keep lane": forget a prompt not yet acted on
 
     def transmit(self, frame: Frame, now_s: float | None = None) -> list[Delivery]:
         """A radio frame sent at ``now_s`` (default: world time) from where the nodes are

@@ -29,7 +29,8 @@ def can(t, speed=20.0, unit="m/s", var=0.01, accel=0.0, accel_unit="m/s^2"):
                       wheel_speed_variance=var, accel=accel, accel_unit=accel_unit)
 
 
-NO_ACCEL = HostEstimatorConfig(use_can_accel=False)
+# Wheel scale known (not estimated): speeds then fuse by plain inverse-variance weighting.
+NO_ACCEL = HostEstimatorConfig(use_can_accel=False, wheel_scale_initial_std=0.0)
 
 
 def test_simultaneous_can_and_gnss_speeds_are_inverse_variance_weighted():

@@ -24,7 +24,7 @@ vehicles:
   - id: veh2
     type: carma
     lane: 0
-    downtrack_m: 135
+    downtrack_m: 190
     speed_mps: 20
     route: freeway_straight
     config:

@@ -1,29 +1,49 @@
-"""Host-vehicle state from CAN and GNSS: forward speed, acceleration, heading, position.
+"""Host-vehicle state from CAN and GNSS: position, forward speed, acceleration, heading.
 
-Speed and acceleration come from a two-state Kalman filter ``[v, a]`` (white-jerk
-process) updated by every speed source: CAN wheel speed and GNSS ground speed, each with
-the variance its driver reports, and CAN acceleration.  Simultaneous readings are
-therefore blended by inverse-variance weighting.  All inputs are normalised to SI first
-(:mod:`.units`), so a wheel speed in ft/s and a GNSS speed in mi/h both end up in m/s.
+:class:`HostStateEstimator` normalises the driver readings to SI (:mod:`.units`: a wheel
+speed in ft/s and a GNSS speed in mi/h both end up in m/s), floors the variances the
+drivers report and feeds them to :class:`~.host_filter.HostFilter`, one extended Kalman
+filter over position (map frame), speed, acceleration, CAN wheel-speed scale, heading
+and heading rate.  Position is dead-reckoned with the fused speed and heading between
+GNSS fixes and corrected by each fix with its covariance; outlying fixes are gated,
+dropouts coasted through (the covariance grows), and a jump after a long dropout
+re-initialises the position.  See :mod:`.host_filter` for the model.
 
-Heading comes from GNSS course over ground through a ``[heading, rate]`` filter with
-wrapped innovations, updated only when the fix's own ground speed is at least
-``heading_min_speed_mps``.  The default 0 suits a GNSS/INS (CARMA's PinPoint), whose
-heading is good at standstill; for a plain receiver reporting course over ground, which
-is noise when nearly stopped, set it to about 1 m/s.  Position is the latest GNSS fix dead-reckoned to the
-requested time with the fused speed and heading; the map frame is ENU at a given origin
-or, by default, at the first fix.
+Speed sources are blended by their variances; because GNSS ground speed is unbiased the
+filter also learns the wheel-speed scale (a tyre-size error), so neither speed nor
+position along track inherits it.  Heading comes from the GNSS heading, used only when
+the fix's own ground speed is at least ``heading_min_speed_mps``: the default 0 suits a
+GNSS/INS (CARMA's PinPoint), whose heading is good at standstill; for a plain receiver
+reporting course over ground, which is noise when nearly stopped, set it to about 1 m/s.
+
+The map frame is ENU at a given origin or, by default, at the first fix.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from carma.environment.geometry.geodesy import GeoPoint, LocalFrame, heading_deg_to_enu_yaw_rad
-from carma.environment.sensor_fusion.errors import FusionConfigError, FusionInputError
+from carma.environment.sensor_fusion.errors import FusionInputError
+from carma.environment.sensor_fusion.host_filter import (
+    ACCEL,
+    HEADING,
+    RATE,
+    SCALE,
+    SPEED,
+    AccelObservation,
+    FilterState,
+    HeadingObservation,
+    HostEstimatorConfig,
+    HostFilter,
+    Observation,
+    PositionObservation,
+    SpeedObservation,
+    WheelSpeedObservation,
+)
 from carma.environment.sensor_fusion.inputs import CanReading, GnssReading, HostPose
 from carma.environment.sensor_fusion.units import (
     Quantity,
@@ -36,51 +56,26 @@ from carma.environment.sensor_fusion.units import (
 __all__ = ["HostEstimatorConfig", "HostEstimate", "HostEstimatorStats", "HostStateEstimator"]
 
 
-@dataclass(frozen=True, slots=True)
-class HostEstimatorConfig:
-    """Host estimator parameters (SI).  Invalid values raise :class:`FusionConfigError`."""
-
-    jerk_psd_m2ps5: float = 1.0            # white-jerk spectral density of the speed filter
-    initial_accel_std_mps2: float = 2.0
-    can_accel_std_mps2: float = 0.3        # CAN gives no variance for acceleration
-    use_can_accel: bool = True
-    heading_rate_psd_deg2ps3: float = 25.0  # white heading-acceleration spectral density
-    initial_heading_rate_std_dps: float = 10.0
-    heading_min_speed_mps: float = 0.0    # > 0 for course-over-ground receivers (see module doc)
-    speed_timeout_s: float = 0.5           # speed invalid this long after the last reading
-    position_timeout_s: float = 1.0        # position invalid this long after the last fix
-    max_lateness_s: float = 0.2            # readings older than the filter by more are dropped
-    min_speed_std_mps: float = 0.01        # reported speed variances are floored at this sigma
-    min_heading_std_deg: float = 0.1       # ... heading variances at this sigma
-    min_position_std_m: float = 0.01       # ... position variances at this sigma
-
-    def __post_init__(self) -> None:
-        for name in ("jerk_psd_m2ps5", "initial_accel_std_mps2", "can_accel_std_mps2",
-                     "heading_rate_psd_deg2ps3", "initial_heading_rate_std_dps",
-                     "speed_timeout_s", "position_timeout_s",
-                     "max_lateness_s", "min_speed_std_mps", "min_heading_std_deg",
-                     "min_position_std_m"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-                raise FusionConfigError(
-                    f"HostEstimatorConfig.{name}: must be a number > 0, got {value!r}")
-        value = self.heading_min_speed_mps
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
-            raise FusionConfigError(
-                f"HostEstimatorConfig.heading_min_speed_mps: must be a number >= 0, got {value!r}")
-
-
 @dataclass(slots=True)
 class HostEstimatorStats:
-    gnss_fixes: int = 0
+    """What the estimator has taken in and what became of the position fixes."""
+
+    gnss_fixes: int = 0          # fixes fused (STATUS_FIX, not too late)
     gnss_no_fix: int = 0
     can_readings: int = 0
-    late_dropped: int = 0
+    late_dropped: int = 0        # readings older than the replay window
+    fixes_rejected: int = 0      # position fixes outside the innovation gate
+    position_resets: int = 0     # re-initialisations at a fix (after a dropout or a jump)
 
 
 @dataclass(frozen=True, slots=True)
 class HostEstimate:
-    """The fused host state at ``stamp_s`` (fields as in carma_msgs/HostState)."""
+    """The fused host state at ``stamp_s`` (fields as in carma_msgs/HostState).
+
+    ``position_covariance`` is the filter's 3x3 ENU covariance (m^2) of the position at
+    ``stamp_s``, including the growth since the last fix; ``wheel_scale`` is the
+    estimated CAN wheel-speed scale error (0.01: the wheel speed reads 1 % fast).
+    """
 
     stamp_s: float
     latitude_deg: float
@@ -99,6 +94,8 @@ class HostEstimate:
     position_valid: bool
     speed_valid: bool
     heading_valid: bool
+    wheel_scale: float = 0.0
+    wheel_scale_variance: float = 0.0
 
     def to_pose(self) -> HostPose:
         """This estimate as the pose the object tracker places radar detections with."""
@@ -112,41 +109,7 @@ class HostEstimate:
         )
 
 
-def _wrap_deg(angle: float) -> float:
-    return (angle + 180.0) % 360.0 - 180.0
-
-
-@dataclass(slots=True)
-class _Filter2:
-    """A two-state [value, rate] filter with a white noise on the rate's derivative."""
-
-    psd: float
-    x: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    p: np.ndarray = field(default_factory=lambda: np.eye(2))
-    time_s: float | None = None
-
-    def predicted(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        if self.time_s is None:
-            return self.x.copy(), self.p.copy()
-        dt = t_s - self.time_s
-        f = np.array([[1.0, dt], [0.0, 1.0]])
-        a = abs(dt)
-        q = self.psd * np.array([[a ** 3 / 3.0, a ** 2 / 2.0], [a ** 2 / 2.0, a]])
-        p = f @ self.p @ f.T + q
-        return f @ self.x, 0.5 * (p + p.T)
-
-    def advance(self, t_s: float) -> None:
-        self.x, self.p = self.predicted(t_s)
-        self.time_s = t_s
-
-    def update(self, index: int, residual: float, variance: float) -> None:
-        s = self.p[index, index] + variance
-        gain = self.p[:, index] / s
-        self.x = self.x + gain * residual
-        i_kh = np.eye(2)
-        i_kh[:, index] -= gain
-        p = i_kh @ self.p @ i_kh.T + np.outer(gain, gain) * variance
-        self.p = 0.5 * (p + p.T)
+_UNKNOWN_HEADING_VARIANCE_DEG2 = 180.0 ** 2 / 3.0   # uniform on the circle
 
 
 class HostStateEstimator:
@@ -159,12 +122,8 @@ class HostStateEstimator:
                  map_origin: GeoPoint | None = None) -> None:
         self.config = config if config is not None else HostEstimatorConfig()
         self.stats = HostEstimatorStats()
+        self.filter = HostFilter(self.config)
         self._frame = LocalFrame(map_origin) if map_origin is not None else None
-        self._speed = _Filter2(psd=self.config.jerk_psd_m2ps5)
-        self._heading = _Filter2(psd=self.config.heading_rate_psd_deg2ps3)
-        self._last_speed_s: float | None = None
-        self._last_heading_s: float | None = None
-        self._fix: tuple[float, np.ndarray, np.ndarray, float] | None = None  # t, enu, cov, alt
         self.last_can: CanReading | None = None
 
     @property
@@ -188,16 +147,16 @@ class HostStateEstimator:
             value = require_finite(getattr(reading, name), f"CanVehicleData.{name}")
             if not 0.0 <= value <= 1.0:
                 raise FusionInputError(f"CanVehicleData.{name}: must be in 0..1, got {value}")
-        if not self._advance_speed(t):
+        observations: list[Observation] = [WheelSpeedObservation(speed, speed_var)]
+        if self.config.use_can_accel:
+            observations.append(AccelObservation(accel, self.config.can_accel_std_mps2 ** 2))
+        if not self._ingest(t, observations):
             return
         self.stats.can_readings += 1
-        self._speed_measurement(t, speed, speed_var)
-        if self.config.use_can_accel:
-            self._speed.update(1, accel - self._speed.x[1], self.config.can_accel_std_mps2 ** 2)
         self.last_can = reading
 
     def update_gnss(self, reading: GnssReading) -> None:
-        """Fuse one GNSS fix: position, ground speed and course over ground."""
+        """Fuse one GNSS fix: position, ground speed and heading."""
         if reading.status != GnssReading.STATUS_FIX:
             if reading.status != GnssReading.STATUS_NO_FIX:
                 raise FusionInputError(f"GnssFix.status: unknown status {reading.status}")
@@ -219,104 +178,74 @@ class HostStateEstimator:
         floor = self.config.min_position_std_m ** 2
         for axis in range(3):
             cov[axis, axis] = max(cov[axis, axis], floor)
+        if np.any(np.linalg.eigvalsh(cov[:2, :2]) <= 0.0):
+            raise FusionInputError("GnssFix.position_covariance: horizontal block is not "
+                                   "positive definite")
         if self._frame is None:
             self._frame = LocalFrame(GeoPoint(reading.latitude_deg, reading.longitude_deg,
                                               reading.altitude_m))
-        if self._fix is not None and self._fix[0] - t > self.config.max_lateness_s:
-            self.stats.late_dropped += 1
-            return
         east, north, up = self._frame.to_enu(reading.latitude_deg, reading.longitude_deg,
                                              reading.altitude_m)
-        if self._fix is None or t >= self._fix[0]:
-            self._fix = (t, np.array([float(east), float(north), float(up)]), cov,
-                         float(reading.altitude_m))
-        self.stats.gnss_fixes += 1
-        if self._advance_speed(t):
-            self._speed_measurement(t, speed, speed_var)
+        observations: list[Observation] = [SpeedObservation(speed, speed_var)]
         if speed >= self.config.heading_min_speed_mps:   # the receiver's own speed
-            self._heading_measurement(t, heading, heading_var)
+            observations.append(HeadingObservation(math.radians(heading),
+                                                   math.radians(1.0) ** 2 * heading_var))
+        observations.append(PositionObservation(
+            np.array([float(east), float(north), float(up)]), cov))
+        if self._ingest(t, observations):
+            self.stats.gnss_fixes += 1
 
-    def _advance_speed(self, t: float) -> bool:
-        filt = self._speed
-        if filt.time_s is not None and filt.time_s - t > self.config.max_lateness_s:
+    def _ingest(self, t: float, observations: list[Observation]) -> bool:
+        if not self.filter.ingest(t, observations):
             self.stats.late_dropped += 1
             return False
-        if filt.time_s is not None and t > filt.time_s:
-            filt.advance(t)
+        state = self.filter.state
+        self.stats.fixes_rejected = state.fixes_rejected
+        self.stats.position_resets = state.position_resets
         return True
-
-    def _speed_measurement(self, t: float, speed: float, variance: float) -> None:
-        filt = self._speed
-        if self._last_speed_s is None:
-            filt.x = np.array([speed, 0.0])
-            filt.p = np.diag([variance, self.config.initial_accel_std_mps2 ** 2])
-            filt.time_s = t
-        else:
-            filt.update(0, speed - filt.x[0], variance)
-        self._last_speed_s = t if self._last_speed_s is None else max(self._last_speed_s, t)
-
-    def _heading_measurement(self, t: float, heading_deg: float, variance: float) -> None:
-        filt = self._heading
-        if self._last_heading_s is None:
-            filt.x = np.array([heading_deg, 0.0])
-            filt.p = np.diag([variance, self.config.initial_heading_rate_std_dps ** 2])
-            filt.time_s = t
-        else:
-            if filt.time_s is not None and filt.time_s - t > self.config.max_lateness_s:
-                self.stats.late_dropped += 1
-                return
-            if filt.time_s is not None and t > filt.time_s:
-                filt.advance(t)
-            filt.update(0, _wrap_deg(heading_deg - filt.x[0]), variance)
-            filt.x[0] %= 360.0
-        self._last_heading_s = t if self._last_heading_s is None else max(self._last_heading_s, t)
 
     # ----------------------------------------------------------------- output
     def estimate(self, now_s: float) -> HostEstimate:
-        """The fused host state predicted to ``now_s`` (validity flags say what is usable)."""
+        """The fused host state at ``now_s`` (validity flags say what is usable).
+
+        ``now_s`` may lie a little in the past (up to ``max_lateness_s`` before the
+        latest reading): the estimate then comes from the filter's history.
+        """
         cfg = self.config
-        speed_valid = (self._last_speed_s is not None
-                       and now_s - self._last_speed_s <= cfg.speed_timeout_s)
-        if self._last_speed_s is not None:
-            (speed, accel), p_speed = self._speed.predicted(max(now_s, self._speed.time_s or now_s))
-            speed_var, accel_var = float(p_speed[0, 0]), float(p_speed[1, 1])
+        s: FilterState = self.filter.state_at(now_s)
+        speed_valid = s.last_speed_s is not None and now_s - s.last_speed_s <= cfg.speed_timeout_s
+        if s.speed_init:
+            speed, accel = float(s.x[SPEED]), float(s.x[ACCEL])
+            speed_var, accel_var = float(s.p[SPEED, SPEED]), float(s.p[ACCEL, ACCEL])
         else:
             speed, accel, speed_var, accel_var = 0.0, 0.0, math.inf, math.inf
-        heading_valid = self._last_heading_s is not None
+        heading_valid = s.heading_init
         if heading_valid:
-            (heading, rate_dps), p_heading = self._heading.predicted(
-                max(now_s, self._heading.time_s or now_s))
-            heading %= 360.0
-            heading_var = float(p_heading[0, 0])
+            heading = s.heading_deg
+            heading_var = math.degrees(1.0) ** 2 * float(s.p[HEADING, HEADING])
+            rate_rps = float(s.x[RATE])
         else:
-            heading, rate_dps, heading_var = 0.0, 0.0, 180.0 ** 2 / 3.0  # uniform on the circle
+            heading, heading_var, rate_rps = 0.0, _UNKNOWN_HEADING_VARIANCE_DEG2, 0.0
 
         position_valid = False
         lat = lon = alt = x = y = 0.0
         cov = np.diag([math.inf, math.inf, math.inf])
-        if self._fix is not None and self._frame is not None:
-            t_fix, enu, fix_cov, _ = self._fix
-            dt = now_s - t_fix
-            position_valid = abs(dt) <= cfg.position_timeout_s
-            enu = enu.copy()
-            cov = fix_cov.copy()
-            if heading_valid and self._last_speed_s is not None:
-                yaw = heading_deg_to_enu_yaw_rad(heading)
-                along = np.array([math.cos(yaw), math.sin(yaw)])
-                across = np.array([-along[1], along[0]])
-                enu[:2] += speed * dt * along
-                cov[:2, :2] += dt ** 2 * (speed_var * np.outer(along, along)
-                                          + speed ** 2 * math.radians(1.0) ** 2 * heading_var
-                                          * np.outer(across, across))
-            x, y = float(enu[0]), float(enu[1])
-            lat, lon, alt = (float(v) for v in self._frame.to_geodetic(enu[0], enu[1], enu[2]))
+        if s.position_init and self._frame is not None and s.last_fix_s is not None:
+            position_valid = (abs(now_s - s.last_fix_s) <= cfg.position_timeout_s
+                              and s.horizontal_std_m() <= cfg.max_position_std_m)
+            x, y = float(s.x[0]), float(s.x[1])
+            cov = np.zeros((3, 3))
+            cov[:2, :2] = s.p[:2, :2]
+            cov[2, 2] = s.up_variance
+            lat, lon, alt = (float(v) for v in self._frame.to_geodetic(x, y, s.up_m))
         return HostEstimate(
             stamp_s=float(now_s), latitude_deg=lat, longitude_deg=lon, altitude_m=alt,
             position_covariance=cov, x_m=x, y_m=y, heading_deg=float(heading),
-            heading_variance_deg2=heading_var, speed_mps=float(speed), speed_variance=speed_var,
-            accel_mps2=float(accel), accel_variance=accel_var,
-            yaw_rate_rps=-math.radians(float(rate_dps)),
+            heading_variance_deg2=heading_var, speed_mps=speed, speed_variance=speed_var,
+            accel_mps2=accel, accel_variance=accel_var,
+            yaw_rate_rps=-rate_rps,            # clockwise heading rate -> ENU yaw rate
             position_valid=position_valid, speed_valid=speed_valid, heading_valid=heading_valid,
+            wheel_scale=float(s.x[SCALE]), wheel_scale_variance=float(s.p[SCALE, SCALE]),
         )
 
     def pose(self, now_s: float) -> HostPose | None:

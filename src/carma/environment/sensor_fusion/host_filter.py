@@ -1,0 +1,544 @@
+"""The host filter: one extended Kalman filter for where the host is and how it moves.
+
+State, in the map frame (ENU at the map origin) with a compass heading::
+
+    0 east_m     1 north_m     2 speed_mps (true forward speed)    3 accel_mps2
+    4 wheel_scale (CAN wheel speed reads (1 + wheel_scale) x the true speed)
+    5 heading_rad (clockwise from north)    6 heading_rate_rps (clockwise)
+
+Prediction is dead reckoning: the host moves ``v dt + a dt^2 / 2`` along the heading at
+the middle of the step; speed and acceleration follow a white-jerk model, heading and
+heading rate a white heading-acceleration model, the wheel scale a slow random walk, and
+a small white velocity noise on east and north stands for what the model leaves out
+(slip, curvature).  The speed, acceleration and heading uncertainties therefore enter the
+position covariance through the state transition, not as guesses.
+
+Measurements:
+
+* CAN wheel speed ``(1 + wheel_scale) * speed`` (linearised) and CAN acceleration;
+* GNSS ground speed ``speed`` (unbiased), heading (wrapped residual) and position
+  ``[east, north]`` with the fix's covariance.  Because GNSS speed is unbiased, the
+  wheel scale is observable whenever the host moves, so a tyre-size error does not bias
+  speed or the position along track.
+
+A position fix whose normalised innovation squared exceeds ``position_gate_nis``
+(chi-square, 2 degrees of freedom) is rejected as an outlier; while no fix is accepted
+the filter coasts on CAN and heading, and its covariance grows.  A fix that fails the
+gate when none has been accepted for ``position_reset_after_s`` re-initialises the
+position at the fix (a jump after a long dropout, or a filter that lost the vehicle).
+
+Readings may arrive out of order (a GNSS fix is stamped with its measurement epoch and
+arrives after later CAN frames): the filter keeps the readings of the last
+``max_lateness_s`` with the state after each, and a late reading is inserted at its time
+and the later ones re-applied, so the result does not depend on arrival order.  The same
+history answers :meth:`HostFilter.state_at` for a time in the recent past (where a radar
+scan is placed).  Readings older than that window are dropped.
+
+The class is pure: time is the readings' stamps and the times asked for.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from carma.environment.sensor_fusion.errors import FusionConfigError
+
+__all__ = [
+    "EAST",
+    "NORTH",
+    "SPEED",
+    "ACCEL",
+    "SCALE",
+    "HEADING",
+    "RATE",
+    "STATE_NAMES",
+    "HostEstimatorConfig",
+    "WheelSpeedObservation",
+    "SpeedObservation",
+    "AccelObservation",
+    "HeadingObservation",
+    "PositionObservation",
+    "Observation",
+    "FilterState",
+    "HostFilter",
+]
+
+EAST, NORTH, SPEED, ACCEL, SCALE, HEADING, RATE = range(7)   # state indices
+STATE_NAMES = ("east_m", "north_m", "speed_mps", "accel_mps2", "wheel_scale", "heading_rad",
+               "heading_rate_rps")
+_DIM = 7
+_TWO_PI = 2.0 * math.pi
+_POSITION = np.array([EAST, NORTH])
+_SPEED_BLOCK = np.array([SPEED, ACCEL])
+_HEADING_BLOCK = np.array([HEADING, RATE])
+
+
+def _positive(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) \
+        and math.isfinite(value) and value > 0.0
+
+
+def _non_negative(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) \
+        and math.isfinite(value) and value >= 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class HostEstimatorConfig:
+    """Host estimator parameters (SI unless the name says otherwise).
+
+    Invalid values raise :class:`FusionConfigError` naming the field.
+    """
+
+    jerk_psd_m2ps5: float = 1.0             # white-jerk spectral density of speed/accel
+    initial_accel_std_mps2: float = 2.0
+    can_accel_std_mps2: float = 0.3         # CAN gives no variance for acceleration
+    use_can_accel: bool = True
+    heading_rate_psd_deg2ps3: float = 25.0  # white heading-acceleration spectral density
+    initial_heading_rate_std_dps: float = 10.0
+    heading_min_speed_mps: float = 0.0      # > 0 for course-over-ground receivers
+    speed_timeout_s: float = 0.5            # speed invalid this long after the last reading
+    position_timeout_s: float = 10.0        # position invalid this long after the last
+    #                                         accepted fix (the longest coast)
+    max_position_std_m: float = 5.0         # position invalid while its largest 1-sigma
+    #                                         axis exceeds this
+    max_lateness_s: float = 0.2             # replay window; older readings are dropped
+    min_speed_std_mps: float = 0.01         # reported speed variances are floored at this sigma
+    min_heading_std_deg: float = 0.1        # ... heading variances at this sigma
+    min_position_std_m: float = 0.01        # ... position variances at this sigma
+    position_psd_m2ps: float = 0.002        # white velocity noise on east and north (model error)
+    wheel_scale_initial: float = 0.0        # known tyre-size error (0.01 reads 1 % fast)
+    wheel_scale_initial_std: float = 0.05   # its uncertainty; 0 fixes the scale (no estimation)
+    wheel_scale_psd_1ps: float = 1.0e-8     # random walk of the scale (tyre wear, pressure)
+    position_gate_nis: float = 13.82        # chi-square 2 dof, 99.9 %: reject fixes beyond
+    position_reset_after_s: float = 1.0     # a gated fix this long after the last accepted
+    #                                         one re-initialises the position
+
+    def __post_init__(self) -> None:
+        for name in ("jerk_psd_m2ps5", "initial_accel_std_mps2", "can_accel_std_mps2",
+                     "heading_rate_psd_deg2ps3", "initial_heading_rate_std_dps",
+                     "speed_timeout_s", "position_timeout_s", "max_position_std_m",
+                     "max_lateness_s", "min_speed_std_mps", "min_heading_std_deg",
+                     "min_position_std_m", "position_gate_nis", "position_reset_after_s"):
+            value = getattr(self, name)
+            if not _positive(value):
+                raise FusionConfigError(
+                    f"HostEstimatorConfig.{name}: must be a number > 0, got {value!r}")
+        for name in ("heading_min_speed_mps", "position_psd_m2ps", "wheel_scale_initial_std",
+                     "wheel_scale_psd_1ps"):
+            value = getattr(self, name)
+            if not _non_negative(value):
+                raise FusionConfigError(
+                    f"HostEstimatorConfig.{name}: must be a number >= 0, got {value!r}")
+        value = self.wheel_scale_initial
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value) or not -0.5 <= value <= 0.5:
+            raise FusionConfigError(
+                f"HostEstimatorConfig.wheel_scale_initial: must be a number in [-0.5, 0.5], "
+                f"got {value!r}")
+        if not isinstance(self.use_can_accel, bool):
+            raise FusionConfigError(
+                f"HostEstimatorConfig.use_can_accel: must be true or false, got {self.use_can_accel!r}")
+
+
+# ------------------------------------------------------------------ observations
+@dataclass(frozen=True, slots=True)
+class WheelSpeedObservation:
+    """CAN wheel speed (m/s, variance m^2/s^2): ``(1 + wheel_scale) * speed``."""
+
+    speed_mps: float
+    variance: float
+
+
+@dataclass(frozen=True, slots=True)
+class SpeedObservation:
+    """An unbiased ground speed (GNSS), m/s and m^2/s^2."""
+
+    speed_mps: float
+    variance: float
+
+
+@dataclass(frozen=True, slots=True)
+class AccelObservation:
+    """Longitudinal acceleration (CAN), m/s^2 and m^2/s^4."""
+
+    accel_mps2: float
+    variance: float
+
+
+@dataclass(frozen=True, slots=True)
+class HeadingObservation:
+    """Heading, radians clockwise from north, variance rad^2."""
+
+    heading_rad: float
+    variance: float
+
+
+@dataclass(frozen=True, slots=True)
+class PositionObservation:
+    """A position fix in the map frame: ``enu_m`` (east, north, up) and its 3x3 covariance."""
+
+    enu_m: np.ndarray
+    covariance: np.ndarray
+
+
+Observation = (WheelSpeedObservation | SpeedObservation | AccelObservation
+               | HeadingObservation | PositionObservation)
+
+
+# ------------------------------------------------------------------ state
+@dataclass(slots=True)
+class FilterState:
+    """Everything the filter knows at ``time_s``; copied into the replay history.
+
+    Blocks (position, speed, heading) start uninitialised and are set by their first
+    measurement.  ``last_fix_s`` is the stamp of the last accepted (or re-initialising)
+    fix; the counters count what happened to position fixes.
+    """
+
+    x: np.ndarray
+    p: np.ndarray
+    time_s: float | None = None
+    position_init: bool = False
+    speed_init: bool = False
+    heading_init: bool = False
+    up_m: float = 0.0
+    up_variance: float = math.inf
+    last_fix_s: float | None = None
+    last_speed_s: float | None = None
+    last_heading_s: float | None = None
+    fixes_accepted: int = 0
+    fixes_rejected: int = 0
+    position_resets: int = 0
+    last_nis: float | None = None
+
+    def copy(self) -> FilterState:
+        return FilterState(
+            x=self.x.copy(), p=self.p.copy(), time_s=self.time_s,
+            position_init=self.position_init, speed_init=self.speed_init,
+            heading_init=self.heading_init, up_m=self.up_m, up_variance=self.up_variance,
+            last_fix_s=self.last_fix_s, last_speed_s=self.last_speed_s,
+            last_heading_s=self.last_heading_s, fixes_accepted=self.fixes_accepted,
+            fixes_rejected=self.fixes_rejected, position_resets=self.position_resets,
+            last_nis=self.last_nis,
+        )
+
+    @property
+    def heading_deg(self) -> float:
+        return math.degrees(float(self.x[HEADING])) % 360.0
+
+    def horizontal_std_m(self) -> float:
+        """The largest 1-sigma axis of the horizontal position covariance (m)."""
+        if not self.position_init:
+            return math.inf
+        block = self.p[:2, :2]
+        return math.sqrt(max(0.0, float(np.linalg.eigvalsh(block)[-1])))
+
+
+@dataclass(slots=True)
+class _Entry:
+    stamp_s: float
+    observations: tuple[Observation, ...]
+    after: FilterState
+
+
+def _wrap_pi(angle: float) -> float:
+    return (angle + math.pi) % _TWO_PI - math.pi
+
+
+@dataclass(slots=True)
+class _Noise:
+    """Process-noise densities in state units (radians)."""
+
+    jerk: float
+    heading: float
+    position: float
+    scale: float
+
+
+class HostFilter:
+    """The host filter; see the module docstring.
+
+    ``ingest(stamp_s, observations)`` fuses one reading (all its observations share the
+    stamp) and returns ``False`` when it is too late to use; ``state_at(t_s)`` is the
+    state predicted (or, within the history, retrodicted) to ``t_s``.
+    """
+
+    def __init__(self, config: HostEstimatorConfig | None = None) -> None:
+        self.config = config if config is not None else HostEstimatorConfig()
+        cfg = self.config
+        self._noise = _Noise(
+            jerk=cfg.jerk_psd_m2ps5,
+            heading=math.radians(1.0) ** 2 * cfg.heading_rate_psd_deg2ps3,
+            position=cfg.position_psd_m2ps,
+            scale=cfg.wheel_scale_psd_1ps if cfg.wheel_scale_initial_std > 0.0 else 0.0,
+        )
+        x = np.zeros(_DIM)
+        x[SCALE] = cfg.wheel_scale_initial
+        p = np.zeros((_DIM, _DIM))
+        p[SCALE, SCALE] = cfg.wheel_scale_initial_std ** 2
+        self._base = FilterState(x=x, p=p)     # the state before the oldest history entry
+        self._state = self._base.copy()
+        self._history: list[_Entry] = []
+        self._stamps: list[float] = []
+        self.replays = 0
+
+    @property
+    def state(self) -> FilterState:
+        """The state at the latest reading (do not modify)."""
+        return self._state
+
+    # ------------------------------------------------------------- ingestion
+    def ingest(self, stamp_s: float, observations: Sequence[Observation]) -> bool:
+        """Fuse the observations of one reading taken at ``stamp_s``.
+
+        Returns ``False`` (and changes nothing) when the reading is older than the
+        latest by more than ``max_lateness_s``.
+        """
+        obs = tuple(observations)
+        latest = self._state.time_s
+        if latest is not None and latest - stamp_s > self.config.max_lateness_s:
+            return False
+        if latest is None or stamp_s >= latest:
+            state = self._state.copy()
+            self._apply(state, stamp_s, obs)
+            self._history.append(_Entry(stamp_s, obs, state))
+            self._stamps.append(stamp_s)
+            self._state = state
+        else:
+            self._insert(stamp_s, obs)
+        self._prune()
+        return True
+
+    def _insert(self, stamp_s: float, obs: tuple[Observation, ...]) -> None:
+        """Insert a late reading at its time and re-apply the readings after it."""
+        self.replays += 1
+        index = bisect.bisect_right(self._stamps, stamp_s)
+        state = (self._history[index - 1].after if index > 0 else self._base).copy()
+        self._apply(state, stamp_s, obs)
+        self._history.insert(index, _Entry(stamp_s, obs, state))
+        self._stamps.insert(index, stamp_s)
+        for entry in self._history[index + 1:]:
+            state = state.copy()
+            self._apply(state, entry.stamp_s, entry.observations)
+            entry.after = state
+        self._state = state
+
+    def _prune(self) -> None:
+        latest = self._state.time_s
+        if latest is None:
+            return
+        # readings older than the horizon can no longer be preceded by a late one: the
+        # state after the newest of them becomes the base
+        drop = bisect.bisect_left(self._stamps, latest - self.config.max_lateness_s)
+        if drop:
+            self._base = self._history[drop - 1].after
+            del self._history[:drop]
+            del self._stamps[:drop]
+
+    def _apply(self, state: FilterState, stamp_s: float, obs: tuple[Observation, ...]) -> None:
+        self._predict(state, stamp_s)
+        for item in obs:
+            if isinstance(item, WheelSpeedObservation):
+                self._wheel_speed(state, stamp_s, item)
+            elif isinstance(item, SpeedObservation):
+                self._speed(state, stamp_s, item)
+            elif isinstance(item, AccelObservation):
+                self._accel(state, item)
+            elif isinstance(item, HeadingObservation):
+                self._heading(state, stamp_s, item)
+            elif isinstance(item, PositionObservation):
+                self._position(state, stamp_s, item)
+            else:
+                raise TypeError(f"HostFilter: unknown observation {type(item).__name__}")
+
+    # ------------------------------------------------------------- output
+    def state_at(self, t_s: float) -> FilterState:
+        """A copy of the state predicted to ``t_s``.
+
+        For a time before the latest reading but inside the history, the prediction
+        starts from the state after the last reading not later than ``t_s``.
+        """
+        latest = self._state.time_s
+        if latest is None or t_s >= latest:
+            start = self._state
+        else:
+            index = bisect.bisect_right(self._stamps, t_s)
+            start = self._history[index - 1].after if index > 0 else self._base
+        state = start.copy()
+        if state.time_s is not None:
+            self._predict(state, t_s)
+        return state
+
+    # ------------------------------------------------------------- prediction
+    def _predict(self, s: FilterState, t_s: float) -> None:
+        if s.time_s is None:
+            s.time_s = t_s
+            return
+        dt = t_s - s.time_s
+        s.time_s = t_s
+        if dt == 0.0:
+            return
+        x, noise = s.x, self._noise
+        v, a, h, r = float(x[SPEED]), float(x[ACCEL]), float(x[HEADING]), float(x[RATE])
+        ad = abs(dt)
+        f = np.eye(_DIM)
+        q = np.zeros((_DIM, _DIM))
+        d = v * dt + 0.5 * a * dt * dt
+        if s.speed_init:
+            f[SPEED, ACCEL] = dt
+            x[SPEED] = v + a * dt
+            qj = noise.jerk
+            q[SPEED, SPEED] = qj * ad ** 3 / 3.0
+            q[SPEED, ACCEL] = q[ACCEL, SPEED] = qj * ad ** 2 / 2.0
+            q[ACCEL, ACCEL] = qj * ad
+        if s.heading_init:
+            f[HEADING, RATE] = dt
+            x[HEADING] = (h + r * dt) % _TWO_PI
+            qh = noise.heading
+            q[HEADING, HEADING] = qh * ad ** 3 / 3.0
+            q[HEADING, RATE] = q[RATE, HEADING] = qh * ad ** 2 / 2.0
+            q[RATE, RATE] = qh * ad
+        q[SCALE, SCALE] = noise.scale * ad
+        if s.position_init:
+            q[EAST, EAST] = q[NORTH, NORTH] = noise.position * ad
+            if s.speed_init and s.heading_init:
+                mid = h + 0.5 * r * dt
+                sh, ch = math.sin(mid), math.cos(mid)
+                x[EAST] += d * sh
+                x[NORTH] += d * ch
+                f[EAST, SPEED], f[NORTH, SPEED] = dt * sh, dt * ch
+                f[EAST, ACCEL], f[NORTH, ACCEL] = 0.5 * dt * dt * sh, 0.5 * dt * dt * ch
+                f[EAST, HEADING], f[NORTH, HEADING] = d * ch, -d * sh
+                f[EAST, RATE], f[NORTH, RATE] = 0.5 * dt * d * ch, -0.5 * dt * d * sh
+                along = np.array([sh, ch])
+                across = np.array([ch, -sh])
+                qj = noise.jerk
+                # white jerk integrated three times along track ...
+                q[:2, :2] += qj * ad ** 5 / 20.0 * np.outer(along, along)
+                q[:2, SPEED] = q[SPEED, :2] = qj * ad ** 4 / 8.0 * along
+                q[:2, ACCEL] = q[ACCEL, :2] = qj * ad ** 3 / 6.0 * along
+                # ... and white heading acceleration integrated across track at speed v
+                qh = noise.heading
+                q[:2, :2] += v * v * qh * ad ** 5 / 20.0 * np.outer(across, across)
+                q[:2, HEADING] = q[HEADING, :2] = v * qh * ad ** 4 / 8.0 * across
+                q[:2, RATE] = q[RATE, :2] = v * qh * ad ** 3 / 6.0 * across
+            elif s.speed_init:
+                # moving in an unknown direction: the distance spreads evenly on both axes
+                q[EAST, EAST] += 0.5 * d * d
+                q[NORTH, NORTH] += 0.5 * d * d
+        p = f @ s.p @ f.T + q
+        s.p = 0.5 * (p + p.T)
+
+    # ------------------------------------------------------------- updates
+    @staticmethod
+    def _update(s: FilterState, h: np.ndarray, residual: float, variance: float) -> None:
+        """Scalar EKF update (Joseph form) with measurement row ``h``."""
+        ph = s.p @ h
+        innovation_var = float(h @ ph) + variance
+        gain = ph / innovation_var
+        s.x += gain * residual
+        i_kh = np.eye(_DIM) - np.outer(gain, h)
+        p = i_kh @ s.p @ i_kh.T + np.outer(gain, gain) * variance
+        s.p = 0.5 * (p + p.T)
+
+    @staticmethod
+    def _init_block(s: FilterState, index: np.ndarray, values: Sequence[float],
+                    covariance: np.ndarray) -> None:
+        s.x[index] = values
+        s.p[index, :] = 0.0
+        s.p[:, index] = 0.0
+        s.p[np.ix_(index, index)] = covariance
+
+    def _init_speed(self, s: FilterState, speed_mps: float, variance: float) -> None:
+        self._init_block(s, _SPEED_BLOCK, (speed_mps, 0.0),
+                         np.diag([variance, self.config.initial_accel_std_mps2 ** 2]))
+        s.speed_init = True
+
+    def _wheel_speed(self, s: FilterState, t_s: float, obs: WheelSpeedObservation) -> None:
+        scale = 1.0 + float(s.x[SCALE])
+        if not s.speed_init:
+            # speed = z / (1 + k): its variance includes the scale's, and they correlate
+            speed = obs.speed_mps / scale
+            d_scale = -obs.speed_mps / scale ** 2
+            p_kk = float(s.p[SCALE, SCALE])
+            self._init_speed(s, speed, obs.variance / scale ** 2 + d_scale ** 2 * p_kk)
+            s.p[SPEED, SCALE] = s.p[SCALE, SPEED] = d_scale * p_kk
+        else:
+            h = np.zeros(_DIM)
+            h[SPEED] = scale
+            h[SCALE] = float(s.x[SPEED])
+            self._update(s, h, obs.speed_mps - scale * float(s.x[SPEED]), obs.variance)
+        s.last_speed_s = t_s if s.last_speed_s is None else max(s.last_speed_s, t_s)
+
+    def _speed(self, s: FilterState, t_s: float, obs: SpeedObservation) -> None:
+        if not s.speed_init:
+            self._init_speed(s, obs.speed_mps, obs.variance)
+        else:
+            h = np.zeros(_DIM)
+            h[SPEED] = 1.0
+            self._update(s, h, obs.speed_mps - float(s.x[SPEED]), obs.variance)
+        s.last_speed_s = t_s if s.last_speed_s is None else max(s.last_speed_s, t_s)
+
+    def _accel(self, s: FilterState, obs: AccelObservation) -> None:
+        if not s.speed_init:
+            return                  # acceleration alone does not start the speed block
+        h = np.zeros(_DIM)
+        h[ACCEL] = 1.0
+        self._update(s, h, obs.accel_mps2 - float(s.x[ACCEL]), obs.variance)
+
+    def _heading(self, s: FilterState, t_s: float, obs: HeadingObservation) -> None:
+        if not s.heading_init:
+            rate_var = math.radians(self.config.initial_heading_rate_std_dps) ** 2
+            self._init_block(s, _HEADING_BLOCK, (obs.heading_rad % _TWO_PI, 0.0),
+                             np.diag([obs.variance, rate_var]))
+            s.heading_init = True
+        else:
+            h = np.zeros(_DIM)
+            h[HEADING] = 1.0
+            self._update(s, h, _wrap_pi(obs.heading_rad - float(s.x[HEADING])), obs.variance)
+            s.x[HEADING] %= _TWO_PI
+        s.last_heading_s = t_s if s.last_heading_s is None else max(s.last_heading_s, t_s)
+
+    def _reset_position(self, s: FilterState, t_s: float, obs: PositionObservation) -> None:
+        self._init_block(s, _POSITION, obs.enu_m[:2], obs.covariance[:2, :2])
+        s.position_init = True
+        s.last_fix_s = t_s
+        s.up_m, s.up_variance = float(obs.enu_m[2]), float(obs.covariance[2, 2])
+
+    def _position(self, s: FilterState, t_s: float, obs: PositionObservation) -> None:
+        if not s.position_init:
+            self._reset_position(s, t_s, obs)
+            s.last_nis = None
+            return
+        residual = obs.enu_m[:2] - s.x[:2]
+        r = obs.covariance[:2, :2]
+        innovation_cov = s.p[:2, :2] + r
+        try:
+            solved = np.linalg.solve(innovation_cov, residual)
+        except np.linalg.LinAlgError:
+            solved = None
+        nis = float(residual @ solved) if solved is not None else math.inf
+        s.last_nis = nis
+        if not nis <= self.config.position_gate_nis:
+            s.fixes_rejected += 1
+            last = s.last_fix_s if s.last_fix_s is not None else t_s
+            if t_s - last >= self.config.position_reset_after_s:
+                s.position_resets += 1
+                self._reset_position(s, t_s, obs)
+            return
+        gain = np.linalg.solve(innovation_cov, s.p[:2, :]).T      # P H^T S^-1
+        s.x += gain @ residual
+        i_kh = np.eye(_DIM)
+        i_kh[:, :2] -= gain
+        p = i_kh @ s.p @ i_kh.T + gain @ r @ gain.T
+        s.p = 0.5 * (p + p.T)
+        s.x[HEADING] %= _TWO_PI
+        s.fixes_accepted += 1
+        s.last_fix_s = t_s
+        s.up_m, s.up_variance = float(obs.enu_m[2]), float(obs.covariance[2, 2])
