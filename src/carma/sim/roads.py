@@ -176,6 +176,7 @@ class Road:
     lanes: tuple[Lane, ...]
     signals: tuple[SignalPlan, ...] = ()
     route_lane: int = 0  # the lane of the shipped route file
+    route_end_m: float | None = None  # shipped routes end here (default: the road's end)
     frame: LocalFrame = field(init=False)
     _e: np.ndarray = field(init=False, repr=False)
     _n: np.ndarray = field(init=False, repr=False)
@@ -337,17 +338,18 @@ class Road:
         ln = self.lane(lane)
         if spacing_m <= 0.0 or merge_length_m <= 0.0:
             raise RoadError(f"road {self.name}: spacing_m and merge_length_m must be positive")
+        route_end = min(self.route_end_m or self.length_m, self.length_m)
         legs: list[tuple[int, float, float]] = []  # (lane, from_m, to_m)
-        if ln.end_m >= self.length_m:
-            legs.append((lane, ln.start_m, self.length_m))
+        if ln.end_m >= route_end:
+            legs.append((lane, ln.start_m, route_end))
         else:
             if lane + 1 >= len(self.lanes) or self.lanes[lane + 1].end_m < self.length_m:
                 raise RoadError(f"road {self.name}: lane {lane} ends at {ln.end_m} m and no "
                                 f"lane to its left runs to the road end")
             cross = min(ln.change_from_m, ln.end_m)
             legs.append((lane, ln.start_m, cross))
-            legs.append((lane + 1, min(cross + merge_length_m, ln.end_m), self.length_m))
-        events = {0.0, self.length_m}
+            legs.append((lane + 1, min(cross + merge_length_m, ln.end_m), route_end))
+        events = {0.0, route_end}
         for other in self.lanes:
             events.update((other.start_m, other.end_m, other.taper_end_m, other.change_from_m))
             events.update(start for start, _limit in other.speed_zones)
@@ -458,13 +460,14 @@ _ZONES = ((800.0, 50 * MPH_TO_MPS), (1600.0, 60 * MPH_TO_MPS), (2400.0, 40 * MPH
 
 FREEWAY_SPEED_ZONES = Road(
     name="freeway_speed_zones",
-    description="Straight two-lane freeway, 3 km, heading 045, speed limit 65 mph, then 50 mph "
-                "from 800 m, 60 mph from 1600 m and 40 mph from 2400 m",
+    description="Straight two-lane freeway, 3.3 km, heading 045, speed limit 65 mph, then 50 mph "
+                "from 800 m, 60 mph from 1600 m and 40 mph from 2400 m; the shipped route ends at 3 km",
     road_type="freeway",
-    reference=(GeoPoint(38.9700000, -77.1000000, 70.0), GeoPoint(38.9891000, -77.0755000, 70.0)),
+    reference=(GeoPoint(38.9700000, -77.1000000, 70.0), GeoPoint(38.9910100, -77.0730500, 70.0)),
     lane_width_m=3.7,
-    lanes=tuple(Lane(i, 0.0, 3000.0, _FREEWAY_LIMIT, speed_zones=_ZONES) for i in range(2)),
+    lanes=tuple(Lane(i, 0.0, 3300.0, _FREEWAY_LIMIT, speed_zones=_ZONES) for i in range(2)),
     route_lane=0,
+    route_end_m=3000.0,
 )
 
 FREEWAY_ONRAMP = Road(

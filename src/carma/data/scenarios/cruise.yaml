@@ -3,7 +3,7 @@ name: cruise
 description: One CARMA vehicle cruises the 3 km speed-zone freeway (65, 50, 60, 40 mph) with light
   IDM traffic in the other lane; guidance engages at 2 s and disengages when the route completes.
 road: freeway_speed_zones
-duration_s: 150.0
+duration_s: 138.0
 step_s: 0.1
 vehicles:
   - id: veh1
