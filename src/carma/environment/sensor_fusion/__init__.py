@@ -5,8 +5,10 @@ The pure core has no runtime dependency:
 * :class:`MultiObjectTracker` fuses radar scans and BSMs into tracks with static ids
   (constant-velocity Kalman filters in the map frame, chi-square gating, Hungarian
   assignment, M-of-N confirmation, BSM-id binding);
-* :class:`HostStateEstimator` fuses CAN and GNSS speed by their variances, heading and
-  position;
+* :class:`HostStateEstimator` fuses CAN and GNSS into the host state through
+  :class:`HostFilter`, an extended Kalman filter over map-frame position, speed,
+  acceleration, wheel-speed scale, heading and heading rate (dead reckoning between
+  fixes, innovation gating, coasting through dropouts, out-of-order replay);
 * :mod:`.units` normalises device units to SI.
 
 The node is :class:`carma.environment.sensor_fusion.node.SensorFusionNode` (imported from
@@ -19,9 +21,10 @@ from carma.environment.sensor_fusion.errors import (
     SensorFusionError,
     UnitError,
 )
+from carma.environment.sensor_fusion.host_filter import HostEstimatorConfig, HostFilter
 from carma.environment.sensor_fusion.host_state import (
     HostEstimate,
-    HostEstimatorConfig,
+    HostEstimatorStats,
     HostStateEstimator,
 )
 from carma.environment.sensor_fusion.inputs import (
@@ -54,6 +57,8 @@ __all__ = [
     "GnssReading",
     "HostEstimate",
     "HostEstimatorConfig",
+    "HostEstimatorStats",
+    "HostFilter",
     "HostPose",
     "HostStateEstimator",
     "MultiObjectTracker",

@@ -8,7 +8,9 @@ fix) and ``carma_msgs/ExternalObjectList`` on ``tracked_objects`` (every
 first GNSS fix when the origin is not given.
 
 A malformed input message is dropped with a one-line warning (at most one per kind every
-``warn_interval_s``); it never stops the node.
+``warn_interval_s``); it never stops the node.  The host position filter's parameters are
+the ``host`` section (:class:`~carma.environment.sensor_fusion.host_filter.HostEstimatorConfig`);
+a re-initialisation of the position at a GNSS fix is logged as a warning.
 """
 
 from __future__ import annotations
@@ -172,11 +174,17 @@ class SensorFusionNode(Node):
             self.log.warn(f"dropped {kind} input ({self.dropped[kind]} so far): {reason}")
 
     def on_gnss(self, msg: Any) -> None:
+        resets = self.host.stats.position_resets
         try:
             self.host.update_gnss(GnssReading.from_msg(msg))
         except SensorFusionError as exc:
             self._drop("gnss", str(exc))
             return
+        if self.host.stats.position_resets > resets:
+            self.log.warn(f"GNSS fix outside the position gate after "
+                          f"{self.params.host.position_reset_after_s:g} s without an accepted "
+                          f"fix: position re-initialised at the fix "
+                          f"({self.host.stats.position_resets} so far)")
         if msg.status == carma_msgs.GnssFix.STATUS_FIX:
             self.publish_host_state(self.now())
 

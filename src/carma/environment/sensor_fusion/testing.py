@@ -2,7 +2,9 @@
 
 Ground-truth targets move at constant velocity in the map frame; :func:`radar_scan`
 and :func:`bsm` turn them into the inputs the tracker takes, with noise drawn from the
-numpy Generator passed in.  The radar model is the simulated radar driver's: range,
+numpy Generator passed in.  :class:`HostDrive` is a host trajectory (straight with
+constant acceleration, or a constant-speed circle); :func:`gnss_reading` and
+:func:`can_reading` are what its GNSS receiver and CAN bus would report.  The radar model is the simulated radar driver's: range,
 azimuth and range rate of the footprint point nearest the sensor.  These are fakes shipped with the real thing (like
 ``trio.testing``), not a sensor simulator; the simulated drivers live in
 :mod:`carma.drivers.sim`.
@@ -20,6 +22,8 @@ from carma.environment.geometry.geodesy import LocalFrame, enu_yaw_rad_to_headin
 from carma.environment.sensor_fusion.inputs import (
     CLASS_VEHICLE,
     BsmReport,
+    CanReading,
+    GnssReading,
     HostPose,
     RadarDetection,
     RadarMount,
@@ -27,7 +31,8 @@ from carma.environment.sensor_fusion.inputs import (
 )
 from carma.environment.sensor_fusion.measurement import nearest_point
 
-__all__ = ["TruthTarget", "RadarNoise", "host_pose", "radar_scan", "bsm"]
+__all__ = ["TruthTarget", "RadarNoise", "host_pose", "radar_scan", "bsm", "HostDrive",
+           "gnss_reading", "can_reading"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,4 +140,86 @@ def bsm(t_s: float, target: TruthTarget, frame: LocalFrame, rng: np.random.Gener
         length_m=target.length_m, width_m=target.width_m,
         position_semi_major_m=position_std_m, position_semi_minor_m=position_std_m,
         position_orientation_deg=0.0,
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class HostDrive:
+    """A host trajectory in the map frame from ``(x0_m, y0_m)`` at t = 0.
+
+    Straight along ``heading_deg`` (clockwise from north) with constant
+    ``accel_mps2``, or, with ``turn_rate_dps`` (clockwise) non-zero, a circle at
+    constant speed.  Speed must stay >= 0 over the times asked for.
+    """
+
+    speed_mps: float
+    heading_deg: float = 90.0
+    accel_mps2: float = 0.0
+    turn_rate_dps: float = 0.0
+    x0_m: float = 0.0
+    y0_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.accel_mps2 != 0.0 and self.turn_rate_dps != 0.0:
+            raise ValueError("HostDrive: give an acceleration or a turn rate, not both")
+
+    def speed(self, t_s: float) -> float:
+        return self.speed_mps + self.accel_mps2 * t_s
+
+    def heading(self, t_s: float) -> float:
+        """Heading in degrees clockwise from north, in [0, 360)."""
+        return (self.heading_deg + self.turn_rate_dps * t_s) % 360.0
+
+    def position(self, t_s: float) -> np.ndarray:
+        h0 = math.radians(self.heading_deg)
+        if self.turn_rate_dps == 0.0:
+            distance = self.speed_mps * t_s + 0.5 * self.accel_mps2 * t_s * t_s
+            return np.array([self.x0_m + distance * math.sin(h0),
+                             self.y0_m + distance * math.cos(h0)])
+        rate = math.radians(self.turn_rate_dps)
+        radius = self.speed_mps / rate
+        h = h0 + rate * t_s
+        return np.array([self.x0_m + radius * (math.cos(h0) - math.cos(h)),
+                         self.y0_m + radius * (math.sin(h) - math.sin(h0))])
+
+    def along_unit(self, t_s: float) -> np.ndarray:
+        """The unit vector along the heading at ``t_s`` (east, north)."""
+        h = math.radians(self.heading(t_s))
+        return np.array([math.sin(h), math.cos(h)])
+
+
+def gnss_reading(t_s: float, drive: HostDrive, frame: LocalFrame, rng: np.random.Generator, *,
+                 position_std_m: float = 0.5, speed_std_mps: float = 0.05,
+                 heading_std_deg: float = 0.5, offset_m: tuple[float, float] = (0.0, 0.0)
+                 ) -> GnssReading:
+    """The fix a GNSS/INS receiver reports for ``drive`` at ``t_s`` (white noise, plus a
+    deliberate ``offset_m`` east/north for outliers and jumps); the reported covariance
+    is the white noise's."""
+    pos = (drive.position(t_s) + rng.normal(0.0, position_std_m, size=2)
+           + np.asarray(offset_m, dtype=float))
+    lat, lon, alt = frame.to_geodetic(pos[0], pos[1], 0.0)
+    var = position_std_m ** 2
+    return GnssReading(
+        stamp_s=t_s, status=GnssReading.STATUS_FIX, latitude_deg=float(lat),
+        longitude_deg=float(lon), altitude_m=float(alt),
+        position_covariance=(var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, 4.0 * var),
+        heading_deg=(drive.heading(t_s) + rng.normal(0.0, heading_std_deg)) % 360.0,
+        heading_variance_deg2=heading_std_deg ** 2,
+        speed=max(0.0, drive.speed(t_s) + rng.normal(0.0, speed_std_mps)), speed_unit="m/s",
+        speed_variance=speed_std_mps ** 2,
+    )
+
+
+def can_reading(t_s: float, drive: HostDrive, rng: np.random.Generator, *,
+                speed_std_mps: float = 0.02, scale_error: float = 0.0,
+                accel_std_mps2: float = 0.05) -> CanReading:
+    """The CAN frame for ``drive`` at ``t_s``: wheel speed reading ``(1 + scale_error)``
+    times the true speed (a tyre-size error), and acceleration.  The reported variance is
+    the white noise's: the scale error is unknown to the bus, as on a real vehicle."""
+    return CanReading(
+        stamp_s=t_s,
+        wheel_speed=max(0.0, drive.speed(t_s) * (1.0 + scale_error)
+                        + rng.normal(0.0, speed_std_mps)),
+        wheel_speed_unit="m/s", wheel_speed_variance=speed_std_mps ** 2,
+        accel=drive.accel_mps2 + rng.normal(0.0, accel_std_mps2), accel_unit="m/s^2",
     )
