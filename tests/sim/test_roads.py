@@ -36,7 +36,7 @@ def test_shipped_route_file_matches_road_definition(road_name, lane):
 def test_route_file_loads_with_the_route_package(road_name, lane):
     road = ROADS[road_name]
     route = load_route_text(route_file_text(road, lane), f"<{road_name}>")
-    assert route.length_m == pytest.approx(road.length_m, abs=3.0)
+    assert route.length_m == pytest.approx(road.route_end_m or road.length_m, abs=3.0)
 
 
 @pytest.mark.parametrize("road_name, lane, s_m", [
