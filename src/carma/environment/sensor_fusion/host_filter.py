@@ -7,10 +7,12 @@ State, in the map frame (ENU at the map origin) with a compass heading::
     5 heading_rad (clockwise from north)    6 heading_rate_rps (clockwise)
 
 Prediction is dead reckoning: the host moves ``v dt + a dt^2 / 2`` along the heading at
-the middle of the step; speed and acceleration follow a white-jerk model, heading and
-heading rate a white heading-acceleration model, the wheel scale a slow random walk, and
-a small white velocity noise on east and north stands for what the model leaves out
-(slip, curvature).  The speed, acceleration and heading uncertainties therefore enter the
+the middle of the step (steps of at most ``MAX_PREDICT_STEP_S``); speed and acceleration
+follow a white-jerk model; the heading rate is a first-order Gauss-Markov process
+(white heading acceleration, decaying with ``heading_rate_tau_s``: vehicles do not turn
+for ever, so a coast through a GNSS outage does not extrapolate a turn); the wheel scale
+is a slow random walk, and a small white velocity noise on east and north stands for
+what the model leaves out (slip, curvature).  The speed, acceleration and heading uncertainties therefore enter the
 position covariance through the state transition, not as guesses.
 
 Measurements:
@@ -57,6 +59,7 @@ __all__ = [
     "HEADING",
     "RATE",
     "STATE_NAMES",
+    "MAX_PREDICT_STEP_S",
     "HostEstimatorConfig",
     "WheelSpeedObservation",
     "SpeedObservation",
@@ -72,6 +75,7 @@ EAST, NORTH, SPEED, ACCEL, SCALE, HEADING, RATE = range(7)   # state indices
 STATE_NAMES = ("east_m", "north_m", "speed_mps", "accel_mps2", "wheel_scale", "heading_rad",
                "heading_rate_rps")
 _DIM = 7
+MAX_PREDICT_STEP_S = 0.1     # longer predictions are taken in steps of at most this
 _TWO_PI = 2.0 * math.pi
 _POSITION = np.array([EAST, NORTH])
 _SPEED_BLOCK = np.array([SPEED, ACCEL])
@@ -100,6 +104,7 @@ class HostEstimatorConfig:
     can_accel_std_mps2: float = 0.3         # CAN gives no variance for acceleration
     use_can_accel: bool = True
     heading_rate_psd_deg2ps3: float = 25.0  # white heading-acceleration spectral density
+    heading_rate_tau_s: float = 3.0         # correlation time of the heading rate
     initial_heading_rate_std_dps: float = 10.0
     heading_min_speed_mps: float = 0.0      # > 0 for course-over-ground receivers
     speed_timeout_s: float = 0.5            # speed invalid this long after the last reading
@@ -121,8 +126,8 @@ class HostEstimatorConfig:
 
     def __post_init__(self) -> None:
         for name in ("jerk_psd_m2ps5", "initial_accel_std_mps2", "can_accel_std_mps2",
-                     "heading_rate_psd_deg2ps3", "initial_heading_rate_std_dps",
-                     "speed_timeout_s", "position_timeout_s", "max_position_std_m",
+                     "heading_rate_psd_deg2ps3", "heading_rate_tau_s",
+                     "initial_heading_rate_std_dps", "speed_timeout_s", "position_timeout_s", "max_position_std_m",
                      "max_lateness_s", "min_speed_std_mps", "min_heading_std_deg",
                      "min_position_std_m", "position_gate_nis", "position_reset_after_s"):
             value = getattr(self, name)
@@ -251,12 +256,38 @@ def _wrap_pi(angle: float) -> float:
     return (angle + math.pi) % _TWO_PI - math.pi
 
 
+def _gauss_markov(dt: float, tau_s: float, psd: float
+                  ) -> tuple[float, float, float, float, float]:
+    """Exact discretisation of heading ``h`` and a first-order Gauss-Markov rate ``r``
+    (``dr = -r / tau dt + dW``, ``dW`` of spectral density ``psd``) over ``dt``.
+
+    Returns ``(decay, turn_per_rate, q_hh, q_hr, q_rr)``: ``r`` decays by ``decay``,
+    ``h`` grows by ``turn_per_rate * r``, and the noise covariance of ``[h, r]``.
+    Negative ``dt`` retrodicts the means; the noise always grows with ``|dt|``.
+    """
+    beta = 1.0 / tau_s
+    decay = math.exp(-beta * dt)
+    turn_per_rate = -math.expm1(-beta * dt) * tau_s
+    ad = abs(dt)
+    x = beta * ad
+    if x < 1e-3:                                     # series: cancellation otherwise
+        q_hh, q_hr, q_rr = psd * ad ** 3 / 3.0, psd * ad ** 2 / 2.0, psd * ad
+    else:
+        one_minus = -math.expm1(-x)                  # 1 - e^{-beta |dt|}
+        one_minus_sq = -math.expm1(-2.0 * x)         # 1 - e^{-2 beta |dt|}
+        q_rr = psd * one_minus_sq / (2.0 * beta)
+        q_hr = psd * one_minus ** 2 / (2.0 * beta ** 2)
+        q_hh = psd / beta ** 2 * (ad - 2.0 * one_minus / beta + one_minus_sq / (2.0 * beta))
+    return decay, turn_per_rate, q_hh, q_hr, q_rr
+
+
 @dataclass(slots=True)
 class _Noise:
     """Process-noise densities in state units (radians)."""
 
     jerk: float
     heading: float
+    heading_tau_s: float
     position: float
     scale: float
 
@@ -275,6 +306,7 @@ class HostFilter:
         self._noise = _Noise(
             jerk=cfg.jerk_psd_m2ps5,
             heading=math.radians(1.0) ** 2 * cfg.heading_rate_psd_deg2ps3,
+            heading_tau_s=cfg.heading_rate_tau_s,
             position=cfg.position_psd_m2ps,
             scale=cfg.wheel_scale_psd_1ps if cfg.wheel_scale_initial_std > 0.0 else 0.0,
         )
@@ -380,6 +412,13 @@ class HostFilter:
         if s.time_s is None:
             s.time_s = t_s
             return
+        total = t_s - s.time_s
+        steps = max(1, math.ceil(abs(total) / MAX_PREDICT_STEP_S - 1e-9))
+        for k in range(1, steps + 1):
+            self._step(s, s.time_s + (t_s - s.time_s) / (steps - k + 1))
+        s.time_s = t_s
+
+    def _step(self, s: FilterState, t_s: float) -> None:
         dt = t_s - s.time_s
         s.time_s = t_s
         if dt == 0.0:
@@ -397,25 +436,30 @@ class HostFilter:
             q[SPEED, SPEED] = qj * ad ** 3 / 3.0
             q[SPEED, ACCEL] = q[ACCEL, SPEED] = qj * ad ** 2 / 2.0
             q[ACCEL, ACCEL] = qj * ad
+        turn = 0.0                       # heading change over the step
         if s.heading_init:
-            f[HEADING, RATE] = dt
-            x[HEADING] = (h + r * dt) % _TWO_PI
-            qh = noise.heading
-            q[HEADING, HEADING] = qh * ad ** 3 / 3.0
-            q[HEADING, RATE] = q[RATE, HEADING] = qh * ad ** 2 / 2.0
-            q[RATE, RATE] = qh * ad
+            decay, turn_per_rate, q_hh, q_hr, q_rr = _gauss_markov(
+                dt, noise.heading_tau_s, noise.heading)
+            f[HEADING, RATE] = turn_per_rate
+            f[RATE, RATE] = decay
+            turn = r * turn_per_rate
+            x[HEADING] = (h + turn) % _TWO_PI
+            x[RATE] = r * decay
+            q[HEADING, HEADING], q[RATE, RATE] = q_hh, q_rr
+            q[HEADING, RATE] = q[RATE, HEADING] = q_hr
         q[SCALE, SCALE] = noise.scale * ad
         if s.position_init:
             q[EAST, EAST] = q[NORTH, NORTH] = noise.position * ad
             if s.speed_init and s.heading_init:
-                mid = h + 0.5 * r * dt
+                mid = h + 0.5 * turn
                 sh, ch = math.sin(mid), math.cos(mid)
                 x[EAST] += d * sh
                 x[NORTH] += d * ch
                 f[EAST, SPEED], f[NORTH, SPEED] = dt * sh, dt * ch
                 f[EAST, ACCEL], f[NORTH, ACCEL] = 0.5 * dt * dt * sh, 0.5 * dt * dt * ch
                 f[EAST, HEADING], f[NORTH, HEADING] = d * ch, -d * sh
-                f[EAST, RATE], f[NORTH, RATE] = 0.5 * dt * d * ch, -0.5 * dt * d * sh
+                half = 0.5 * f[HEADING, RATE]
+                f[EAST, RATE], f[NORTH, RATE] = half * d * ch, -half * d * sh
                 along = np.array([sh, ch])
                 across = np.array([ch, -sh])
                 qj = noise.jerk
@@ -424,6 +468,7 @@ class HostFilter:
                 q[:2, SPEED] = q[SPEED, :2] = qj * ad ** 4 / 8.0 * along
                 q[:2, ACCEL] = q[ACCEL, :2] = qj * ad ** 3 / 6.0 * along
                 # ... and white heading acceleration integrated across track at speed v
+                # (steps are short against the rate's correlation time)
                 qh = noise.heading
                 q[:2, :2] += v * v * qh * ad ** 5 / 20.0 * np.outer(across, across)
                 q[:2, HEADING] = q[HEADING, :2] = v * qh * ad ** 4 / 8.0 * across
