@@ -12,7 +12,8 @@ from the freshness of its declared device streams (see :mod:`carma.drivers.base`
 
 from __future__ import annotations
 
-from typing import Any
+
+from carma.core.lazy import lazy_exports
 
 __all__ = [
     "Driver",
@@ -41,16 +42,4 @@ _WHERE = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'carma.drivers' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_exports(__name__, _WHERE, __all__)

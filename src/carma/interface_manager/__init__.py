@@ -11,7 +11,8 @@ Public surface::
 
 from __future__ import annotations
 
-from typing import Any
+
+from carma.core.lazy import lazy_exports
 
 __all__ = [
     "Alert",
@@ -42,16 +43,4 @@ _WHERE = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'carma.interface_manager' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_exports(__name__, _WHERE, __all__)

@@ -9,7 +9,8 @@ simulated device bus) and :class:`ScenarioRunner`, imported lazily.
 
 from __future__ import annotations
 
-from typing import Any
+
+from carma.core.lazy import lazy_exports
 
 from carma.sim.errors import (
     InvalidValueError,
@@ -55,12 +56,4 @@ __all__ = [
 _LAZY = {"WorldNode": "carma.sim.world_node", "ScenarioRunner": "carma.sim.runner"}
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'carma.sim' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)
