@@ -70,6 +70,13 @@ def summary_text(report: dict, report_path: str | None) -> str:
                      f"  downtrack rms {fmt('downtrack_error_rms_m', '.2f')} m"
                      f"  lane ok {fmt('lane_index_correct_fraction', '.3f')}")
         lines.append(line)
+        mob = v.get("mobility") or {}
+        changes = sum(1 for c in v.get("lane_changes", []) if c["event"] == "lane_change_completed")
+        if any(mob.values()) or changes:
+            lines.append(f"  {'':<10} mobility: {mob.get('requests_sent', 0)} requests sent "
+                         f"({mob.get('acks_received', 0)} ACK, {mob.get('nacks_received', 0)} NACK received), "
+                         f"{mob.get('requests_received', 0)} received ({mob.get('nacks_sent', 0)} NACKed); "
+                         f"lane changes {changes}; planners {', '.join(v.get('plans_by_planner', {}))}")
     radio = report.get("radio", {})
     if radio.get("dsrc_sent"):
         lines.append(f"  radio: dsrc {radio['dsrc_received']} received / {radio['dsrc_sent']} sent")
