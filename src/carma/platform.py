@@ -165,7 +165,7 @@ def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
         section("sensor_fusion", {**origin, "radar_mount_x_m": vehicle.radar_offset_m[0],
                                   "radar_mount_y_m": vehicle.radar_offset_m[1]}),
         params_source=f"{source}: sensor_fusion")
-    nodes["roadway"] = ctx.add_node(RoadwayNode, "roadway", env, section("roadway", {}),
+    nodes["roadway"] = ctx.add_node(RoadwayNode, "roadway", env, section("roadway", dict(origin)),
                                     params_source=f"{source}: roadway")
     nodes["message"] = ctx.add_node(
         MessageNode, "message", env,

@@ -115,7 +115,7 @@ class Context:
     def set_log_file(self, path: str | Path, level: int = logging.INFO) -> None:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        handler = logging.FileHandler(path, encoding="utf-8")
+        handler = logging.FileHandler(path, mode="w", encoding="utf-8")
         handler.setFormatter(_SimTimeFormatter())
         handler.setLevel(level)
         root = logging.getLogger("carma")

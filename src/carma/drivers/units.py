@@ -8,24 +8,15 @@ normalises them.  These are the unit names the messages allow.
 from __future__ import annotations
 
 from carma.drivers.errors import DriverConfigError
+from carma.msgs.units import Quantity, units_of
 
 __all__ = ["SPEED_UNITS", "ACCEL_UNITS", "speed_from_mps", "accel_from_mps2"]
 
-#: Value of 1 m/s in each speed unit.
-SPEED_UNITS: dict[str, float] = {
-    "m/s": 1.0,
-    "km/h": 3.6,
-    "mi/h": 1.0 / 0.44704,
-    "ft/s": 1.0 / 0.3048,
-    "kn": 3600.0 / 1852.0,
-}
+#: Value of 1 m/s in each speed unit a device may report in (the messages' unit table).
+SPEED_UNITS: dict[str, float] = units_of(Quantity.SPEED, ("m/s", "km/h", "mi/h", "ft/s", "kn"))
 
 #: Value of 1 m/s^2 in each acceleration unit.
-ACCEL_UNITS: dict[str, float] = {
-    "m/s^2": 1.0,
-    "ft/s^2": 1.0 / 0.3048,
-    "g": 1.0 / 9.80665,
-}
+ACCEL_UNITS: dict[str, float] = units_of(Quantity.ACCELERATION, ("m/s^2", "ft/s^2", "g"))
 
 
 def _factor(table: dict[str, float], unit: str, what: str) -> float:

@@ -7,8 +7,9 @@ zero-filled numpy arrays for numeric arrays, lists for string and message sequen
 Constants are class attributes.  Standard shapes (``std_msgs``, ``geometry_msgs``,
 ``builtin_interfaces`` ...) come from rosbags' ROS 2 type store and get classes the same way.
 
-Every message serialises to ROS 2 CDR (:func:`serialize` / :func:`deserialize`, through
-rosbags) and to a JSON-compatible dict in rosbridge's conventions (:func:`to_dict` /
+Every message serialises to ROS 2 CDR (:func:`serialize` / :func:`deserialize`) through a
+codec compiled per type by :mod:`carma.msgs.cdr` (byte-identical to rosbags, which stays the
+reference and decodes what the codec does not handle), and to a JSON-compatible dict in rosbridge's conventions (:func:`to_dict` /
 :func:`from_dict`: uint8 arrays as base64 text, time as ``{"sec", "nanosec"}``).
 
 Usage::
@@ -27,16 +28,18 @@ import math
 import sys
 import types
 from importlib import resources
-from typing import Any, ClassVar
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from carma.core.errors import CarmaError
+from carma.msgs.cdr import Codec, UnsupportedType, compile_codec
 
 __all__ = [
     "MessageError",
     "ServiceType",
+    "codec",
     "deserialize",
     "definition_text",
     "from_dict",
@@ -261,21 +264,80 @@ def typename_of(msg_or_cls: object) -> str:
         raise MessageError(f"{cls.__name__} is not a message type") from None
 
 
+# Compiled codecs by full type name (None: not supported, rosbags does the work), and the
+# encode / decode functions by message class and by type name as callers pass them.
+_codecs: dict[str, Codec | None] = {}
+_encoders: dict[type, Callable[[Any], bytes]] = {}
+_decoders: dict[type | str, Callable[[Any], Any]] = {}
+
+
+def codec(msg_type: type | str) -> Codec | None:
+    """The compiled CDR codec for a type, or None when rosbags handles it (see :mod:`carma.msgs.cdr`)."""
+    name = get_type(msg_type).__msgtype__ if isinstance(msg_type, str) else typename_of(msg_type)
+    try:
+        return _codecs[name]
+    except KeyError:
+        pass
+    get_type(name)
+
+    def rosbags_decode(data: Any, _name: str = name) -> Any:
+        return _store.deserialize_cdr(data, _name)
+
+    try:
+        compiled: Codec | None = compile_codec(name, _store.fielddefs, get_type, rosbags_decode)
+    except UnsupportedType:
+        compiled = None
+    _codecs[name] = compiled
+    return compiled
+
+
+def _encoder_for(cls: type) -> Callable[[Any], bytes]:
+    name = typename_of(cls)
+    compiled = codec(name)
+    if compiled is not None:
+        encode = compiled.encode
+    else:
+        def encode(msg: Any, _name: str = name) -> bytes:
+            return bytes(_store.serialize_cdr(msg, _name))
+    _encoders[cls] = encode
+    return encode
+
+
+def _decoder_for(msg_type: type | str) -> Callable[[Any], Any]:
+    name = msg_type if isinstance(msg_type, str) else typename_of(msg_type)
+    full = get_type(name).__msgtype__  # our class is the one that gets built
+    compiled = codec(full)
+    if compiled is not None:
+        decode = compiled.decode
+    else:
+        def decode(data: Any, _name: str = full) -> Any:
+            return _store.deserialize_cdr(data, _name)
+    _decoders[msg_type] = decode
+    return decode
+
+
 def serialize(msg: object) -> bytes:
     """ROS 2 CDR (little endian, with the 4-byte encapsulation header)."""
-    name = typename_of(msg)
     try:
-        return bytes(_store.serialize_cdr(msg, name))
+        encode = _encoders[type(msg)]
+    except KeyError:
+        encode = _encoder_for(type(msg))
+    try:
+        return encode(msg)
     except Exception as exc:
-        raise MessageError(f"cannot serialise {name}: {exc}") from exc
+        raise MessageError(f"cannot serialise {typename_of(msg)}: {exc}") from exc
 
 
 def deserialize(data: bytes | memoryview, msg_type: type | str) -> Any:
-    name = msg_type if isinstance(msg_type, str) else typename_of(msg_type)
-    get_type(name)  # make sure our class is the one that gets built
+    """The message of type ``msg_type`` (class or ``pkg/msg/Name``) in CDR ``data``."""
     try:
-        return _store.deserialize_cdr(data, name)
+        decode = _decoders[msg_type]
+    except KeyError:
+        decode = _decoder_for(msg_type)
+    try:
+        return decode(data)
     except Exception as exc:
+        name = msg_type if isinstance(msg_type, str) else typename_of(msg_type)
         raise MessageError(f"cannot deserialise {name} ({len(data)} bytes): {exc}") from exc
 
 

@@ -8,6 +8,14 @@
 - The graph is announced as liveliness tokens ``@carma/graph/<kind>/<node>/<name>/<type>``
   ('/' written as '%'), so ``carma node list`` sees every process.
 
+Received samples are queued by the Zenoh callback thread (one deque append, nothing
+else under the GIL) and handed to the executor in batches: one executor callback decodes
+and delivers every sample queued so far, in arrival order across all subscriptions of the
+transport.  Decoding on the executor thread rather than the Zenoh thread keeps the two
+threads from fighting over the GIL for every message (measured in
+``docs/BENCHMARKS_runtime.md``).  Publishers block rather than drop when the link is
+congested (``CongestionControl.BLOCK``).
+
 The default configuration is loopback only: peer mode, multicast and gossip scouting off,
 explicit ``tcp/127.0.0.1`` endpoints.  The first process to start listens on the hub port
 (7447 by default); later ones listen on an ephemeral port and connect to the hub.
@@ -17,6 +25,7 @@ from __future__ import annotations
 
 import json
 import threading
+from collections import deque
 from typing import Any, Callable
 
 import zenoh
@@ -74,6 +83,10 @@ class ZenohTransport:
         self._lock = threading.Lock()
         self._executor = None
         self._closed = False
+        # Samples received on Zenoh threads, waiting for the executor: (handle, sample).
+        self._pending: deque[tuple[Callable[[Any], None], Any]] = deque()
+        self._drain_posted = False
+        self.rejected_samples = 0  # payloads that did not decode as the subscribed type
         self.session = self._open(config, listen, connect, hub, mode)
 
     @staticmethod
@@ -147,22 +160,49 @@ class ZenohTransport:
             publisher.undeclare()
 
     def subscribe(self, topic: str, msg_type: type, deliver: Callable[[Any], None]) -> Any:
-        executor = self._executor
-        post = executor.call_soon_threadsafe
-        typename = msgs.typename_of(msg_type)
         deserialize = msgs.deserialize
+        msgs.codec(msg_type)  # compile the decoder now, not on the first sample
 
-        def on_sample(sample: zenoh.Sample) -> None:
+        def handle(sample: zenoh.Sample) -> None:  # on the executor
             try:
-                msg = deserialize(sample.payload.to_bytes(), typename)
+                msg = deserialize(sample.payload.to_bytes(), msg_type)
             except msgs.MessageError:
-                return  # a foreign or corrupt payload never reaches node code
-            post(deliver, msg)
+                self.rejected_samples += 1  # a foreign or corrupt payload never reaches node code
+                return
+            deliver(msg)
+
+        pending_append = self._pending.append
+        post = self._executor.call_soon_threadsafe
+        drain = self._drain
+
+        def on_sample(sample: zenoh.Sample) -> None:  # on a Zenoh thread: keep it minimal
+            pending_append((handle, sample))
+            if not self._drain_posted:
+                self._drain_posted = True
+                post(drain)
 
         subscriber = self.session.declare_subscriber(self.key(topic), on_sample)
         token = id(subscriber)
         self._subs[token] = subscriber
         return token
+
+    def _drain(self) -> None:
+        """On the executor: handle the samples queued when this batch started, in arrival
+        order.  Samples that arrive meanwhile go to the next batch, posted behind whatever
+        else is ready, so a busy topic cannot starve timers."""
+        pending = self._pending
+        popleft = pending.popleft
+        report = self._executor.error_handler
+        for _ in range(len(pending)):
+            handle, sample = popleft()
+            try:
+                handle(sample)
+            except Exception as exc:  # a node callback never stops the other deliveries
+                report(exc, handle)
+        self._drain_posted = False
+        if pending and not self._drain_posted:
+            self._drain_posted = True
+            self._executor.call_soon_threadsafe(self._drain)
 
     def subscribe_raw(self, key_expr: str, on_sample: Callable[[str, bytes, str], None]) -> Any:
         """For tools: ``on_sample(key, payload, encoding)`` on a Zenoh thread."""

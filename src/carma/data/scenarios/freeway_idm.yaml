@@ -3,7 +3,7 @@ name: freeway_idm
 description: One CARMA vehicle (veh1, middle lane) behind a human-driven lead car that slows
   from 25 to 18 m/s at 40 s, in IDM/MOBIL traffic fed by entry flows on every lane.
 road: freeway_straight
-duration_s: 120.0
+duration_s: 100.0
 step_s: 0.1
 world:
   collision_policy: stop

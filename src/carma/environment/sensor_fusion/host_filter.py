@@ -12,8 +12,10 @@ follow a white-jerk model; the heading rate is a first-order Gauss-Markov proces
 (white heading acceleration, decaying with ``heading_rate_tau_s``: vehicles do not turn
 for ever, so a coast through a GNSS outage does not extrapolate a turn); the wheel scale
 is a slow random walk, and a small white velocity noise on east and north stands for
-what the model leaves out (slip, curvature).  The speed, acceleration and heading uncertainties therefore enter the
-position covariance through the state transition, not as guesses.
+what the model leaves out (slip, curvature).  The speed, acceleration and heading
+uncertainties therefore enter the position covariance through the state transition,
+not as guesses.  There is no yaw-rate input (CanVehicleData carries none), so across
+track a coast relies on the last heading and rate: the covariance says how far.
 
 Measurements:
 
@@ -22,6 +24,11 @@ Measurements:
   ``[east, north]`` with the fix's covariance.  Because GNSS speed is unbiased, the
   wheel scale is observable whenever the host moves, so a tyre-size error does not bias
   speed or the position along track.
+
+GNSS position errors are taken as white, with the covariance the receiver reports.  A
+receiver whose errors are correlated in time (multipath, atmosphere, a drifting bias)
+and that reports them as white makes the filter average what does not average out: its
+covariance is then optimistic (no bias states are estimated).
 
 A position fix whose normalised innovation squared exceeds ``position_gate_nis``
 (chi-square, 2 degrees of freedom) is rejected as an outlier; while no fix is accepted
@@ -48,7 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from carma.environment.sensor_fusion.errors import FusionConfigError
+from carma.environment.sensor_fusion.errors import FusionConfigError, FusionInputError
 
 __all__ = [
     "EAST",
@@ -103,14 +110,15 @@ class HostEstimatorConfig:
     initial_accel_std_mps2: float = 2.0
     can_accel_std_mps2: float = 0.3         # CAN gives no variance for acceleration
     use_can_accel: bool = True
-    heading_rate_psd_deg2ps3: float = 25.0  # white heading-acceleration spectral density
-    heading_rate_tau_s: float = 3.0         # correlation time of the heading rate
+    heading_rate_psd_deg2ps3: float = 9.0   # white heading-acceleration spectral density
+    heading_rate_tau_s: float = 10.0        # correlation time of the heading rate (with the
+    #                                         psd: a stationary rate sigma of 6.7 deg/s)
     initial_heading_rate_std_dps: float = 10.0
     heading_min_speed_mps: float = 0.0      # > 0 for course-over-ground receivers
     speed_timeout_s: float = 0.5            # speed invalid this long after the last reading
     position_timeout_s: float = 10.0        # position invalid this long after the last
     #                                         accepted fix (the longest coast)
-    max_position_std_m: float = 5.0         # position invalid while its largest 1-sigma
+    max_position_std_m: float = 10.0        # position invalid while its largest 1-sigma
     #                                         axis exceeds this
     max_lateness_s: float = 0.2             # replay window; older readings are dropped
     min_speed_std_mps: float = 0.01         # reported speed variances are floored at this sigma
@@ -127,8 +135,8 @@ class HostEstimatorConfig:
     def __post_init__(self) -> None:
         for name in ("jerk_psd_m2ps5", "initial_accel_std_mps2", "can_accel_std_mps2",
                      "heading_rate_psd_deg2ps3", "heading_rate_tau_s",
-                     "initial_heading_rate_std_dps", "speed_timeout_s", "position_timeout_s", "max_position_std_m",
-                     "max_lateness_s", "min_speed_std_mps", "min_heading_std_deg",
+                     "initial_heading_rate_std_dps", "speed_timeout_s", "position_timeout_s",
+                     "max_position_std_m", "max_lateness_s", "min_speed_std_mps", "min_heading_std_deg",
                      "min_position_std_m", "position_gate_nis", "position_reset_after_s"):
             value = getattr(self, name)
             if not _positive(value):
@@ -147,17 +155,26 @@ class HostEstimatorConfig:
                 f"HostEstimatorConfig.wheel_scale_initial: must be a number in [-0.5, 0.5], "
                 f"got {value!r}")
         if not isinstance(self.use_can_accel, bool):
-            raise FusionConfigError(
-                f"HostEstimatorConfig.use_can_accel: must be true or false, got {self.use_can_accel!r}")
+            raise FusionConfigError(f"HostEstimatorConfig.use_can_accel: must be true or false, "
+                                    f"got {self.use_can_accel!r}")
 
 
 # ------------------------------------------------------------------ observations
+def _check_scalar(kind: str, value: float, variance: float) -> None:
+    if not (math.isfinite(value) and math.isfinite(variance) and variance > 0.0):
+        raise FusionInputError(
+            f"{kind}: need a finite value and a variance > 0, got {value!r}, {variance!r}")
+
+
 @dataclass(frozen=True, slots=True)
 class WheelSpeedObservation:
     """CAN wheel speed (m/s, variance m^2/s^2): ``(1 + wheel_scale) * speed``."""
 
     speed_mps: float
     variance: float
+
+    def __post_init__(self) -> None:
+        _check_scalar("WheelSpeedObservation", self.speed_mps, self.variance)
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,6 +184,9 @@ class SpeedObservation:
     speed_mps: float
     variance: float
 
+    def __post_init__(self) -> None:
+        _check_scalar("SpeedObservation", self.speed_mps, self.variance)
+
 
 @dataclass(frozen=True, slots=True)
 class AccelObservation:
@@ -174,6 +194,9 @@ class AccelObservation:
 
     accel_mps2: float
     variance: float
+
+    def __post_init__(self) -> None:
+        _check_scalar("AccelObservation", self.accel_mps2, self.variance)
 
 
 @dataclass(frozen=True, slots=True)
@@ -183,17 +206,37 @@ class HeadingObservation:
     heading_rad: float
     variance: float
 
+    def __post_init__(self) -> None:
+        _check_scalar("HeadingObservation", self.heading_rad, self.variance)
+
 
 @dataclass(frozen=True, slots=True)
 class PositionObservation:
-    """A position fix in the map frame: ``enu_m`` (east, north, up) and its 3x3 covariance."""
+    """A position fix in the map frame: ``enu_m`` (east, north, up) and its 3x3 covariance
+    (m^2); the horizontal block must be positive definite and the up variance > 0."""
 
     enu_m: np.ndarray
     covariance: np.ndarray
 
+    def __post_init__(self) -> None:
+        enu = np.asarray(self.enu_m, dtype=float)
+        cov = np.asarray(self.covariance, dtype=float)
+        if enu.shape != (3,) or cov.shape != (3, 3) \
+                or not (np.all(np.isfinite(enu)) and np.all(np.isfinite(cov))):
+            raise FusionInputError(
+                "PositionObservation: need a finite ENU point and 3x3 covariance")
+        if not (cov[0, 0] > 0.0 and cov[0, 0] * cov[1, 1] - cov[0, 1] * cov[1, 0] > 0.0
+                and cov[2, 2] > 0.0):
+            raise FusionInputError("PositionObservation.covariance: horizontal block not "
+                                   "positive definite or up variance not > 0")
+        object.__setattr__(self, "enu_m", enu)
+        object.__setattr__(self, "covariance", cov)
+
 
 Observation = (WheelSpeedObservation | SpeedObservation | AccelObservation
                | HeadingObservation | PositionObservation)
+_OBSERVATION_TYPES = (WheelSpeedObservation, SpeedObservation, AccelObservation,
+                      HeadingObservation, PositionObservation)
 
 
 # ------------------------------------------------------------------ state
@@ -318,6 +361,7 @@ class HostFilter:
         self._state = self._base.copy()
         self._history: list[_Entry] = []
         self._stamps: list[float] = []
+        self._ahead: FilterState | None = None   # the last prediction past the latest reading
         self.replays = 0
 
     @property
@@ -332,7 +376,14 @@ class HostFilter:
         Returns ``False`` (and changes nothing) when the reading is older than the
         latest by more than ``max_lateness_s``.
         """
+        if not (isinstance(stamp_s, (int, float)) and math.isfinite(stamp_s)):
+            raise FusionInputError(
+                f"HostFilter.ingest: stamp must be a finite time, got {stamp_s!r}")
         obs = tuple(observations)
+        for item in obs:
+            if not isinstance(item, _OBSERVATION_TYPES):
+                raise TypeError(f"HostFilter: unknown observation {type(item).__name__}")
+        self._ahead = None
         latest = self._state.time_s
         if latest is not None and latest - stamp_s > self.config.max_lateness_s:
             return False
@@ -384,10 +435,8 @@ class HostFilter:
                 self._accel(state, item)
             elif isinstance(item, HeadingObservation):
                 self._heading(state, stamp_s, item)
-            elif isinstance(item, PositionObservation):
-                self._position(state, stamp_s, item)
             else:
-                raise TypeError(f"HostFilter: unknown observation {type(item).__name__}")
+                self._position(state, stamp_s, item)
 
     # ------------------------------------------------------------- output
     def state_at(self, t_s: float) -> FilterState:
@@ -398,13 +447,18 @@ class HostFilter:
         """
         latest = self._state.time_s
         if latest is None or t_s >= latest:
-            start = self._state
+            # predictions past the latest reading continue from the previous one, so a
+            # long outage costs one step per query, not one per 0.1 s since the reading
+            ahead = self._ahead
+            start = ahead if ahead is not None and ahead.time_s <= t_s else self._state
         else:
             index = bisect.bisect_right(self._stamps, t_s)
             start = self._history[index - 1].after if index > 0 else self._base
         state = start.copy()
         if state.time_s is not None:
             self._predict(state, t_s)
+            if latest is not None and t_s >= latest:
+                self._ahead = state.copy()
         return state
 
     # ------------------------------------------------------------- prediction
@@ -564,11 +618,7 @@ class HostFilter:
         residual = obs.enu_m[:2] - s.x[:2]
         r = obs.covariance[:2, :2]
         innovation_cov = s.p[:2, :2] + r
-        try:
-            solved = np.linalg.solve(innovation_cov, residual)
-        except np.linalg.LinAlgError:
-            solved = None
-        nis = float(residual @ solved) if solved is not None else math.inf
+        nis = float(residual @ np.linalg.solve(innovation_cov, residual))   # S is PD
         s.last_nis = nis
         if not nis <= self.config.position_gate_nis:
             s.fixes_rejected += 1

@@ -11,10 +11,9 @@ in mi/h); :func:`normalise` turns a value and its unit string into SI, and
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from enum import Enum
 
 from carma.environment.sensor_fusion.errors import FusionInputError, UnitError
+from carma.msgs.units import UNITS, Quantity, Unit
 
 __all__ = [
     "Quantity",
@@ -25,50 +24,7 @@ __all__ = [
     "require_variance",
 ]
 
-_FOOT_M = 0.3048
-_MILE_M = 1609.344
-_NAUTICAL_MILE_M = 1852.0
-_STANDARD_GRAVITY_MPS2 = 9.80665
-
-
-class Quantity(Enum):
-    """The kind of physical quantity a unit measures."""
-
-    SPEED = "speed"              # SI: m/s
-    ACCELERATION = "acceleration"  # SI: m/s^2
-    LENGTH = "length"            # SI: m
-    ANGLE = "angle"              # SI: rad
-
-
-@dataclass(frozen=True, slots=True)
-class _Unit:
-    quantity: Quantity
-    to_si: float  # SI value of one of this unit
-
-
-UNITS: dict[str, _Unit] = {
-    # speed
-    "m/s": _Unit(Quantity.SPEED, 1.0),
-    "mps": _Unit(Quantity.SPEED, 1.0),
-    "km/h": _Unit(Quantity.SPEED, 1000.0 / 3600.0),
-    "kph": _Unit(Quantity.SPEED, 1000.0 / 3600.0),
-    "mi/h": _Unit(Quantity.SPEED, _MILE_M / 3600.0),
-    "mph": _Unit(Quantity.SPEED, _MILE_M / 3600.0),
-    "ft/s": _Unit(Quantity.SPEED, _FOOT_M),
-    "kn": _Unit(Quantity.SPEED, _NAUTICAL_MILE_M / 3600.0),
-    # acceleration
-    "m/s^2": _Unit(Quantity.ACCELERATION, 1.0),
-    "ft/s^2": _Unit(Quantity.ACCELERATION, _FOOT_M),
-    "g": _Unit(Quantity.ACCELERATION, _STANDARD_GRAVITY_MPS2),
-    # length
-    "m": _Unit(Quantity.LENGTH, 1.0),
-    "cm": _Unit(Quantity.LENGTH, 0.01),
-    "ft": _Unit(Quantity.LENGTH, _FOOT_M),
-    # angle
-    "rad": _Unit(Quantity.ANGLE, 1.0),
-    "deg": _Unit(Quantity.ANGLE, math.pi / 180.0),
-}
-"""Known unit spellings (case-sensitive, surrounding spaces ignored) and their SI factor."""
+_Unit = Unit
 
 
 def _lookup(unit: str, field: str, quantity: Quantity | None) -> _Unit:
