@@ -254,9 +254,12 @@ class MessageNode(Node):
         self.host_time_s = self.now()
 
     def tick(self) -> None:
-        """Send the host BSM if the host state is fresh."""
+        """Send the host BSM if the host state is fresh and has a position (a BSM without
+        a position tells neighbours nothing they can use)."""
         now = self.now()
         if self.host is None or now - self.host_time_s > self.params.host_state_timeout_s:
+            return
+        if not getattr(self.host, "position_valid", True):
             return
         try:
             payload = self.generator.encode(self.host, now)
