@@ -1,10 +1,19 @@
-"""Runtime benchmark: in-process dispatch rate and latency; Zenoh latency and throughput
-between two OS processes on 127.0.0.1 for a ~200-byte typed message.
+"""Runtime benchmark: in-process dispatch rate and latency; CDR codec cost; Zenoh latency
+and throughput between two OS processes on 127.0.0.1 for a ~200-byte typed message.
 
-    .venv/bin/python bench/bench_runtime.py [--quick] [--json out.json]
+    .venv/bin/python bench/bench_runtime.py [--quick] [--compare] [--repeat N] [--json out.json]
 
 Targets (issue 2): in-process >= 1,000,000 deliveries/s; Zenoh >= 100,000 typed
 messages/s and p50 < 300 us on loopback.
+
+``--compare`` also measures, in the same run and interleaved, the Zenoh throughput of the
+receive paths this repository had before (bench-only patches, applied in both processes):
+
+- ``rosbags+zenoh-thread``: rosbags CDR, each sample decoded on the Zenoh callback thread
+  and posted to the executor one by one (the transport before the compiled codecs);
+- ``compiled+zenoh-thread``: compiled codecs, same hand-off;
+- ``compiled+batched`` (the transport as shipped): the Zenoh thread only queues samples;
+  the executor decodes and delivers them in batches.
 """
 
 from __future__ import annotations
@@ -17,6 +26,7 @@ import statistics
 import subprocess
 import sys
 import time
+import timeit
 
 from carma import msgs
 from carma.core import Context, Node
@@ -93,7 +103,71 @@ def inproc_latency(round_trips: int) -> list[float]:
     return samples
 
 
+# ---------------------------------------------------------------- CDR codecs
+
+def codec_costs(number: int) -> dict:
+    """Per-message cost in us of serialise and deserialise: compiled codec vs rosbags."""
+    msg = sample_message()
+    name = msgs.typename_of(msg)
+    raw = msgs.serialize(msg)
+    store = msgs._store
+    cases = {
+        "serialize_compiled": lambda: msgs.serialize(msg),
+        "serialize_rosbags": lambda: bytes(store.serialize_cdr(msg, name)),
+        "deserialize_compiled": lambda: msgs.deserialize(raw, name),
+        "deserialize_rosbags": lambda: store.deserialize_cdr(raw, name),
+    }
+    best = {k: min(timeit.repeat(f, number=number, repeat=5)) / number * 1e6 for k, f in cases.items()}
+    best["serialize_speedup"] = best["serialize_rosbags"] / best["serialize_compiled"]
+    best["deserialize_speedup"] = best["deserialize_rosbags"] / best["deserialize_compiled"]
+    return best
+
+
 # ---------------------------------------------------------------- zenoh (two processes)
+
+VARIANTS = ("compiled+batched", "compiled+zenoh-thread", "rosbags+zenoh-thread")
+
+
+def apply_variant(variant: str) -> None:
+    """Bench-only: put back an earlier codec and/or receive path, in this process."""
+    if variant not in VARIANTS:
+        raise SystemExit(f"unknown variant {variant!r} (choose from {', '.join(VARIANTS)})")
+    codec, handoff = variant.split("+")
+    if codec == "rosbags":
+        store = msgs._store
+
+        def serialize(msg):
+            return bytes(store.serialize_cdr(msg, msgs.typename_of(msg)))
+
+        def deserialize(data, msg_type):
+            name = msg_type if isinstance(msg_type, str) else msgs.typename_of(msg_type)
+            try:
+                return store.deserialize_cdr(data, name)
+            except Exception as exc:
+                raise msgs.MessageError(str(exc)) from exc
+
+        msgs.serialize, msgs.deserialize = serialize, deserialize
+    if handoff == "zenoh-thread":
+        from carma.core.transport.zenoh import ZenohTransport
+
+        def subscribe(self, topic, msg_type, deliver):  # the transport's former subscribe
+            post = self._executor.call_soon_threadsafe
+            typename = msgs.typename_of(msg_type)
+            deserialize = msgs.deserialize
+
+            def on_sample(sample):
+                try:
+                    msg = deserialize(sample.payload.to_bytes(), typename)
+                except msgs.MessageError:
+                    return
+                post(deliver, msg)
+
+            subscriber = self.session.declare_subscriber(self.key(topic), on_sample)
+            self._subs[id(subscriber)] = subscriber
+            return id(subscriber)
+
+        ZenohTransport.subscribe = subscribe
+
 
 def _endpoint() -> str:
     with socket.socket() as s:
@@ -101,12 +175,13 @@ def _endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-def zenoh_child(role: str, endpoint: str, count: int) -> None:
-    """Runs in the second process: 'echo' answers pings; 'sink' counts a burst."""
+def zenoh_child(role: str, endpoint: str, count: int, variant: str) -> None:
+    """Runs in the second process: 'echo' answers pings; 'sink' counts a burst and reports
+    when all arrived or after 5 s without a message (then some were lost)."""
+    apply_variant(variant)
     ctx = Context.realtime(transport="zenoh", rosout=False,
                            transport_options={"connect": [endpoint], "listen": []})
-    received = [0]
-    first = [0.0]
+    state = {"received": 0, "count_seen": 0, "first": 0.0, "last_seen": time.perf_counter(), "cpu0": 0.0}
 
     class Echo(Node):
         def on_configure(self):
@@ -116,19 +191,31 @@ def zenoh_child(role: str, endpoint: str, count: int) -> None:
     class Sink(Node):
         def on_configure(self):
             self.create_subscription(carma_msgs.SimVehicleTruth, "/bench/burst", self.on_msg)
+            self.create_timer(0.5, self.check_quiet)
 
         def on_msg(self, msg):
-            if received[0] == 0:
-                first[0] = time.perf_counter()
-            received[0] += 1
-            if received[0] == count:
-                elapsed = time.perf_counter() - first[0]
-                print(json.dumps({"received": received[0], "elapsed_s": elapsed}), flush=True)
-                ctx.stop()
+            if state["received"] == 0:
+                state["first"], state["cpu0"] = time.perf_counter(), time.process_time()
+            state["received"] += 1
+            if state["received"] == count:
+                self.report()
+
+        def check_quiet(self):
+            now = time.perf_counter()
+            if state["received"] != state["count_seen"]:
+                state["count_seen"], state["last_seen"] = state["received"], now
+            elif state["received"] and now - state["last_seen"] > 5.0:
+                self.report()
+
+        def report(self):
+            elapsed = time.perf_counter() - state["first"]
+            cpu = time.process_time() - state["cpu0"]
+            print(json.dumps({"received": state["received"], "elapsed_s": elapsed, "cpu_s": cpu}), flush=True)
+            ctx.stop()
 
     ctx.add_node(Echo if role == "echo" else Sink, role)
     print("ready", flush=True)
-    ctx.spin_for(120.0)
+    ctx.spin_for(300.0)
     ctx.shutdown()
 
 
@@ -136,7 +223,7 @@ def zenoh_latency(round_trips: int) -> list[float]:
     endpoint = _endpoint()
     ctx = Context.realtime(transport="zenoh", rosout=False,
                            transport_options={"listen": [endpoint], "connect": []})
-    child = subprocess.Popen([sys.executable, __file__, "--child", "echo", endpoint, "0"],
+    child = subprocess.Popen([sys.executable, __file__, "--child", "echo", endpoint, "0", VARIANTS[0]],
                              stdout=subprocess.PIPE, text=True)
     assert child.stdout.readline().strip() == "ready"
     samples: list[float] = []
@@ -165,11 +252,14 @@ def zenoh_latency(round_trips: int) -> list[float]:
     return samples[50:]  # drop warm-up
 
 
-def zenoh_throughput(count: int) -> dict:
+def zenoh_throughput(count: int, variant: str = VARIANTS[0]) -> dict:
+    """One process publishes ``count`` messages as fast as it can; the other counts them.
+    Publishers block on congestion, so the sender runs at the receiver's pace once the
+    buffers are full."""
     endpoint = _endpoint()
     ctx = Context.realtime(transport="zenoh", rosout=False,
                            transport_options={"listen": [endpoint], "connect": []})
-    child = subprocess.Popen([sys.executable, __file__, "--child", "sink", endpoint, str(count)],
+    child = subprocess.Popen([sys.executable, __file__, "--child", "sink", endpoint, str(count), variant],
                              stdout=subprocess.PIPE, text=True)
     assert child.stdout.readline().strip() == "ready"
     node = ctx.add_node(Node, "source")
@@ -184,8 +274,30 @@ def zenoh_throughput(count: int) -> dict:
     child.wait(timeout=60)
     ctx.shutdown()
     result = json.loads(line)
-    return {"sent_per_s": count / send_s, "received_per_s": result["received"] / result["elapsed_s"],
-            "received": result["received"]}
+    return {"variant": variant, "sent_per_s": count / send_s,
+            "received_per_s": result["received"] / result["elapsed_s"],
+            "receiver_cpu_us_per_msg": result["cpu_s"] / max(1, result["received"]) * 1e6,
+            "received": result["received"], "lost": count - result["received"]}
+
+
+def compare_throughput(count: int, repeat: int) -> dict:
+    """Every variant ``repeat`` times, interleaved; medians and ratios to the first one."""
+    runs: dict[str, list[dict]] = {v: [] for v in VARIANTS}
+    for _ in range(repeat):
+        for variant in VARIANTS:
+            runs[variant].append(zenoh_throughput(count, variant))
+    out: dict = {}
+    for variant, results in runs.items():
+        rates = [r["received_per_s"] for r in results]
+        out[variant] = {"received_per_s_median": statistics.median(rates),
+                        "received_per_s_runs": [round(r) for r in rates],
+                        "receiver_cpu_us_per_msg_median":
+                            statistics.median(r["receiver_cpu_us_per_msg"] for r in results),
+                        "lost": sum(r["lost"] for r in results)}
+    base = out[VARIANTS[0]]["received_per_s_median"]
+    for variant in VARIANTS[1:]:
+        out[variant]["shipped_speedup"] = base / out[variant]["received_per_s_median"]
+    return out
 
 
 def pct(values: list[float], q: float) -> float:
@@ -195,10 +307,12 @@ def pct(values: list[float], q: float) -> float:
 
 def main() -> None:
     if len(sys.argv) > 1 and sys.argv[1] == "--child":
-        zenoh_child(sys.argv[2], sys.argv[3], int(sys.argv[4]))
+        zenoh_child(sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5])
         return
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer iterations")
+    parser.add_argument("--compare", action="store_true", help="also time the earlier Zenoh receive paths")
+    parser.add_argument("--repeat", type=int, default=3, help="runs per variant with --compare (default 3)")
     parser.add_argument("--json", help="write results to this file")
     args = parser.parse_args()
     scale = 0.1 if args.quick else 1.0
@@ -210,10 +324,13 @@ def main() -> None:
     results["inproc_rate_10_subs_per_s"] = inproc_rate(10, int(300_000 * scale))
     lat = inproc_latency(int(100_000 * scale))
     results["inproc_latency_us"] = {"p50": pct(lat, 0.5) * 1e6, "p99": pct(lat, 0.99) * 1e6}
+    results["cdr_us_per_msg"] = codec_costs(int(20_000 * scale))
     zlat = zenoh_latency(int(5_000 * scale))
     results["zenoh_latency_us"] = {"p50": pct(zlat, 0.5) * 1e6, "p99": pct(zlat, 0.99) * 1e6,
                                    "mean": statistics.fmean(zlat) * 1e6, "samples": len(zlat)}
     results["zenoh_throughput"] = zenoh_throughput(int(200_000 * scale))
+    if args.compare:
+        results["zenoh_throughput_variants"] = compare_throughput(int(200_000 * scale), args.repeat)
     text = json.dumps(results, indent=2)
     print(text)
     if args.json:

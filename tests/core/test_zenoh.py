@@ -86,3 +86,111 @@ def test_cli_service_call_unknown_service_is_one_line_error(peer):
     assert out.returncode == 1
     assert out.stderr.strip().splitlines() == ["error: service /demo/nobody: not found in the running system "
                                                "(give --type to call anyway)"]
+
+
+# ---------------------------------------------------------------- the batched receive path
+# Two contexts in this process, linked over 127.0.0.1: the test publishes from one and
+# spins the other.
+
+@pytest.fixture
+def linked():
+    endpoint = free_endpoint()
+    receiver = Context.realtime(transport="zenoh", rosout=False,
+                                transport_options={"listen": [endpoint], "connect": []})
+    sender = Context.realtime(transport="zenoh", rosout=False,
+                              transport_options={"listen": [], "connect": [endpoint]})
+    yield receiver, sender
+    sender.shutdown()
+    receiver.shutdown()
+
+
+class Recorder(Node):
+    """Records (topic, seq) of carma_msgs/Log on /t/a and /t/b; raises on seq == fail_on."""
+
+    fail_on = None
+
+    def on_configure(self):
+        self.seen = []
+        self.linked = False
+        self.create_subscription(carma_msgs.Log, "/t/a", lambda m: self.record("a", m))
+        self.create_subscription(carma_msgs.Log, "/t/b", lambda m: self.record("b", m))
+
+    def record(self, topic, msg):
+        seq = int(msg.msg)
+        if seq < 0:  # warm-up
+            self.linked = True
+            return
+        self.seen.append((topic, seq))
+        if seq == self.fail_on:
+            raise RuntimeError("callback failed on purpose")
+
+
+def wait_linked(receiver, recorder, pub):
+    """Publish warm-up messages until one arrives: the sessions know each other."""
+    def arrived():
+        pub.publish(carma_msgs.Log(msg="-1"))
+        return recorder.linked
+    assert receiver.spin_until_done(arrived, timeout_s=10.0)
+
+
+def test_a_burst_arrives_complete_and_in_publish_order_per_topic(linked):
+    receiver, sender = linked
+    recorder = receiver.add_node(Recorder, "recorder")
+    source = sender.add_node(Node, "source")
+    pubs = {"a": source.create_publisher(carma_msgs.Log, "/t/a"),
+            "b": source.create_publisher(carma_msgs.Log, "/t/b")}
+    wait_linked(receiver, recorder, pubs["a"])
+    sent = [("a" if i % 3 else "b", i) for i in range(3000)]
+    for topic, seq in sent:
+        pubs[topic].publish(carma_msgs.Log(msg=str(seq)))
+    assert receiver.spin_until_done(lambda: len(recorder.seen) >= len(sent), timeout_s=20.0)
+    for topic in ("a", "b"):
+        assert [s for s in recorder.seen if s[0] == topic] == [s for s in sent if s[0] == topic]
+    assert len(recorder.seen) == len(sent)
+
+
+def test_a_raising_callback_does_not_stop_later_deliveries(linked):
+    receiver, sender = linked
+    recorder = receiver.add_node(Recorder, "recorder")
+    pub = sender.add_node(Node, "source").create_publisher(carma_msgs.Log, "/t/a")
+    wait_linked(receiver, recorder, pub)
+    recorder.fail_on = 3
+    for seq in range(10):
+        pub.publish(carma_msgs.Log(msg=str(seq)))
+    assert receiver.spin_until_done(lambda: len(recorder.seen) >= 10, timeout_s=10.0)
+    assert [seq for _topic, seq in recorder.seen] == list(range(10))
+    assert len(receiver.callback_errors) == 1
+    assert receiver.callback_errors[0].endswith("callback raised RuntimeError: callback failed on purpose")
+
+
+def test_payloads_that_do_not_decode_are_counted_and_never_delivered(linked):
+    receiver, sender = linked
+    recorder = receiver.add_node(Recorder, "recorder")
+    pub = sender.add_node(Node, "source").create_publisher(carma_msgs.Log, "/t/a")
+    wait_linked(receiver, recorder, pub)
+    sender.transport.session.put(sender.transport.key("/t/a"), b"\x00\x01\x00\x00\xff")
+    pub.publish(carma_msgs.Log(msg="7"))
+    assert receiver.spin_until_done(lambda: len(recorder.seen) >= 1, timeout_s=10.0)
+    assert recorder.seen == [("a", 7)]
+    assert receiver.transport.rejected_samples == 1
+
+
+def test_one_batch_handles_only_the_samples_queued_when_it_started():
+    ctx = Context.realtime(transport="zenoh", rosout=False,
+                           transport_options={"listen": [free_endpoint()], "connect": []})
+    try:
+        transport = ctx.transport
+        handled = []
+
+        def handle(sample):  # each sample "arrives" with another one behind it
+            handled.append(sample)
+            transport._pending.append((handle, sample + 10))
+
+        transport._pending.extend([(handle, 1), (handle, 2)])
+        transport._drain_posted = True
+        transport._drain()
+        assert handled == [1, 2]
+        assert [item[1] for item in transport._pending] == [11, 12]
+        assert transport._drain_posted and list(ctx.executor._inbox) == [(transport._drain, ())]
+    finally:
+        ctx.shutdown()

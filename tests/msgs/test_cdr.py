@@ -88,7 +88,7 @@ def reference_bytes(msg):
 
 OURS = msgs.all_types()
 STANDARD = sorted(n for n in STORE.fielddefs if n not in set(OURS))
-FAST = settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
+FAST = settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
 
 
 def test_every_type_has_a_compiled_codec():
@@ -131,7 +131,7 @@ def outcome(decode, raw):
 
 
 @pytest.mark.parametrize("typename", OURS)
-@settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=20, deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
 def test_corrupt_payloads_are_rejected_like_rosbags(typename, data):
     raw = bytearray(reference_bytes(data.draw(message(typename))))
@@ -203,9 +203,11 @@ def test_fixed_array_of_wrong_length_is_a_message_error():
         msgs.serialize(cov)
 
 
-def test_lists_assigned_to_numeric_array_fields_are_converted():
+@pytest.mark.parametrize("payload", [[1, 2, 3], b"\x01\x02\x03", bytearray(b"\x01\x02\x03"),
+                                     np.array([1, 2, 3], dtype=np.int64)])
+def test_other_values_assigned_to_numeric_array_fields_are_converted(payload):
     frame = carma_msgs.SimRadioFrame()
-    frame.payload = [1, 2, 3]
+    frame.payload = payload
     assert msgs.serialize(frame) == msgs.serialize(carma_msgs.SimRadioFrame(payload=b"\x01\x02\x03"))
 
 

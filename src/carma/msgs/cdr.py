@@ -233,7 +233,7 @@ class _Encoder(_Gen):
         dtype = self.const("D", _DTYPES[basename])
         self.emit(f"{var} = {expr}")
         self.emit(f"if type({var}) is not ndarray or {var}.dtype != {dtype}:")
-        self.emit(f"    {var} = asarray({var}, {dtype})")
+        self.emit(f"    {var} = as_array({var}, {dtype})")
         return var
 
     def message(self, typename: str, expr: str, path: str) -> None:
@@ -344,7 +344,7 @@ class _Decoder(_Gen):
 
     def dynamic_align(self, align: int) -> None:
         if align == 8:  # absolute offset = relative + 4
-            self.emit("p = (p + 7) & -8")
+            self.emit("p = ((p + 3) & -8) + 4")
         else:
             self.emit(f"p = (p + {align - 1}) & -{align}")
 
@@ -451,6 +451,13 @@ class _Decoder(_Gen):
         return var
 
 
+def _as_array(value: Any, dtype: np.dtype) -> np.ndarray:
+    """A numeric array field set to something else after construction (list, bytes ...)."""
+    if isinstance(value, (bytes, bytearray, memoryview)):
+        return np.frombuffer(bytes(value), dtype=dtype)
+    return np.asarray(value, dtype=dtype)
+
+
 def _bad_string(data: bytes, pos: int, length: int) -> None:
     end = pos + length
     if length < 1 or end > len(data):
@@ -471,7 +478,7 @@ def generated_source(typename: str, fielddefs: dict[str, Any], get_class: Callab
     """Python source of ``encode(msg)`` and ``decode(data)`` for ``typename`` and the globals
     it needs.  Raises :class:`UnsupportedType`."""
     names: dict[str, Any] = {
-        "PAD": _PADDING, "NUL": b"\x00", "ndarray": np.ndarray, "asarray": np.asarray,
+        "PAD": _PADDING, "NUL": b"\x00", "ndarray": np.ndarray, "as_array": _as_array,
         "frombuffer": np.frombuffer, "fallback": fallback, "trailing": _trailing,
         "TYPENAME": typename,
     }

@@ -10,8 +10,8 @@
 
 Received samples are queued by the Zenoh callback thread (one deque append, nothing
 else under the GIL) and handed to the executor in batches: one executor callback decodes
-and delivers every sample queued so far, in arrival order across all subscriptions of the
-transport.  Decoding on the executor thread rather than the Zenoh thread keeps the two
+and delivers every sample queued so far, in the order the callbacks saw them (per topic
+that is publish order; Zenoh does not order samples of different key expressions).  Decoding on the executor thread rather than the Zenoh thread keeps the two
 threads from fighting over the GIL for every message (measured in
 ``docs/BENCHMARKS_runtime.md``).  Publishers block rather than drop when the link is
 congested (``CongestionControl.BLOCK``).
@@ -171,6 +171,7 @@ class ZenohTransport:
                 return
             deliver(msg)
 
+        handle.__wrapped__ = deliver  # type: ignore[attr-defined]  # what errors are reported against
         pending_append = self._pending.append
         post = self._executor.call_soon_threadsafe
         drain = self._drain
@@ -198,7 +199,7 @@ class ZenohTransport:
             try:
                 handle(sample)
             except Exception as exc:  # a node callback never stops the other deliveries
-                report(exc, handle)
+                report(exc, getattr(handle, "__wrapped__", handle))
         self._drain_posted = False
         if pending and not self._drain_posted:
             self._drain_posted = True
