@@ -6,7 +6,7 @@ RouteAdapter guidance hands plug-ins) and times each ``Arbitrator.plan`` call wi
 ``time.perf_counter``.  Every ``--conflict-every``-th replan a slower neighbour's
 MobilityPath sits ahead in the host's lane, so the real conflict detector notifies
 Yield and Yield plans too.  Prints p50 / p99 / max per replan and per plug-in call;
-``--write`` also writes docs/BENCHMARKS_guidance.md.
+``--write`` also writes the Markdown section to out/bench_arbitrator.md (for docs/BENCHMARKS.md).
 
     PYTHONPATH=src .venv/bin/python bench/bench_arbitrator.py [--replans 2000] [--write]
 """
@@ -206,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--replans", type=int, default=2000, help="replans per route")
     parser.add_argument("--step-m", type=float, default=40.0)
     parser.add_argument("--conflict-every", type=int, default=4, help="0: never a conflicting neighbour")
-    parser.add_argument("--write", action="store_true", help="write docs/BENCHMARKS_guidance.md")
+    parser.add_argument("--write", action="store_true", help="write the Markdown section to out/bench_arbitrator.md")
     args = parser.parse_args(argv)
     CONFLICT_EVERY_TEXT = f"{args.conflict_every}th" if args.conflict_every > 0 else "(no)"
     results = [run(name.strip(), args.replans, args.step_m, args.conflict_every)
@@ -216,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     text = report(results, command.strip())
     print(text)
     if args.write:
-        out = Path(__file__).resolve().parents[1] / "docs" / "BENCHMARKS_guidance.md"
+        out = Path(__file__).resolve().parents[1] / "out" / "bench_arbitrator.md"
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(text, encoding="utf-8")
         print(f"wrote {out}", file=sys.stderr)

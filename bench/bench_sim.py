@@ -9,7 +9,7 @@ freeway, entry flows keeping about 100 vehicles on the road) three ways:
 * ``world node, 0.05 s``: the same with a 0.05 s step.
 
 The real-time factor is simulated seconds per wall-clock second (``time.perf_counter``
-at the benchmark boundary).  ``--write`` writes docs/BENCHMARKS_sim.md.
+at the benchmark boundary).  ``--write`` writes the Markdown section to out/bench_sim.md (for docs/BENCHMARKS.md).
 
     PYTHONPATH=src .venv/bin/python bench/bench_sim.py [--duration 300] [--seed 1] [--write]
 """
@@ -80,7 +80,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=300.0, help="simulated seconds per case")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--write", action="store_true", help="write docs/BENCHMARKS_sim.md")
+    ap.add_argument("--write", action="store_true", help="write the Markdown section to out/bench_sim.md")
     args = ap.parse_args()
     results = [bench_world(args.duration, args.seed, 0.1),
                bench_world(args.duration, args.seed, 0.05),
@@ -120,7 +120,8 @@ Reproduce:
 
     PYTHONPATH=src .venv/bin/python bench/bench_sim.py --duration {args.duration:.0f} --seed {args.seed} --write
 """
-        path = Path(__file__).resolve().parent.parent / "docs" / "BENCHMARKS_sim.md"
+        path = Path(__file__).resolve().parent.parent / "out" / "bench_sim.md"
+        path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
         print(f"wrote {path}")
 

@@ -13,7 +13,7 @@ else under the GIL) and handed to the executor in batches: one executor callback
 and delivers every sample queued so far, in the order the callbacks saw them (per topic
 that is publish order; Zenoh does not order samples of different key expressions).  Decoding on the executor thread rather than the Zenoh thread keeps the two
 threads from fighting over the GIL for every message (measured in
-``docs/BENCHMARKS_runtime.md``).  Publishers block rather than drop when the link is
+``docs/BENCHMARKS.md``).  Publishers block rather than drop when the link is
 congested (``CongestionControl.BLOCK``).
 
 The default configuration is loopback only: peer mode, multicast and gossip scouting off,
