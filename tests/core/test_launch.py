@@ -56,7 +56,7 @@ nodes:
     ("nodes: []\n", "a non-empty list of nodes is required"),
     ("nodes:\n  - {name: x}\n", r"nodes\[0\]: key 'class'"),
     ("nodes:\n  - {class: 'nomodule_xyz:X', name: x}\n", "cannot import module 'nomodule_xyz'"),
-    ("nodes:\n  - {class: 'carma.core.demo:Nope', name: x}\n", "has no 'Nope'"),
+    ("nodes:\n  - {class: 'carma.core.demo:Nope', name: x}\n", "has no attribute 'Nope'"),
     ("nodes:\n  - {class: 'carma.core.demo:Talker', name: x, colour: red}\n", "key 'colour': unknown key"),
     ("clock: sim\nnodes:\n  - {class: 'carma.core.demo:Talker', name: x}\n", "required when clock is sim"),
     ("transport: dds\nnodes:\n  - {class: 'carma.core.demo:Talker', name: x}\n", "'dds' is not one of"),

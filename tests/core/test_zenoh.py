@@ -111,25 +111,29 @@ class Recorder(Node):
 
     def on_configure(self):
         self.seen = []
-        self.linked = False
+        self.linked_topics = set()
         self.create_subscription(carma_msgs.Log, "/t/a", lambda m: self.record("a", m))
         self.create_subscription(carma_msgs.Log, "/t/b", lambda m: self.record("b", m))
 
     def record(self, topic, msg):
         seq = int(msg.msg)
         if seq < 0:  # warm-up
-            self.linked = True
+            self.linked_topics.add(topic)
             return
         self.seen.append((topic, seq))
         if seq == self.fail_on:
             raise RuntimeError("callback failed on purpose")
 
 
-def wait_linked(receiver, recorder, pub):
-    """Publish warm-up messages until one arrives: the sessions know each other."""
+def wait_linked(receiver, recorder, *pubs):
+    """Publish warm-up messages until one arrives on every topic: the sessions know each
+    other's interests (each key expression's subscription propagates on its own)."""
+    topics = {pub.topic.rsplit("/", 1)[-1] for pub in pubs}
+
     def arrived():
-        pub.publish(carma_msgs.Log(msg="-1"))
-        return recorder.linked
+        for pub in pubs:
+            pub.publish(carma_msgs.Log(msg="-1"))
+        return topics <= recorder.linked_topics
     assert receiver.spin_until_done(arrived, timeout_s=10.0)
 
 
@@ -139,7 +143,7 @@ def test_a_burst_arrives_complete_and_in_publish_order_per_topic(linked):
     source = sender.add_node(Node, "source")
     pubs = {"a": source.create_publisher(carma_msgs.Log, "/t/a"),
             "b": source.create_publisher(carma_msgs.Log, "/t/b")}
-    wait_linked(receiver, recorder, pubs["a"])
+    wait_linked(receiver, recorder, pubs["a"], pubs["b"])
     sent = [("a" if i % 3 else "b", i) for i in range(3000)]
     for topic, seq in sent:
         pubs[topic].publish(carma_msgs.Log(msg=str(seq)))

@@ -113,8 +113,8 @@ def test_missing_required_plugin_fails_load() -> None:
 
 @pytest.mark.parametrize(
     "target, match",
-    [("guidance_fakes", "not 'module:Class'"), ("guidance_fakes:Nope", "has no attribute"),
-     ("guidance_fakes:FakeTimer", "not a carma.guidance.plugins.Plugin subclass")],
+    [("guidance_fakes", "must look like 'package.module:ClassName'"), ("guidance_fakes:Nope", "has no attribute"),
+     ("guidance_fakes:FakeTimer", "is not a subclass of carma.guidance.plugins.api.Plugin")],
     ids=["no-colon", "missing-attr", "not-a-plugin"],
 )
 def test_load_plugin_class_errors(target: str, match: str) -> None:

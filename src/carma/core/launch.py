@@ -21,7 +21,6 @@ child process (``carma launch FILE --process NAME``) and they meet over Zenoh.
 
 from __future__ import annotations
 
-import importlib
 import json
 import subprocess
 import sys
@@ -71,21 +70,13 @@ class LaunchFile:
 
 
 def import_node_class(spec: str, where: str) -> type:
-    module_name, sep, class_name = spec.partition(":")
-    if not sep or not module_name or not class_name:
-        raise ConfigError(f"{where}: class {spec!r} must be 'module:Class'")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ConfigError(f"{where}: cannot import module {module_name!r}: {exc}") from exc
-    try:
-        cls = getattr(module, class_name)
-    except AttributeError:
-        raise ConfigError(f"{where}: module {module_name!r} has no {class_name!r}") from None
     from carma.core.node import Node
-    if not (isinstance(cls, type) and issubclass(cls, Node)):
-        raise ConfigError(f"{where}: {spec!r} is not a Node subclass")
-    return cls
+    from carma.core.targets import TargetError, import_target
+
+    try:
+        return import_target(spec, Node)
+    except TargetError as exc:
+        raise ConfigError(f"{where}: class {exc}") from exc.__cause__
 
 
 def load_launch_file(path: str | Path) -> LaunchFile:

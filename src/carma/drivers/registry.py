@@ -14,11 +14,11 @@ built-in with the same target is harmless.
 
 from __future__ import annotations
 
-import importlib
 import importlib.metadata
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+from carma.core.targets import TargetError, import_target
 from carma.drivers.errors import DriverLoadError, UnknownDriverError
 
 __all__ = [
@@ -90,23 +90,12 @@ class DriverRegistry:
         if cached is not None:
             return cached
         target = self.target(name)
-        module_name, sep, attr = target.partition(":")
-        if not sep or not module_name or not attr:
-            raise DriverLoadError(name, target, "target must look like 'package.module:ClassName'")
-        try:
-            module = importlib.import_module(module_name)
-        except Exception as exc:  # ImportError, or anything the module raises at import
-            raise DriverLoadError(name, target, f"{type(exc).__name__}: {exc}") from exc
-        obj: Any = module
-        for part in attr.split("."):
-            try:
-                obj = getattr(obj, part)
-            except AttributeError:
-                raise DriverLoadError(name, target, f"module {module_name!r} has no attribute {attr!r}") from None
         from carma.drivers.base import Driver
 
-        if not (isinstance(obj, type) and issubclass(obj, Driver)):
-            raise DriverLoadError(name, target, f"{attr} is not a subclass of carma.drivers.base.Driver")
+        try:
+            obj = import_target(target, Driver)
+        except TargetError as exc:
+            raise DriverLoadError(name, target, str(exc)) from exc.__cause__
         self._loaded[name] = obj
         return obj
 

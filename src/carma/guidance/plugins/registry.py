@@ -12,11 +12,11 @@ and appears after guidance restarts.
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Mapping
 from importlib import metadata
 
 from carma.guidance.errors import PluginLoadError
+from carma.core.targets import TargetError, import_target
 from carma.guidance.plugins.api import Plugin
 
 #: Entry-point group third-party plug-ins register under.
@@ -51,21 +51,10 @@ def load_plugin_class(name: str, table: Mapping[str, str] | None = None) -> type
         target = known[name]
     except KeyError:
         raise PluginLoadError(f"guidance plug-in {name!r} is not registered (known: {', '.join(sorted(known))})") from None
-    module_name, sep, attr = target.partition(":")
-    if not sep or not module_name or not attr:
-        raise PluginLoadError(f"guidance plug-in {name!r}: target {target!r} is not 'module:Class'")
     try:
-        module = importlib.import_module(module_name)
-    except Exception as exc:  # any import failure of third-party code is a load error
-        raise PluginLoadError(f"guidance plug-in {name!r}: cannot import {module_name!r}: {exc}") from exc
-    obj: object = module
-    for part in attr.split("."):
-        try:
-            obj = getattr(obj, part)
-        except AttributeError:
-            raise PluginLoadError(f"guidance plug-in {name!r}: {module_name!r} has no attribute {attr!r}") from None
-    if not isinstance(obj, type) or not issubclass(obj, Plugin):
-        raise PluginLoadError(f"guidance plug-in {name!r}: {target!r} is not a carma.guidance.plugins.Plugin subclass")
+        obj = import_target(target, Plugin)
+    except TargetError as exc:
+        raise PluginLoadError(f"guidance plug-in {name!r}: {exc}") from exc.__cause__
     return obj
 
 
