@@ -121,8 +121,11 @@ def _route_origin(route_name: str, route_dir: str) -> dict[str, float]:
 
 def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
                       config: StackConfig | dict[str, Any] | None = None, *,
-                      source: str = "vehicle config") -> VehicleStack:
-    """Add every node of one CARMA vehicle to ``ctx`` under ``/<vehicle_id>``."""
+                      source: str = "vehicle config", origins: dict[str, str] | None = None) -> VehicleStack:
+    """Add every node of one CARMA vehicle to ``ctx`` under ``/<vehicle_id>``.
+
+    ``origins`` maps dotted config keys to the file or argument that set them (see
+    :class:`~carma.core.params.ConfigLayers`), so an error names the right layer."""
     from carma.drivers.launch import DriverSpec, start_driver
     from carma.environment.roadway.node import RoadwayNode
     from carma.environment.route.node import RouteNode
@@ -148,35 +151,43 @@ def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
         if not entry.enabled:
             continue
         params = {"vehicle_id": vehicle_id, **entry.params}
-        nodes[f"drivers/{name}"] = start_driver(ctx, vehicle_id, DriverSpec(entry.driver, name, params))
+        nodes[f"drivers/{name}"] = start_driver(ctx, vehicle_id, DriverSpec(entry.driver, name, params),
+                                                origins=origins, prefix=f"drivers.{name}.params")
     nodes["interface_manager"] = ctx.add_node(
         InterfaceManagerNode, "interface_manager", base, section("interface_manager", {}),
-        params_source=f"{source}: interface_manager")
+        params_source=f"{source}: interface_manager",
+        params_origins=origins, params_prefix="interface_manager")
     nodes["transform"] = ctx.add_node(TransformServerNode, "transform_server", base,
-                                      section("transform", {}), params_source=f"{source}: transform")
+                                      section("transform", {}), params_source=f"{source}: transform",
+        params_origins=origins, params_prefix="transform")
     route_params = section("route", {"auto_start": True})
     if route_name:
         route_params.setdefault("route_name", route_name)
     origin = _route_origin(route_params.get("route_name", ""), route_params.get("route_directory", "")) \
         if route_params.get("route_name") else {}
-    nodes["route"] = ctx.add_node(RouteNode, "route", env, route_params, params_source=f"{source}: route")
+    nodes["route"] = ctx.add_node(RouteNode, "route", env, route_params, params_source=f"{source}: route",
+        params_origins=origins, params_prefix="route")
     nodes["sensor_fusion"] = ctx.add_node(
         SensorFusionNode, "sensor_fusion", env,
         section("sensor_fusion", {**origin, "radar_mount_x_m": vehicle.radar_offset_m[0],
                                   "radar_mount_y_m": vehicle.radar_offset_m[1]}),
-        params_source=f"{source}: sensor_fusion")
+        params_source=f"{source}: sensor_fusion",
+        params_origins=origins, params_prefix="sensor_fusion")
     nodes["roadway"] = ctx.add_node(RoadwayNode, "roadway", env, section("roadway", dict(origin)),
-                                    params_source=f"{source}: roadway")
+                                    params_source=f"{source}: roadway",
+        params_origins=origins, params_prefix="roadway")
     nodes["message"] = ctx.add_node(
         MessageNode, "message", env,
         section("message", {"static_id": vehicle_id, "vehicle_length_m": vehicle.length_m,
                             "vehicle_width_m": vehicle.width_m}),
-        params_source=f"{source}: message")
+        params_source=f"{source}: message",
+        params_origins=origins, params_prefix="message")
     # Planning limits never exceed what the vehicle can do.
     guidance_params = section("guidance", {"max_accel_mps2": min(2.0, vehicle.max_accel_mps2),
                                             "max_decel_mps2": min(2.0, vehicle.max_decel_mps2)})
     if route_params.get("route_directory"):
         guidance_params.setdefault("route_directory", route_params["route_directory"])
     nodes["guidance"] = ctx.add_node(GuidanceNode, "guidance", f"{base}/guidance", guidance_params,
-                                     params_source=f"{source}: guidance")
+                                     params_source=f"{source}: guidance",
+        params_origins=origins, params_prefix="guidance")
     return VehicleStack(vehicle_id, vehicle, nodes)

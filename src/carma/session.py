@@ -53,7 +53,7 @@ def build_session(scenario: Any, *, seed: int = 1, step_s: float | None = None,
         raw = dict(layers.merged)
         operator = raw.pop("operator", {})
         config = load_stack_config(raw, source)
-        stack = add_vehicle_stack(ctx, spec.id, spec.route, config, source=source)
+        stack = add_vehicle_stack(ctx, spec.id, spec.route, config, source=source, origins=layers.origins)
         stacks[spec.id] = stack
         ctx.add_node(SimOperatorNode, "operator", f"/{spec.id}/ui", operator,
                      params_source=f"{source}.operator")

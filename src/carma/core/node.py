@@ -232,7 +232,8 @@ class Node:
     Params: Any = None
 
     def __init__(self, context: Any, name: str, namespace: str = "/", params: Any = None,
-                 *, params_source: str = "parameters") -> None:
+                 *, params_source: str = "parameters", params_origins: Any = None,
+                 params_prefix: str = "") -> None:
         self.context = context
         self.name = names.validate_node_name(name)
         self.namespace = names.validate_namespace(namespace)
@@ -244,19 +245,23 @@ class Node:
         self._services: list[Service] = []
         self._clients: list[Client] = []
         self._timers: list[Timer] = []
-        self.params = self._make_params(params, params_source)
+        self.params = self._make_params(params, params_source, params_origins, params_prefix)
         context.graph.add_node(self.fqn)
         self.log = NodeLogger(self)
         rosout = context.rosout_publisher()
         if rosout is not None:
             self.log._bind(*rosout)
 
-    def _make_params(self, params: Any, source: str) -> Any:
+    def _make_params(self, params: Any, source: str, origins: Any, prefix: str) -> Any:
+        """Validate into ``Params``.  ``origins`` (dotted key -> file or argument, as kept by
+        :class:`~carma.core.params.ConfigLayers`) and ``prefix`` (where this node's section
+        sits in that configuration) let an error name the layer that set the bad key."""
         if self.Params is None:
             return dict(params or {})
         if isinstance(params, self.Params):
             return params
-        return validate_params(self.Params, params or {}, f"{source} of {self.fqn}")
+        return validate_params(self.Params, params or {}, f"{source} of {self.fqn}",
+                               origins=origins, prefix=prefix)
 
     # ------------------------------------------------------------------ time
     def now(self) -> float:

@@ -65,7 +65,8 @@ class UnloadableDriver(Driver):
 
 
 def start_driver(context: Any, vehicle_id: str, spec: DriverSpec,
-                 registry: DriverRegistry | None = None) -> Driver:
+                 registry: DriverRegistry | None = None, *, origins: Mapping[str, str] | None = None,
+                 prefix: str = "") -> Driver:
     """Add the driver ``spec`` describes to ``context`` in ``/<vehicle_id>/drivers``.
 
     Returns the driver node, or an :class:`UnloadableDriver` if its class cannot be loaded.
@@ -81,7 +82,8 @@ def start_driver(context: Any, vehicle_id: str, spec: DriverSpec,
         })
     params = dict(spec.params)
     params.setdefault("vehicle_id", vehicle_id)
-    return context.add_node(cls, spec.name, namespace, params)
+    return context.add_node(cls, spec.name, namespace, params, params_source=f"driver {spec.name!r}",
+                            params_origins=origins, params_prefix=prefix)
 
 
 def start_drivers(context: Any, vehicle_id: str, specs: list[DriverSpec],
