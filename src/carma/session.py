@@ -28,7 +28,9 @@ def _split_overrides(overrides: Iterable[str], vehicle_ids: list[str]) -> dict[s
 
 
 def build_session(scenario: Any, *, seed: int = 1, step_s: float | None = None,
-                  overrides: Iterable[str] = (), platform: bool = True, log_file: str | None = None):
+                  overrides: Iterable[str] = (), platform: bool = True, log_file: str | None = None,
+                  realtime: bool = False, transport: str = "inproc",
+                  transport_options: dict[str, Any] | None = None):
     """The runner, ready to run; ``runner.stacks`` maps vehicle ids to their stacks."""
     from carma.core.params import ConfigLayers
     from carma.environment.route import load_route_directory
@@ -64,9 +66,11 @@ def build_session(scenario: Any, *, seed: int = 1, step_s: float | None = None,
         metric.attach(ctx)
         metrics.append(metric)
 
-    options = {"log_file": log_file} if log_file else None
+    options: dict[str, Any] = {"transport": transport, "transport_options": transport_options or {}}
+    if log_file:
+        options["log_file"] = log_file
     runner = ScenarioRunner(scenario, seed, vehicle_factory=factory if platform else None,
-                            step_s=step_s, context_options=options)
+                            step_s=step_s, context_options=options, realtime=realtime)
     runner.stacks = stacks
     runner.vehicle_metrics = metrics
     return runner
@@ -74,10 +78,16 @@ def build_session(scenario: Any, *, seed: int = 1, step_s: float | None = None,
 
 def run_session(scenario: Any, *, seed: int = 1, duration_s: float | None = None,
                 step_s: float | None = None, overrides: Iterable[str] = (), platform: bool = True,
-                log_file: str | None = None) -> dict[str, Any]:
-    """Run a scenario and return the report with per-vehicle platform metrics merged in."""
+                log_file: str | None = None, realtime: bool = False, transport: str = "inproc",
+                transport_options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run a scenario and return the report with per-vehicle platform metrics merged in.
+
+    By default everything runs on the deterministic simulated clock in one process;
+    ``realtime`` follows the wall clock and ``transport="zenoh"`` carries every topic over
+    Zenoh (CDR payloads), so other processes (``carma topic echo``, a recorder) can tap it."""
     runner = build_session(scenario, seed=seed, step_s=step_s, overrides=overrides,
-                           platform=platform, log_file=log_file)
+                           platform=platform, log_file=log_file, realtime=realtime,
+                           transport=transport, transport_options=transport_options)
     report = runner.run(duration_s)
     for metric in runner.vehicle_metrics:
         report["vehicles"].setdefault(metric.vehicle_id, {}).update(metric.finish())

@@ -118,3 +118,19 @@ def test_each_vehicle_sees_the_other_through_bsms_over_the_radio():
     radio = runner.world_node.world.radio.stats
     assert radio.delivered[0] > 0
     ctx.shutdown()
+
+
+def test_the_same_platform_runs_in_real_time_over_zenoh():
+    """Every node, unchanged, on the wall clock with every topic carried over Zenoh."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    report = run_session("cruise", seed=2, duration_s=6.0, realtime=True, transport="zenoh",
+                         transport_options={"listen": [endpoint], "connect": []})
+    v = report["vehicles"]["veh1"]
+    assert 5.0 < report["sim_time_s"] < 7.5
+    assert "ENGAGED" in v["guidance_states"] and v["guidance_engaged_s"] > 1.0
+    assert v["speed_tracking_rms_mps"] < 0.5
+    assert report["callback_errors"] == [] and report["node_failures"] == []

@@ -22,6 +22,12 @@ def register(sub) -> None:
                      help="override a CARMA vehicle's config, e.g. veh1.guidance.max_accel_mps2=1.5")
     run.add_argument("--no-platform", action="store_true",
                      help="world only: CARMA vehicles are driven by their simulated humans")
+    run.add_argument("--realtime", action="store_true",
+                     help="follow the wall clock instead of running as fast as possible")
+    run.add_argument("--transport", choices=("inproc", "zenoh"), default="inproc",
+                     help="inproc (default) or zenoh, so that other processes can tap the topics")
+    run.add_argument("--zenoh-listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
+                     help="with --transport zenoh: where this run listens (default %(default)s)")
     run.set_defaults(func=run_scenario)
     lst = verbs.add_parser("list", help="list shipped scenarios")
     lst.set_defaults(func=list_scenarios)
@@ -41,8 +47,10 @@ def list_scenarios(args) -> int:
 def run_scenario(args) -> int:
     from carma.session import run_session
 
+    options = {"listen": [args.zenoh_listen], "connect": []} if args.transport == "zenoh" else None
     report = run_session(args.scenario, seed=args.seed, duration_s=args.duration, step_s=args.step,
-                         overrides=args.set, platform=not args.no_platform, log_file=args.log)
+                         overrides=args.set, platform=not args.no_platform, log_file=args.log,
+                         realtime=args.realtime, transport=args.transport, transport_options=options)
     if args.report:
         path = Path(args.report)
         path.parent.mkdir(parents=True, exist_ok=True)

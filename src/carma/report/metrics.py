@@ -122,6 +122,7 @@ class VehicleMetrics:
         self.lane_band_m = lane_band_m
         self.truth_window = truth_window
         self.s = _State()
+        self._pending: list[tuple[float, float, int]] = []
         self._ctx = None
 
     def attach(self, ctx: Any) -> None:
@@ -136,6 +137,8 @@ class VehicleMetrics:
             s.truth_times.append(t)
             s.truth_downtrack.append(position.downtrack_m)
             s.truth_lane.append(int(msg.lane_index))
+            if self._pending:
+                self._score_pending()
             if len(s.truth_times) > self.truth_window:
                 del s.truth_times[: self.truth_window // 2]
                 del s.truth_downtrack[: self.truth_window // 2]
@@ -148,23 +151,48 @@ class VehicleMetrics:
             s.max_accel = max(s.max_accel, msg.accel_mps2)
             s.max_decel = max(s.max_decel, -msg.accel_mps2)
 
-    def _truth_at(self, t: float) -> int | None:
+    def _truth_at(self, t: float) -> tuple[float, int] | None:
+        """Ground-truth downtrack (interpolated) and lane at time ``t``, if truth brackets it."""
         s = self.s
-        i = bisect.bisect_right(s.truth_times, t + 1e-6) - 1
-        if i < 0 or t - s.truth_times[i] > 0.051:
+        times = s.truth_times
+        i = bisect.bisect_right(times, t + 1e-9) - 1
+        if i < 0:
             return None
-        return i
+        if abs(t - times[i]) <= 1e-6:
+            return s.truth_downtrack[i], s.truth_lane[i]
+        if i + 1 >= len(times) or times[i + 1] - times[i] > 0.25:
+            return None  # not bracketed (yet), or a gap in the truth
+        w = (t - times[i]) / (times[i + 1] - times[i])
+        downtrack = s.truth_downtrack[i] + w * (s.truth_downtrack[i + 1] - s.truth_downtrack[i])
+        return downtrack, s.truth_lane[i if w < 0.5 else i + 1]
 
     def on_route_state(self, msg: Any) -> None:
         if not msg.position_valid:
             return
         s = self.s
-        i = self._truth_at(msgs.to_seconds(msg.header.stamp))
-        if i is None:
+        t = msgs.to_seconds(msg.header.stamp)
+        truth = self._truth_at(t)
+        if truth is None:
+            self._pending.append((t, msg.downtrack_m, msg.lane_index))
             return
-        s.downtrack.add(msg.downtrack_m - s.truth_downtrack[i])
+        self._score(msg.downtrack_m, msg.lane_index, truth)
+
+    def _score(self, downtrack_m: float, lane_index: int, truth: tuple[float, int]) -> None:
+        s = self.s
+        s.downtrack.add(downtrack_m - truth[0])
         s.lane_checks += 1
-        s.lane_right += int(msg.lane_index == s.truth_lane[i])
+        s.lane_right += int(lane_index == truth[1])
+
+    def _score_pending(self) -> None:
+        """Route states stamped after the newest truth are scored once truth brackets them."""
+        keep = []
+        for t, downtrack_m, lane_index in self._pending:
+            truth = self._truth_at(t)
+            if truth is not None:
+                self._score(downtrack_m, lane_index, truth)
+            elif self.s.truth_times and t >= self.s.truth_times[-1]:
+                keep.append((t, downtrack_m, lane_index))
+        self._pending = keep[-50:]
 
     def on_surroundings(self, msg: Any) -> None:
         s = self.s

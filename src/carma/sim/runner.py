@@ -45,7 +45,7 @@ class ScenarioRunner:
     def __init__(self, scenario: Scenario | str | Path, seed: int,
                  vehicle_factory: VehicleFactory | None = None, step_s: float | None = None,
                  metrics: Iterable[MetricCollector] = (), wall_clock: Any = None,
-                 context_options: dict[str, Any] | None = None) -> None:
+                 context_options: dict[str, Any] | None = None, realtime: bool = False) -> None:
         if not isinstance(scenario, Scenario):
             scenario = load_scenario(scenario)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -59,6 +59,7 @@ class ScenarioRunner:
         self.metrics = list(metrics)
         self._wall_clock = wall_clock
         self._context_options = dict(context_options or {})
+        self.realtime = realtime  # wall clock instead of the deterministic simulated clock
         self.ctx: Context | None = None
         self.world_node: WorldNode | None = None
 
@@ -66,7 +67,8 @@ class ScenarioRunner:
         """Create the context and every node (idempotent); returns the context."""
         if self.ctx is not None:
             return self.ctx
-        ctx = Context.simulated(seed=self.seed, **self._context_options)
+        factory = Context.realtime if self.realtime else Context.simulated
+        ctx = factory(seed=self.seed, **self._context_options)
         world = build_world(self.scenario, self.seed, self.step_s)
         self.world_node = ctx.add_node(
             WorldNode, "world", namespace="/sim", world=world,

@@ -77,6 +77,7 @@ class WorldNode(Node):
     # ------------------------------------------------------------------ lifecycle
     def on_configure(self) -> None:
         p = self.params
+        self._offset_s = 0.0  # context time minus world time (see on_activate)
         world_state_rate, signal_rate = p.world_state_rate_hz, p.signal_rate_hz
         if self.world is None:
             from carma.sim.scenario import build_world, load_scenario
@@ -111,8 +112,14 @@ class WorldNode(Node):
         self.create_timer(self.step_s, self._tick)
 
     def on_activate(self) -> None:
+        # Scenario times (events, flows, signal plans) count from the world's start; the
+        # context clock may be simulated (starting at 0) or the wall clock (Unix time), so
+        # the node keeps the offset between the two and converts at its boundary.
         if self.world.steps == 0:
-            self.world.start_at(self.now())
+            self._offset_s = self.now() - self.world.time_s
+
+    def _world_time(self, t_s: float) -> float:
+        return t_s - self._offset_s
 
     # ------------------------------------------------------------------ inputs
     def _on_command(self, vehicle_id: str, msg) -> None:
@@ -138,22 +145,23 @@ class WorldNode(Node):
             self.log.warn(f"radio frame from {msg.sender_id!r} dropped: channel {channel}, "
                           f"target {msg.target_id!r}")
             return
+        t_world = self._world_time(now)
         frame = Frame(channel, msg.sender_id, bytes(np.asarray(msg.payload, dtype=np.uint8)),
-                      msg.target_id, int(msg.psid), now)
-        deliveries = self.world.transmit(frame, now)
+                      msg.target_id, int(msg.psid), t_world)
+        deliveries = self.world.transmit(frame, t_world)
         for t in sorted({d.time_s for d in deliveries}):
-            self.context.executor.call_at(max(t, now), self._deliver)
+            self.context.executor.call_at(max(t + self._offset_s, now), self._deliver)
 
     def _deliver(self) -> None:
         if not self._active:
             return
-        for d in self.world.radio.due(self.now()):
+        for d in self.world.radio.due(self._world_time(self.now())):
             pub = self._rx_pub.get(d.receiver_id)
             if pub is None:
                 continue
             f = d.frame
             pub.publish(carma_msgs.SimRadioFrame(
-                header=msgs.header(d.time_s), channel=f.channel, sender_id=f.sender_id,
+                header=msgs.header(d.time_s + self._offset_s), channel=f.channel, sender_id=f.sender_id,
                 target_id=f.target_id, psid=f.psid,
                 payload=np.frombuffer(f.payload, dtype=np.uint8).copy()))
             self.stats["frames_rx"] += 1
@@ -161,10 +169,12 @@ class WorldNode(Node):
     # ------------------------------------------------------------------ the step
     def _tick(self) -> None:
         world = self.world
+        if world.steps == 0:  # the first step: on a wall clock, spinning may start late
+            self._offset_s = self.now() - self.step_s - world.time_s
         world.step(self.step_s)
         now = self.now()
-        if abs(world.time_s - now) > 1e-6:  # keep the world on the context clock
-            world.time_s = now
+        if abs(world.time_s - self._world_time(now)) > 1e-6:  # keep the world on the context clock
+            world.time_s = self._world_time(now)
         self.stats["steps"] += 1
         for ev in world.drain_events():
             self._publish_event(ev)
@@ -183,7 +193,7 @@ class WorldNode(Node):
     def _publish_event(self, ev: WorldEvent) -> None:
         value = float(ev.data.get("relative_speed_mps", ev.data.get("duration_s", 0.0)))
         self._event_pub.publish(carma_msgs.SimEvent(
-            header=msgs.header(ev.time_s), kind=ev.code, kind_name=ev.kind,
+            header=msgs.header(ev.time_s + self._offset_s), kind=ev.code, kind_name=ev.kind,
             vehicle_ids=list(ev.vehicle_ids), detail=ev.detail, value=value))
         if ev.kind == "collision":
             self.log.warn(f"collision {ev.vehicle_ids[0]} / {ev.vehicle_ids[1]}: {ev.detail}")
@@ -192,7 +202,7 @@ class WorldNode(Node):
             pub = self._fault_pub.get(vid)
             if pub is not None:
                 pub.publish(carma_msgs.SimFault(
-                    header=msgs.header(ev.time_s), vehicle_id=vid, device=ev.data["device"],
+                    header=msgs.header(ev.time_s + self._offset_s), vehicle_id=vid, device=ev.data["device"],
                     kind=ev.data["fault"], duration_s=float(ev.data["duration_s"])))
 
     def _publish_surroundings(self, vehicle_id: str, now: float) -> None:
@@ -230,5 +240,5 @@ class WorldNode(Node):
                     stop_line_downtrack_m=st.stop_line_m))
             self._signal_pub.publish(carma_msgs.SimSignalState(
                 header=msgs.header(now), intersection_id=plan.intersection_id, name=plan.name,
-                cycle_s=plan.cycle_s, cycle_time_s=math.fmod(now - plan.offset_s, plan.cycle_s) % plan.cycle_s,
+                cycle_s=plan.cycle_s, cycle_time_s=math.fmod(self._world_time(now) - plan.offset_s, plan.cycle_s) % plan.cycle_s,
                 groups=groups))
