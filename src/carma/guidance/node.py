@@ -800,7 +800,9 @@ class GuidanceNode(Node):
                 # Plans use planning_accel_fraction of the limits; the controller may use all of them.
                 p = self.params
                 limit = max(limit, p.max_accel_mps2 if speed > self.host_speed_mps else p.max_decel_mps2)
-            self.lon_pub.publish(carma_msgs.SpeedAccel(header=header, speed_mps=speed, max_accel_mps2=limit))
+            self.lon_pub.publish(carma_msgs.SpeedAccel(
+                header=header, speed_mps=speed, max_accel_mps2=limit,
+                acc_active=bool(getattr(out.longitudinal, "acc_active", False))))
         if out.lateral is not None:
             self.lat_pub.publish(carma_msgs.LateralControl(header=header, maneuver=int(out.lateral.action),
                                                            target_lane=out.lateral.target_lane,

@@ -6,7 +6,8 @@ truth and what guidance planned with what the vehicle did:
 - ``downtrack_error_rms_m`` and ``lane_index_correct_fraction``: route state against the
   truth located on the same route;
 - ``speed_tracking_rms_mps``: actual speed against the planned speed at the actual
-  downtrack, while guidance is engaged;
+  downtrack, while guidance is engaged and its car-following (ACC) override is not lowering
+  the command (``acc_active_fraction`` says how often it was);
 - ``max_accel_mps2`` / ``max_decel_mps2``: ground-truth acceleration while engaged;
 - ``min_time_to_collision_s``: ground truth, to the nearest road user ahead in the host's
   lane that it is closing on (``null`` when it never closed on anyone);
@@ -66,6 +67,8 @@ class _State:
     lane_checks: int = 0
     lane_right: int = 0
     speed: _Series = field(default_factory=_Series)
+    acc_samples: int = 0
+    acc_active_until: float = -math.inf
     max_accel: float = 0.0
     max_decel: float = 0.0
     min_ttc: float = math.inf
@@ -108,6 +111,7 @@ class _MetricsNode(Node):
         self.create_subscription(carma_msgs.MobilityResponse, f"{env}/mobility_response_outbound",
                                  owner.on_response_out)
         self.create_subscription(carma_msgs.SimEvent, "/sim/events", owner.on_sim_event)
+        self.create_subscription(carma_msgs.SpeedAccel, f"/{v}/drivers/controller/cmd", owner.on_command)
 
 
 class VehicleMetrics:
@@ -119,6 +123,7 @@ class VehicleMetrics:
         self.name = vehicle_id
         self.route = route
         self.host_length_m = host_length_m
+        self.acc_settle_s = 3.0  # after the last ACC-lowered command, samples are still ACC's
         self.lane_band_m = lane_band_m
         self.truth_window = truth_window
         self.s = _State()
@@ -146,7 +151,12 @@ class VehicleMetrics:
             if s.engaged:
                 plan_speed = self._planned_speed(position.downtrack_m)
                 if plan_speed is not None:
-                    s.speed.add(msg.speed_mps - plan_speed)
+                    # ACC lowering the command (plus the vehicle's lag after it) is not a
+                    # tracking error: the plan did not know the leader.
+                    if msgs.to_seconds(msg.header.stamp) <= s.acc_active_until:
+                        s.acc_samples += 1
+                    else:
+                        s.speed.add(msg.speed_mps - plan_speed)
         if s.engaged:
             s.max_accel = max(s.max_accel, msg.accel_mps2)
             s.max_decel = max(s.max_decel, -msg.accel_mps2)
@@ -208,6 +218,10 @@ class VehicleMetrics:
     def on_route_event(self, msg: Any) -> None:
         names = {v: k for k, v in vars(carma_msgs.RouteEvent).items() if k.isupper() and isinstance(v, int)}
         self.s.route_events.append(names.get(msg.event, str(msg.event)))
+
+    def on_command(self, msg: Any) -> None:
+        if msg.acc_active:
+            self.s.acc_active_until = msgs.to_seconds(msg.header.stamp) + self.acc_settle_s
 
     def on_request_out(self, msg: Any) -> None:
         s = self.s
@@ -282,6 +296,8 @@ class VehicleMetrics:
             "lane_index_correct_fraction": rnd(s.lane_right / s.lane_checks if s.lane_checks else None),
             "speed_tracking_rms_mps": rnd(s.speed.rms()),
             "speed_tracking_samples": s.speed.count,
+            "acc_active_fraction": rnd(s.acc_samples / (s.acc_samples + s.speed.count)
+                                       if s.acc_samples + s.speed.count else None),
             "max_accel_mps2": rnd(s.max_accel),
             "max_decel_mps2": rnd(s.max_decel),
             "min_time_to_collision_s": rnd(s.min_ttc, 3),

@@ -3,7 +3,7 @@ name: onramp_merge
 description: CARMA vehicle veh1 enters on the ramp (lane 0), joins the acceleration lane at
   400 m and must merge into lane 1 before 700 m, among IDM/MOBIL mainline traffic.
 road: freeway_onramp
-duration_s: 90.0
+duration_s: 70.0
 step_s: 0.1
 vehicles:
   - id: veh1

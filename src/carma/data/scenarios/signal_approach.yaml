@@ -4,7 +4,7 @@ description: CARMA vehicle veh1 on the arterial approach (40 mph) to the signal 
   (30 s green, 4 s yellow, 2 s all red, 20 s cross green, 4 s yellow, 2 s all red); an RSU
   at the intersection; light traffic in both lanes.
 road: arterial_signal
-duration_s: 120.0
+duration_s: 45.0
 step_s: 0.1
 infrastructure:
   - {id: rsu1, downtrack_m: 600, offset_m: 10}
