@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import keyword
 import struct
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -94,7 +95,7 @@ def _merge(a: tuple[int, int], b: tuple[int, int]) -> tuple[int, int]:
     return k, a[1] % k
 
 
-class _Gen:
+class _Gen(ABC):
     """Emits the body of one encoder or decoder function."""
 
     def __init__(self, fielddefs: dict[str, Any], get_class: Callable[[str], type],
@@ -164,11 +165,13 @@ class _Gen:
         self.dynamic_align(align)
         self.state = (align, 0)
 
+    @abstractmethod
     def dynamic_align(self, align: int) -> None:
-        raise NotImplementedError
+        """Emit code that aligns the running position at run time."""
 
+    @abstractmethod
     def flush(self) -> None:
-        raise NotImplementedError
+        """Emit the pending run of fixed-size items."""
 
     def loop(self, header: str, body: Callable[["_Gen"], None]) -> None:
         """``for ...:`` around ``body``, starting from a state true on every iteration."""
