@@ -44,6 +44,22 @@ def test_executor_commands_follow_the_maneuvers() -> None:
     assert later.lateral.action is LateralAction.CHANGE_LANE_LEFT and later.lateral.target_lane == 1
 
 
+@pytest.mark.parametrize("speed_now, expected_limit", [(12.0, 3.0), (30.0, 4.0)])
+def test_executor_gives_the_controller_its_full_authority(speed_now, expected_limit) -> None:
+    """Plans use part of the limits; commands carry the configured accel (speeding up) or
+    decel (slowing down) limit so that a lagging vehicle can catch up."""
+    ex = TrajectoryExecutor(command_limits=(3.0, 4.0))
+    ex.run(plan())
+    command = ex.step(at(40.0, speed_now)).longitudinal
+    assert command.max_accel_mps2 == expected_limit and not command.acc_active
+
+
+def test_executor_without_command_limits_keeps_the_maneuver_limit() -> None:
+    ex = TrajectoryExecutor()
+    ex.run(plan())
+    assert ex.step(at(40.0, 12.0)).longitudinal.max_accel_mps2 == 2.0
+
+
 def test_executor_switches_to_queued_trajectory_at_its_start() -> None:
     ex = TrajectoryExecutor()
     first, second = plan(0.0, 175.0), Trajectory(175.0, 300.0)

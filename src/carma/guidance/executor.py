@@ -10,7 +10,7 @@ planned speed (with ACC) and the current lane until a new plan arrives.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from carma.guidance.maneuvers import (
     AccController,
@@ -39,9 +39,14 @@ class ExecutorOutput:
 class TrajectoryExecutor:
     """Executes one trajectory, with at most one queued behind it."""
 
-    def __init__(self, acc: AccController | None = None, default_max_accel_mps2: float = 2.0) -> None:
+    def __init__(self, acc: AccController | None = None,
+                 command_limits: tuple[float, float] | None = None) -> None:
+        """``command_limits`` (accel, decel magnitudes in m/s^2): the authority the controller
+        gets for plan-following commands.  Plans use less than that (see
+        GuidanceParams.planning_accel_fraction), so a lagging vehicle can catch up with its
+        plan; ACC commands keep their own limits."""
         self.acc = acc or AccController()
-        self.default_max_accel_mps2 = default_max_accel_mps2
+        self.command_limits = command_limits
         self._current: Trajectory | None = None
         self._queued: Trajectory | None = None
         self._hold: LongitudinalCommand | None = None
@@ -100,7 +105,7 @@ class TrajectoryExecutor:
         lat_m = trajectory.lateral_at(query)
         past_end = query >= trajectory.end_dist_m
         if lon_m is not None:
-            lon = lon_m.command_at(inputs, self.acc)
+            lon = self._with_authority(lon_m.command_at(inputs, self.acc), inputs.speed_mps)
             self._hold = LongitudinalCommand(lon_m.end_speed_mps, lon_m.max_accel_mps2)
             planned = lon_m.planned_speed_at(query)
             lon_name = lon_m.kind
@@ -120,6 +125,13 @@ class TrajectoryExecutor:
         else:
             lat, lat_name = None, ""
         return ExecutorOutput(lon, lat, lon_name, lat_name, planned, switched, past_end)
+
+    def _with_authority(self, command: LongitudinalCommand, speed_mps: float) -> LongitudinalCommand:
+        if self.command_limits is None or command.acc_active:
+            return command
+        accel, decel = self.command_limits
+        limit = max(command.max_accel_mps2, accel if command.speed_mps > speed_mps else decel)
+        return replace(command, max_accel_mps2=limit)
 
     def _hold_command(self, trajectory: Trajectory) -> LongitudinalCommand | None:
         if self._hold is not None:

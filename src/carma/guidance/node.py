@@ -248,7 +248,8 @@ class GuidanceNode(Node):
         self.state_machine = GuidanceStateMachine()
         self.state_machine.add_listener(self._on_transition)
         self.maneuver_planner = ManeuverPlanner(p.vehicle_limits())
-        self.executor = TrajectoryExecutor(AccController(p.acc_params()), p.max_accel_mps2)
+        self.executor = TrajectoryExecutor(AccController(p.acc_params()),
+                                           command_limits=(p.max_accel_mps2, p.max_decel_mps2))
         self.tracker = TrajectoryTracker(p.tracking_params())
         self.static_id = p.static_id or self.vehicle_id
         self.conflict_detector = self._conflict_detector or ConflictDetector()
@@ -794,15 +795,10 @@ class GuidanceNode(Node):
             self.tracker.track(self.executor.current)
         header = msgs.header(now)
         if out.longitudinal is not None:
-            speed = out.longitudinal.speed_mps
-            limit = out.longitudinal.max_accel_mps2
-            if not getattr(out.longitudinal, "acc_active", False):
-                # Plans use planning_accel_fraction of the limits; the controller may use all of them.
-                p = self.params
-                limit = max(limit, p.max_accel_mps2 if speed > self.host_speed_mps else p.max_decel_mps2)
-            self.lon_pub.publish(carma_msgs.SpeedAccel(
-                header=header, speed_mps=speed, max_accel_mps2=limit,
-                acc_active=bool(getattr(out.longitudinal, "acc_active", False))))
+            lon = out.longitudinal
+            self.lon_pub.publish(carma_msgs.SpeedAccel(header=header, speed_mps=lon.speed_mps,
+                                                       max_accel_mps2=lon.max_accel_mps2,
+                                                       acc_active=lon.acc_active))
         if out.lateral is not None:
             self.lat_pub.publish(carma_msgs.LateralControl(header=header, maneuver=int(out.lateral.action),
                                                            target_lane=out.lateral.target_lane,
