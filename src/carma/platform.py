@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from carma.core.errors import ConfigError
-from carma.core.params import ConfigLayers, validate_params
+from carma.core.params import validate_params
 from carma.core.vehicle import VEHICLES_DIR, VehicleCharacteristics, load_vehicle_characteristics
 
 __all__ = ["DriverEntry", "StackConfig", "VehicleStack", "add_vehicle_stack", "DEFAULT_DRIVERS"]
@@ -66,6 +66,7 @@ class VehicleStack:
     vehicle_id: str
     characteristics: VehicleCharacteristics
     nodes: dict[str, Any]
+    route: Any = None  # the route the vehicle follows (carma.environment.route.Route)
 
 
 def load_stack_config(data: dict[str, Any] | None, source: str) -> StackConfig:
@@ -104,8 +105,8 @@ def _characteristics(config: StackConfig, source: str) -> VehicleCharacteristics
     return load_vehicle_characteristics(*layers)
 
 
-def _route_origin(route_name: str, route_dir: str) -> dict[str, float]:
-    """The map origin: the route's first waypoint (so the map frame is the route's frame)."""
+def _load_route(route_name: str, route_dir: str) -> Any:
+    """The named route from the route store the route node will use."""
     from carma.environment.route import load_route_directory
     from carma.environment.route.node import DEFAULT_ROUTE_DIRECTORY
 
@@ -114,9 +115,7 @@ def _route_origin(route_name: str, route_dir: str) -> dict[str, float]:
     route = routes.get(route_name)
     if route is None:
         raise ConfigError(f"route {route_name!r}: not found in {directory} (known: {', '.join(sorted(routes))})")
-    origin = route.frame.origin
-    return {"map_origin_latitude_deg": origin.latitude_deg, "map_origin_longitude_deg": origin.longitude_deg,
-            "map_origin_altitude_m": origin.altitude_m}
+    return route
 
 
 def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
@@ -163,8 +162,13 @@ def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
     route_params = section("route", {"auto_start": True})
     if route_name:
         route_params.setdefault("route_name", route_name)
-    origin = _route_origin(route_params.get("route_name", ""), route_params.get("route_directory", "")) \
-        if route_params.get("route_name") else {}
+    route = (_load_route(route_params["route_name"], route_params.get("route_directory", ""))
+             if route_params.get("route_name") else None)
+    # The map origin is the route's first waypoint, so the map frame is the route's frame.
+    origin = {} if route is None else {
+        "map_origin_latitude_deg": route.frame.origin.latitude_deg,
+        "map_origin_longitude_deg": route.frame.origin.longitude_deg,
+        "map_origin_altitude_m": route.frame.origin.altitude_m}
     nodes["route"] = ctx.add_node(RouteNode, "route", env, route_params, params_source=f"{source}: route",
         params_origins=origins, params_prefix="route")
     nodes["sensor_fusion"] = ctx.add_node(
@@ -190,4 +194,4 @@ def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
     nodes["guidance"] = ctx.add_node(GuidanceNode, "guidance", f"{base}/guidance", guidance_params,
                                      params_source=f"{source}: guidance",
         params_origins=origins, params_prefix="guidance")
-    return VehicleStack(vehicle_id, vehicle, nodes)
+    return VehicleStack(vehicle_id, vehicle, nodes, route)

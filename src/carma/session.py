@@ -33,11 +33,9 @@ def build_session(scenario: Any, *, seed: int = 1, step_s: float | None = None,
                   transport_options: dict[str, Any] | None = None):
     """The runner, ready to run; ``runner.stacks`` maps vehicle ids to their stacks."""
     from carma.core.params import ConfigLayers
-    from carma.environment.route import load_route_directory
-    from carma.environment.route.node import DEFAULT_ROUTE_DIRECTORY
     from carma.platform import add_vehicle_stack, load_stack_config
     from carma.report.metrics import VehicleMetrics
-    from carma.sim.operator import OperatorParams, SimOperatorNode
+    from carma.sim.operator import SimOperatorNode
     from carma.sim.runner import ScenarioRunner, load_scenario
 
     scenario = load_scenario(scenario) if not hasattr(scenario, "carma_vehicles") else scenario
@@ -45,7 +43,6 @@ def build_session(scenario: Any, *, seed: int = 1, step_s: float | None = None,
     extra = _split_overrides(overrides, ids)
     stacks: dict[str, Any] = {}
     metrics = []
-    routes: dict[str, Any] = {}
 
     def factory(ctx: Any, spec: Any) -> None:
         source = f"{scenario.source or scenario.name}: vehicles[{spec.id}].config"
@@ -59,10 +56,7 @@ def build_session(scenario: Any, *, seed: int = 1, step_s: float | None = None,
         stacks[spec.id] = stack
         ctx.add_node(SimOperatorNode, "operator", f"/{spec.id}/ui", operator,
                      params_source=f"{source}.operator")
-        route_dir = config.route.get("route_directory") or DEFAULT_ROUTE_DIRECTORY
-        if not routes:
-            routes.update(load_route_directory(route_dir)[0])
-        metric = VehicleMetrics(spec.id, routes.get(spec.route), host_length_m=stack.characteristics.length_m)
+        metric = VehicleMetrics(spec.id, stack.route, host_length_m=stack.characteristics.length_m)
         metric.attach(ctx)
         metrics.append(metric)
 

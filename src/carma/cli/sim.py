@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from carma.core.errors import ConfigError
 
 
 def register(sub) -> None:

@@ -179,7 +179,6 @@ class VehicleMetrics:
     def on_route_state(self, msg: Any) -> None:
         if not msg.position_valid:
             return
-        s = self.s
         t = msgs.to_seconds(msg.header.stamp)
         truth = self._truth_at(t)
         if truth is None:
