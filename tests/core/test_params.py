@@ -116,7 +116,12 @@ def test_malformed_set_argument():
 def test_vehicle_characteristics_defaults_and_override(tmp_path):
     truck = load_vehicle_characteristics(write(tmp_path, "t.yaml", "length_m: 21\nwheelbase_m: 14\n"))
     assert truck.length_m == 21.0 and truck.max_accel_mps2 == 2.5
-    assert truck.acc_pid.kp == -2.0
+    assert truck.max_decel_mps2 == 8.0 and truck.actuator_lag_s == 0.5
+
+
+def test_vehicle_comfort_decel_cannot_exceed_full_braking():
+    with pytest.raises(ConfigError, match="comfort_decel_mps2 .* must not exceed max_decel_mps2"):
+        load_vehicle_characteristics(("scenario.yaml", {"comfort_decel_mps2": 6.0, "max_decel_mps2": 5.0}))
 
 
 def test_vehicle_cross_field_check(tmp_path):

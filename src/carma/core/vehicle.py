@@ -8,37 +8,39 @@ from pathlib import Path
 
 from carma.core.params import ConfigLayers
 
-__all__ = ["PidGains", "VehicleCharacteristics", "load_vehicle_characteristics", "VEHICLES_DIR"]
+__all__ = ["VehicleCharacteristics", "load_vehicle_characteristics", "VEHICLES_DIR"]
 
 VEHICLES_DIR = Path(__file__).resolve().parent.parent / "data" / "vehicles"
 
 
 @dataclass
-class PidGains:
-    kp: float = 0.5
-    ki: float = 0.0
-    kd: float = 0.0
-
-
-@dataclass
 class VehicleCharacteristics:
+    """The only source of the vehicle's physical limits: guidance plans within fractions of
+    them, the controller driver clamps to them, and the simulated world builds the vehicle's
+    plant from them.  Limits are positive magnitudes."""
+
     length_m: float = field(default=4.8, metadata={"min": 0.5, "max": 30.0, "unit": "m"})
     width_m: float = field(default=1.9, metadata={"min": 0.5, "max": 4.0, "unit": "m"})
     height_m: float = field(default=1.5, metadata={"min": 0.5, "max": 5.0, "unit": "m"})
     wheelbase_m: float = field(default=2.9, metadata={"min": 0.5, "max": 25.0, "unit": "m"})
     max_speed_mps: float = field(default=35.0, metadata={"min": 1.0, "max": 70.0, "unit": "m/s"})
-    max_accel_mps2: float = field(default=2.5, metadata={"min": 0.1, "max": 10.0, "unit": "m/s^2"})
-    max_decel_mps2: float = field(default=4.0, metadata={"min": 0.1, "max": 12.0, "unit": "m/s^2"})
-    max_jerk_mps3: float = field(default=5.0, metadata={"min": 0.1, "max": 50.0, "unit": "m/s^3"})
-    actuator_tau_s: float = field(default=0.5, metadata={"min": 0.0, "max": 5.0, "unit": "s"})
-    speed_pid: PidGains = field(default_factory=lambda: PidGains(kp=0.8, ki=0.05, kd=0.0))
-    acc_pid: PidGains = field(default_factory=lambda: PidGains(kp=-2.0, ki=0.0, kd=0.1))
-    gnss_antenna_offset_m: tuple[float, float, float] = (0.0, 0.0, 1.5)
+    max_accel_mps2: float = field(default=2.5, metadata={
+        "min": 0.1, "max": 10.0, "unit": "m/s^2", "help": "largest acceleration the powertrain gives"})
+    comfort_decel_mps2: float = field(default=3.0, metadata={
+        "min": 0.1, "max": 12.0, "unit": "m/s^2", "help": "deceleration for normal driving (ACC, plans)"})
+    max_decel_mps2: float = field(default=8.0, metadata={
+        "min": 0.1, "max": 12.0, "unit": "m/s^2", "help": "full braking: the emergency authority"})
+    max_jerk_mps3: float = field(default=10.0, metadata={"min": 0.1, "max": 100.0, "unit": "m/s^3"})
+    actuator_lag_s: float = field(default=0.5, metadata={
+        "min": 0.0, "max": 5.0, "unit": "s", "help": "first-order lag from commanded to actual acceleration"})
     radar_offset_m: tuple[float, float, float] = (2.0, 0.0, 0.5)
 
     def __post_init__(self) -> None:
         if self.wheelbase_m >= self.length_m:
             raise ValueError(f"wheelbase_m ({self.wheelbase_m}) must be shorter than length_m ({self.length_m})")
+        if self.comfort_decel_mps2 > self.max_decel_mps2:
+            raise ValueError(f"comfort_decel_mps2 ({self.comfort_decel_mps2}) must not exceed "
+                             f"max_decel_mps2 ({self.max_decel_mps2})")
 
 
 def load_vehicle_characteristics(*layers: tuple[str, dict] | str | Path) -> VehicleCharacteristics:

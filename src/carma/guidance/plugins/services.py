@@ -33,6 +33,10 @@ class VehicleState:
     lane_index: int = 0
     segment_index: int = 0
     valid: bool = False
+    #: The interface manager's capability model says a forward sensor works (radar).
+    forward_sensing_ok: bool = True
+    #: Lateral control (the fake steering driver in v2) works: lane changes can be executed.
+    lateral_control_ok: bool = True
 
 
 @dataclass(frozen=True)
