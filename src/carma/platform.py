@@ -20,7 +20,8 @@ from carma.core.errors import ConfigError
 from carma.core.params import validate_params
 from carma.core.vehicle import VEHICLES_DIR, VehicleCharacteristics, load_vehicle_characteristics
 
-__all__ = ["DriverEntry", "StackConfig", "VehicleStack", "add_vehicle_stack", "DEFAULT_DRIVERS"]
+__all__ = ["DriverEntry", "StackConfig", "VehicleStack", "add_vehicle_stack", "load_stack_config",
+           "stack_characteristics", "DEFAULT_DRIVERS"]
 
 
 @dataclass
@@ -92,7 +93,7 @@ def load_stack_config(data: dict[str, Any] | None, source: str) -> StackConfig:
     return config
 
 
-def _characteristics(config: StackConfig, source: str) -> VehicleCharacteristics:
+def stack_characteristics(config: StackConfig, source: str = "vehicle config") -> VehicleCharacteristics:
     path = Path(config.vehicle)
     if not path.suffix:
         path = VEHICLES_DIR / f"{config.vehicle}.yaml"
@@ -136,7 +137,7 @@ def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
 
     if not isinstance(config, StackConfig):
         config = load_stack_config(config, source)
-    vehicle = _characteristics(config, source)
+    vehicle = stack_characteristics(config, source)
     base = f"/{vehicle_id}"
     env = f"{base}/environment"
     nodes: dict[str, Any] = {}
