@@ -8,7 +8,10 @@ subscription order; timers due at the same instant fire in creation order.
 - :class:`SimExecutor` owns a :class:`~carma.core.clock.SimClock` and jumps it from one
   due time to the next: runs are deterministic and as fast as the callbacks allow.
 - :class:`RealtimeExecutor` follows the wall clock and also accepts callbacks from other
-  threads (transport threads) with :meth:`call_soon_threadsafe`.
+  threads (transport threads) with :meth:`call_soon_threadsafe`.  It times every callback
+  (monotonic) and records a *stall* when one runs longer than ``stall_threshold_s``: every
+  timer and message behind it is late by that much, so the stall, not the late streams,
+  is the cause to report (:attr:`RealtimeExecutor.stalls`, :meth:`~RealtimeExecutor.recent_stall`).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from typing import Any, Callable
 
 from carma.core.clock import SimClock, WallClock
 
-__all__ = ["Executor", "SimExecutor", "RealtimeExecutor", "TimerHandle"]
+__all__ = ["Executor", "SimExecutor", "RealtimeExecutor", "TimerHandle", "Stall", "describe_callback"]
 
 _log = logging.getLogger("carma.executor")
 
@@ -41,6 +44,38 @@ class TimerHandle:
 
     def cancel(self) -> None:
         self.cancelled = True
+
+
+def describe_callback(callback: Callable[..., Any]) -> str:
+    """A readable name for a callback: ``node fqn: Class.method`` where it can tell.
+
+    Node timers and subscriptions wrap the user's callback; the wrapped callable (its
+    ``callback`` attribute) and the owning node (``_node``) name it better than the wrapper."""
+    owner = getattr(callback, "__self__", None)
+    inner = getattr(owner, "callback", None) if owner is not None else None
+    target = inner if callable(inner) else callback
+    name = getattr(target, "__qualname__", None) or type(target).__name__
+    node = getattr(owner, "_node", None) or getattr(getattr(target, "__self__", None), "fqn", None)
+    fqn = getattr(node, "fqn", node)
+    return f"{fqn}: {name}" if isinstance(fqn, str) and fqn else str(name)
+
+
+class Stall:
+    """One callback that held the executor longer than the stall threshold."""
+
+    __slots__ = ("callback", "duration_s", "ended_monotonic_s", "ended_clock_s")
+
+    def __init__(self, callback: str, duration_s: float, ended_monotonic_s: float, ended_clock_s: float) -> None:
+        self.callback = callback
+        self.duration_s = duration_s
+        self.ended_monotonic_s = ended_monotonic_s
+        self.ended_clock_s = ended_clock_s
+
+    def __str__(self) -> str:
+        return f"executor stalled {self.duration_s:.2f} s in {self.callback}"
+
+    def __repr__(self) -> str:
+        return f"Stall({self.callback!r}, {self.duration_s:.3f} s)"
 
 
 class Executor:
@@ -160,12 +195,70 @@ class RealtimeExecutor(Executor):
     Other threads append to an inbox (a deque: appends are atomic) and wake the executor
     only when it sleeps, so a burst of messages costs one wake-up, not one per message."""
 
-    def __init__(self, clock: WallClock | None = None) -> None:
+    #: A callback running longer than this [s] is a stall (logged, counted, kept).
+    stall_threshold_s = 0.25
+    #: How many recent stalls are kept in :attr:`stalls`.
+    max_stalls_kept = 32
+
+    def __init__(self, clock: WallClock | None = None, stall_threshold_s: float | None = None) -> None:
         super().__init__(clock if clock is not None else WallClock())
         self._inbox: deque[tuple[Callable[..., Any], tuple]] = deque()
         self._wake = threading.Event()
         self._sleeping = False
         self._owner: threading.Thread | None = None
+        if stall_threshold_s is not None:
+            if not stall_threshold_s > 0:
+                raise ValueError(f"stall_threshold_s must be > 0, got {stall_threshold_s!r}")
+            self.stall_threshold_s = float(stall_threshold_s)
+        self._monotonic = time.monotonic
+        #: The most recent stalls, oldest first.
+        self.stalls: deque[Stall] = deque(maxlen=self.max_stalls_kept)
+        self.stall_count = 0
+        #: The longest stall of the run (None until one happened).
+        self.worst_stall: Stall | None = None
+
+    def _run_ready(self) -> None:
+        ready = self._ready
+        popleft = ready.popleft
+        monotonic = self._monotonic
+        threshold = self.stall_threshold_s
+        run = 0
+        while ready:
+            callback, args = popleft()
+            t0 = monotonic()
+            try:
+                callback(*args)
+            except Exception as exc:  # a callback never takes the executor down
+                self.error_handler(exc, callback)
+            run += 1
+            elapsed = monotonic() - t0
+            if elapsed > threshold:
+                self._record_stall(callback, elapsed)
+        self.callbacks_run += run
+
+    def _record_stall(self, callback: Callable[..., Any], elapsed_s: float) -> None:
+        stall = Stall(describe_callback(callback), elapsed_s, self._monotonic(), self.clock.now())
+        self.stalls.append(stall)
+        self.stall_count += 1
+        if self.worst_stall is None or elapsed_s > self.worst_stall.duration_s:
+            self.worst_stall = stall
+        _log.error("%s: every timer and message behind it is late by as much", stall)
+
+    def recent_stall(self, within_s: float) -> Stall | None:
+        """The longest stall that ended in the last ``within_s`` seconds (monotonic), if any.
+
+        For health monitors: a stream that went stale right after a stall went stale
+        because the executor did not run, not because its device fell silent."""
+        horizon = self._monotonic() - within_s
+        found = [s for s in self.stalls if s.ended_monotonic_s >= horizon]
+        return max(found, key=lambda s: s.duration_s) if found else None
+
+    def stall_report(self) -> dict[str, Any]:
+        """Counts for the session report."""
+        worst = self.worst_stall
+        return {"stalls": self.stall_count, "stall_threshold_s": self.stall_threshold_s,
+                "worst_stall_s": round(worst.duration_s, 6) if worst else 0.0,
+                "worst_stall_callback": worst.callback if worst else ""}
 
     def call_soon_threadsafe(self, callback: Callable[..., Any], *args: Any) -> None:
         self._inbox.append((callback, args))

@@ -15,6 +15,12 @@ Metric collectors are objects with ``attach(ctx)`` (subscribe to what they need)
 the collector's ``name`` attribute or its class name.
 
 Same scenario and seed give the same report except ``wall_time_s``.
+
+A real-time run (``realtime=True``) lets the world catch up with the clock once more
+after spinning (so the report covers the whole run) and adds ``report["realtime"]``:
+the world node's :meth:`~carma.sim.world_node.WorldNode.timing_report` (integrated
+simulated time against the clock, late ticks, catch-up steps, worst lag, time dropped)
+and the executor's stalls (callbacks that held it longer than its threshold).
 """
 
 from __future__ import annotations
@@ -95,6 +101,8 @@ class ScenarioRunner:
         ctx = self.build()
         t0 = clock.now()
         ctx.spin_for(duration)
+        if self.realtime:
+            self.world_node.catch_up()
         wall = clock.now() - t0
         return self.report(wall)
 
@@ -131,7 +139,17 @@ class ScenarioRunner:
             "callback_errors": list(self.ctx.callback_errors) if self.ctx else [],
             "metrics": {},
         }
+        if self.realtime:
+            out["realtime"] = self.realtime_report()
         for collector in self.metrics:
             name = getattr(collector, "name", None) or type(collector).__name__
             out["metrics"][name] = collector.finish()
+        return out
+
+    def realtime_report(self) -> dict:
+        """World timing plus executor stalls (real-time runs; wall-clock figures)."""
+        out = dict(self.world_node.timing_report())
+        executor = self.ctx.executor if self.ctx is not None else None
+        if hasattr(executor, "stall_report"):
+            out.update(executor.stall_report())
         return out

@@ -16,6 +16,16 @@ another process:
 
 The world comes from the ``world=`` keyword (the runner builds it) or is built from the
 ``scenario`` parameter and the context seed.
+
+Time.  The world always advances in whole fixed steps of ``step_s``.  On the simulated
+clock each tick is exactly one step.  On the wall clock (``--realtime``) a tick may come
+late (a slow callback, a loaded machine); the tick then integrates as many fixed steps
+as the clock has advanced (at most ``max_catchup_steps`` per tick, the rest on the next
+ticks), so no simulated motion is lost.  Each late tick counts as an overrun; the
+worst lateness, the catch-up steps and any time given up beyond ``max_lag_s`` are kept in
+:attr:`WorldNode.timing` (see :meth:`WorldNode.timing_report`), logged when they happen
+and summarised when the node shuts down.  Truth is stamped with the world time it
+describes, so a world that is catching up never publishes a state as newer than it is.
 """
 
 from __future__ import annotations
@@ -66,6 +76,11 @@ class WorldNode(Node):
         world_state_rate_hz: float = field(default=-1.0, metadata={"unit": "Hz"})  # <0: scenario's
         signal_rate_hz: float = field(default=-1.0, metadata={"unit": "Hz"})
         publish_surroundings: bool = True
+        # Real time only: steps one late tick may integrate to catch up with the clock.
+        max_catchup_steps: int = field(default=10, metadata={"min": 1})
+        # Real time only: the world never lags the clock by more; beyond it time is
+        # given up (counted in timing["dropped_s"]) rather than lagging without bound.
+        max_lag_s: float = field(default=2.0, metadata={"min": 0.0, "unit": "s"})
 
     def __init__(self, context, name: str = "world", namespace: str = "/sim", params=None,
                  *, world: World | None = None, **kwargs) -> None:
@@ -73,6 +88,13 @@ class WorldNode(Node):
         self.world = world
         self.scenario = None
         self.stats = {"steps": 0, "frames_rx": 0, "bad_frames": 0, "bad_commands": 0}
+        #: Real-time bookkeeping (all zero on the simulated clock): ticks that came late
+        #: (``overruns``), extra steps integrated to catch up (``catchup_steps``), the
+        #: worst lateness of a tick behind its step (``worst_lag_s``), how far the world
+        #: is behind the clock now (``behind_s``) and time given up (``dropped_s``).
+        self.timing = {"ticks": 0, "overruns": 0, "catchup_steps": 0, "worst_lag_s": 0.0,
+                       "behind_s": 0.0, "dropped_s": 0.0}
+        self._last_overrun_log_s = -math.inf
 
     # ------------------------------------------------------------------ lifecycle
     def on_configure(self) -> None:
@@ -169,26 +191,97 @@ class WorldNode(Node):
     # ------------------------------------------------------------------ the step
     def _tick(self) -> None:
         world = self.world
-        if world.steps == 0:  # the first step: on a wall clock, spinning may start late
-            self._offset_s = self.now() - self.step_s - world.time_s
-        world.step(self.step_s)
+        step = self.step_s
         now = self.now()
-        if abs(world.time_s - self._world_time(now)) > 1e-6:  # keep the world on the context clock
-            world.time_s = self._world_time(now)
-        self.stats["steps"] += 1
+        if world.steps == 0:  # the first step: on a wall clock, spinning may start late
+            self._offset_s = now - step - world.time_s
+        n = self._steps_due(now)
+        if n == 0:
+            return
+        state_before, signal_before = world.steps, world.steps
+        for _ in range(n):
+            world.step(step)
+        self.stats["steps"] += n
+        # Stamp with the world time reached; on the simulated clock (and whenever the
+        # world is on time) that is ``now`` exactly.
+        stamp = now if self.timing["behind_s"] < 1e-6 else world.time_s + self._offset_s
         for ev in world.drain_events():
             self._publish_event(ev)
         carma_ids = world.carma_ids
         if carma_ids:
             for truth in world.truth(carma_ids):
-                self._truth_pub[truth.vehicle_id].publish(truth_message(truth, now))
+                self._truth_pub[truth.vehicle_id].publish(truth_message(truth, stamp))
             if self.params.publish_surroundings:
                 for vid in carma_ids:
-                    self._publish_surroundings(vid, now)
-        if self._state_every and world.steps % self._state_every == 0:
-            self._publish_world_state(now)
-        if self._signal_every and world.road.signals and world.steps % self._signal_every == 0:
-            self._publish_signals(now)
+                    self._publish_surroundings(vid, stamp)
+        if self._state_every and world.steps // self._state_every != state_before // self._state_every:
+            self._publish_world_state(stamp)
+        if (self._signal_every and world.road.signals
+                and world.steps // self._signal_every != signal_before // self._signal_every):
+            self._publish_signals(stamp)
+
+    def _steps_due(self, now: float) -> int:
+        """Whole steps between the world's time and the clock, bounded per tick; updates
+        :attr:`timing`.  Exactly 1 on the simulated clock."""
+        step = self.step_s
+        timing = self.timing
+        timing["ticks"] += 1
+        behind = self._world_time(now) - self.world.time_s
+        n = int(math.floor(behind / step + 1e-6))
+        if n > 1:
+            late = behind - step
+            timing["overruns"] += 1
+            timing["worst_lag_s"] = max(timing["worst_lag_s"], late)
+            limit = self.params.max_catchup_steps
+            # Give up what lies beyond max_lag_s after this tick's catch-up.
+            excess = (n - min(n, limit)) * step - self.params.max_lag_s
+            if excess > 0.0:
+                drop = int(math.ceil(excess / step - 1e-6))
+                self._offset_s += drop * step
+                timing["dropped_s"] = round(timing["dropped_s"] + drop * step, 9)
+                n -= drop
+                behind -= drop * step
+            timing["catchup_steps"] += min(n, limit) - 1
+            if now - self._last_overrun_log_s >= 5.0:
+                self._last_overrun_log_s = now
+                self.log.warn(f"world tick {late:.3f} s late: integrating {min(n, limit)} steps to catch up "
+                              f"({timing['overruns']} overruns so far, worst {timing['worst_lag_s']:.3f} s, "
+                              f"{timing['dropped_s']:.1f} s dropped)")
+            n = min(n, limit)
+        timing["behind_s"] = max(0.0, behind - n * step)
+        return n
+
+    def catch_up(self) -> int:
+        """Integrate the whole steps the clock has advanced since the last tick (real time:
+        the runner calls it once after spinning, so the report covers the whole run);
+        returns the steps integrated."""
+        if self.world.steps == 0:
+            return 0
+        before = self.world.steps
+        self._tick()
+        return self.world.steps - before
+
+    def timing_report(self) -> dict:
+        """Integrated simulated time against the clock, for the session report."""
+        world = self.world
+        integrated = round(world.time_s - world.start_time_s, 9)
+        clock = integrated + self.timing["behind_s"] + self.timing["dropped_s"]
+        return {
+            "integrated_s": integrated,
+            "clock_s": round(clock, 6),
+            "integrated_fraction": round(integrated / clock, 6) if clock > 0 else 1.0,
+            "overruns": self.timing["overruns"],
+            "catchup_steps": self.timing["catchup_steps"],
+            "worst_lag_s": round(self.timing["worst_lag_s"], 6),
+            "behind_s": round(self.timing["behind_s"], 6),
+            "dropped_s": self.timing["dropped_s"],
+        }
+
+    def on_shutdown(self) -> None:
+        t = self.timing
+        if t["overruns"]:
+            self.log.warn(f"world timing: {t['overruns']} late ticks of {t['ticks']}, {t['catchup_steps']} "
+                          f"catch-up steps, worst {t['worst_lag_s']:.3f} s late, {t['dropped_s']:.1f} s dropped")
 
     def _publish_event(self, ev: WorldEvent) -> None:
         value = float(ev.data.get("relative_speed_mps", ev.data.get("duration_s", 0.0)))
