@@ -100,8 +100,8 @@ def test_misbehaving_plugin_is_marked_unavailable_and_others_fill(culprit, outco
     assert all(m.planner != culprit.name for m in result.trajectory.maneuvers())
     assert [c.outcome for c in result.calls if c.plugin == culprit.name] == [outcome]
     handle = manager.handle(culprit.name)
-    assert not handle.usable and handle.fault
-    assert not handle.info().available
+    assert not handle.usable and handle.unavailable_reason
+    assert not handle.info().available and handle.info().fault == handle.unavailable_reason
     assert any(culprit.name in text and "unavailable" in text for _, text in alerts)
     # the next plan no longer asks it
     again = arbitrator.plan(0.0, 10.0, now=1.0)

@@ -6,11 +6,20 @@ following and cruising come last and fill the rest), honours their requests (lon
 trajectory, delayed replan, higher priority), verifies the result and retries up to
 ``max_planning_attempts`` times, shrinking the horizon after each failure.
 
-A plug-in that raises, returns something other than a PlanResponse, or exceeds its
-planning time budget (measured with the monotonic ``timer`` passed in) has its
-contribution discarded and is marked unavailable with an alert; the others still fill
-the trajectory.  Budgets are checked after the call returns: a plug-in that never
-returns blocks the caller (guidance runs plug-ins in-process).
+A plug-in that raises or returns something other than a PlanResponse has its
+contribution discarded and is marked faulted (unavailable until the operator
+re-activates it) with an alert; the others still fill the trajectory.
+
+Every ``plan_trajectory`` call runs through :meth:`PluginManager.call`: on the plug-in's
+worker thread with a wall-time budget (the plug-in's ``planning_budget_s`` or
+``ArbitratorParams.plugin_budget_s``).  A plug-in that has not answered when its budget
+is spent is left behind: its contribution counts as skipped (outcome ``timeout``), the
+arbitrator goes on with the next plug-in at once, and the manager marks the plug-in
+unavailable with its reason until its late call has returned and a cooldown passed
+(see :mod:`carma.guidance.plugins.manager`).  A call that answers in time gives exactly
+what a direct call gives, so simulated runs stay deterministic.  The monotonic ``timer``
+passed in measures each call for :class:`PluginCall`; a call it sees over budget is
+treated as late too (tests inject a fake timer this way).
 
 :class:`ArbitratorStateMachine` holds the arbitrator's state (CARMA v2 names).
 """
@@ -26,6 +35,7 @@ from dataclasses import dataclass, field
 
 from carma.guidance.errors import GuidanceConfigError, PlanningError
 from carma.guidance.plugins.api import PlanResponse
+from carma.guidance.plugins.deadline import BUSY, LATE, RAISED
 from carma.guidance.plugins.manager import PluginHandle, PluginManager
 from carma.guidance.trajectory import (
     Trajectory,
@@ -267,6 +277,8 @@ class Arbitrator:
         self.state_machine = ArbitratorStateMachine()
         self._timer = timer
         self._priority: list[str] = list(self.params.priority)
+        # tactical calls made through the manager use the same budget as strategic ones
+        plugins.planning_budget_s = self.params.plugin_budget_s
         self.lane_count_at = lane_count_at
         self.speed_limit_at = speed_limit_at
 
@@ -332,22 +344,24 @@ class Arbitrator:
             planners: list[str] = []
             for handle in self._ordered_handles():
                 work = trajectory.copy()
+                budget = type(handle.plugin).planning_budget_s or self.params.plugin_budget_s
                 t0 = self._timer()
-                try:
-                    response = handle.plugin.plan_trajectory(work, entry_speed_mps)  # type: ignore[attr-defined]
-                except Exception as exc:  # untrusted plug-in code
-                    elapsed = self._timer() - t0
+                result = self.plugins.call(handle, "plan_trajectory", handle.plugin.plan_trajectory,  # type: ignore[attr-defined]
+                                           (work, entry_speed_mps), budget)
+                elapsed = self._timer() - t0
+                if result.outcome in (LATE, BUSY):  # left behind: its plan counts as skipped
+                    calls.append(PluginCall(handle.name, max(elapsed, result.elapsed_s), "timeout"))
+                    continue
+                if result.outcome == RAISED:  # untrusted plug-in code
+                    exc = result.error
                     calls.append(PluginCall(handle.name, elapsed, "raised"))
                     self.plugins.mark_faulted(handle.name, f"plan_trajectory raised {type(exc).__name__}: {exc}")
                     continue
-                elapsed = self._timer() - t0
-                budget = type(handle.plugin).planning_budget_s or self.params.plugin_budget_s
-                if elapsed > budget:
+                if elapsed > budget:  # answered, but the injected timer says too late
                     calls.append(PluginCall(handle.name, elapsed, "timeout"))
-                    self.plugins.mark_faulted(
-                        handle.name, f"plan_trajectory took {elapsed * 1e3:.1f} ms, budget {budget * 1e3:.1f} ms"
-                    )
+                    self.plugins.mark_late(handle, "plan_trajectory", budget, elapsed)
                     continue
+                response = result.value
                 if response is not None and not isinstance(response, PlanResponse):
                     calls.append(PluginCall(handle.name, elapsed, "bad_response"))
                     self.plugins.mark_faulted(

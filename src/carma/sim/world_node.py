@@ -262,14 +262,21 @@ class WorldNode(Node):
         return self.world.steps - before
 
     def timing_report(self) -> dict:
-        """Integrated simulated time against the clock, for the session report."""
+        """Integrated simulated time against the clock, for the session report.
+
+        ``clock_s`` is the time the clock advanced since the world's start;
+        ``integrated_fraction`` is the integrated time over the whole steps that were due
+        (integrated + dropped + whole steps still due; the part of a step not yet due
+        counts for neither)."""
         world = self.world
+        timing = self.timing
         integrated = round(world.time_s - world.start_time_s, 9)
-        clock = integrated + self.timing["behind_s"] + self.timing["dropped_s"]
+        clock = integrated + timing["behind_s"] + timing["dropped_s"]
+        due = integrated + timing["dropped_s"] + math.floor(timing["behind_s"] / self.step_s + 1e-6) * self.step_s
         return {
             "integrated_s": integrated,
             "clock_s": round(clock, 6),
-            "integrated_fraction": round(integrated / clock, 6) if clock > 0 else 1.0,
+            "integrated_fraction": round(integrated / due, 6) if due > 0 else 1.0,
             "overruns": self.timing["overruns"],
             "catchup_steps": self.timing["catchup_steps"],
             "worst_lag_s": round(self.timing["worst_lag_s"], 6),

@@ -4,16 +4,38 @@ Policy lives here, not in plug-ins: every hook runs under a guard, a hook that r
 sends its plug-in to DESTROYED with an alert, and a plug-in the arbitrator catches
 misbehaving while planning is *faulted* (unavailable) until the operator re-activates
 it.  Required plug-ins cannot be deactivated.
+
+Deadlines.  Every call into plug-in code -- ``plan_trajectory`` (from the arbitrator),
+``plan_subtrajectory`` (through :meth:`PluginManager.tactical`), ``loop`` and the lifecycle
+hooks -- runs on the plug-in's worker thread (:mod:`carma.guidance.plugins.deadline`)
+with a wall-time budget: ``planning_budget_s`` (the arbitrator sets it from its
+``plugin_budget_s``; a plug-in's own ``planning_budget_s`` overrides it), ``loop_budget_s``
+and ``lifecycle_budget_s``.  A call that answers in time is exactly a direct call.  A
+call that overruns leaves the caller at its budget and the plug-in *late*:
+
+* unavailable, with its reason (``"planning call exceeded 0.10 s budget (took 2.00 s)"``;
+  "still running" until it returns) in :meth:`PluginManager.unavailable_plugins`, the
+  UI snapshot and a WARNING alert; the late call's result is thrown away;
+* not called again while that call runs (no concurrent calls into one plug-in);
+* back once the late call has returned and a cooldown has passed (``retry_cooldown_s``,
+  doubled for each further overrun in a row up to ``max_retry_cooldown_s``, reset by a
+  call that answers in time).  Its next call is the test: in time, it stays back.
+
+A late lifecycle hook keeps the plug-in in its transitional state (INITIALIZING,
+RESUMING, SUSPENDING) until the hook returns; its outcome is then applied as usual.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
-from carma.guidance.errors import PluginError, PluginLoadError
+from carma.guidance.errors import GuidanceConfigError, PluginError, PluginLoadError
 from carma.guidance.plugins.api import Plugin, StrategicPlugin, TacticalPlugin
+from carma.guidance.plugins.deadline import BUSY, LATE, OK, RAISED, CallRecord, CallResult, PluginWorker
 from carma.guidance.plugins.lifecycle import RUNNING_STATES, PluginEvent, PluginLifecycle, PluginState
 from carma.guidance.plugins.registry import discover_plugins, load_plugin_class
 from carma.guidance.plugins.services import AlertLevel, PluginServices
@@ -42,6 +64,31 @@ class PluginInfo:
     fault: str
 
 
+class LateCall:
+    """A plug-in call that overran its budget: still running, or returned and cooling down."""
+
+    __slots__ = ("record", "hook", "pending_event", "retry_at_s")
+
+    def __init__(self, record: CallRecord, hook: str, pending_event: bool) -> None:
+        self.record = record
+        self.hook = hook
+        #: A lifecycle hook whose HOOK_DONE / HOOK_FAILED is applied when it returns.
+        self.pending_event = pending_event
+        #: Clock time from which the plug-in may be called again (set once it returned).
+        self.retry_at_s: float | None = None
+
+    @property
+    def returned(self) -> bool:
+        return self.record.done.is_set()
+
+    @property
+    def reason(self) -> str:
+        r = self.record
+        took = r.elapsed_s
+        tail = f"took {took:.2f} s" if took is not None else "still running"
+        return f"{r.label} exceeded {r.budget_s:.2f} s budget ({tail})"
+
+
 class PluginHandle:
     """One plug-in instance with its lifecycle, activation and fault bookkeeping."""
 
@@ -53,6 +100,11 @@ class PluginHandle:
         self.activated = activated or required
         self.fault = ""
         self.next_loop_s: float | None = None
+        #: The call that overran its budget, until the plug-in is back (see the module doc).
+        self.late: LateCall | None = None
+        #: Overruns in a row (reset by a call that answers in time); sets the cooldown.
+        self.overruns = 0
+        self.worker = PluginWorker(self.name)
 
     @property
     def state(self) -> PluginState:
@@ -61,8 +113,24 @@ class PluginHandle:
 
     @property
     def usable(self) -> bool:
-        """Active, running, available by its own judgement and not faulted."""
-        return self.activated and self.state in RUNNING_STATES and self.plugin.available and not self.fault
+        """Active, running, available by its own judgement, not faulted and not late."""
+        return (self.activated and self.state in RUNNING_STATES and self.plugin.available and not self.fault
+                and self.late is None)
+
+    @property
+    def unavailable_reason(self) -> str:
+        """Why the plug-in is not usable ("" when it is)."""
+        if self.fault:
+            return self.fault
+        if self.late is not None:
+            return self.late.reason
+        if not self.activated:
+            return "deactivated"
+        if self.state not in RUNNING_STATES:
+            return f"not running ({self.state.value})"
+        if not self.plugin.available:
+            return "reports itself unavailable"
+        return ""
 
     def info(self) -> PluginInfo:
         """Snapshot for the UI."""
@@ -72,12 +140,36 @@ class PluginHandle:
             description=type(self.plugin).description,
             state=self.state,
             activated=self.activated,
-            available=self.plugin.available and not self.fault,
+            available=self.plugin.available and not self.fault and self.late is None,
             required=self.required,
             strategic=isinstance(self.plugin, StrategicPlugin),
             tactical=isinstance(self.plugin, TacticalPlugin),
-            fault=self.fault,
+            fault=self.fault or (self.late.reason if self.late is not None else ""),
         )
+
+
+class TacticalProxy:
+    """What :meth:`PluginManager.tactical` hands out: the tactical plug-in, with
+    ``plan_subtrajectory`` run under the planning budget.  A late (or busy) call counts as
+    "did not plan" (False).  Other attributes are the plug-in's own."""
+
+    def __init__(self, manager: "PluginManager", handle: PluginHandle) -> None:
+        self._manager = manager
+        self._handle = handle
+        self.plugin = handle.plugin
+
+    def plan_subtrajectory(self, trajectory: Any, start_dist_m: float, end_dist_m: float,
+                           target_lane: int | None = None) -> bool:
+        handle = self._handle
+        result = self._manager.call(handle, "plan_subtrajectory", handle.plugin.plan_subtrajectory,  # type: ignore[attr-defined]
+                                    (trajectory, start_dist_m, end_dist_m, target_lane),
+                                    self._manager.planning_budget_for(handle))
+        if result.outcome == RAISED:
+            raise result.error  # type: ignore[misc]  # the caller handles another plug-in's error
+        return bool(result.value) if result.outcome == OK else False
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.plugin, name)
 
 
 class PluginManager:
@@ -96,12 +188,34 @@ class PluginManager:
         alert: AlertSink | None = None,
         required: Sequence[str] = (),
         default_active: bool = True,
+        *,
+        planning_budget_s: float = 0.1,
+        loop_budget_s: float = 0.1,
+        lifecycle_budget_s: float = 1.0,
+        retry_cooldown_s: float = 2.0,
+        max_retry_cooldown_s: float = 60.0,
     ) -> None:
         self._services_factory = services_factory
         self._alert = alert or (lambda level, text: _log.warning("%s", text))
         self.required = tuple(required)
         self.default_active = default_active
         self._handles: dict[str, PluginHandle] = {}
+        for key, value in (("planning_budget_s", planning_budget_s), ("loop_budget_s", loop_budget_s),
+                           ("lifecycle_budget_s", lifecycle_budget_s), ("retry_cooldown_s", retry_cooldown_s),
+                           ("max_retry_cooldown_s", max_retry_cooldown_s)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                    or value <= 0:
+                raise GuidanceConfigError(f"plug-in manager: {key} must be a finite number > 0 s, got {value!r}")
+        #: Wall-time budget of a planning call [s] (the arbitrator sets it from its params).
+        self.planning_budget_s = float(planning_budget_s)
+        #: Wall-time budget of a ``loop`` call [s].
+        self.loop_budget_s = float(loop_budget_s)
+        #: Wall-time budget of ``initialize``, ``resume``, ``suspend`` and ``terminate`` [s].
+        self.lifecycle_budget_s = float(lifecycle_budget_s)
+        #: Time [s of the clock given to tick] a late plug-in waits, after its call returned.
+        self.retry_cooldown_s = float(retry_cooldown_s)
+        self.max_retry_cooldown_s = float(max(max_retry_cooldown_s, retry_cooldown_s))
+        self._now_s = 0.0
 
     # -- loading ---------------------------------------------------------------
     def load(self, names: Iterable[str] | None = None, table: Mapping[str, str] | None = None) -> list[str]:
@@ -178,37 +292,138 @@ class PluginManager:
         return sorted(usable, key=lambda h: (rank.get(h.name, len(rank)), h.name))
 
     def tactical(self, name: str) -> TacticalPlugin | None:
-        """The tactical plug-in ``name`` if loaded and usable."""
+        """The tactical plug-in ``name`` if loaded and usable, as a :class:`TacticalProxy`
+        whose ``plan_subtrajectory`` runs under the planning budget."""
         handle = self._handles.get(name)
         if handle is None or not handle.usable or not isinstance(handle.plugin, TacticalPlugin):
             return None
-        return handle.plugin
+        return TacticalProxy(self, handle)  # type: ignore[return-value]
+
+    def unavailable_plugins(self) -> list[str]:
+        """``"Name: reason"`` for every activated plug-in that cannot be used now
+        (``GuidanceState.unavailable_plugins``)."""
+        return [f"{h.name}: {h.unavailable_reason}" for h in self._handles.values()
+                if h.activated and not h.usable and h.state is not PluginState.UNINITIALIZED]
+
+    # -- calls under a deadline ------------------------------------------------
+    def planning_budget_for(self, handle: PluginHandle) -> float:
+        """The plug-in's own ``planning_budget_s`` or the manager's."""
+        return type(handle.plugin).planning_budget_s or self.planning_budget_s
+
+    def call(self, handle: PluginHandle, hook: str, fn: Callable[..., Any], args: tuple = (),
+             budget_s: float | None = None, pending_event: bool = False) -> CallResult:
+        """Run ``fn(*args)`` (plug-in code) on ``handle``'s worker within ``budget_s``.
+
+        ``ok``/``raised`` are exactly what a direct call gives.  ``late`` marks the
+        plug-in unavailable with its reason and an alert; ``busy`` means a late call of
+        it is still running and nothing was called."""
+        label = "planning call" if hook.startswith("plan_") else f"{hook} call"
+        budget = self.planning_budget_for(handle) if budget_s is None else budget_s
+        result = handle.worker.call(label, fn, args, budget)
+        if result.outcome == LATE:
+            handle.late = LateCall(result.record, hook, pending_event)  # type: ignore[arg-type]
+            handle.overruns += 1
+            self._alert(AlertLevel.WARNING, f"guidance plug-in {handle.name!r} marked unavailable: "
+                                            f"{handle.late.reason}")
+        elif result.outcome in (OK, RAISED) and handle.late is None:
+            handle.overruns = 0
+        return result
+
+    def mark_late(self, handle: PluginHandle, hook: str, budget_s: float, elapsed_s: float) -> None:
+        """Treat a call that already returned after ``elapsed_s`` as late (its result is
+        discarded by the caller): unavailable, then the cooldown."""
+        label = "planning call" if hook.startswith("plan_") else f"{hook} call"
+        record = CallRecord(label, budget_s, 0.0)
+        record.finished_s = elapsed_s
+        record.done.set()
+        handle.late = LateCall(record, hook, pending_event=False)
+        handle.overruns += 1
+        self._alert(AlertLevel.WARNING, f"guidance plug-in {handle.name!r} marked unavailable: {handle.late.reason}")
+
+    def poll_late(self, now: float) -> None:
+        """Bring late plug-ins forward: apply a late lifecycle hook's outcome once it
+        returned, start the cooldown, and make the plug-in usable again after it."""
+        self._now_s = now
+        for handle in self._handles.values():
+            late = handle.late
+            if late is None or not late.returned:
+                continue
+            if late.retry_at_s is None:
+                cooldown = min(self.retry_cooldown_s * 2.0 ** max(handle.overruns - 1, 0), self.max_retry_cooldown_s)
+                late.retry_at_s = now + cooldown
+                self._alert(AlertLevel.CAUTION, f"guidance plug-in {handle.name!r}: {late.reason}; "
+                                                f"may plan again in {cooldown:.1f} s")
+                if late.pending_event:
+                    self._finish_late_hook(handle, late)
+            if handle.late is late and now >= late.retry_at_s:
+                handle.late = None
+                if handle.activated and handle.state is PluginState.INITIALIZED:
+                    self._run_hook(handle, PluginEvent.RESUME, "resume")  # initialize was late
 
     # -- lifecycle -------------------------------------------------------------
+    def _hook_budget(self, hook: str) -> float:
+        return self.loop_budget_s if hook == "loop" else self.lifecycle_budget_s
+
     def _run_hook(self, handle: PluginHandle, event: PluginEvent, hook: str) -> bool:
+        if handle.worker.busy:
+            return False  # a late call still runs: the plug-in is not called twice at once
         handle.lifecycle.handle(event)
-        try:
-            getattr(handle.plugin, hook)()
-        except Exception as exc:  # plug-in code is untrusted: any error destroys it
-            handle.fault = f"{hook} raised {type(exc).__name__}: {exc}"
-            self._alert(AlertLevel.WARNING, f"guidance plug-in {handle.name!r} failed: {handle.fault}")
-            if handle.state is not PluginState.DESTROYING:
-                handle.lifecycle.handle(PluginEvent.HOOK_FAILED)
-            if handle.state is PluginState.DESTROYING:
-                self._terminate_hook(handle)
+        result = self.call(handle, hook, getattr(handle.plugin, hook), (), self._hook_budget(hook),
+                           pending_event=True)
+        if result.outcome == LATE:
+            return False  # stays in its transitional state until the hook returns (poll_late)
+        if result.outcome == RAISED:
+            self._hook_failed(handle, hook, result.error)  # type: ignore[arg-type]
             return False
-        if handle.state in (PluginState.INITIALIZING, PluginState.RESUMING, PluginState.SUSPENDING):
-            handle.lifecycle.handle(PluginEvent.HOOK_DONE)
+        self._hook_done(handle)
         return True
 
-    def _terminate_hook(self, handle: PluginHandle) -> None:
-        try:
-            handle.plugin.terminate()
-        except Exception as exc:
+    @staticmethod
+    def _hook_done(handle: PluginHandle) -> None:
+        if handle.state in (PluginState.INITIALIZING, PluginState.RESUMING, PluginState.SUSPENDING):
+            handle.lifecycle.handle(PluginEvent.HOOK_DONE)
+
+    def _hook_failed(self, handle: PluginHandle, hook: str, exc: BaseException) -> None:
+        # plug-in code is untrusted: any error destroys it
+        handle.fault = f"{hook} raised {type(exc).__name__}: {exc}"
+        self._alert(AlertLevel.WARNING, f"guidance plug-in {handle.name!r} failed: {handle.fault}")
+        if handle.state is not PluginState.DESTROYING:
             handle.lifecycle.handle(PluginEvent.HOOK_FAILED)
-            self._alert(AlertLevel.WARNING, f"guidance plug-in {handle.name!r}: terminate raised {exc}")
+        if handle.state is PluginState.DESTROYING:
+            self._terminate_hook(handle)
+
+    def _finish_late_hook(self, handle: PluginHandle, late: LateCall) -> None:
+        """A late lifecycle hook returned: apply its outcome as if it had been in time."""
+        error = late.record.error
+        if handle.state is PluginState.DESTROYED:
+            return  # terminated meanwhile without waiting for it
+        if late.hook == "terminate":
+            handle.lifecycle.handle(PluginEvent.HOOK_FAILED if error is not None else PluginEvent.HOOK_DONE)
+            handle.worker.stop()
+        elif error is not None:
+            self._hook_failed(handle, late.hook, error)
+        else:
+            self._hook_done(handle)
+
+    def _terminate_hook(self, handle: PluginHandle) -> None:
+        if handle.worker.busy:  # a late call still runs: terminate cannot run beside it
+            if handle.late is not None:
+                handle.late.pending_event = False
+            handle.lifecycle.handle(PluginEvent.HOOK_FAILED)
+            self._alert(AlertLevel.WARNING, f"guidance plug-in {handle.name!r}: terminate skipped, "
+                                            f"{handle.late.reason if handle.late else 'a late call is still running'}")
+            handle.worker.stop()
+            return
+        result = self.call(handle, "terminate", handle.plugin.terminate, (), self.lifecycle_budget_s,
+                           pending_event=True)
+        if result.outcome == LATE:
+            return  # DESTROYING until it returns (poll_late)
+        if result.outcome == RAISED:
+            handle.lifecycle.handle(PluginEvent.HOOK_FAILED)
+            self._alert(AlertLevel.WARNING, f"guidance plug-in {handle.name!r}: terminate raised {result.error}")
         else:
             handle.lifecycle.handle(PluginEvent.HOOK_DONE)
+        handle.worker.stop()
 
     def initialize_all(self) -> None:
         """Initialize every uninitialized plug-in, then resume the activated ones."""
@@ -229,6 +444,8 @@ class PluginManager:
             return f"plug-in {name!r} is required and cannot be deactivated"
         if active and handle.state is PluginState.DESTROYED:
             return f"plug-in {name!r} was destroyed ({handle.fault or 'terminated'}); restart guidance to reload it"
+        if handle.worker.busy:
+            return f"plug-in {name!r} is still running a late call ({handle.unavailable_reason}); try again later"
         handle.activated = active
         if active:
             handle.fault = ""
@@ -239,9 +456,11 @@ class PluginManager:
         return ""
 
     def tick(self, now: float) -> None:
-        """Run the ``loop`` hook of every running plug-in whose period has elapsed."""
+        """Bring late plug-ins forward (:meth:`poll_late`), then run the ``loop`` hook of
+        every running plug-in whose period has elapsed (a late one is skipped)."""
+        self.poll_late(now)
         for handle in self._handles.values():
-            if not handle.activated or handle.state not in RUNNING_STATES:
+            if not handle.activated or handle.state not in RUNNING_STATES or handle.late is not None:
                 continue
             if handle.next_loop_s is not None and now < handle.next_loop_s:
                 continue
@@ -250,7 +469,8 @@ class PluginManager:
             self._run_hook(handle, PluginEvent.LOOP, "loop")
 
     def terminate_all(self) -> None:
-        """Terminate every live plug-in (idempotent)."""
+        """Terminate every live plug-in (idempotent).  A plug-in still running a late call
+        is not called again: it goes to DESTROYED without ``terminate``, with an alert."""
         for handle in self._handles.values():
             if handle.state is PluginState.DESTROYED:
                 continue
@@ -260,6 +480,16 @@ class PluginManager:
             if handle.lifecycle.can(PluginEvent.TERMINATE):
                 handle.lifecycle.handle(PluginEvent.TERMINATE)
                 self._terminate_hook(handle)
+            elif handle.worker.busy and handle.late is not None:
+                # stuck in a transitional state behind a late hook (or a late terminate)
+                late = handle.late
+                late.pending_event = False
+                if handle.state is not PluginState.DESTROYING:
+                    handle.lifecycle.handle(PluginEvent.HOOK_FAILED)
+                handle.lifecycle.handle(PluginEvent.HOOK_FAILED)
+                self._alert(AlertLevel.WARNING, f"guidance plug-in {handle.name!r}: terminate skipped, "
+                                                f"{late.reason}")
+                handle.worker.stop()
 
     # -- faults ----------------------------------------------------------------
     def mark_faulted(self, name: str, reason: str) -> None:
@@ -269,4 +499,5 @@ class PluginManager:
         self._alert(AlertLevel.WARNING, f"guidance plug-in {name!r} marked unavailable: {reason}")
 
 
-__all__ = ["PluginInfo", "PluginHandle", "PluginManager", "ServicesFactory", "AlertSink"]
+__all__ = ["PluginInfo", "PluginHandle", "PluginManager", "LateCall", "TacticalProxy", "ServicesFactory",
+           "AlertSink"]
