@@ -357,7 +357,8 @@ class Arbitrator:
                     calls.append(PluginCall(handle.name, elapsed, "raised"))
                     self.plugins.mark_faulted(handle.name, f"plan_trajectory raised {type(exc).__name__}: {exc}")
                     continue
-                if elapsed > budget:  # answered, but the injected timer says too late
+                nested = result.record.nested_s if result.record is not None else 0.0
+                if elapsed - nested > budget:  # answered, but the injected timer says too late
                     calls.append(PluginCall(handle.name, elapsed, "timeout"))
                     self.plugins.mark_late(handle, "plan_trajectory", budget, elapsed)
                     continue

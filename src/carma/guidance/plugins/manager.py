@@ -102,8 +102,10 @@ class PluginHandle:
         self.next_loop_s: float | None = None
         #: The call that overran its budget, until the plug-in is back (see the module doc).
         self.late: LateCall | None = None
-        #: Overruns in a row (reset by a call that answers in time); sets the cooldown.
+        #: Overruns in a row (reset when the kind of call that overran answers in time);
+        #: sets the cooldown.
         self.overruns = 0
+        self.late_label = ""
         self.worker = PluginWorker(self.name)
 
     @property
@@ -323,10 +325,11 @@ class PluginManager:
         if result.outcome == LATE:
             handle.late = LateCall(result.record, hook, pending_event)  # type: ignore[arg-type]
             handle.overruns += 1
+            handle.late_label = label
             self._alert(AlertLevel.WARNING, f"guidance plug-in {handle.name!r} marked unavailable: "
                                             f"{handle.late.reason}")
-        elif result.outcome in (OK, RAISED) and handle.late is None:
-            handle.overruns = 0
+        elif result.outcome in (OK, RAISED) and handle.late is None and label == handle.late_label:
+            handle.overruns = 0  # the kind of call that overran answered in time again
         return result
 
     def mark_late(self, handle: PluginHandle, hook: str, budget_s: float, elapsed_s: float) -> None:
@@ -338,6 +341,7 @@ class PluginManager:
         record.done.set()
         handle.late = LateCall(record, hook, pending_event=False)
         handle.overruns += 1
+        handle.late_label = label
         self._alert(AlertLevel.WARNING, f"guidance plug-in {handle.name!r} marked unavailable: {handle.late.reason}")
 
     def poll_late(self, now: float) -> None:
