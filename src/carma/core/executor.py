@@ -8,7 +8,15 @@ subscription order; timers due at the same instant fire in creation order.
 - :class:`SimExecutor` owns a :class:`~carma.core.clock.SimClock` and jumps it from one
   due time to the next: runs are deterministic and as fast as the callbacks allow.
 - :class:`RealtimeExecutor` follows the wall clock and also accepts callbacks from other
-  threads (transport threads) with :meth:`call_soon_threadsafe`.  It times every callback
+  threads (transport threads) with :meth:`call_soon_threadsafe`.  Timers run at their due
+  time: while a timer runs (and every callback it causes), the context clock reads the
+  timer's due time, as on the simulated clock.  So when a slow callback made the executor
+  late, the missed timers are replayed in due order, each at its own time -- the world
+  ticks, the drivers hear their devices and check their health in the order they would
+  have -- instead of firing once, all at the late instant, where a health check would
+  find every stream stale.  Beyond ``max_replay_s`` of lateness the executor gives up
+  replaying (timers skip the missed periods, counted in ``replay_skips``).  The clock never
+  goes back.  It also times every callback
   (monotonic) and records a *stall* when one runs longer than ``stall_threshold_s``: every
   timer and message behind it is late by that much, so the stall, not the late streams,
   is the cause to report (:attr:`RealtimeExecutor.stalls`, :meth:`~RealtimeExecutor.recent_stall`).
@@ -26,7 +34,8 @@ from typing import Any, Callable
 
 from carma.core.clock import SimClock, WallClock
 
-__all__ = ["Executor", "SimExecutor", "RealtimeExecutor", "TimerHandle", "Stall", "describe_callback"]
+__all__ = ["Executor", "SimExecutor", "RealtimeExecutor", "RealtimeClock", "TimerHandle", "Stall",
+           "describe_callback"]
 
 _log = logging.getLogger("carma.executor")
 
@@ -189,11 +198,56 @@ class SimExecutor(Executor):
         return True
 
 
+class RealtimeClock:
+    """The clock a :class:`RealtimeExecutor` gives its context: the wall clock, or the due
+    time of the timer being run while the executor holds it.  Never goes back."""
+
+    simulated = False
+
+    __slots__ = ("wall", "_held", "_floor")
+
+    def __init__(self, wall: Any) -> None:
+        self.wall = wall
+        self._held: float | None = None
+        self._floor = -float("inf")
+
+    def now(self) -> float:
+        held = self._held
+        if held is not None:
+            return held
+        t = self.wall.now()
+        if t < self._floor:
+            return self._floor
+        self._floor = t
+        return t
+
+    def monotonic(self) -> float:
+        return self.wall.monotonic()
+
+    @property
+    def held(self) -> bool:
+        return self._held is not None
+
+    def hold(self, t_s: float) -> float:
+        """Read ``t_s`` (or the latest time already read, if later) until :meth:`release`."""
+        t = t_s if t_s > self._floor else self._floor
+        self._held = self._floor = t
+        return t
+
+    def release(self) -> None:
+        self._held = None
+
+
 class RealtimeExecutor(Executor):
     """Executor over wall time, fed also from other threads.
 
     Other threads append to an inbox (a deque: appends are atomic) and wake the executor
-    only when it sleeps, so a burst of messages costs one wake-up, not one per message."""
+    only when it sleeps, so a burst of messages costs one wake-up, not one per message.
+    ``clock`` is the wall clock; the context reads :attr:`clock`, a :class:`RealtimeClock`
+    over it (see the module docstring for how timers are run at their due time)."""
+
+    #: Lateness [s] up to which missed timers are replayed at their due times.
+    max_replay_s = 1.0
 
     #: A callback running longer than this [s] is a stall (logged, counted, kept).
     stall_threshold_s = 0.25
@@ -201,7 +255,13 @@ class RealtimeExecutor(Executor):
     max_stalls_kept = 32
 
     def __init__(self, clock: WallClock | None = None, stall_threshold_s: float | None = None) -> None:
-        super().__init__(clock if clock is not None else WallClock())
+        wall = clock if clock is not None else WallClock()
+        super().__init__(RealtimeClock(wall))
+        self.wall_clock = wall
+        #: Times the executor was more than ``max_replay_s`` late and let timers skip.
+        self.replay_skips = 0
+        #: The worst lateness of a timer [s] (replayed or skipped).
+        self.worst_timer_lag_s = 0.0
         self._inbox: deque[tuple[Callable[..., Any], tuple]] = deque()
         self._wake = threading.Event()
         self._sleeping = False
@@ -258,7 +318,8 @@ class RealtimeExecutor(Executor):
         worst = self.worst_stall
         return {"stalls": self.stall_count, "stall_threshold_s": self.stall_threshold_s,
                 "worst_stall_s": round(worst.duration_s, 6) if worst else 0.0,
-                "worst_stall_callback": worst.callback if worst else ""}
+                "worst_stall_callback": worst.callback if worst else "",
+                "worst_timer_lag_s": round(self.worst_timer_lag_s, 6), "replay_skips": self.replay_skips}
 
     def call_soon_threadsafe(self, callback: Callable[..., Any], *args: Any) -> None:
         self._inbox.append((callback, args))
@@ -296,32 +357,52 @@ class RealtimeExecutor(Executor):
         self._stopping = False
         self._owner = threading.current_thread()
         clock = self.clock
+        wall = self.wall_clock
         try:
             while not self._stopping:
-                now = clock.now()
-                if t_end_s is not None and now >= t_end_s:
+                real = wall.now()
+                if t_end_s is not None and real >= t_end_s:
                     break
-                self._pop_due(now)
                 self._drain_inbox(0)
+                due = self.next_due()
+                if due is not None and due <= real:
+                    lag = real - due
+                    if lag > self.worst_timer_lag_s:
+                        self.worst_timer_lag_s = lag
+                    if lag <= self.max_replay_s:
+                        self._pop_due(clock.hold(due))  # the timers due at that instant, at it
+                    else:  # too far behind to replay: every timer due fires once, now
+                        self.replay_skips += 1
+                        _log.warning("executor %.2f s behind its timers: skipping the missed periods", lag)
+                        clock.release()
+                        self._pop_due(real)
+                else:
+                    clock.release()
                 self._run_ready()
                 if predicate is not None and predicate():
                     break
+                if self._ready or self._inbox:
+                    continue
                 due = self.next_due()
+                real = wall.now()
+                if due is not None and due <= real:
+                    continue  # more timers to replay
+                clock.release()
                 wait = 0.05
                 if due is not None:
-                    wait = min(wait, max(0.0, due - clock.now()))
+                    wait = min(wait, due - real)
                 if t_end_s is not None:
-                    wait = min(wait, max(0.0, t_end_s - clock.now()))
-                if not self._ready:
-                    self._drain_inbox(wait)
+                    wait = min(wait, max(0.0, t_end_s - real))
+                self._drain_inbox(wait)
         finally:
+            clock.release()
             self._owner = None
 
     def spin_for(self, duration_s: float) -> None:
-        self.spin_until(self.clock.now() + duration_s)
+        self.spin_until(self.wall_clock.now() + duration_s)
 
     def spin_until_done(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
-        self.spin_until(self.clock.now() + timeout_s, predicate)
+        self.spin_until(self.wall_clock.now() + timeout_s, predicate)
         return predicate()
 
     def spin(self) -> None:
