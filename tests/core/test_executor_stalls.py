@@ -66,3 +66,87 @@ def test_describe_callback_names_plain_functions():
     def helper():
         pass
     assert describe_callback(helper).endswith("helper")
+
+
+class Producer(Node):
+    """Publishes at 10 Hz; sleeps ``stall_s`` once, in its third tick."""
+
+    def __init__(self, *args, stall_s=0.0, **kwargs):
+        self.stall_s = stall_s
+        super().__init__(*args, **kwargs)
+
+    def on_configure(self):
+        self.ticks = 0
+        self.create_timer(0.1, self.tick)
+        from carma.msgs import carma_msgs
+        self.pub = self.create_publisher(carma_msgs.SystemAlert, "/t/data")
+
+    def tick(self):
+        from carma import msgs
+        from carma.msgs import carma_msgs
+        self.ticks += 1
+        self.pub.publish(carma_msgs.SystemAlert(header=msgs.header(self.now())))
+        if self.ticks == 3 and self.stall_s:
+            time.sleep(self.stall_s)
+
+
+class Checker(Node):
+    """Judges the data stream stale after 0.25 s of silence, every 0.1 s, as driver health does."""
+
+    def on_configure(self):
+        from carma.msgs import carma_msgs
+        self.last = None
+        self.stale = []
+        self.times = []
+        self.create_subscription(carma_msgs.SystemAlert, "/t/data", self.on_data)
+        self.create_timer(0.1, self.check)
+
+    def on_data(self, msg):
+        self.last = self.now()
+
+    def check(self):
+        now = self.now()
+        self.times.append(now)
+        if self.last is not None and now - self.last > 0.25:
+            self.stale.append(now - self.last)
+
+
+def test_a_stall_is_replayed_in_due_order_so_fresh_streams_do_not_look_stale():
+    ctx = Context.realtime(seed=1)
+    producer = ctx.add_node(Producer, "producer", namespace="/t", stall_s=0.45)
+    checker = ctx.add_node(Checker, "checker", namespace="/t")
+    ctx.spin_for(1.2)
+    ex = ctx.executor
+    assert ex.stall_count == 1 and ex.replay_skips == 0
+    assert 0.3 < ex.worst_timer_lag_s < 1.0
+    assert checker.stale == []  # every check ran at its own due time, after the data due before it
+    assert producer.ticks >= 10  # no tick was lost to the stall
+    assert checker.times == sorted(checker.times)
+    gaps = [b - a for a, b in zip(checker.times, checker.times[1:])]
+    assert all(g == pytest.approx(0.1, abs=1e-6) for g in gaps)  # due times, not the late instant
+    ctx.shutdown()
+
+
+def test_beyond_max_replay_the_missed_periods_are_skipped():
+    ctx = Context.realtime(seed=1)
+    ctx.executor.max_replay_s = 0.2
+    producer = ctx.add_node(Producer, "producer", namespace="/t", stall_s=0.45)
+    ctx.spin_for(1.0)
+    assert ctx.executor.replay_skips >= 1
+    assert producer.ticks < 10  # the missed periods were skipped
+    ctx.shutdown()
+
+
+def test_realtime_clock_never_goes_back():
+    from carma.core.executor import RealtimeClock
+    from carma.core.clock import SimClock
+
+    wall = SimClock(10.0)
+    clock = RealtimeClock(wall)
+    assert clock.now() == 10.0
+    assert clock.hold(9.5) == 10.0  # a timer due before the last reading runs at that reading
+    clock.release()
+    wall.set(11.0)
+    assert clock.hold(10.5) == 10.5 and clock.now() == 10.5 and clock.held
+    clock.release()
+    assert clock.now() == 11.0

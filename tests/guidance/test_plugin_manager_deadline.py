@@ -358,3 +358,17 @@ def test_late_tactical_call_counts_as_not_planned_and_does_not_blame_the_caller(
 def test_budgets_are_validated() -> None:
     with pytest.raises(GuidanceConfigError, match="loop_budget_s must be a finite number > 0"):
         PluginManager(lambda name: PluginServices(name=name), loop_budget_s=0.0)
+
+
+def test_budget_scale_multiplies_every_budget() -> None:
+    Sleeper.hooks = ("plan_trajectory", "loop")
+    Sleeper.sleep_s = 0.1
+    try:
+        arbitrator, manager, _ = make(Sleeper, fakes.FillSpeedPlugin, budget_scale=10.0, loop_budget_s=BUDGET_S)
+        result = arbitrator.plan(0.0, 10.0, now=0.0)  # 0.1 s against 10 x 0.05 s: in time
+        assert [c.outcome for c in result.calls if c.plugin == "Sleeper"] == ["ok"]
+        manager.tick(0.0)
+        assert manager.handle("Sleeper").usable
+        assert manager.planning_budget_for(manager.handle("Sleeper")) == pytest.approx(10 * BUDGET_S)
+    finally:
+        Sleeper.sleep_s = SLEEP_S

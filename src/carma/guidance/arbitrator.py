@@ -344,7 +344,7 @@ class Arbitrator:
             planners: list[str] = []
             for handle in self._ordered_handles():
                 work = trajectory.copy()
-                budget = type(handle.plugin).planning_budget_s or self.params.plugin_budget_s
+                budget = self.plugins.planning_budget_for(handle)
                 t0 = self._timer()
                 result = self.plugins.call(handle, "plan_trajectory", handle.plugin.plan_trajectory,  # type: ignore[attr-defined]
                                            (work, entry_speed_mps), budget)

@@ -196,6 +196,7 @@ class PluginManager:
         lifecycle_budget_s: float = 1.0,
         retry_cooldown_s: float = 2.0,
         max_retry_cooldown_s: float = 60.0,
+        budget_scale: float = 1.0,
     ) -> None:
         self._services_factory = services_factory
         self._alert = alert or (lambda level, text: _log.warning("%s", text))
@@ -204,10 +205,10 @@ class PluginManager:
         self._handles: dict[str, PluginHandle] = {}
         for key, value in (("planning_budget_s", planning_budget_s), ("loop_budget_s", loop_budget_s),
                            ("lifecycle_budget_s", lifecycle_budget_s), ("retry_cooldown_s", retry_cooldown_s),
-                           ("max_retry_cooldown_s", max_retry_cooldown_s)):
+                           ("max_retry_cooldown_s", max_retry_cooldown_s), ("budget_scale", budget_scale)):
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
                     or value <= 0:
-                raise GuidanceConfigError(f"plug-in manager: {key} must be a finite number > 0 s, got {value!r}")
+                raise GuidanceConfigError(f"plug-in manager: {key} must be a finite number > 0, got {value!r}")
         #: Wall-time budget of a planning call [s] (the arbitrator sets it from its params).
         self.planning_budget_s = float(planning_budget_s)
         #: Wall-time budget of a ``loop`` call [s].
@@ -217,6 +218,10 @@ class PluginManager:
         #: Time [s of the clock given to tick] a late plug-in waits, after its call returned.
         self.retry_cooldown_s = float(retry_cooldown_s)
         self.max_retry_cooldown_s = float(max(max_retry_cooldown_s, retry_cooldown_s))
+        #: Multiplies every budget.  1 in real time; a simulated run may give more (e.g. 10)
+        #: so that a loaded machine does not change its outcome -- a plug-in that hangs is
+        #: still left behind, only later.
+        self.budget_scale = float(budget_scale)
         self._now_s = 0.0
 
     # -- loading ---------------------------------------------------------------
@@ -309,8 +314,8 @@ class PluginManager:
 
     # -- calls under a deadline ------------------------------------------------
     def planning_budget_for(self, handle: PluginHandle) -> float:
-        """The plug-in's own ``planning_budget_s`` or the manager's."""
-        return type(handle.plugin).planning_budget_s or self.planning_budget_s
+        """The plug-in's own ``planning_budget_s`` or the manager's (times ``budget_scale``)."""
+        return (type(handle.plugin).planning_budget_s or self.planning_budget_s) * self.budget_scale
 
     def call(self, handle: PluginHandle, hook: str, fn: Callable[..., Any], args: tuple = (),
              budget_s: float | None = None, pending_event: bool = False) -> CallResult:
@@ -366,7 +371,7 @@ class PluginManager:
 
     # -- lifecycle -------------------------------------------------------------
     def _hook_budget(self, hook: str) -> float:
-        return self.loop_budget_s if hook == "loop" else self.lifecycle_budget_s
+        return (self.loop_budget_s if hook == "loop" else self.lifecycle_budget_s) * self.budget_scale
 
     def _run_hook(self, handle: PluginHandle, event: PluginEvent, hook: str) -> bool:
         if handle.worker.busy:
@@ -418,7 +423,7 @@ class PluginManager:
                                             f"{handle.late.reason if handle.late else 'a late call is still running'}")
             handle.worker.stop()
             return
-        result = self.call(handle, "terminate", handle.plugin.terminate, (), self.lifecycle_budget_s,
+        result = self.call(handle, "terminate", handle.plugin.terminate, (), self._hook_budget("terminate"),
                            pending_event=True)
         if result.outcome == LATE:
             return  # DESTROYING until it returns (poll_late)
