@@ -247,7 +247,7 @@ class RealtimeExecutor(Executor):
     over it (see the module docstring for how timers are run at their due time)."""
 
     #: Lateness [s] up to which missed timers are replayed at their due times.
-    max_replay_s = 1.0
+    max_replay_s = 5.0
 
     #: A callback running longer than this [s] is a stall (logged, counted, kept).
     stall_threshold_s = 0.25

@@ -23,6 +23,9 @@ call that overruns leaves the caller at its budget and the plug-in *late*:
 
 A late lifecycle hook keeps the plug-in in its transitional state (INITIALIZING,
 RESUMING, SUSPENDING) until the hook returns; its outcome is then applied as usual.
+A late call keeps running beside the executor (Python cannot stop it): the manager does
+not call that plug-in again until it returned, but whatever the call does meanwhile
+through its services (publishing, alerts, logs) happens from its worker thread.
 """
 
 from __future__ import annotations
@@ -222,7 +225,6 @@ class PluginManager:
         #: so that a loaded machine does not change its outcome -- a plug-in that hangs is
         #: still left behind, only later.
         self.budget_scale = float(budget_scale)
-        self._now_s = 0.0
 
     # -- loading ---------------------------------------------------------------
     def load(self, names: Iterable[str] | None = None, table: Mapping[str, str] | None = None) -> list[str]:
@@ -352,7 +354,6 @@ class PluginManager:
     def poll_late(self, now: float) -> None:
         """Bring late plug-ins forward: apply a late lifecycle hook's outcome once it
         returned, start the cooldown, and make the plug-in usable again after it."""
-        self._now_s = now
         for handle in self._handles.values():
             late = handle.late
             if late is None or not late.returned:
