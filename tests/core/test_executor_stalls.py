@@ -150,3 +150,16 @@ def test_realtime_clock_never_goes_back():
     assert clock.hold(10.5) == 10.5 and clock.now() == 10.5 and clock.held
     clock.release()
     assert clock.now() == 11.0
+
+
+def test_timers_late_when_spinning_first_starts_count_as_start_up_not_as_lag():
+    ctx = Context.realtime(seed=1)
+    producer = ctx.add_node(Producer, "producer", namespace="/t")
+    ctx.executor.max_replay_s = 0.2
+    time.sleep(0.5)  # building the rest of the nodes took a while
+    ctx.spin_for(0.35)
+    ex = ctx.executor
+    assert ex.startup_lag_s > 0.3
+    assert ex.replay_skips == 0 and ex.worst_timer_lag_s < 0.2
+    assert producer.ticks >= 3
+    ctx.shutdown()

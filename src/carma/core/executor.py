@@ -260,8 +260,11 @@ class RealtimeExecutor(Executor):
         self.wall_clock = wall
         #: Times the executor was more than ``max_replay_s`` late and let timers skip.
         self.replay_skips = 0
-        #: The worst lateness of a timer [s] (replayed or skipped).
+        #: The worst lateness of a timer [s] (replayed or skipped), after start-up.
         self.worst_timer_lag_s = 0.0
+        #: How late the timers were when spinning first started [s] (nodes built long
+        #: before spinning); not counted as lag or as a skip.
+        self.startup_lag_s: float | None = None
         self._inbox: deque[tuple[Callable[..., Any], tuple]] = deque()
         self._wake = threading.Event()
         self._sleeping = False
@@ -319,7 +322,8 @@ class RealtimeExecutor(Executor):
         return {"stalls": self.stall_count, "stall_threshold_s": self.stall_threshold_s,
                 "worst_stall_s": round(worst.duration_s, 6) if worst else 0.0,
                 "worst_stall_callback": worst.callback if worst else "",
-                "worst_timer_lag_s": round(self.worst_timer_lag_s, 6), "replay_skips": self.replay_skips}
+                "worst_timer_lag_s": round(self.worst_timer_lag_s, 6), "replay_skips": self.replay_skips,
+                "startup_lag_s": round(self.startup_lag_s or 0.0, 6)}
 
     def call_soon_threadsafe(self, callback: Callable[..., Any], *args: Any) -> None:
         self._inbox.append((callback, args))
@@ -367,16 +371,22 @@ class RealtimeExecutor(Executor):
                 due = self.next_due()
                 if due is not None and due <= real:
                     lag = real - due
-                    if lag > self.worst_timer_lag_s:
+                    starting = self.startup_lag_s is None
+                    if starting:
+                        self.startup_lag_s = lag
+                    elif lag > self.worst_timer_lag_s:
                         self.worst_timer_lag_s = lag
                     if lag <= self.max_replay_s:
                         self._pop_due(clock.hold(due))  # the timers due at that instant, at it
                     else:  # too far behind to replay: every timer due fires once, now
-                        self.replay_skips += 1
-                        _log.warning("executor %.2f s behind its timers: skipping the missed periods", lag)
+                        if not starting:
+                            self.replay_skips += 1
+                            _log.warning("executor %.2f s behind its timers: skipping the missed periods", lag)
                         clock.release()
                         self._pop_due(real)
                 else:
+                    if self.startup_lag_s is None:
+                        self.startup_lag_s = 0.0
                     clock.release()
                 self._run_ready()
                 if predicate is not None and predicate():
