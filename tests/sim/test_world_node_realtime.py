@@ -104,6 +104,16 @@ def test_time_beyond_max_lag_is_dropped_and_counted():
     ctx.shutdown()
 
 
+def test_final_catch_up_integrates_everything_due_without_dropping():
+    ctx, node, _ = hand_driven(max_catchup_steps=5, max_lag_s=1.0)
+    tick_at(ctx, node, 0.1)
+    ctx.executor.clock.set(10.1)
+    assert node.catch_up() == 100
+    assert node.world.time_s == pytest.approx(10.1)
+    assert node.timing["dropped_s"] == 0.0 and node.timing_report()["integrated_fraction"] == 1.0
+    ctx.shutdown()
+
+
 def test_on_the_simulated_clock_every_tick_is_one_step_and_nothing_is_late():
     runner = ScenarioRunner(parse_scenario(SCENARIO, "<catchup>"), seed=4)
     runner.run(3.0)

@@ -95,6 +95,7 @@ class WorldNode(Node):
         self.timing = {"ticks": 0, "overruns": 0, "catchup_steps": 0, "worst_lag_s": 0.0,
                        "behind_s": 0.0, "dropped_s": 0.0}
         self._last_overrun_log_s = -math.inf
+        self._unbounded = False
 
     # ------------------------------------------------------------------ lifecycle
     def on_configure(self) -> None:
@@ -232,6 +233,10 @@ class WorldNode(Node):
             late = behind - step
             timing["overruns"] += 1
             timing["worst_lag_s"] = max(timing["worst_lag_s"], late)
+            if self._unbounded:
+                timing["catchup_steps"] += n - 1
+                timing["behind_s"] = max(0.0, behind - n * step)
+                return n
             limit = self.params.max_catchup_steps
             # Give up what lies beyond max_lag_s after this tick's catch-up.
             excess = (n - min(n, limit)) * step - self.params.max_lag_s
@@ -252,13 +257,19 @@ class WorldNode(Node):
         return n
 
     def catch_up(self) -> int:
-        """Integrate the whole steps the clock has advanced since the last tick (real time:
-        the runner calls it once after spinning, so the report covers the whole run);
-        returns the steps integrated."""
+        """Integrate every whole step the clock has advanced since the last tick, with no
+        per-tick bound and nothing dropped (real time: the runner calls it once after
+        spinning, so the world covers the whole run even if the stack was lagging at the
+        end -- the vehicles keep their last commands, as they would); returns the steps
+        integrated."""
         if self.world.steps == 0:
             return 0
         before = self.world.steps
-        self._tick()
+        self._unbounded = True
+        try:
+            self._tick()
+        finally:
+            self._unbounded = False
         return self.world.steps - before
 
     def timing_report(self) -> dict:
