@@ -4,6 +4,11 @@ It uses only the platform's public services, as the UI does: at ``engage_at_s`` 
 ``/<vehicle>/guidance/engage`` and retries every ``retry_period_s`` until guidance
 reports ENGAGED (drivers may still be starting, the route may not have started yet).
 Optional ``disengage_at_s`` presses the button again.
+
+Once guidance has been ENGAGED and then leaves ENGAGED (the driver overrode, guidance
+disengaged on a fault or at the route's end), the operator does not press engage again
+unless the scenario says so (``reengage: true``): a disengagement is a finding of the run,
+not something the simulated operator quietly undoes.
 """
 
 from __future__ import annotations
@@ -22,6 +27,8 @@ class OperatorParams:
     disengage_at_s: float | None = field(default=None, metadata={"min": 0.0, "unit": "s"})
     retry_period_s: float = field(default=1.0, metadata={"min": 0.05, "unit": "s"})
     plugins_off: list[str] = field(default_factory=list, metadata={"help": "plug-ins the operator deactivates"})
+    reengage: bool = field(default=False, metadata={
+        "help": "press engage again after guidance disengaged (default: stay disengaged)"})
 
 
 class SimOperatorNode(Node):
@@ -36,6 +43,8 @@ class SimOperatorNode(Node):
         self.engaged_at_s: float | None = None
         self.requests = 0
         self.last_answer = ""
+        self.disengagements = 0
+        self._was_engaged = False
         self._deactivated_plugins: set[str] = set()
         self.engage_client = self.create_client(carma_msgs.SetGuidanceEngaged, f"/{vehicle}/guidance/engage")
         self.plugin_client = self.create_client(carma_msgs.SetPluginActivation,
@@ -45,8 +54,18 @@ class SimOperatorNode(Node):
 
     def _on_state(self, msg) -> None:
         self.guidance_state = msg.state_name
-        if msg.state_name == "ENGAGED" and self.engaged_at_s is None:
+        engaged = msg.state_name == "ENGAGED"
+        if engaged and self.engaged_at_s is None:
             self.engaged_at_s = self.now()
+        if self._was_engaged and not engaged:
+            self.disengagements += 1
+        self._was_engaged = engaged
+
+    @property
+    def wants_engaged(self) -> bool:
+        """Whether the operator still asks for engagement (not after a disengagement,
+        unless ``reengage``)."""
+        return self.disengagements == 0 or self.params.reengage
 
     def _tick(self) -> None:
         p, now = self.params, self.now()
@@ -58,7 +77,8 @@ class SimOperatorNode(Node):
             if self.guidance_state == "ENGAGED":
                 self._press(False)
             return
-        if p.engage_at_s is not None and now >= p.engage_at_s and self.guidance_state != "ENGAGED":
+        if (p.engage_at_s is not None and now >= p.engage_at_s and self.guidance_state != "ENGAGED"
+                and self.wants_engaged):
             self._press(True)
 
     def _press(self, engage: bool) -> None:

@@ -27,8 +27,10 @@ Schema (every key but ``name`` and ``road`` optional)::
         lane: 1                       # road lane, 0 = rightmost
         downtrack_m: 200              # front bumper along the road
         speed_mps: 25
-        route: freeway_straight       # CARMA: route name (default: the road's shipped route)
+        route: freeway_straight       # CARMA: route name (looked up in config.route.route_directory,
+                                      # default the shipped routes) or a route file path
         config: {}                    # CARMA: free-form vehicle stack configuration
+                                      # (operator: {engage_at_s, disengage_at_s, reengage, ...})
         acc_switch_on: true
         dynamics: {length_m, width_m, max_accel_mps2, max_decel_mps2, jerk_limit_mps3,
                    actuator_lag_s, speed_gain_per_s, command_timeout_s}
@@ -46,6 +48,19 @@ Schema (every key but ``name`` and ``road`` optional)::
       flows:
         - {lane: 0, rate_vph: 1200, entry_speed_mps: 25, desired_speed_factor_mean: 1.0,
            desired_speed_factor_std: 0.1}
+
+A CARMA vehicle's plant in the world is built from its vehicle characteristics (the stack
+config's ``vehicle`` file plus ``config.characteristics``), the same limits its platform
+uses.  On a CARMA vehicle the ``dynamics`` keys that are characteristics (``length_m``,
+``width_m``, ``max_accel_mps2``, ``max_decel_mps2``, ``jerk_limit_mps3`` ->
+``max_jerk_mps3``, ``actuator_lag_s``) are moved into ``config.characteristics`` when the
+scenario is loaded (setting one in both places is an error); ``speed_gain_per_s`` and
+``command_timeout_s`` stay world-only.
+
+Checked at load: every vehicle's footprint lies on its lane, vehicles in one lane do not
+overlap, and a CARMA vehicle's route lies on the scenario's road (the error gives the
+waypoint and the distance by which it misses).
+
     events:
       - {type: speed_disturbance, vehicle: lead, at_s: 60, target_speed_mps: 20,
          change_rate_mps2: 2, hold_s: 20, return_rate_mps2: 1, return_speed_mps: 25}
@@ -59,6 +74,7 @@ Schema (every key but ``name`` and ``road`` optional)::
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -84,6 +100,12 @@ from carma.sim.world import World, WorldConfig
 
 __all__ = [
     "SCENARIOS_DIR",
+    "CHARACTERISTIC_DYNAMICS_KEYS",
+    "ResolvedRoute",
+    "resolve_route",
+    "check_route_on_road",
+    "check_placement",
+    "dynamics_from_characteristics",
     "Scenario",
     "VehicleSpec",
     "InfrastructureSpec",
@@ -301,6 +323,17 @@ class Scenario:
     def replace(self, **changes: Any) -> "Scenario":
         return dataclasses.replace(self, **changes)
 
+    def with_vehicle_dynamics(self, dynamics: dict[str, VehicleDynamics]) -> "Scenario":
+        """The scenario with the plants of the named vehicles replaced (e.g. CARMA vehicles'
+        plants built from their characteristics); placement is checked again."""
+        unknown = sorted(set(dynamics) - {v.id for v in self.vehicles})
+        if unknown:
+            raise ScenarioError(f"{self.source}: no vehicle {unknown[0]!r} to give dynamics to")
+        vehicles = tuple(dataclasses.replace(v, dynamics=dynamics[v.id]) if v.id in dynamics else v
+                         for v in self.vehicles)
+        check_placement(self.road, vehicles, self.source)
+        return dataclasses.replace(self, vehicles=vehicles)
+
 
 def scenario_names() -> list[str]:
     """Names of the shipped scenarios."""
@@ -342,6 +375,7 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         raise _fail(source, "road", f"unknown road {raw.road!r} (known: {', '.join(sorted(ROADS))})") from None
     ids: set[str] = set()
     vehicles = []
+    raw_vehicles = data.get("vehicles") or [] if isinstance(data, dict) else []
     for k, v in enumerate(raw.vehicles):
         where = f"vehicles[{k}]"
         if not v.id or "/" in v.id or " " in v.id:
@@ -351,23 +385,16 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         ids.add(v.id)
         if v.lane >= road.lane_count:
             raise _fail(source, f"{where}.lane", f"road {road.name} has lanes 0..{road.lane_count - 1}")
-        lane = road.lane(v.lane)
-        if not lane.start_m + v.dynamics.length_m <= v.downtrack_m <= lane.end_m:
-            raise _fail(source, f"{where}.downtrack_m",
-                        f"{v.downtrack_m} m is not on lane {v.lane} (front bumper must be in "
-                        f"{lane.start_m + v.dynamics.length_m:.1f}..{lane.end_m:.1f} m)")
         if v.type == "carma":
-            route = v.route
-            if route is None:  # the lane's own shipped route, else the road's
-                route = route_document(road, v.lane)["name"]
-                if not _lane_has_route(road, v.lane):
-                    route = route_document(road)["name"]
-            if not (ROUTES_DIR / f"{route}.yaml").exists() and not Path(route).exists():
-                raise _fail(source, f"{where}.route", f"no route {route!r} in {ROUTES_DIR}")
-            v = dataclasses.replace(v, route=route)
+            given = raw_vehicles[k].get("dynamics") if k < len(raw_vehicles) else None
+            v = _move_dynamics_to_characteristics(v, given if isinstance(given, dict) else {}, source, where)
+            route_config = v.config.get("route") if isinstance(v.config.get("route"), dict) else {}
+            resolved = resolve_route(road, v, route_config, source, where)
+            v = dataclasses.replace(v, route=resolved.route)
         elif v.route is not None or v.config:
             raise _fail(source, f"{where}", "route and config are for carma vehicles only")
         vehicles.append(v)
+    check_placement(road, vehicles, source)
     infra_ids = set()
     for k, node in enumerate(raw.infrastructure):
         if not node.id or "/" in node.id or node.id in ids or node.id in infra_ids:
@@ -410,6 +437,210 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
     return Scenario(raw.name, raw.description, road, raw.duration_s, raw.step_s, raw.world,
                     raw.radio, tuple(raw.infrastructure), tuple(vehicles), raw.traffic,
                     tuple(events), tuple(degradations), source)
+
+
+# dynamics key -> VehicleCharacteristics key, for CARMA vehicles
+CHARACTERISTIC_DYNAMICS_KEYS = {
+    "length_m": "length_m",
+    "width_m": "width_m",
+    "max_accel_mps2": "max_accel_mps2",
+    "max_decel_mps2": "max_decel_mps2",
+    "jerk_limit_mps3": "max_jerk_mps3",
+    "actuator_lag_s": "actuator_lag_s",
+}
+
+
+def _move_dynamics_to_characteristics(v: VehicleSpec, given: dict[str, Any], source: str,
+                                      where: str) -> VehicleSpec:
+    """A CARMA vehicle's limits come from its characteristics: the ``dynamics`` keys that
+    are characteristics go into ``config.characteristics`` (one place, one meaning)."""
+    moved = {CHARACTERISTIC_DYNAMICS_KEYS[key]: value for key, value in given.items()
+             if key in CHARACTERISTIC_DYNAMICS_KEYS}
+    if not moved:
+        return v
+    config = dict(v.config)
+    existing = config.get("characteristics") or {}
+    if not isinstance(existing, dict):
+        raise _fail(source, f"{where}.config.characteristics", "expected a mapping")
+    for dyn_key, char_key in CHARACTERISTIC_DYNAMICS_KEYS.items():
+        if dyn_key in given and char_key in existing:
+            raise _fail(source, f"{where}.dynamics.{dyn_key}",
+                        f"also set as config.characteristics.{char_key}; a CARMA vehicle's limits "
+                        "belong in config.characteristics only")
+    config["characteristics"] = {**existing, **moved}
+    return dataclasses.replace(v, config=config)
+
+
+@dataclass(frozen=True)
+class ResolvedRoute:
+    """Where a CARMA vehicle's route comes from: the route node, guidance and the metrics
+    all use ``route_name`` from ``route_directory`` (``None``: the shipped routes)."""
+
+    route: str  # what the scenario said: a name or a file path
+    route_name: str
+    route_directory: str | None
+    path: Path
+
+
+def _route_index(directory: Path) -> dict[str, Path]:
+    """Route name -> file of the route files in ``directory`` (names as written in the files)."""
+    import yaml
+
+    index: dict[str, Path] = {}
+    for path in sorted(p for p in directory.iterdir() if p.is_file() and p.suffix in (".yaml", ".yml")):
+        try:
+            doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, yaml.YAMLError):
+            continue
+        if isinstance(doc, dict) and isinstance(doc.get("name"), str):
+            index.setdefault(doc["name"], path)
+    return index
+
+
+def resolve_route(road: Road, v: VehicleSpec, route_config: dict[str, Any], source: str,
+                  where: str) -> ResolvedRoute:
+    """Find a CARMA vehicle's route (``v.route``: a name, a file path, or ``None`` for the
+    road's shipped route) the way its route node will, and check it lies on ``road``.
+
+    ``route_config`` is the vehicle's ``route`` config section (``route_directory``,
+    ``route_name``)."""
+    directory_text = route_config.get("route_directory") or ""
+    name_in_config = route_config.get("route_name") or ""
+    route = v.route
+    if route is None and name_in_config:
+        route = name_in_config
+    if route is None:  # the lane's own shipped route, else the road's
+        route = route_document(road, v.lane)["name"]
+        if not _lane_has_route(road, v.lane):
+            route = route_document(road)["name"]
+    as_path = Path(route)
+    if as_path.suffix in (".yaml", ".yml") or (as_path.is_file() and not directory_text):
+        if not as_path.is_file():
+            raise _fail(source, f"{where}.route", f"no route file {route!r}")
+        name = _route_name_of(as_path, source, where)
+        if directory_text and Path(directory_text).resolve() != as_path.parent.resolve():
+            raise _fail(source, f"{where}.route", f"route file {route!r} is not in "
+                                                  f"config.route.route_directory {directory_text!r}")
+        resolved = ResolvedRoute(route, name, str(as_path.parent), as_path)
+    else:
+        directory = Path(directory_text) if directory_text else ROUTES_DIR
+        if not directory.is_dir():
+            raise _fail(source, f"{where}.config.route.route_directory",
+                        f"{directory_text!r} is not a directory")
+        index = _route_index(directory)
+        if route not in index:
+            known = ", ".join(sorted(index)) or "none"
+            raise _fail(source, f"{where}.route", f"no route {route!r} in {directory} (known: {known})")
+        resolved = ResolvedRoute(route, route, directory_text or None, index[route])
+    if name_in_config and name_in_config != resolved.route_name:
+        raise _fail(source, f"{where}.config.route.route_name",
+                    f"{name_in_config!r} differs from the vehicle's route {resolved.route_name!r}")
+    check_route_on_road(road, _route_latlon(resolved.path, source, where), source, f"{where}.route",
+                        resolved.route_name)
+    return resolved
+
+
+def _route_name_of(path: Path, source: str, where: str) -> str:
+    return _load_route_file(path, source, where).name
+
+
+def _load_route_file(path: Path, source: str, where: str) -> Any:
+    from carma.environment.route.files import load_route_file
+    from carma.environment.route.errors import RouteError
+
+    try:
+        return load_route_file(path)
+    except RouteError as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise _fail(source, f"{where}.route", f"route file {path} is invalid: {first}") from exc
+
+
+def _route_latlon(path: Path, source: str, where: str) -> list[tuple[float, float, float]]:
+    route = _load_route_file(path, source, where)
+    return [(w.latitude_deg, w.longitude_deg, w.altitude_m) for w in route.waypoints]
+
+
+ROUTE_ON_ROAD_TOLERANCE_M = 1.0
+"""How far a route may stray off the paved lanes (rounding in route files)."""
+
+
+def check_route_on_road(road: Road, latlon: list[tuple[float, float, float]], source: str, key: str,
+                        route_name: str, tolerance_m: float = ROUTE_ON_ROAD_TOLERANCE_M) -> None:
+    """``latlon``: the route's waypoints (latitude, longitude, altitude).
+
+    Raise a :class:`ScenarioError` when a route's waypoints, or points every 10 m along
+    its segments, lie off ``road`` (outside its lanes, or beyond its ends) by more than
+    ``tolerance_m``; the message names the waypoint and the distance."""
+    import numpy as np
+
+    from carma.environment.geometry import Polyline
+
+    frame = road.frame
+    ref = [frame.to_enu(p.latitude_deg, p.longitude_deg, p.altitude_m) for p in road.reference]
+    reference = Polyline([(float(e), float(n)) for e, n, _u in ref])
+    points = [frame.to_enu(lat, lon, alt)[:2] for lat, lon, alt in latlon]
+    worst = (0.0, 0, 0.0)  # miss, segment, fraction along it
+    for i, (e0, n0) in enumerate(points):
+        e1, n1 = points[i + 1] if i + 1 < len(points) else (e0, n0)
+        steps = max(1, int(math.hypot(float(e1) - float(e0), float(n1) - float(n0)) // 10.0))
+        for f in np.linspace(0.0, 1.0, steps + 1) if i + 1 < len(points) else (0.0,):
+            e = float(e0) + f * (float(e1) - float(e0))
+            n = float(n0) + f * (float(n1) - float(n0))
+            miss = _off_road_m(road, reference.project(e, n))
+            if miss > worst[0]:
+                worst = (miss, i, float(f))
+    miss, i, f = worst
+    if miss > tolerance_m:
+        if f in (0.0, 1.0):
+            where = f"waypoint {i + int(f)}"
+        else:
+            where = f"{f:.0%} of the way from waypoint {i} to {i + 1}"
+        raise ScenarioError(f"{source}: key '{key}': route {route_name!r} leaves road {road.name} "
+                            f"by {miss:.1f} m at {where}")
+
+
+def _off_road_m(road: Road, projection: Any) -> float:
+    """Distance from a projected point to the paved lanes of ``road``."""
+    import numpy as np
+
+    s, d = projection.distance_along_m, projection.offset_m
+    s_on = min(max(s, 0.0), road.length_m)
+    lanes = road.lanes_at(min(s_on, road.length_m - 1e-6)) or list(range(road.lane_count))
+    centres = road.lane_center_offset_m(np.array(lanes), np.full(len(lanes), s_on))
+    half = road.lane_width_m / 2.0
+    lateral = max(0.0, float(centres.min()) - half - d, d - float(centres.max()) - half)
+    return math.hypot(s - s_on, lateral)
+
+
+def check_placement(road: Road, vehicles: Any, source: str) -> None:
+    """Every vehicle's footprint lies on its lane and no two vehicles in a lane overlap."""
+    placed: dict[int, list[tuple[float, float, int, str]]] = {}
+    for k, v in enumerate(vehicles):
+        where = f"vehicles[{k}]"
+        lane = road.lane(v.lane)
+        length = v.dynamics.length_m
+        if not lane.start_m + length <= v.downtrack_m <= lane.end_m:
+            raise _fail(source, f"{where}.downtrack_m",
+                        f"{v.downtrack_m} m is not on lane {v.lane} (front bumper must be in "
+                        f"{lane.start_m + length:.1f}..{lane.end_m:.1f} m for a {length:.1f} m vehicle)")
+        for front, rear, j, other in placed.get(v.lane, []):
+            overlap = min(front, v.downtrack_m) - max(rear, v.downtrack_m - length)
+            if overlap > 0.0:
+                raise _fail(source, f"{where}.downtrack_m",
+                            f"{v.id} ({v.downtrack_m - length:.1f}..{v.downtrack_m:.1f} m) overlaps "
+                            f"vehicles[{j}] {other} ({rear:.1f}..{front:.1f} m) in lane {v.lane} "
+                            f"by {overlap:.1f} m")
+        placed.setdefault(v.lane, []).append((v.downtrack_m, v.downtrack_m - length, k, v.id))
+
+
+def dynamics_from_characteristics(base: VehicleDynamics, characteristics: Any) -> VehicleDynamics:
+    """A CARMA vehicle's plant: body and limits from its
+    :class:`carma.core.vehicle.VehicleCharacteristics`; the world-only keys
+    (``speed_gain_per_s``, ``command_timeout_s``) from ``base``."""
+    c = characteristics
+    return dataclasses.replace(base, length_m=c.length_m, width_m=c.width_m,
+                               max_accel_mps2=c.max_accel_mps2, max_decel_mps2=c.max_decel_mps2,
+                               jerk_limit_mps3=c.max_jerk_mps3, actuator_lag_s=c.actuator_lag_s)
 
 
 def _lane_has_route(road: Road, lane: int) -> bool:
