@@ -2,16 +2,61 @@
 a simulated operator for each, and the metric collectors that feed the report.
 
 Used by ``carma sim run`` and ``make run``; tests use it to assert physical outcomes.
+
+Each CARMA vehicle's configuration is layered (the scenario's ``config``, then ``--set``)
+and loaded once, before anything runs; from it come the vehicle's characteristics (the
+world builds the vehicle's plant from them, so ``--set veh1.vehicle=truck`` gives a truck
+in the world too) and its route (one file, found once, handed to every node that needs
+it).  A node that fails to configure or activate stops the session before it runs
+(:class:`StackConfigureError`, one line per vehicle and node).  :meth:`Session.stop` (safe
+from a signal handler) ends a run at the next step; the report is then marked
+``"interrupted": true`` and covers the simulated time reached.
 """
 
 from __future__ import annotations
 
-from typing import Any, Iterable
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable
 
-from carma.core.errors import ConfigError
+from carma.core.errors import CarmaError, ConfigError
 from carma.core.params import parse_set_arguments
 
-__all__ = ["run_session", "build_session"]
+__all__ = ["run_session", "build_session", "prepare_vehicles", "PreparedVehicle", "Session",
+           "StackConfigureError", "ProgressCallback"]
+
+ProgressCallback = Callable[[float, float, float], None]
+"""``progress(sim_time_s, duration_s, wall_time_s)``, called after every chunk of a run."""
+
+CHUNK_S = 0.5
+"""Simulated seconds run between checks for a stop request and progress reports."""
+
+
+class StackConfigureError(CarmaError):
+    """A CARMA vehicle's node failed to configure or activate: the run would be a lie.
+
+    ``failures`` are one-line strings (``veh1: guidance failed to configure: ...``);
+    ``report`` is the report of the session that did not run (no simulated time)."""
+
+    exit_code = 3
+
+    def __init__(self, failures: list[str], report: dict[str, Any]) -> None:
+        super().__init__("; ".join(failures))
+        self.failures = failures
+        self.report = report
+
+
+@dataclass
+class PreparedVehicle:
+    """One CARMA vehicle's loaded configuration, before any node exists."""
+
+    spec: Any  # carma.sim.scenario.VehicleSpec
+    source: str
+    origins: dict[str, str]
+    operator: dict[str, Any]
+    config: Any  # carma.platform.StackConfig
+    characteristics: Any  # carma.core.vehicle.VehicleCharacteristics
+    route: Any  # carma.sim.scenario.ResolvedRoute
 
 
 def _split_overrides(overrides: Iterable[str], vehicle_ids: list[str]) -> dict[str, list[tuple[str, dict]]]:
@@ -27,69 +72,210 @@ def _split_overrides(overrides: Iterable[str], vehicle_ids: list[str]) -> dict[s
     return by_vehicle
 
 
-def build_session(scenario: Any, *, seed: int = 1, step_s: float | None = None,
-                  overrides: Iterable[str] = (), platform: bool = True, log_file: str | None = None,
-                  realtime: bool = False, transport: str = "inproc",
-                  transport_options: dict[str, Any] | None = None):
-    """The runner, ready to run; ``runner.stacks`` maps vehicle ids to their stacks."""
+def prepare_vehicles(scenario: Any, overrides: Iterable[str] = ()) -> dict[str, PreparedVehicle]:
+    """Load every CARMA vehicle's configuration (scenario ``config``, then ``--set``):
+    stack config, characteristics and route.  Raises ``ConfigError`` naming the layer
+    and key of the first problem."""
     from carma.core.params import ConfigLayers
-    from carma.platform import add_vehicle_stack, load_stack_config
-    from carma.report.metrics import VehicleMetrics
-    from carma.sim.operator import SimOperatorNode
-    from carma.sim.runner import ScenarioRunner, load_scenario
+    from carma.platform import load_stack_config, stack_characteristics
+    from carma.sim.scenario import resolve_route
 
-    scenario = load_scenario(scenario) if not hasattr(scenario, "carma_vehicles") else scenario
     ids = [spec.id for spec in scenario.carma_vehicles]
     extra = _split_overrides(overrides, ids)
-    stacks: dict[str, Any] = {}
-    metrics = []
-
-    def factory(ctx: Any, spec: Any) -> None:
+    prepared: dict[str, PreparedVehicle] = {}
+    for k, spec in enumerate(scenario.vehicles):
+        if spec.type != "carma":
+            continue
         source = f"{scenario.source or scenario.name}: vehicles[{spec.id}].config"
         layers = ConfigLayers().add(source, spec.config)
         for layer_source, data in extra[spec.id]:
             layers.add(layer_source, data)
         raw = dict(layers.merged)
-        operator = raw.pop("operator", {})
+        operator = raw.pop("operator", {}) or {}
         config = load_stack_config(raw, source)
-        stack = add_vehicle_stack(ctx, spec.id, spec.route, config, source=source, origins=layers.origins)
-        stacks[spec.id] = stack
-        ctx.add_node(SimOperatorNode, "operator", f"/{spec.id}/ui", operator,
-                     params_source=f"{source}.operator")
-        metric = VehicleMetrics(spec.id, stack.route, host_length_m=stack.characteristics.length_m)
-        metric.attach(ctx)
-        metrics.append(metric)
+        characteristics = stack_characteristics(config, source)
+        route = resolve_route(scenario.road, spec, config.route, scenario.source, f"vehicles[{k}]")
+        # Every node finds the same file: the route node and guidance load route_name from
+        # route_directory, the platform hands the same route to the metrics.
+        config.route = dict(config.route, route_name=route.route_name)
+        if route.route_directory is not None:
+            config.route["route_directory"] = route.route_directory
+        prepared[spec.id] = PreparedVehicle(spec, source, dict(layers.origins), operator, config,
+                                            characteristics, route)
+    return prepared
 
-    options: dict[str, Any] = {"transport": transport, "transport_options": transport_options or {}}
-    if log_file:
-        options["log_file"] = log_file
-    runner = ScenarioRunner(scenario, seed, vehicle_factory=factory if platform else None,
-                            step_s=step_s, context_options=options, realtime=realtime)
-    runner.stacks = stacks
-    runner.vehicle_metrics = metrics
-    return runner
+
+def _vehicle_dynamics(scenario: Any, prepared: dict[str, PreparedVehicle]) -> Any:
+    """The scenario with each CARMA vehicle's plant built from its characteristics."""
+    from carma.sim.scenario import dynamics_from_characteristics
+
+    dynamics = {vid: dynamics_from_characteristics(p.spec.dynamics, p.characteristics)
+                for vid, p in prepared.items()}
+    return scenario.with_vehicle_dynamics(dynamics)
+
+
+class Session:
+    """A built scenario session: ``run()`` it once, ``stop()`` it from anywhere."""
+
+    def __init__(self, scenario: Any, *, seed: int = 1, step_s: float | None = None,
+                 overrides: Iterable[str] = (), platform: bool = True, log_file: str | None = None,
+                 realtime: bool = False, transport: str = "inproc",
+                 transport_options: dict[str, Any] | None = None) -> None:
+        from carma.platform import add_vehicle_stack
+        from carma.report.metrics import VehicleMetrics
+        from carma.sim.operator import SimOperatorNode
+        from carma.sim.runner import ScenarioRunner, load_scenario
+
+        scenario = load_scenario(scenario) if not hasattr(scenario, "carma_vehicles") else scenario
+        prepared = prepare_vehicles(scenario, overrides)
+        scenario = _vehicle_dynamics(scenario, prepared)
+        self.prepared = prepared
+        self.stacks: dict[str, Any] = {}
+        self.operators: dict[str, Any] = {}
+        self.vehicle_metrics: list[Any] = []
+        self.interrupted = False
+        self._stop_requested = False
+
+        def factory(ctx: Any, spec: Any) -> None:
+            p = prepared[spec.id]
+            stack = add_vehicle_stack(ctx, spec.id, p.route.route_name, p.config, source=p.source,
+                                      origins=p.origins)
+            self.stacks[spec.id] = stack
+            self.operators[spec.id] = ctx.add_node(SimOperatorNode, "operator", f"/{spec.id}/ui", p.operator,
+                                                   params_source=f"{p.source}.operator")
+            metric = VehicleMetrics(spec.id, stack.route, host_length_m=stack.characteristics.length_m)
+            metric.attach(ctx)
+            self.vehicle_metrics.append(metric)
+
+        options: dict[str, Any] = {"transport": transport, "transport_options": transport_options or {}}
+        if log_file:
+            options["log_file"] = log_file
+        self.runner = ScenarioRunner(scenario, seed, vehicle_factory=factory if platform else None,
+                                     step_s=step_s, context_options=options, realtime=realtime)
+        self.runner.stacks = self.stacks
+        self.runner.vehicle_metrics = self.vehicle_metrics
+        self.scenario = scenario
+
+    # ------------------------------------------------------------------ control
+    def stop(self) -> None:
+        """Ask the run to end at the next step (safe to call from a signal handler)."""
+        self._stop_requested = True
+        ctx = self.runner.ctx
+        if ctx is not None:
+            ctx.stop()
+
+    @property
+    def stop_requested(self) -> bool:
+        return self._stop_requested
+
+    # ------------------------------------------------------------------ failures
+    def _vehicle_and_node(self, fqn: str) -> tuple[str | None, str]:
+        for vid, stack in self.stacks.items():
+            for key, node in stack.nodes.items():
+                if getattr(node, "fqn", None) == fqn:
+                    return vid, key
+        parts = [s for s in fqn.split("/") if s]
+        if parts and parts[0] in self.prepared:
+            return parts[0], "/".join(parts[1:]) or fqn
+        return None, fqn
+
+    def node_failures(self) -> list[dict[str, str]]:
+        """Every lifecycle failure so far: vehicle (or ``None``), node, what, error."""
+        ctx = self.runner.ctx
+        out = []
+        for fqn, what, error in (ctx.failures if ctx is not None else []):
+            vehicle, node = self._vehicle_and_node(fqn)
+            out.append({"vehicle": vehicle, "node": node, "fqn": fqn, "what": what, "error": error})
+        return out
+
+    @staticmethod
+    def failure_line(failure: dict[str, str]) -> str:
+        who = f"{failure['vehicle']}: {failure['node']}" if failure["vehicle"] else failure["node"]
+        return f"{who} failed to {failure['what']}: {failure['error']}"
+
+    # ------------------------------------------------------------------ running
+    def run(self, duration_s: float | None = None, progress: ProgressCallback | None = None) -> dict[str, Any]:
+        """Run for ``duration_s`` simulated seconds (default: the scenario's), or until
+        :meth:`stop`; return the report.  Raises :class:`StackConfigureError`, before
+        running, when a node failed to configure or activate."""
+        from carma.sim.errors import SimError
+
+        duration = self.scenario.duration_s if duration_s is None else duration_s
+        if not duration > 0.0:
+            raise SimError(f"runner: duration_s must be positive, got {duration}")
+        ctx = self.runner.build()
+        try:
+            startup = [f for f in self.node_failures() if f["what"] in ("configure", "activate")]
+            if startup:
+                report = self._report(0.0)
+                raise StackConfigureError([self.failure_line(f) for f in startup], report)
+            origin = ctx.now()
+            for metric in self.vehicle_metrics:
+                metric.time_origin_s = origin
+            wall0 = time.monotonic()
+            k = 0
+            while not self._stop_requested:
+                k += 1
+                target = min(duration, k * CHUNK_S)
+                ctx.spin_until(origin + target)
+                if progress is not None:
+                    progress(self._sim_time_s(), duration, time.monotonic() - wall0)
+                if target >= duration:
+                    break
+            self.interrupted = self._stop_requested and self._sim_time_s() < duration - 1e-9
+            return self._report(time.monotonic() - wall0)
+        finally:
+            ctx.shutdown()
+
+    def _sim_time_s(self) -> float:
+        world = self.runner.world_node.world
+        return world.time_s - world.start_time_s
+
+    def _report(self, wall_time_s: float) -> dict[str, Any]:
+        report = self.runner.report(wall_time_s)
+        report["interrupted"] = self.interrupted
+        for metric in self.vehicle_metrics:
+            report["vehicles"].setdefault(metric.vehicle_id, {}).update(metric.finish())
+        failures = self.node_failures()
+        callback_errors = list(self.runner.ctx.callback_errors) if self.runner.ctx else []
+        for vid in self.prepared:
+            v = report["vehicles"].setdefault(vid, {})
+            stack = self.stacks.get(vid)
+            v["vehicle"] = self.prepared[vid].config.vehicle
+            guidance = stack.nodes.get("guidance") if stack is not None else None
+            state_machine = getattr(guidance, "state_machine", None)
+            if state_machine is not None:
+                v["guidance_final_state"] = state_machine.state.name
+            v["node_failures"] = [self.failure_line(f) for f in failures if f["vehicle"] == vid]
+            v["callback_errors"] = [e for e in callback_errors if e.startswith(f"/{vid}/")]
+            operator = self.operators.get(vid)
+            if operator is not None and hasattr(operator, "disengagements"):
+                v["operator"] = {"engage_requests": operator.requests, "last_answer": operator.last_answer}
+        report["node_failures"] = [[f["fqn"], f["what"], f["error"]] for f in failures]
+        return report
+
+
+def build_session(scenario: Any, *, seed: int = 1, step_s: float | None = None,
+                  overrides: Iterable[str] = (), platform: bool = True, log_file: str | None = None,
+                  realtime: bool = False, transport: str = "inproc",
+                  transport_options: dict[str, Any] | None = None):
+    """The runner, ready to run; ``runner.stacks`` maps vehicle ids to their stacks."""
+    return Session(scenario, seed=seed, step_s=step_s, overrides=overrides, platform=platform,
+                   log_file=log_file, realtime=realtime, transport=transport,
+                   transport_options=transport_options).runner
 
 
 def run_session(scenario: Any, *, seed: int = 1, duration_s: float | None = None,
                 step_s: float | None = None, overrides: Iterable[str] = (), platform: bool = True,
                 log_file: str | None = None, realtime: bool = False, transport: str = "inproc",
-                transport_options: dict[str, Any] | None = None) -> dict[str, Any]:
+                transport_options: dict[str, Any] | None = None,
+                progress: ProgressCallback | None = None) -> dict[str, Any]:
     """Run a scenario and return the report with per-vehicle platform metrics merged in.
 
     By default everything runs on the deterministic simulated clock in one process;
     ``realtime`` follows the wall clock and ``transport="zenoh"`` carries every topic over
     Zenoh (CDR payloads), so other processes (``carma topic echo``, a recorder) can tap it."""
-    runner = build_session(scenario, seed=seed, step_s=step_s, overrides=overrides,
-                           platform=platform, log_file=log_file, realtime=realtime,
-                           transport=transport, transport_options=transport_options)
-    report = runner.run(duration_s)
-    for metric in runner.vehicle_metrics:
-        report["vehicles"].setdefault(metric.vehicle_id, {}).update(metric.finish())
-    for vid, stack in runner.stacks.items():
-        guidance = stack.nodes.get("guidance")
-        if guidance is not None:
-            report["vehicles"][vid]["guidance_final_state"] = guidance.state_machine.state.name
-    if runner.ctx is not None:
-        report["node_failures"] = [list(f) for f in runner.ctx.failures]
-        runner.ctx.shutdown()
-    return report
+    session = Session(scenario, seed=seed, step_s=step_s, overrides=overrides, platform=platform,
+                      log_file=log_file, realtime=realtime, transport=transport,
+                      transport_options=transport_options)
+    return session.run(duration_s, progress)

@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
+import os
+import signal
+import sys
+import threading
 from pathlib import Path
 
+from carma.core.errors import ConfigError
 
 
 def register(sub) -> None:
@@ -43,24 +49,130 @@ def list_scenarios(args) -> int:
     return 0
 
 
-def run_scenario(args) -> int:
-    from carma.session import run_session
+def check_output_path(option: str, value: str | None) -> Path | None:
+    """An output file given on the command line, checked before the run: its directory
+    exists (or can be made) and is writable, and the path is not a directory."""
+    if not value:
+        return None
+    path = Path(value)
+    if path.is_dir():
+        raise ConfigError(f"{option} {value}: is a directory, not a file")
+    parent = path.parent if str(path.parent) else Path(".")
+    existing = parent
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ConfigError(f"{option} {value}: {existing} is not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ConfigError(f"{option} {value}: directory {existing} is not writable")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ConfigError(f"{option} {value}: file is not writable")
+    return path
 
+
+class Progress:
+    """One progress line on a terminal for runs longer than ``min_duration_s`` simulated
+    seconds, rewritten in place (``\\r``) at most every ``interval_s`` of wall time and
+    cleared at the end.  Quiet when ``stream`` is not a terminal."""
+
+    def __init__(self, stream=None, min_duration_s: float = 20.0, interval_s: float = 0.5) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        self.min_duration_s = min_duration_s
+        self.interval_s = interval_s
+        self._last_wall = -math.inf
+        self._width = 0
+        isatty = getattr(self.stream, "isatty", None)
+        self.enabled = bool(isatty and isatty())
+
+    def __call__(self, sim_s: float, duration_s: float, wall_s: float) -> None:
+        if not self.enabled or duration_s <= self.min_duration_s:
+            return
+        if wall_s - self._last_wall < self.interval_s and sim_s < duration_s:
+            return
+        self._last_wall = wall_s
+        factor = f"{sim_s / wall_s:.1f}x real time" if wall_s > 0 else ""
+        line = f"sim {sim_s:7.1f} / {duration_s:.1f} s  {factor}"
+        self._width = max(self._width, len(line))
+        self.stream.write("\r" + line.ljust(self._width))
+        self.stream.flush()
+
+    def clear(self) -> None:
+        if self._width:
+            self.stream.write("\r" + " " * self._width + "\r")
+            self.stream.flush()
+            self._width = 0
+
+
+class _StopOnSignals:
+    """SIGINT and SIGTERM ask the session to stop at its next step (the report is still
+    written, marked interrupted); a second signal aborts at once."""
+
+    SIGNALS = ("SIGINT", "SIGTERM")
+
+    def __init__(self, session) -> None:
+        self.session = session
+        self.received: str | None = None
+        self._previous: dict[int, object] = {}
+
+    def _handle(self, signum, frame) -> None:
+        if self.received is not None:
+            raise KeyboardInterrupt
+        self.received = signal.Signals(signum).name
+        self.session.stop()
+
+    def __enter__(self) -> "_StopOnSignals":
+        if threading.current_thread() is threading.main_thread():
+            for name in self.SIGNALS:
+                number = getattr(signal, name, None)
+                if number is not None:
+                    self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for number, previous in self._previous.items():
+            signal.signal(number, previous)
+        self._previous.clear()
+
+
+def _write_report(path: Path | None, report: dict) -> None:
+    if path is None:
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2) + "\n")
+
+
+def run_scenario(args) -> int:
+    from carma.session import Session, StackConfigureError
+
+    report_path = check_output_path("--report", args.report)
+    check_output_path("--log", args.log)
     options = {"listen": [args.zenoh_listen], "connect": []} if args.transport == "zenoh" else None
-    report = run_session(args.scenario, seed=args.seed, duration_s=args.duration, step_s=args.step,
-                         overrides=args.set, platform=not args.no_platform, log_file=args.log,
-                         realtime=args.realtime, transport=args.transport, transport_options=options)
-    if args.report:
-        path = Path(args.report)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(report, indent=2) + "\n")
+    session = Session(args.scenario, seed=args.seed, step_s=args.step, overrides=args.set,
+                      platform=not args.no_platform, log_file=args.log, realtime=args.realtime,
+                      transport=args.transport, transport_options=options)
+    progress = Progress()
+    try:
+        with _StopOnSignals(session) as stopper:
+            report = session.run(args.duration, progress)
+    except StackConfigureError as exc:
+        _write_report(report_path, exc.report)
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    finally:
+        progress.clear()
+    _write_report(report_path, report)
     print(summary_text(report, args.report))
+    if report.get("interrupted"):
+        print(f"interrupted by {stopper.received or 'a stop request'} at {report['sim_time_s']:.1f} s simulated",
+              file=sys.stderr)
+        return 130 if stopper.received == "SIGINT" else 143
     return 0
 
 
 def summary_text(report: dict, report_path: str | None) -> str:
     lines = [
-        f"scenario {report['scenario']} (seed {report['seed']}): {report['sim_time_s']:.1f} s simulated "
+        f"scenario {report['scenario']} (seed {report['seed']}): {report['sim_time_s']:.1f} s simulated"
+        f"{' (INTERRUPTED)' if report.get('interrupted') else ''} "
         f"in {report['wall_time_s']:.1f} s ({report['real_time_factor']:.1f}x real time), "
         f"collisions {report['collisions']}",
     ]
@@ -84,6 +196,7 @@ def summary_text(report: dict, report_path: str | None) -> str:
                          f"({mob.get('acks_received', 0)} ACK, {mob.get('nacks_received', 0)} NACK received), "
                          f"{mob.get('requests_received', 0)} received ({mob.get('nacks_sent', 0)} NACKed); "
                          f"lane changes {changes}; planners {', '.join(v.get('plans_by_planner', {}))}")
+        lines.extend(f"  {'':<10} {text}" for text in fault_lines(v))
     radio = report.get("radio", {})
     if radio.get("dsrc_sent"):
         lines.append(f"  radio: dsrc {radio['dsrc_received']} received / {radio['dsrc_sent']} sent")
@@ -92,3 +205,51 @@ def summary_text(report: dict, report_path: str | None) -> str:
     if report_path:
         lines.append(f"report: {report_path}")
     return "\n".join(lines)
+
+
+_ALERT_LEVELS = ("FATAL", "WARNING", "CAUTION", "NOT_READY", "SHUTDOWN")  # DRIVERS_READY is news, not a fault
+
+
+def _first(items: list[dict], key: str, limit: int = 2) -> str:
+    shown = [f"{item['t_s']:.1f} s {item.get(key) or '?'}" for item in items[:limit]]
+    more = f", +{len(items) - limit} more" if len(items) > limit else ""
+    return "; ".join(shown) + more
+
+
+def fault_lines(v: dict) -> list[str]:
+    """What went wrong for one vehicle, as summary lines (``faults: none`` when nothing did).
+    Only vehicles with platform metrics have fault keys."""
+    if "alerts" not in v and "node_failures" not in v:
+        return []
+    out = []
+    alerts = v.get("alerts") or {}
+    counts = [f"{level} {alerts[level]}" for level in _ALERT_LEVELS if alerts.get(level)]
+    if counts:
+        out.append("alerts: " + ", ".join(counts))
+    if v.get("node_failures"):
+        out.append(f"node failures {len(v['node_failures'])}: {v['node_failures'][0]}")
+    if v.get("callback_errors"):
+        out.append(f"callback errors {len(v['callback_errors'])}: {v['callback_errors'][0]}")
+    if v.get("disengagements"):
+        out.append(f"disengaged {len(v['disengagements'])}x: {_first(v['disengagements'], 'reason')}")
+    if v.get("takeover_requests"):
+        out.append(f"take-over requests {len(v['takeover_requests'])}: {_first(v['takeover_requests'], 'message')}")
+    if v.get("overrides"):
+        out.append(f"driver overrides {len(v['overrides'])} (first at {v['overrides'][0]['t_s']:.1f} s)")
+    if v.get("emergency_interventions"):
+        out.append(f"emergency interventions {len(v['emergency_interventions'])}: "
+                   f"{_first(v['emergency_interventions'], 'reason')}")
+    interventions = v.get("safety_interventions") or {}
+    if interventions:
+        out.append("safety interventions: " + ", ".join(f"{k} {n}" for k, n in interventions.items()))
+    if v.get("planning_failures"):
+        out.append(f"planning failures {v['planning_failures']}")
+    if v.get("unavailable_plugins"):
+        out.append("plug-ins unavailable: " + "; ".join(p["plugin"] for p in v["unavailable_plugins"][:3]))
+    if v.get("left_route"):
+        out.append(f"LEFT_ROUTE {len(v['left_route'])}x (first at {v['left_route'][0]['t_s']:.1f} s)")
+    if v.get("capability_losses"):
+        out.append("capabilities lost: " + "; ".join(c["reason"] for c in v["capability_losses"][:3]))
+    if not out:
+        return ["faults: none"]
+    return ["faults: " + out[0], *out[1:]]

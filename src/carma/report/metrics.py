@@ -11,7 +11,20 @@ truth and what guidance planned with what the vehicle did:
 - ``max_accel_mps2`` / ``max_decel_mps2``: ground-truth acceleration while engaged;
 - ``min_time_to_collision_s``: ground truth, to the nearest road user ahead in the host's
   lane that it is closing on (``null`` when it never closed on anyone);
-- ``guidance_engaged_s`` and the guidance states seen.
+- ``guidance_engaged_s`` and the guidance states seen;
+- what went wrong, so that a run cannot look clean when it was not: ``alerts`` (SystemAlert
+  counts by level, and ``alert_messages``, the distinct ones), ``disengagements`` (leaving
+  ENGAGED, with guidance's message as the reason), ``takeover_requests`` (UiInstruction
+  ACTION_TAKE_CONTROL episodes), ``overrides`` (the driver took over: RobotStatus
+  ``driver_override`` rising edges), ``safety_interventions`` (forward-collision guard
+  interventions by level) and ``emergency_interventions`` (EMERGENCY_STOP and COLLISION,
+  with their reasons), ``planning_failures``, ``unavailable_plugins`` and
+  ``engage_blockers`` (distinct values seen in GuidanceState), ``left_route`` (LEFT_ROUTE
+  events) and ``capability_losses`` (distinct SystemCapability reasons).
+
+Times in the report are seconds since ``time_origin_s`` (set by the session to the run's
+start: 0 on the simulated clock, the wall time at start in real time), so real-time
+reports use simulated seconds too.
 """
 
 from __future__ import annotations
@@ -90,6 +103,36 @@ class _State:
     lane_changes: list[dict] = field(default_factory=list)
     planners: dict[str, int] = field(default_factory=dict)
     first_plan_by: dict[str, float] = field(default_factory=dict)
+    alerts: dict[str, int] = field(default_factory=dict)
+    alert_messages: dict[tuple[str, str, str], dict] = field(default_factory=dict)
+    disengagements: list[dict] = field(default_factory=list)
+    takeover_requests: list[dict] = field(default_factory=list)
+    takeover_flag_raised: int = 0
+    takeover_flag: bool = False
+    overrides: list[dict] = field(default_factory=list)
+    override_active: bool = False
+    interventions: dict[str, int] = field(default_factory=dict)
+    emergency: list[dict] = field(default_factory=list)
+    intervention_level: int = 0
+    planning_failures: int = 0
+    guard_interventions_reported: int = 0
+    unavailable_plugins: dict[str, float] = field(default_factory=dict)
+    engage_blockers: dict[str, float] = field(default_factory=dict)
+    capability_losses: dict[str, float] = field(default_factory=dict)
+    left_route: list[dict] = field(default_factory=list)
+
+
+def _constant_names(msg_type: Any) -> dict[int, str]:
+    """Value -> name of a message type's integer constants (e.g. SystemAlert levels)."""
+    return {v: k for k, v in vars(msg_type).items() if k.isupper() and isinstance(v, int)
+            and not isinstance(v, bool)}
+
+
+_ALERT_NAMES = _constant_names(carma_msgs.SystemAlert)
+_INTERVENTION_NAMES = _constant_names(carma_msgs.SafetyIntervention)
+_EMERGENCY_LEVELS = (carma_msgs.SafetyIntervention.EMERGENCY_STOP, carma_msgs.SafetyIntervention.COLLISION)
+MAX_LISTED = 50  # per list in the report: enough to read, bounded on long runs
+TAKEOVER_EPISODE_GAP_S = 2.0  # take-control instructions closer than this are one request
 
 
 class _MetricsNode(Node):
@@ -112,6 +155,14 @@ class _MetricsNode(Node):
                                  owner.on_response_out)
         self.create_subscription(carma_msgs.SimEvent, "/sim/events", owner.on_sim_event)
         self.create_subscription(carma_msgs.SpeedAccel, f"/{v}/drivers/controller/cmd", owner.on_command)
+        self.create_subscription(carma_msgs.SystemAlert, f"/{v}/system_alert", owner.on_alert)
+        self.create_subscription(carma_msgs.SafetyIntervention, f"/{v}/guidance/safety_intervention",
+                                 owner.on_safety_intervention)
+        self.create_subscription(carma_msgs.UiInstruction, f"/{v}/ui/instructions", owner.on_instruction)
+        self.create_subscription(carma_msgs.RobotStatus, f"/{v}/drivers/controller/robot_status",
+                                 owner.on_robot_status)
+        self.create_subscription(carma_msgs.SystemCapability, f"/{v}/interface_manager/capabilities",
+                                 owner.on_capabilities)
 
 
 class VehicleMetrics:
@@ -129,10 +180,15 @@ class VehicleMetrics:
         self.s = _State()
         self._pending: list[tuple[float, float, int]] = []
         self._ctx = None
+        self.time_origin_s = 0.0  # report times are relative to this (the run's start)
 
     def attach(self, ctx: Any) -> None:
         self._ctx = ctx
         ctx.add_node(_MetricsNode, "metrics", f"/{self.vehicle_id}/report", {"owner": self})
+
+    def _t(self, msg: Any) -> float:
+        """A message's stamp in run seconds."""
+        return round(msgs.to_seconds(msg.header.stamp) - self.time_origin_s, 3)
 
     # ------------------------------------------------------------------ inputs
     def on_truth(self, msg: Any) -> None:
@@ -215,8 +271,60 @@ class VehicleMetrics:
             s.min_ttc = min(s.min_ttc, max(gap, 0.0) / closing)
 
     def on_route_event(self, msg: Any) -> None:
-        names = {v: k for k, v in vars(carma_msgs.RouteEvent).items() if k.isupper() and isinstance(v, int)}
+        names = _constant_names(carma_msgs.RouteEvent)
         self.s.route_events.append(names.get(msg.event, str(msg.event)))
+        if msg.event == carma_msgs.RouteEvent.LEFT_ROUTE and len(self.s.left_route) < MAX_LISTED:
+            downtrack = msg.downtrack_m if math.isfinite(msg.downtrack_m) else None
+            self.s.left_route.append({"t_s": self._t(msg), "route": msg.route_name,
+                                      "downtrack_m": None if downtrack is None else round(downtrack, 1),
+                                      "description": msg.description})
+
+    def on_alert(self, msg: Any) -> None:
+        s = self.s
+        level = _ALERT_NAMES.get(msg.type, str(msg.type))
+        s.alerts[level] = s.alerts.get(level, 0) + 1
+        key = (level, msg.source, msg.description)
+        entry = s.alert_messages.get(key)
+        if entry is not None:
+            entry["count"] += 1
+        elif len(s.alert_messages) < MAX_LISTED:
+            s.alert_messages[key] = {"t_s": self._t(msg), "level": level, "source": msg.source,
+                                     "description": msg.description, "count": 1}
+
+    def on_safety_intervention(self, msg: Any) -> None:
+        s = self.s
+        level = int(msg.level)
+        # Counted when an intervention starts or escalates, not on every update or release.
+        if level != carma_msgs.SafetyIntervention.NONE and level > s.intervention_level:
+            name = _INTERVENTION_NAMES.get(level, str(level))
+            s.interventions[name] = s.interventions.get(name, 0) + 1
+            if level in _EMERGENCY_LEVELS and len(s.emergency) < MAX_LISTED:
+                s.emergency.append({"t_s": self._t(msg), "level": name, "reason": msg.reason,
+                                    "object_id": int(msg.object_id), "gap_m": round(msg.gap_m, 2),
+                                    "host_speed_mps": round(msg.host_speed_mps, 2),
+                                    "decel_mps2": round(msg.decel_mps2, 2)})
+        s.intervention_level = level
+
+    def on_instruction(self, msg: Any) -> None:
+        if msg.action != carma_msgs.UiInstruction.ACTION_TAKE_CONTROL:
+            return
+        s, t = self.s, self._t(msg)
+        last = s.takeover_requests[-1] if s.takeover_requests else None
+        if last is not None and last["message"] == msg.msg and t - last["last_t_s"] <= TAKEOVER_EPISODE_GAP_S:
+            last["last_t_s"] = t
+            return
+        s.takeover_requests.append({"t_s": t, "last_t_s": t, "source": msg.source, "message": msg.msg})
+
+    def on_robot_status(self, msg: Any) -> None:
+        s = self.s
+        if msg.driver_override and not s.override_active and len(s.overrides) < MAX_LISTED:
+            s.overrides.append({"t_s": self._t(msg), "guidance_state": s.states[-1] if s.states else ""})
+        s.override_active = bool(msg.driver_override)
+
+    def on_capabilities(self, msg: Any) -> None:
+        for reason in msg.reasons:
+            if reason not in self.s.capability_losses and len(self.s.capability_losses) < MAX_LISTED:
+                self.s.capability_losses[reason] = self._t(msg)
 
     def on_command(self, msg: Any) -> None:
         if msg.acc_active:
@@ -226,7 +334,7 @@ class VehicleMetrics:
         s = self.s
         s.requests_sent += 1
         if s.first_request_s is None and self._ctx is not None:
-            s.first_request_s = self._ctx.now()
+            s.first_request_s = self._ctx.now() - self.time_origin_s
 
     def on_request_in(self, msg: Any) -> None:
         self.s.requests_received += 1
@@ -243,7 +351,7 @@ class VehicleMetrics:
 
     def on_sim_event(self, msg: Any) -> None:
         if self.vehicle_id in msg.vehicle_ids and msg.kind_name.startswith("lane_change"):
-            self.s.lane_changes.append({"t_s": round(msgs.to_seconds(msg.header.stamp), 3),
+            self.s.lane_changes.append({"t_s": self._t(msg),
                                         "event": msg.kind_name, "detail": msg.detail})
 
     def on_plan(self, msg: Any) -> None:
@@ -251,7 +359,7 @@ class VehicleMetrics:
         t = msgs.to_seconds(msg.header.stamp)
         for planner in {m.planner for m in msg.maneuvers if m.planner}:
             s.planners[planner] = s.planners.get(planner, 0) + 1
-            s.first_plan_by.setdefault(planner, round(t, 3))
+            s.first_plan_by.setdefault(planner, round(t - self.time_origin_s, 3))
         plans = self.s.plans
         plans.append(msg)
         if len(plans) > 8:
@@ -275,9 +383,23 @@ class VehicleMetrics:
         elif not engaged and s.engaged and s.engaged_since is not None:
             s.engaged_s += t - s.engaged_since
             s.engaged_since = None
+        if s.engaged and not engaged and len(s.disengagements) < MAX_LISTED:
+            s.disengagements.append({"t_s": self._t(msg), "to_state": msg.state_name,
+                                     "reason": msg.message or msg.engage_blocker or ""})
         s.engaged = engaged
         if msg.message:
             s.last_message = msg.message
+        if msg.takeover_requested and not s.takeover_flag:
+            s.takeover_flag_raised += 1
+        s.takeover_flag = bool(msg.takeover_requested)
+        s.planning_failures = max(s.planning_failures, int(msg.planning_failures))
+        s.guard_interventions_reported = max(s.guard_interventions_reported, int(msg.safety_interventions))
+        for entry in msg.unavailable_plugins:
+            if entry not in s.unavailable_plugins and len(s.unavailable_plugins) < MAX_LISTED:
+                s.unavailable_plugins[entry] = self._t(msg)
+        if msg.engage_blocker and msg.engage_blocker not in s.engage_blockers \
+                and len(s.engage_blockers) < MAX_LISTED:
+            s.engage_blockers[msg.engage_blocker] = self._t(msg)
 
     # ------------------------------------------------------------------ output
     def finish(self) -> dict[str, Any]:
@@ -301,7 +423,7 @@ class VehicleMetrics:
             "max_decel_mps2": rnd(s.max_decel),
             "min_time_to_collision_s": rnd(s.min_ttc, 3),
             "guidance_engaged_s": rnd(engaged_s, 3),
-            "first_engaged_s": rnd(s.first_engaged_s, 3),
+            "first_engaged_s": rnd(None if s.first_engaged_s is None else s.first_engaged_s - self.time_origin_s, 3),
             "guidance_states": s.states,
             "guidance_last_message": s.last_message,
             "route_events": s.route_events,
@@ -314,4 +436,18 @@ class VehicleMetrics:
             "lane_changes": s.lane_changes,
             "plans_by_planner": dict(sorted(s.planners.items())),
             "first_plan_by_planner_s": dict(sorted(s.first_plan_by.items())),
+            "alerts": dict(sorted(s.alerts.items())),
+            "alert_messages": list(s.alert_messages.values()),
+            "disengagements": s.disengagements,
+            "takeover_requests": [{k: v for k, v in r.items()} for r in s.takeover_requests[:MAX_LISTED]],
+            "takeover_requested_flag_raised": s.takeover_flag_raised,
+            "overrides": s.overrides,
+            "safety_interventions": dict(sorted(s.interventions.items())),
+            "safety_interventions_reported": s.guard_interventions_reported,
+            "emergency_interventions": s.emergency,
+            "planning_failures": s.planning_failures,
+            "unavailable_plugins": [{"plugin": k, "first_t_s": t} for k, t in s.unavailable_plugins.items()],
+            "engage_blockers": [{"blocker": k, "first_t_s": t} for k, t in s.engage_blockers.items()],
+            "left_route": s.left_route,
+            "capability_losses": [{"reason": k, "first_t_s": t} for k, t in s.capability_losses.items()],
         }

@@ -482,19 +482,18 @@ class ResolvedRoute:
     path: Path
 
 
-def _route_index(directory: Path) -> dict[str, Path]:
-    """Route name -> file of the route files in ``directory`` (names as written in the files)."""
-    import yaml
-
-    index: dict[str, Path] = {}
+def _find_route_file(directory: Path, name: str, source: str, where: str) -> Path | None:
+    """The file of route ``name`` in ``directory``: ``<name>.yaml`` when it holds that route,
+    else the first file (by file name) that does, as the route node's store finds it."""
+    direct = directory / f"{name}.yaml"
+    if direct.is_file() and _load_route_file(direct, source, where, strict=False) is not None \
+            and _load_route_file(direct, source, where).name == name:
+        return direct
     for path in sorted(p for p in directory.iterdir() if p.is_file() and p.suffix in (".yaml", ".yml")):
-        try:
-            doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, yaml.YAMLError):
-            continue
-        if isinstance(doc, dict) and isinstance(doc.get("name"), str):
-            index.setdefault(doc["name"], path)
-    return index
+        route = _load_route_file(path, source, where, strict=False)
+        if route is not None and route.name == name:
+            return path
+    return None
 
 
 def resolve_route(road: Road, v: VehicleSpec, route_config: dict[str, Any], source: str,
@@ -527,11 +526,11 @@ def resolve_route(road: Road, v: VehicleSpec, route_config: dict[str, Any], sour
         if not directory.is_dir():
             raise _fail(source, f"{where}.config.route.route_directory",
                         f"{directory_text!r} is not a directory")
-        index = _route_index(directory)
-        if route not in index:
-            known = ", ".join(sorted(index)) or "none"
-            raise _fail(source, f"{where}.route", f"no route {route!r} in {directory} (known: {known})")
-        resolved = ResolvedRoute(route, route, directory_text or None, index[route])
+        found = _find_route_file(directory, route, source, where)
+        if found is None:
+            known = ", ".join(sorted(p.stem for p in directory.glob("*.y*ml"))) or "none"
+            raise _fail(source, f"{where}.route", f"no route {route!r} in {directory} (files: {known})")
+        resolved = ResolvedRoute(route, route, directory_text or None, found)
     if name_in_config and name_in_config != resolved.route_name:
         raise _fail(source, f"{where}.config.route.route_name",
                     f"{name_in_config!r} differs from the vehicle's route {resolved.route_name!r}")
@@ -544,15 +543,30 @@ def _route_name_of(path: Path, source: str, where: str) -> str:
     return _load_route_file(path, source, where).name
 
 
-def _load_route_file(path: Path, source: str, where: str) -> Any:
-    from carma.environment.route.files import load_route_file
-    from carma.environment.route.errors import RouteError
+_ROUTE_CACHE: dict[tuple[str, int, int], Any] = {}
 
-    try:
-        return load_route_file(path)
-    except RouteError as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise _fail(source, f"{where}.route", f"route file {path} is invalid: {first}") from exc
+
+def _load_route_file(path: Path, source: str, where: str, strict: bool = True) -> Any:
+    """The parsed route file (cached by path, size and modification time: route files are
+    big YAML documents and a scenario names the same few); ``strict=False`` returns
+    ``None`` for an invalid file instead of raising."""
+    from carma.environment.route.errors import RouteError
+    from carma.environment.route.files import load_route_file
+
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+    if key not in _ROUTE_CACHE:
+        try:
+            _ROUTE_CACHE[key] = load_route_file(path)
+        except RouteError as exc:
+            _ROUTE_CACHE[key] = exc
+    result = _ROUTE_CACHE[key]
+    if isinstance(result, RouteError):
+        if not strict:
+            return None
+        first = str(result).splitlines()[0] if str(result) else type(result).__name__
+        raise _fail(source, f"{where}.route", f"route file {path} is invalid: {first}") from result
+    return result
 
 
 def _route_latlon(path: Path, source: str, where: str) -> list[tuple[float, float, float]]:
