@@ -212,6 +212,8 @@ class Session:
             origin = ctx.now()
             for metric in self.vehicle_metrics:
                 metric.time_origin_s = origin
+            for operator in self.operators.values():
+                operator.time_origin_s = origin
             wall0 = time.monotonic()
             k = 0
             while not self._stop_requested:

@@ -86,3 +86,15 @@ def test_reengage_must_be_a_bool():
         ctx.add_node(SimOperatorNode, "operator", "/veh1/ui", {"reengage": "sometimes"},
                      params_source="scenario.yaml: operator")
     ctx.shutdown()
+
+
+def test_engage_time_counts_from_the_run_start():
+    """On the wall clock now() is Unix time: engage_at_s counts from time_origin_s."""
+    ctx = Context.simulated(start_s=1000.0)
+    guidance = ctx.add_node(FakeGuidance, "guidance", "/veh1/guidance")
+    operator = ctx.add_node(SimOperatorNode, "operator", "/veh1/ui", {"engage_at_s": 5.0})
+    ctx.spin_until(1004.5)
+    assert guidance.gstate == "ACTIVE"
+    ctx.spin_until(1006.5)
+    assert guidance.gstate == "ENGAGED" and 5.0 <= operator.engaged_at_s <= 6.0
+    ctx.shutdown()

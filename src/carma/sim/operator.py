@@ -45,6 +45,9 @@ class SimOperatorNode(Node):
         self.last_answer = ""
         self.disengagements = 0
         self._was_engaged = False
+        # engage_at_s and disengage_at_s count from here (the session sets it to the run's
+        # start; on the wall clock now() is Unix time)
+        self.time_origin_s = self.now()
         self._deactivated_plugins: set[str] = set()
         self.engage_client = self.create_client(carma_msgs.SetGuidanceEngaged, f"/{vehicle}/guidance/engage")
         self.plugin_client = self.create_client(carma_msgs.SetPluginActivation,
@@ -56,7 +59,7 @@ class SimOperatorNode(Node):
         self.guidance_state = msg.state_name
         engaged = msg.state_name == "ENGAGED"
         if engaged and self.engaged_at_s is None:
-            self.engaged_at_s = self.now()
+            self.engaged_at_s = self.now() - self.time_origin_s
         if self._was_engaged and not engaged:
             self.disengagements += 1
         self._was_engaged = engaged
@@ -68,7 +71,7 @@ class SimOperatorNode(Node):
         return self.disengagements == 0 or self.params.reengage
 
     def _tick(self) -> None:
-        p, now = self.params, self.now()
+        p, now = self.params, self.now() - self.time_origin_s
         for name in p.plugins_off:
             if name not in self._deactivated_plugins and self.plugin_client.service_is_ready():
                 self._deactivated_plugins.add(name)
