@@ -244,7 +244,9 @@ class Session:
             v = report["vehicles"].setdefault(vid, {})
             stack = self.stacks.get(vid)
             v["vehicle"] = self.prepared[vid].config.vehicle
-            guidance = stack.nodes.get("guidance") if stack is not None else None
+            if stack is None:  # world only (--no-platform), or the build stopped before it
+                continue
+            guidance = stack.nodes.get("guidance")
             state_machine = getattr(guidance, "state_machine", None)
             if state_machine is not None:
                 v["guidance_final_state"] = state_machine.state.name

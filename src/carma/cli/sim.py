@@ -109,16 +109,24 @@ class _StopOnSignals:
 
     SIGNALS = ("SIGINT", "SIGTERM")
 
-    def __init__(self, session) -> None:
-        self.session = session
+    def __init__(self) -> None:
+        self.session = None
         self.received: str | None = None
         self._previous: dict[int, object] = {}
+
+    def attach(self, session) -> None:
+        """Stop ``session`` on a signal; one already received (while it was being built)
+        stops it at once."""
+        self.session = session
+        if self.received is not None:
+            session.stop()
 
     def _handle(self, signum, frame) -> None:
         if self.received is not None:
             raise KeyboardInterrupt
         self.received = signal.Signals(signum).name
-        self.session.stop()
+        if self.session is not None:
+            self.session.stop()
 
     def __enter__(self) -> "_StopOnSignals":
         if threading.current_thread() is threading.main_thread():
@@ -147,12 +155,13 @@ def run_scenario(args) -> int:
     report_path = check_output_path("--report", args.report)
     check_output_path("--log", args.log)
     options = {"listen": [args.zenoh_listen], "connect": []} if args.transport == "zenoh" else None
-    session = Session(args.scenario, seed=args.seed, step_s=args.step, overrides=args.set,
-                      platform=not args.no_platform, log_file=args.log, realtime=args.realtime,
-                      transport=args.transport, transport_options=options)
     progress = Progress()
     try:
-        with _StopOnSignals(session) as stopper:
+        with _StopOnSignals() as stopper:
+            session = Session(args.scenario, seed=args.seed, step_s=args.step, overrides=args.set,
+                              platform=not args.no_platform, log_file=args.log, realtime=args.realtime,
+                              transport=args.transport, transport_options=options)
+            stopper.attach(session)
             report = session.run(args.duration, progress)
     except StackConfigureError as exc:
         _write_report(report_path, exc.report)
