@@ -203,7 +203,7 @@ class Session:
         duration = self.scenario.duration_s if duration_s is None else duration_s
         if not duration > 0.0:
             raise SimError(f"runner: duration_s must be positive, got {duration}")
-        ctx = self.runner.build()
+        ctx = self.runner.build()  # a node class raising in its constructor propagates from here
         try:
             startup = [f for f in self.node_failures() if f["what"] in ("configure", "activate")]
             if startup:

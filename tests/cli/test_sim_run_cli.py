@@ -155,7 +155,8 @@ def test_progress_line_on_a_terminal_only_for_long_runs():
 
 
 def test_fault_lines_list_what_went_wrong():
-    v = {"alerts": {"DRIVERS_READY": 3, "WARNING": 2, "FATAL": 1},
+    v = {"collisions": [{"t_s": 41.0, "with": "lead", "relative_speed_mps": 3.5, "detail": ""}],
+         "alerts": {"DRIVERS_READY": 3, "WARNING": 2, "FATAL": 1},
          "node_failures": [],
          "disengagements": [{"t_s": 35.2, "to_state": "ACTIVE", "reason": "driver override"}],
          "takeover_requests": [{"t_s": 34.0, "last_t_s": 35.0, "source": "g", "message": "take control"}],
@@ -167,7 +168,8 @@ def test_fault_lines_list_what_went_wrong():
          "left_route": [{"t_s": 50.0}],
          "capability_losses": [{"reason": "forward_sensing: radar FAULT", "first_t_s": 39.0}]}
     assert fault_lines(v) == [
-        "faults: alerts: FATAL 1, WARNING 2",
+        "faults: COLLISIONS 1: 41.0 s with lead at 3.5 m/s",
+        "alerts: FATAL 1, WARNING 2",
         "disengaged 1x: 35.2 s driver override",
         "take-over requests 1: 34.0 s take control",
         "driver overrides 1 (first at 35.1 s)",

@@ -23,6 +23,7 @@ class Feed(Node):
         "robot": (M.RobotStatus, "/veh1/drivers/controller/robot_status"),
         "route": (M.RouteEvent, "/veh1/environment/route_event"),
         "caps": (M.SystemCapability, "/veh1/interface_manager/capabilities"),
+        "sim": (M.SimEvent, "/sim/events"),
     }
 
     def on_configure(self):
@@ -57,7 +58,7 @@ def test_a_quiet_run_reports_no_faults(rig):
     assert out["alerts"] == {} and out["disengagements"] == [] and out["takeover_requests"] == []
     assert out["overrides"] == [] and out["safety_interventions"] == {} and out["emergency_interventions"] == []
     assert out["planning_failures"] == 0 and out["unavailable_plugins"] == [] and out["left_route"] == []
-    assert out["capability_losses"] == [] and out["first_engaged_s"] == 1.0
+    assert out["capability_losses"] == [] and out["collisions"] == [] and out["first_engaged_s"] == 1.0
 
 
 def test_alerts_are_counted_by_level_and_listed_once(rig):
@@ -145,3 +146,13 @@ def test_unavailable_plugins_left_route_and_capability_losses(rig):
     assert out["left_route"] == [{"t_s": 3.0, "route": "r", "downtrack_m": 812.3, "description": "3 readings outside"}]
     assert out["route_events"] == ["LEFT_ROUTE"]
     assert out["capability_losses"] == [{"reason": "forward_sensing: /veh1/drivers/radar FAULT", "first_t_s": 4.0}]
+
+
+def test_collisions_of_this_vehicle_are_listed(rig):
+    ctx, feed, metrics = rig
+    at(ctx, 7.0, lambda: feed.send("sim", kind=M.SimEvent.COLLISION, kind_name="collision",
+                                   vehicle_ids=["lead", "veh1"], detail="rear-end", value=4.26))
+    at(ctx, 8.0, lambda: feed.send("sim", kind=M.SimEvent.COLLISION, kind_name="collision",
+                                   vehicle_ids=["a", "b"], detail="not ours", value=1.0))
+    out = metrics.finish()
+    assert out["collisions"] == [{"t_s": 7.0, "with": "lead", "relative_speed_mps": 4.26, "detail": "rear-end"}]

@@ -231,6 +231,10 @@ def fault_lines(v: dict) -> list[str]:
     if "alerts" not in v and "node_failures" not in v:
         return []
     out = []
+    if v.get("collisions"):
+        c = v["collisions"][0]
+        out.append(f"COLLISIONS {len(v['collisions'])}: {c['t_s']:.1f} s with {c['with'] or '?'} "
+                   f"at {c['relative_speed_mps']:.1f} m/s")
     alerts = v.get("alerts") or {}
     counts = [f"{level} {alerts[level]}" for level in _ALERT_LEVELS if alerts.get(level)]
     if counts:

@@ -120,6 +120,7 @@ class _State:
     engage_blockers: dict[str, float] = field(default_factory=dict)
     capability_losses: dict[str, float] = field(default_factory=dict)
     left_route: list[dict] = field(default_factory=list)
+    collisions: list[dict] = field(default_factory=list)
 
 
 def _constant_names(msg_type: Any) -> dict[int, str]:
@@ -350,6 +351,12 @@ class VehicleMetrics:
         self.s.nacks_sent += int(not msg.is_accepted)
 
     def on_sim_event(self, msg: Any) -> None:
+        if msg.kind == carma_msgs.SimEvent.COLLISION and self.vehicle_id in msg.vehicle_ids:
+            if len(self.s.collisions) < MAX_LISTED:
+                others = [v for v in msg.vehicle_ids if v != self.vehicle_id]
+                self.s.collisions.append({"t_s": self._t(msg), "with": ", ".join(others),
+                                          "relative_speed_mps": round(msg.value, 2), "detail": msg.detail})
+            return
         if self.vehicle_id in msg.vehicle_ids and msg.kind_name.startswith("lane_change"):
             self.s.lane_changes.append({"t_s": self._t(msg),
                                         "event": msg.kind_name, "detail": msg.detail})
@@ -449,5 +456,6 @@ class VehicleMetrics:
             "unavailable_plugins": [{"plugin": k, "first_t_s": t} for k, t in s.unavailable_plugins.items()],
             "engage_blockers": [{"blocker": k, "first_t_s": t} for k, t in s.engage_blockers.items()],
             "left_route": s.left_route,
+            "collisions": s.collisions,
             "capability_losses": [{"reason": k, "first_t_s": t} for k, t in s.capability_losses.items()],
         }
