@@ -16,7 +16,12 @@ from carma.core.errors import ConfigError
 def register(sub) -> None:
     parser = sub.add_parser("sim", help="run simulated scenarios")
     verbs = parser.add_subparsers(dest="sim_verb", metavar="ACTION", required=True)
-    run = verbs.add_parser("run", help="run a scenario (a shipped name or a YAML file)")
+    run = verbs.add_parser(
+        "run", help="run a scenario (a shipped name or a YAML file)",
+        epilog="exit status: 0 run completed; 1 bad scenario, config or path (one line, before the run); "
+               "3 a vehicle's node failed to configure or activate (one line naming each failed node; the run does not start); "
+               "130 / 143 stopped by Ctrl-C / SIGTERM (summary and report still written, marked interrupted). "
+               "Runs longer than 20 s show a progress line when stderr is a terminal.")
     run.add_argument("scenario", help="scenario name (see 'carma sim list') or path")
     run.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
     run.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
