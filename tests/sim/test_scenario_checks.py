@@ -127,3 +127,11 @@ def test_route_name_in_config_must_match_the_vehicle_route():
     with pytest.raises(ScenarioError, match=r"route_name': 'freeway_long' differs from the vehicle's route"):
         scenario([{"id": "veh1", "lane": 1, "downtrack_m": 200, "route": "freeway_straight",
                    "config": {"route": {"route_name": "freeway_long"}}}])
+
+
+def test_route_file_shadowed_by_another_of_the_same_name_is_rejected(tmp_path):
+    """The route node loads the directory; the first file holding the name wins."""
+    shutil.copy(ROUTES_DIR / "freeway_straight.yaml", tmp_path / "a_first.yaml")
+    shutil.copy(ROUTES_DIR / "freeway_straight.yaml", tmp_path / "b_mine.yaml")
+    with pytest.raises(ScenarioError, match=r"a_first.yaml in the same directory also holds route 'freeway_straight'"):
+        scenario([{"id": "veh1", "lane": 1, "downtrack_m": 200, "route": str(tmp_path / "b_mine.yaml")}])

@@ -483,12 +483,8 @@ class ResolvedRoute:
 
 
 def _find_route_file(directory: Path, name: str, source: str, where: str) -> Path | None:
-    """The file of route ``name`` in ``directory``: ``<name>.yaml`` when it holds that route,
-    else the first file (by file name) that does, as the route node's store finds it."""
-    direct = directory / f"{name}.yaml"
-    if direct.is_file() and _load_route_file(direct, source, where, strict=False) is not None \
-            and _load_route_file(direct, source, where).name == name:
-        return direct
+    """The file the route node's store loads route ``name`` from: the first valid file,
+    in file-name order, that holds a route of that name (a later one is a duplicate)."""
     for path in sorted(p for p in directory.iterdir() if p.is_file() and p.suffix in (".yaml", ".yml")):
         route = _load_route_file(path, source, where, strict=False)
         if route is not None and route.name == name:
@@ -520,6 +516,10 @@ def resolve_route(road: Road, v: VehicleSpec, route_config: dict[str, Any], sour
         if directory_text and Path(directory_text).resolve() != as_path.parent.resolve():
             raise _fail(source, f"{where}.route", f"route file {route!r} is not in "
                                                   f"config.route.route_directory {directory_text!r}")
+        first = _find_route_file(as_path.parent, name, source, where)
+        if first is not None and first.resolve() != as_path.resolve():
+            raise _fail(source, f"{where}.route", f"{first} in the same directory also holds route {name!r}, "
+                                                  "and the route node would load that one")
         resolved = ResolvedRoute(route, name, str(as_path.parent), as_path)
     else:
         directory = Path(directory_text) if directory_text else ROUTES_DIR
