@@ -207,3 +207,47 @@ def test_tim_becomes_an_advisory_override(codec: J2735Codec) -> None:
     assert overrides[0].type == carma_msgs.RouteOverride.ADVISORY
     assert overrides[0].message.startswith("advisory: ")
     assert overrides[0].expiry_s > 100.0
+
+
+def _header() -> Any:
+    return carma_msgs.MobilityHeader(sender_id="veh1", recipient_id="veh2", sender_bsm_id="0A0B0C0D",
+                                     plan_id="11111111-2222-4333-8AAA-111111111111", timestamp_ms=1_700_000_000_000)
+
+
+def test_request_without_path_or_expiration_still_carries_every_optional_field(codec: J2735Codec) -> None:
+    # CARMA's decoder reads trajectoryStart, trajectory and expiration without checking presence.
+    location = carma_msgs.MobilityLocation(ecef_x_m=1000.0, ecef_y_m=2000.0, ecef_z_m=3000.0, known=True,
+                                           timestamp_ms=1_700_000_000_000)
+    msg = carma_msgs.MobilityRequest(m_header=_header(), strategy="Carma/LaneChange", plan_type=1, urgency=50,
+                                     location=location, strategy_params="x:1")
+    raw = convert.request_to_raw(msg)
+    body = raw["body"]
+    assert body["trajectoryStart"] == body["location"] and body["trajectory"] == []
+    assert body["expiration"] == "9223372036854775807"
+    assert body["planType"] == "changingLanesToTheLeft"
+    decoded = codec.decode(codec.encode({"messageId": 240, "value": raw}))["value"]
+    back = convert.request_from_raw(decoded, 1.0)
+    assert not back.has_trajectory and not back.has_expiration
+    assert back.plan_type == carma_msgs.MobilityRequest.PLAN_CHANGE_LANE_LEFT
+
+
+def test_response_without_reason_or_repeat_still_carries_both(codec: J2735Codec) -> None:
+    msg = carma_msgs.MobilityResponse(m_header=_header(), urgency=10, is_accepted=False, plan_type=2,
+                                      reason=carma_msgs.MobilityResponse.REASON_NONE,
+                                      repeat=carma_msgs.MobilityResponse.REPEAT_NONE)
+    raw = convert.response_to_raw(msg)
+    assert (raw["body"]["reason"], raw["body"]["repeat"], raw["body"]["planType"]) == (
+        "unknown", "unknown", "changingLanesToTheRight")
+    codec.encode({"messageId": 241, "value": raw})
+
+
+@pytest.mark.parametrize(("plan_type", "name"), [(1, "changingLanesToTheLeft"), (2, "changingLanesToTheRight")])
+def test_plan_types_use_carma_asn1_names_on_the_wire(codec: J2735Codec, plan_type: int, name: str) -> None:
+    msg = carma_msgs.MobilityResponse(m_header=_header(), urgency=0, is_accepted=True, plan_type=plan_type,
+                                      reason=1, repeat=0)
+    data = codec.encode({"messageId": 241, "value": convert.response_to_raw(msg)})
+    assert codec.decode(data)["value"]["body"]["planType"] == name
+    legacy = convert.response_to_raw(msg)
+    legacy["body"]["planType"] = "changeLaneLeft"
+    with pytest.raises(Exception, match="changingLanesToTheLeft"):
+        codec.encode({"messageId": 241, "value": legacy})

@@ -96,23 +96,55 @@ def run_encode(args: argparse.Namespace, stdin: TextIO | None = None, stdout: Te
     return 2 if failures else 0
 
 
-def _json_frames(text: str) -> Iterator[tuple[int | None, Any]]:
+#: Deeper JSON than this is no J2735 frame (the deepest bundled message nests about 20 levels).
+MAX_JSON_DEPTH = 64
+
+
+def _loads(text: str) -> Any:
+    """``json.loads`` that reports too-deep nesting as a one-line error, not a RecursionError."""
     try:
-        whole = json.loads(text)
+        value = json.loads(text)
+    except RecursionError:
+        return _BadJson(f"JSON is nested more than {MAX_JSON_DEPTH} levels deep")
+    if _depth_exceeds(value, MAX_JSON_DEPTH):
+        return _BadJson(f"JSON is nested more than {MAX_JSON_DEPTH} levels deep")
+    return value
+
+
+def _depth_exceeds(value: Any, limit: int) -> bool:
+    """True if ``value`` nests lists/objects deeper than ``limit`` (iterative: no recursion)."""
+    stack = [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, (list, dict)):
+            if depth > limit:
+                return True
+            stack.extend((child, depth + 1) for child in (item.values() if isinstance(item, dict) else item))
+    return False
+
+
+def _json_frames(text: str) -> Iterator[tuple[int | None, Any]]:
+    """The text as one JSON value (an array gives one frame per item) or as JSON lines."""
+    try:
+        whole = _loads(text)
     except json.JSONDecodeError:
-        whole = None
-    else:
-        if isinstance(whole, list):
-            for i, frame in enumerate(whole):
-                yield i + 1, frame
-        else:
-            yield None, whole
+        yield from _json_lines(text)
         return
+    if isinstance(whole, _BadJson) and "\n" in text.strip():
+        yield from _json_lines(text)  # several lines: judge each on its own
+    elif isinstance(whole, list):
+        for i, frame in enumerate(whole):
+            yield i + 1, frame
+    else:
+        yield None, whole
+
+
+def _json_lines(text: str) -> Iterator[tuple[int, Any]]:
     for number, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
         try:
-            yield number, json.loads(line)
+            yield number, _loads(line)
         except json.JSONDecodeError as exc:
             yield number, _BadJson(f"not JSON: {exc.msg} at column {exc.colno}")
 

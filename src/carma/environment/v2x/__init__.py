@@ -14,7 +14,12 @@ chosen alternative, OCTET STRING -> uppercase hex, BIT STRING -> ``{"value": HEX
 plain hex string for a fixed-size BIT STRING, is accepted too), ENUMERATED -> name,
 INTEGER -> raw J2735 units, IA5String -> string, BOOLEAN -> true/false.  Open types
 (frame value, ``partII-Value``, ``regExtValue``) hold their decoded content when the id is
-known, else the content's octets as uppercase hex.
+known, else the content's octets as uppercase hex (hex given for a known id must decode as
+that type).  What a newer edition adds survives a decode/encode round trip: an unknown
+value of an extensible ENUMERATED reads ``"...N"`` (the N-th value after the marker), an
+unknown SEQUENCE extension addition is kept as ``"...N": HEX`` and an unknown CHOICE
+alternative as ``{"...N": HEX}``.  CARMA's BSM regional extension (regionId 128,
+addGrpCarma: route destination points) is decoded.
 """
 
 from carma.environment.v2x.codec import ENV_ASN, J2735Codec, bundled_schema_path, default_codec

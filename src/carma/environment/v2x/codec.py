@@ -123,7 +123,10 @@ class J2735Codec:
         ):
             body["value"] = self._sae_encode(message_id, value).hex()
         writer = BitWriter()
-        self.frame_node.encode(writer, body)  # type: ignore[misc]
+        try:
+            self.frame_node.encode(writer, body)  # type: ignore[misc]
+        except RecursionError:
+            raise EncodeError("the value is nested too deeply to be a J2735 message") from None
         out = writer.to_bytes()
         trailing = frame.get("trailingOctets")
         if trailing:

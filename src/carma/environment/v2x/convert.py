@@ -39,7 +39,7 @@ ECEF_LIMIT_CM = 638363700
 
 TRANSMISSION_NAMES = ["neutral", "park", "forwardGears", "reverseGears", "reserved1", "reserved2", "reserved3", "unavailable"]
 PLAN_TYPES = [
-    "unknown", "changeLaneLeft", "changeLaneRight", "joinPlatoonAtRear", "platoonFollowerJoin",
+    "unknown", "changingLanesToTheLeft", "changingLanesToTheRight", "joinPlatoonAtRear", "platoonFollowerJoin",
     "joinPlatoonFromFront", "platoonFrontJoin", "cutInFromSide", "platoonCutInJoin", "stopCreateGap",
     "cutInFrontDone", "cutInMidOrRearDone", "platoonDeparture", "deleteMember",
 ]
@@ -48,6 +48,11 @@ REASONS = [
     "insufficientUrgency", "planUnclear", "other",
 ]
 REPEATS = ["unknown", "requestAgain", "neverRequestAgain"]
+#: The expiration sent for a request that states none: the largest 64-bit ms value (never).
+#: CARMA's decoder reads trajectoryStart, trajectory and expiration of every request, and
+#: reason and repeat of every response, without checking that they are present, so
+#: outgoing messages always carry them.
+NO_EXPIRATION_MS = 2**63 - 1
 
 
 def _clamp(value: float, lo: int, hi: int) -> int:
@@ -320,12 +325,18 @@ def request_from_raw(value: dict[str, Any], stamp_s: float) -> Any:
         msg.location = location_from_raw(body["location"])
         msg.strategy_params = body["strategyParams"]
         if "trajectoryStart" in body:
-            msg.has_trajectory = True
-            msg.trajectory_start = location_from_raw(body["trajectoryStart"])
-            msg.trajectory = trajectory_from_raw(msg.trajectory_start, body.get("trajectory", []))
+            start = location_from_raw(body["trajectoryStart"])
+            points = trajectory_from_raw(start, body.get("trajectory", []))
+            # A start at the location with no points is how a request without a path reads.
+            if points or body["trajectoryStart"] != body["location"]:
+                msg.has_trajectory = True
+                msg.trajectory_start = start
+                msg.trajectory = points
         if "expiration" in body:
-            msg.has_expiration = True
-            msg.expiration_ms = parse_timestamp_ms(body["expiration"], "expiration")
+            expiration_ms = parse_timestamp_ms(body["expiration"], "expiration")
+            if expiration_ms != NO_EXPIRATION_MS:
+                msg.has_expiration = True
+                msg.expiration_ms = expiration_ms
     except (KeyError, TypeError) as exc:
         raise ConversionError(f"MobilityRequest value lacks a field: {exc}") from exc
     return msg
@@ -339,11 +350,15 @@ def request_to_raw(msg: Any) -> dict[str, Any]:
         "location": location_to_raw(msg.location),
         "strategyParams": msg.strategy_params,
     }
+    # Every OPTIONAL field is sent (see NO_EXPIRATION_MS): no path is a start at the location
+    # with no points, no expiration is NO_EXPIRATION_MS.
     if msg.has_trajectory:
         body["trajectoryStart"] = location_to_raw(msg.trajectory_start)
         body["trajectory"] = trajectory_to_raw(msg.trajectory_start, list(msg.trajectory))
-    if msg.has_expiration:
-        body["expiration"] = format_timestamp_ms(int(msg.expiration_ms))
+    else:
+        body["trajectoryStart"] = dict(body["location"])
+        body["trajectory"] = []
+    body["expiration"] = format_timestamp_ms(int(msg.expiration_ms) if msg.has_expiration else NO_EXPIRATION_MS)
     return {"header": header_to_raw(msg.m_header), "body": body}
 
 
@@ -369,10 +384,9 @@ def response_to_raw(msg: Any) -> dict[str, Any]:
         "isAccepted": bool(msg.is_accepted),
         "planType": PLAN_TYPES[msg.plan_type] if msg.plan_type < len(PLAN_TYPES) else "unknown",
     }
-    if msg.reason < len(REASONS):
-        body["reason"] = REASONS[msg.reason]
-    if msg.repeat < len(REPEATS):
-        body["repeat"] = REPEATS[msg.repeat]
+    # Always sent (see NO_EXPIRATION_MS); a message that states none says "unknown".
+    body["reason"] = REASONS[msg.reason] if msg.reason < len(REASONS) else "unknown"
+    body["repeat"] = REPEATS[msg.repeat] if msg.repeat < len(REPEATS) else "unknown"
     return {"header": header_to_raw(msg.m_header), "body": body}
 
 

@@ -2,8 +2,8 @@
 
 ``MESSAGE_TYPES`` maps the MessageFrame ``messageId`` (DSRCmsgID) to the message type,
 ``PARTII_TYPES`` maps the BSM ``partII-Id``, and ``REGIONAL_TYPES`` maps, per type that
-holds a ``regional`` extension, the ``regionId`` (2 = addGrpB, 3 = addGrpC) to the
-content type.  Names refer to types of the bundled schema
+holds a ``regional`` extension, the ``regionId`` (2 = addGrpB, 3 = addGrpC, 128 = CARMA's
+addGrpCarma) to the content type.  Names refer to types of the bundled schema
 (``asn/carma_j2735_subset.asn``).
 """
 
@@ -58,8 +58,11 @@ PARTII_TYPES: Final[dict[int, str]] = {
 
 ADD_GRP_B: Final = 2
 ADD_GRP_C: Final = 3
+#: CARMA's own region (carma-messenger): the BSM carries its route's destination points.
+ADD_GRP_CARMA: Final = 128
 
 REGIONAL_TYPES: Final[dict[str, dict[int, str]]] = {
+    "BasicSafetyMessage": {ADD_GRP_CARMA: "BasicSafetyMessage-addGrpCarma"},
     "ConnectionManeuverAssist": {ADD_GRP_C: "GrpC-ConnectionManeuverAssist"},
     "IntersectionState": {ADD_GRP_C: "GrpC-IntersectionState"},
     "LaneDataAttribute": {ADD_GRP_B: "GrpB-LaneDataAttribute"},

@@ -22,6 +22,7 @@ items) are rejected with a clear error.
 from __future__ import annotations
 
 import binascii
+import reprlib
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -580,17 +581,19 @@ class _Compiler:
                 w.nbits += nbits
                 return
             j = ext_index.get(v) if type(v) is str else None
+            if j is None and ext:
+                j = unknown_index(v)
             if j is None:
-                raise EncodeError(f"{v!r} is not one of {', '.join(names + ext_names)}")
+                more = ", or '...N' for the N-th unknown extension value" if ext else ""
+                raise EncodeError(f"{short_repr(v)} is not one of {', '.join(names + ext_names)}{more}")
             w.write(1, 1)
             write_small(w, j)
 
         def dec(r: BitReader) -> str:
             if ext and r.read(1):
-                at = r.offset()
                 j = read_small(r)
                 if j >= len(ext_names):
-                    raise DecodeError(f"unknown enumeration extension index {j}", at)
+                    return f"...{j}"  # a value added by a newer edition: kept so it re-encodes
                 return ext_names[j]
             at = r.offset()
             i = r.read(nbits)
@@ -750,16 +753,23 @@ class _Compiler:
             "_enum_enc": _enum_enc,
             "_enum_dec": _enum_dec,
             "_unknown_field": _unknown_field,
+            "_extra_additions": _extra_additions,
             "NAMES": names,
+            "N_ADD": len(node.additions),
         }
 
-        def enc_additions(w: BitWriter, v: dict[str, Any]) -> None:
+        n_add = len(additions)
+
+        def enc_additions(w: BitWriter, v: dict[str, Any], extra: dict[int, bytes] | None) -> None:
             count = _last_present(add_names, v) + 1
+            if extra:
+                count = max(count, max(extra) + 1)
             write_small(w, count - 1)
-            for name in add_names[:count]:
-                w.write(1 if name in v else 0, 1)
-            for name, child in additions[:count]:
-                if name in v:
+            for i in range(count):
+                w.write(1 if (i < n_add and add_names[i] in v) or (extra and i in extra) else 0, 1)
+            for i in range(count):
+                if i < n_add and add_names[i] in v:
+                    name, child = additions[i]
                     inner = BitWriter()
                     try:
                         child.encode(inner, v[name])  # type: ignore[misc]
@@ -767,8 +777,12 @@ class _Compiler:
                         exc.path.insert(0, name)
                         raise
                     data = inner.to_bytes()
-                    write_length(w, len(data))
-                    w.write_bytes(data)
+                elif extra and i in extra:
+                    data = extra[i]  # an addition this schema does not know, as received
+                else:
+                    continue
+                write_length(w, len(data))
+                w.write_bytes(data)
 
         def dec_additions(r: BitReader, out: dict[str, Any]) -> None:
             count = read_small(r) + 1
@@ -779,13 +793,15 @@ class _Compiler:
                 length = read_length(r)
                 start = r.offset()
                 data = r.read_bytes(length)
-                if i < len(additions):
+                if i < n_add:
                     name, child = additions[i]
                     try:
                         out[name] = child.decode(BitReader(data, start))  # type: ignore[misc]
                     except DecodeError as exc:
                         exc.path.insert(0, name)
                         raise
+                else:  # added by a newer edition: keep its octets so re-encoding preserves it
+                    out[f"...{i}"] = data.hex().upper()
 
         env["_enc_additions"] = enc_additions
         env["_dec_additions"] = dec_additions
@@ -795,8 +811,9 @@ class _Compiler:
             "def enc(w, v):",
             "    if type(v) is not dict:",
             "        _bad_type(v, 'an object')",
+            "    xa = None",
             "    if not NAMES.issuperset(v):",
-            "        _unknown_field(v, NAMES)",
+            "        xa = _extra_additions(v, NAMES, N_ADD)" if ext else "        _unknown_field(v, NAMES)",
             "    m = None",
             "    try:",
             "        acc = w.acc",
@@ -813,9 +830,9 @@ class _Compiler:
         ]
         if ext:
             if add_names:
-                enc_lines.append("        pa = any(k in v for k in ADD_NAMES)")
+                enc_lines.append("        pa = bool(xa) or any(k in v for k in ADD_NAMES)")
             else:
-                enc_lines.append("        pa = False")
+                enc_lines.append("        pa = bool(xa)")
             enc_lines += ["        acc = (acc << 1) | pa", "        nb += 1"]
             dec_lines += [
                 "        e = pos + 1",
@@ -851,8 +868,8 @@ class _Compiler:
                 dec_lines += [f"{ind}m = {key}"]
             self._emit_member(i, child, env, enc_lines, dec_lines, ind, key)
         enc_lines += ["        w.acc = acc", "        w.nbits = nb"]
-        if ext and add_names:
-            enc_lines += ["        if pa:", "            m = None", "            _enc_additions(w, v)"]
+        if ext:
+            enc_lines += ["        if pa:", "            m = None", "            _enc_additions(w, v, xa)"]
         enc_lines += [
             "    except EncodeError as exc:",
             "        if m is not None: exc.path.insert(0, m)",
@@ -1073,13 +1090,15 @@ class _Compiler:
         cache: dict[int, TypeNode | None] = {}
 
         def enc(w: BitWriter, v: Any, siblings: dict[str, Any]) -> None:
+            key = siblings.get(id_member)
+            if key not in cache:
+                cache[key] = self._table_node(table, key)
+            child = cache[key]
             if type(v) is str or isinstance(v, (bytes, bytearray)):
                 data = _hex_bytes(v)
+                if child is not None:  # raw content of a known type: it must be one
+                    _check_content(child, data, id_member, key)
             else:
-                key = siblings.get(id_member)
-                if key not in cache:
-                    cache[key] = self._table_node(table, key)
-                child = cache[key]
                 if child is None:
                     raise EncodeError(
                         f"no type is known for {id_member} {key!r}; give the content as a hex string"
@@ -1117,6 +1136,21 @@ class _Compiler:
         return dec
 
 
+def _check_content(child: TypeNode, data: bytes, id_member: str, key: Any) -> None:
+    """Raise EncodeError unless ``data`` is exactly one encoded value of ``child``'s type."""
+    reader = BitReader(data)
+    try:
+        child.decode(reader)  # type: ignore[misc]
+    except DecodeError as exc:
+        raise EncodeError(f"hex content is not a valid {child.name or 'value'} for {id_member} {key}: "
+                          f"{exc.path_text()}: {exc.reason} (at bit {exc.bit_offset})") from exc
+    except (ValueError, IndexError, KeyError, TypeError, OverflowError) as exc:
+        raise EncodeError(f"hex content is not a valid {child.name or 'value'} for {id_member} {key}") from exc
+    if reader.total - reader.pos >= 8:
+        raise EncodeError(f"hex content of {id_member} {key} has {(reader.total - reader.pos) // 8} octets "
+                          f"after the end of the {child.name or 'value'}")
+
+
 def _short(r: BitReader, pos: int, nbits: int) -> None:
     raise DecodeError(f"frame ends after {r.total} bits, {nbits} more needed", r.base + pos)
 
@@ -1130,7 +1164,7 @@ def _range_enc(v: int, lo: int, hi: int) -> None:
 
 
 def _enum_enc(v: Any, names: tuple[str, ...]) -> None:
-    raise EncodeError(f"{v!r} is not one of {', '.join(names)}")
+    raise EncodeError(f"{short_repr(v)} is not one of {', '.join(names)}")
 
 
 def _enum_dec(r: BitReader, pos: int, k: int, count: int) -> None:
@@ -1150,8 +1184,45 @@ def _last_present(names: list[str], v: dict[str, Any]) -> int:
     return last
 
 
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel = 3
+_SHORT.maxstring = 40
+_SHORT.maxother = 40
+
+
+def short_repr(v: Any) -> str:
+    """A bounded repr for error messages (never recurses into deep values)."""
+    return _SHORT.repr(v)[:60]
+
+
+def unknown_index(key: Any) -> int | None:
+    """N for the name ``"...N"`` of an unknown extension (addition, alternative or value)."""
+    if type(key) is str and key.startswith("...") and key[3:].isdigit() and len(key) < 12:
+        return int(key[3:])
+    return None
+
+
+def _extra_additions(v: dict[str, Any], names: frozenset[str], known: int) -> dict[int, bytes]:
+    """The unknown extension additions (``"...N": HEX``) of a SEQUENCE value, by index."""
+    extra: dict[int, bytes] = {}
+    for key in v:
+        if key in names:
+            continue
+        n = unknown_index(key)
+        if n is None:
+            _unknown_field(v, names | {k for k in v if unknown_index(k) is not None})
+        if n < known:
+            raise EncodeError(f"{key!r} is a known extension addition; give it by its field name")
+        try:
+            extra[n] = _hex_bytes(v[key])
+        except EncodeError as exc:
+            exc.path.insert(0, key)
+            raise
+    return extra
+
+
 def _bad_type(v: Any, wanted: str) -> None:
-    raise EncodeError(f"expected {wanted}, got {type(v).__name__} {v!r:.40}")
+    raise EncodeError(f"expected {wanted}, got {type(v).__name__} {short_repr(v)}")
 
 
 def _hex_bytes(v: Any) -> bytes:
@@ -1162,7 +1233,7 @@ def _hex_bytes(v: Any) -> bytes:
     try:
         return binascii.unhexlify(v)
     except (binascii.Error, ValueError) as exc:
-        raise EncodeError(f"{v!r:.40} is not an even-length hex string") from exc
+        raise EncodeError(f"{short_repr(v)} is not an even-length hex string") from exc
 
 
 def _bit_value(v: Any, named: dict[str, int], fixed: int | None, root_lo: int) -> tuple[int, int, bool]:
@@ -1174,7 +1245,7 @@ def _bit_value(v: Any, named: dict[str, int], fixed: int | None, root_lo: int) -
             try:
                 data = binascii.unhexlify(text)
             except (binascii.Error, ValueError) as exc:
-                raise EncodeError(f"{text!r:.40} is not an even-length hex string") from exc
+                raise EncodeError(f"{short_repr(text)} is not an even-length hex string") from exc
             raw = int.from_bytes(data, "big") if data else 0
             pad = len(data) * 8 - length
             if raw & ((1 << pad) - 1):
