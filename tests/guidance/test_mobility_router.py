@@ -37,6 +37,7 @@ class Msg:
     accepted: bool = False
     geometry: PathGeometry | None = None
     decision: RequestDecision | None = None
+    expiration_s: float | None = None
 
 
 class FakeMessages:
@@ -59,8 +60,8 @@ class FakeMessages:
         return msg.geometry
 
     def make_request(self, sender_id, sender_bsm_id, recipient_id, plan_id, strategy, plan_type, urgency, params,
-                     geometry, now) -> Msg:
-        return Msg(sender_id, recipient_id, plan_id, strategy, geometry=geometry)
+                     geometry, now, *, expiration_s=None) -> Msg:
+        return Msg(sender_id, recipient_id, plan_id, strategy, geometry=geometry, expiration_s=expiration_s)
 
     def make_response(self, request: Msg, sender_id: str, sender_bsm_id: str, decision: RequestDecision,
                       now: float) -> Msg:

@@ -55,6 +55,7 @@ __all__ = [
     "MobilityRouterError",
     "MobilityAnswer",
     "ResponseReason",
+    "ResponseRepeat",
     "RequestDecision",
     "RequestOutcome",
     "MobilityRouterConfig",
@@ -95,21 +96,36 @@ class ResponseReason(enum.IntEnum):
     OTHER = 8
 
 
+class ResponseRepeat(enum.IntEnum):
+    """MobilityResponse repeat codes: may the requester ask again?"""
+
+    UNKNOWN = 0
+    REQUEST_AGAIN = 1
+    NEVER_REQUEST_AGAIN = 2
+
+
 @dataclass(frozen=True, slots=True)
 class RequestDecision:
-    """A handler's verdict on an incoming request."""
+    """A handler's verdict on an incoming request.
+
+    Every response carries ``reason`` and ``repeat`` (CARMA's decoder reads both without
+    checking that they are present): an ACK says accepted / unknown, a NACK says why and,
+    by default, that the requester may ask again.
+    """
 
     answer: MobilityAnswer
     reason: ResponseReason = ResponseReason.UNKNOWN
     urgency: int = 0
+    repeat: ResponseRepeat = ResponseRepeat.UNKNOWN
 
     @classmethod
     def ack(cls, urgency: int = 0) -> RequestDecision:
-        return cls(MobilityAnswer.ACK, ResponseReason.ACCEPTED, urgency)
+        return cls(MobilityAnswer.ACK, ResponseReason.ACCEPTED, urgency, ResponseRepeat.UNKNOWN)
 
     @classmethod
-    def nack(cls, reason: ResponseReason = ResponseReason.PLAN_CONFLICT, urgency: int = 0) -> RequestDecision:
-        return cls(MobilityAnswer.NACK, reason, urgency)
+    def nack(cls, reason: ResponseReason = ResponseReason.PLAN_CONFLICT, urgency: int = 0,
+             repeat: ResponseRepeat = ResponseRepeat.REQUEST_AGAIN) -> RequestDecision:
+        return cls(MobilityAnswer.NACK, reason, urgency, repeat)
 
     @classmethod
     def no_response(cls) -> RequestDecision:
@@ -184,7 +200,10 @@ class MobilityMessages(Protocol):
     """Builds and reads mobility message objects, so the router holds no field names.
 
     ``sender``/``recipient``/``plan_id`` read the common header; ``geometry`` returns the
-    path a request or MobilityPath carries (None when it has none).
+    path a request or MobilityPath carries (None when it has none).  ``make_request`` and
+    ``make_response`` fill every optional field CARMA's decoder reads unconditionally
+    (request: trajectory start, trajectory -- empty without geometry -- and expiration at
+    ``expiration_s``; response: reason and repeat from the decision).
     """
 
     def sender(self, msg: Any) -> str: ...
@@ -195,7 +214,7 @@ class MobilityMessages(Protocol):
     def geometry(self, msg: Any) -> PathGeometry | None: ...
     def make_request(self, sender_id: str, sender_bsm_id: str, recipient_id: str, plan_id: str, strategy: str,
                      plan_type: int, urgency: int, params: str, geometry: PathGeometry | None,
-                     now: float) -> Any: ...
+                     now: float, *, expiration_s: float | None = None) -> Any: ...
     def make_response(self, request: Any, sender_id: str, sender_bsm_id: str, decision: RequestDecision,
                       now: float) -> Any: ...
     def make_path(self, sender_id: str, sender_bsm_id: str, plan_id: str, geometry: PathGeometry,
@@ -484,14 +503,19 @@ class MobilityRouter:
         self._check_strategy(strategy)
         if not isinstance(urgency, int) or not 0 <= urgency <= 1000:
             raise MobilityRouterError(f"mobility router: urgency must be an int in 0..1000, got {urgency!r}")
+        wait = self.config.request_timeout_s if timeout_s is None else timeout_s
+        if not (math.isfinite(wait) and wait > 0.0):
+            raise MobilityRouterError(f"mobility router: timeout_s must be > 0, got {timeout_s!r}")
         geometry = None
         if path is not None:
             geometry = self._geometry(RoutePath.from_points(path), now)
         recipient = self.config.broadcast_id if recipient_id is None else recipient_id
         plan_id = self.new_plan_id()
+        # The request expires when the router stops waiting for answers.
         msg = self.messages.make_request(self.config.host_static_id, self.config.host_bsm_id, recipient, plan_id,
-                                         strategy, plan_type, urgency, params, geometry, now)
-        return self.send_request(msg, now, on_outcome, timeout_s)
+                                         strategy, plan_type, urgency, params, geometry, now,
+                                         expiration_s=now + wait)
+        return self.send_request(msg, now, on_outcome, wait)
 
     def send_operation(self, operation: Any) -> None:
         """Publish a MobilityOperation (no tracking: operations are not answered)."""
@@ -572,7 +596,11 @@ def _as_decision(value: RequestDecision | MobilityAnswer | bool | None, conflict
     if value is False:
         return RequestDecision.nack(ResponseReason.PLAN_CONFLICT if conflicting else ResponseReason.OTHER)
     if isinstance(value, MobilityAnswer):
-        return RequestDecision(value, ResponseReason.ACCEPTED if value is MobilityAnswer.ACK else ResponseReason.UNKNOWN)
+        if value is MobilityAnswer.ACK:
+            return RequestDecision.ack()
+        if value is MobilityAnswer.NACK:
+            return RequestDecision.nack(ResponseReason.PLAN_CONFLICT if conflicting else ResponseReason.OTHER)
+        return RequestDecision.no_response()
     if isinstance(value, RequestDecision):
         return value
     raise MobilityRouterError(f"mobility router: request handler returned {value!r}, not a RequestDecision")
@@ -597,7 +625,9 @@ class CarmaMobilityMessages:
     Timestamps are ``now`` in ms (``timestamp_ms = round(now * 1000)``): the mobility
     time base is the injected clock, which is epoch-based on a real vehicle.  Paths are
     the location (or ``trajectory_start``) followed by absolute ECEF points 0.1 s apart;
-    an unknown point ends the path.
+    an unknown point ends the path.  Requests always carry a trajectory (the location and
+    no points when there is no geometry) and an expiration (``expiration_s``, else
+    ``now`` + :data:`DEFAULT_REQUEST_EXPIRATION_S`); responses always carry reason and repeat.
     """
 
     def sender(self, msg: Any) -> str:
@@ -653,16 +683,21 @@ class CarmaMobilityMessages:
 
     def make_request(self, sender_id: str, sender_bsm_id: str, recipient_id: str, plan_id: str, strategy: str,
                      plan_type: int, urgency: int, params: str, geometry: PathGeometry | None,
-                     now: float) -> Any:
+                     now: float, *, expiration_s: float | None = None) -> Any:
+        expires = now + DEFAULT_REQUEST_EXPIRATION_S if expiration_s is None else expiration_s
         msg = carma_msgs.MobilityRequest(
             m_header=self._header(sender_id, sender_bsm_id, recipient_id, plan_id, now), strategy=strategy,
-            plan_type=int(plan_type), urgency=int(urgency), strategy_params=params)
+            plan_type=int(plan_type), urgency=int(urgency), strategy_params=params,
+            has_trajectory=True, has_expiration=True, expiration_ms=_ms(expires))
+        msg.location.timestamp_ms = _ms(now)
         if geometry is not None:
             start, points = self._locations(geometry)
             msg.location = start
-            msg.has_trajectory = True
             msg.trajectory_start = start
             msg.trajectory = points
+        else:  # no path: the trajectory starts at the location and has no points
+            msg.trajectory_start = carma_msgs.MobilityLocation(timestamp_ms=_ms(now))
+            msg.trajectory = []
         return msg
 
     def make_response(self, request: Any, sender_id: str, sender_bsm_id: str, decision: RequestDecision,
@@ -671,8 +706,7 @@ class CarmaMobilityMessages:
             m_header=self._header(sender_id, sender_bsm_id, request.m_header.sender_id, request.m_header.plan_id,
                                   now),
             urgency=int(decision.urgency), is_accepted=decision.answer is MobilityAnswer.ACK,
-            plan_type=int(request.plan_type), reason=int(decision.reason),
-            repeat=carma_msgs.MobilityResponse.REPEAT_NONE)
+            plan_type=int(request.plan_type), reason=int(decision.reason), repeat=int(decision.repeat))
 
     def make_path(self, sender_id: str, sender_bsm_id: str, plan_id: str, geometry: PathGeometry,
                   now: float) -> Any:
@@ -680,6 +714,11 @@ class CarmaMobilityMessages:
         return carma_msgs.MobilityPath(
             m_header=self._header(sender_id, sender_bsm_id, carma_msgs.MobilityHeader.BROADCAST, plan_id, now),
             location=start, trajectory=points)
+
+
+#: How long a request built without an explicit expiration stays valid (the router passes
+#: its own wait, ``request_timeout_s`` by default).
+DEFAULT_REQUEST_EXPIRATION_S = 1.5
 
 
 def _ms(t_s: float) -> int:
