@@ -14,9 +14,16 @@ def add_connect_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def open_transport(args: argparse.Namespace):
-    """A Zenoh session that joins the system as a client (it never becomes the hub)."""
+    """A Zenoh session that joins the system as a client (it never becomes the hub).
+
+    Raises a one-line :class:`NoSystemAt` when nothing runs at the endpoint."""
+    from carma.core.errors import NoSystemAt
     from carma.core.transport.zenoh import ZenohTransport
-    return ZenohTransport(connect=[args.connect], mode="client", prefix=args.prefix)
+    try:
+        return ZenohTransport(connect=[args.connect], mode="client", prefix=args.prefix)
+    except NoSystemAt:
+        raise NoSystemAt(f"no CARMA system at {args.connect}; start one with 'carma launch FILE' or "
+                         f"'carma sim run NAME --realtime --transport zenoh', or pass --connect ENDPOINT") from None
 
 
 def open_context(args: argparse.Namespace):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 import threading
 import time
 
@@ -20,7 +21,8 @@ def register(sub) -> None:
     echo = verbs.add_parser("echo", help="print messages of a topic as JSON lines")
     echo.add_argument("topic")
     echo.add_argument("-n", "--count", type=int, default=0, help="stop after N messages (0 = never)")
-    echo.add_argument("--timeout", type=float, default=0.0, help="stop after S seconds (0 = never)")
+    echo.add_argument("--timeout", type=float, default=0.0,
+                      help="stop after S seconds (0 = never); exits 1 if fewer messages than asked came")
     add_connect_argument(echo)
     echo.set_defaults(func=run_echo)
     hz = verbs.add_parser("hz", help="measure the publishing rate of a topic")
@@ -78,15 +80,45 @@ def run_echo(args) -> int:
             if args.count and count[0] >= args.count:
                 done.set()
 
+    finished = False
+    publishers: list[str] | None = None
     try:
         transport.subscribe_raw(transport.key(args.topic), on_sample)
-        done.wait(args.timeout or None)
+        if not args.timeout:
+            publishers = _publishers(transport, args.topic)
+            if not publishers and not done.is_set():
+                print(f"waiting for {args.topic}: nobody publishes it yet (Ctrl-C to stop; --timeout S gives up "
+                      f"after S seconds)", file=sys.stderr, flush=True)
+        finished = done.wait(args.timeout or None)
+        if not finished:
+            publishers = _publishers(transport, args.topic)
     except KeyboardInterrupt:
-        pass
+        return 0
     finally:
-        done.set()
+        with lock:
+            done.set()
         transport.close()
+    if finished:
+        return 0
+    got = count[0]
+    who = "nobody publishes it" if not publishers else f"publishers: {', '.join(publishers)}"
+    if got == 0:
+        print(f"error: no message on {args.topic} within {args.timeout:g} s ({who})", file=sys.stderr)
+        return 1
+    if args.count:
+        print(f"error: {got} of {args.count} messages on {args.topic} within {args.timeout:g} s ({who})",
+              file=sys.stderr)
+        return 1
     return 0
+
+
+def _publishers(transport, topic: str) -> list[str]:
+    """Nodes the graph says publish ``topic`` (empty when none, or the graph cannot be read)."""
+    try:
+        entries = transport.graph_snapshot(0.5)
+    except Exception:  # noqa: BLE001 - advisory only: the echo itself is what matters
+        return []
+    return sorted({node for kind, node, name, _t in entries if kind == "publisher" and name == topic})
 
 
 def run_hz(args) -> int:

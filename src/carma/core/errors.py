@@ -22,6 +22,14 @@ class TransportError(CarmaError):
     """A transport could not be opened or failed while in use."""
 
 
+class EndpointInUse(TransportError):
+    """The endpoint a process must listen on is taken (another system runs there)."""
+
+
+class NoSystemAt(TransportError):
+    """Nothing answers at the endpoint a tool connects to."""
+
+
 class ServiceError(CarmaError):
     """A service call failed (no server, handler raised, bad response)."""
 

@@ -16,22 +16,27 @@ A launch file is YAML::
         params: {period_s: 0.1}
 
 Every node of the first process group runs in this process; each other group runs in a
-child process (``carma launch FILE --process NAME``) and they meet over Zenoh.
+child process (``carma launch FILE --process NAME``) and they meet over Zenoh: the first
+process listens on the hub endpoint (default ``tcp/127.0.0.1:7447``, the endpoint the
+``carma node|topic|service`` tools connect to), so a second launch there is refused.
+Without ``duration_s`` a launch runs until Ctrl-C (or SIGTERM), which stops every process.
 """
 
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Callable, Literal
 
-from carma.core.errors import ConfigError
+from carma.core.errors import ConfigError, EndpointInUse
 from carma.core.params import load_yaml, validate_params
 
-__all__ = ["LaunchFile", "NodeSpec", "load_launch_file", "run_launch", "import_node_class"]
+__all__ = ["LaunchFile", "NodeSpec", "load_launch_file", "run_launch", "import_node_class", "transport_options"]
 
 
 @dataclass
@@ -107,10 +112,66 @@ def load_launch_file(path: str | Path) -> LaunchFile:
     return launch
 
 
+def transport_options(launch: LaunchFile, *, hub_role: bool) -> dict[str, Any]:
+    """Zenoh options of one process: the first process listens on the hub endpoint (and
+    fails with :class:`EndpointInUse` when another system holds it); the others join it
+    as clients, so the hub routes between them and the tools (``carma node list`` sees
+    every process's nodes through the hub alone)."""
+    if launch.transport != "zenoh":
+        return {}
+    hub = launch.zenoh.hub
+    if hub_role:
+        return {"listen": [hub], "connect": [], "prefix": launch.zenoh.prefix}
+    return {"connect": [hub], "mode": "client", "prefix": launch.zenoh.prefix}
+
+
+class _StopSignals:
+    """SIGINT and SIGTERM stop the context's spin (cleanly, from the main thread only)."""
+
+    def __init__(self, stop: Callable[[], None]) -> None:
+        self.stop = stop
+        self.received: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> "_StopSignals":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, _frame: Any) -> None:
+        self.received = signum
+        self.stop()
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def _watch_parent(ctx: Any) -> None:
+    """A child process stops when its parent goes away (its stdin pipe reaches EOF)."""
+    def wait_for_eof() -> None:
+        try:
+            while sys.stdin.buffer.read(4096):
+                pass
+        except (OSError, ValueError):
+            pass
+        ctx.executor.call_soon_threadsafe(ctx.stop)
+
+    threading.Thread(target=wait_for_eof, name="carma-launch-parent-watch", daemon=True).start()
+
+
 def run_launch(launch: LaunchFile, process: str | None = None, *, duration_s: float | None = None,
-               python: str = sys.executable) -> dict[str, Any]:
+               python: str = sys.executable, child: bool = False, child_grace_s: float = 10.0) -> dict[str, Any]:
     """Run the nodes of one process group here (the first by default) and, when this is the
-    first group, start every other group as a child process.  Returns a summary."""
+    first group, start every other group as a child process.  Returns a summary.
+
+    Without a duration the processes run until interrupted: SIGINT (Ctrl-C) or SIGTERM
+    stops this process, which then stops its children (SIGTERM) and waits for their
+    summaries.  The first process listens on the hub endpoint, so a second launch on the
+    same endpoint is refused (:class:`EndpointInUse`); children connect to it.  ``child``
+    marks a process started by a parent: it also stops when the parent's pipe closes.
+    """
     from carma.core.context import Context
 
     groups = launch.processes
@@ -118,34 +179,42 @@ def run_launch(launch: LaunchFile, process: str | None = None, *, duration_s: fl
     if own not in groups:
         raise ConfigError(f"{launch.path}: no node is in process {own!r} (processes: {', '.join(groups)})")
     duration = duration_s if duration_s is not None else launch.duration_s
-    children: list[subprocess.Popen] = []
-    if process is None:
-        for group in groups[1:]:
-            cmd = [python, "-m", "carma", "launch", launch.path, "--process", group]
-            if duration is not None:
-                cmd += ["--duration", str(duration + 1.0)]
-            children.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True))
-    options = {"hub": launch.zenoh.hub, "prefix": launch.zenoh.prefix} if launch.transport == "zenoh" else {}
+    options = transport_options(launch, hub_role=not child and (process is None or own == groups[0]))
     kwargs: dict[str, Any] = {"seed": launch.seed, "transport": launch.transport, "transport_options": options}
     if launch.log_file:
         kwargs["log_file"] = launch.log_file
-    ctx = Context.simulated(**kwargs) if launch.clock == "sim" else Context.realtime(**kwargs)
-    started = []
     try:
-        for index, spec in enumerate(launch.nodes):
-            if spec.process != own:
-                continue
-            cls = import_node_class(spec.class_, f"{launch.path}: nodes[{index}]")
-            node = ctx.add_node(cls, spec.name, spec.namespace, spec.params,
-                                params_source=f"{launch.path}: nodes[{index}].params")
-            started.append(node)
-        try:
-            if duration is None:
-                ctx.spin()
-            else:
-                ctx.spin_for(duration)
-        except KeyboardInterrupt:
-            pass
+        ctx = Context.simulated(**kwargs) if launch.clock == "sim" else Context.realtime(**kwargs)
+    except EndpointInUse as exc:
+        raise EndpointInUse(f"{launch.path}: cannot start: {exc}; stop that system or set zenoh.hub "
+                            f"to another endpoint") from None
+    children: list[subprocess.Popen] = []
+    started = []
+    summary: dict[str, Any] = {}
+    signals = _StopSignals(ctx.stop)
+    try:
+        with signals:
+            if child:
+                _watch_parent(ctx)
+            for index, spec in enumerate(launch.nodes):
+                if spec.process != own:
+                    continue
+                cls = import_node_class(spec.class_, f"{launch.path}: nodes[{index}]")
+                node = ctx.add_node(cls, spec.name, spec.namespace, spec.params,
+                                    params_source=f"{launch.path}: nodes[{index}].params")
+                started.append(node)
+            if process is None:  # the hub is up: start the other groups, which connect to it
+                for group in groups[1:]:
+                    cmd = [python, "-m", "carma", "launch", launch.path, "--process", group, "--child"]
+                    if duration is not None:
+                        cmd += ["--duration", str(duration)]
+                    children.append(subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                                     text=True))
+            if signals.received is None:
+                if duration is None:
+                    ctx.spin()
+                else:
+                    ctx.spin_for(duration)
         summary = {
             "process": own,
             "nodes": {n.fqn: n.state for n in started},
@@ -153,24 +222,36 @@ def run_launch(launch: LaunchFile, process: str | None = None, *, duration_s: fl
             "failures": ctx.failures,
             "callback_errors": len(ctx.callback_errors),
         }
+        if signals.received is not None:
+            summary["stopped_by"] = signal.Signals(signals.received).name
         for node in started:
             report = getattr(node, "summary", None)
             if callable(report):
                 summary.setdefault("reports", {})[node.fqn] = report()
     finally:
+        interrupted = signals.received is not None or duration is None
+        outputs = _stop_children(children, interrupted, child_grace_s)
         ctx.shutdown()
-        outputs = []
-        for child in children:
-            try:
-                out, _ = child.communicate(timeout=(duration or 0) + 10)
-            except subprocess.TimeoutExpired:
-                child.terminate()
-                out, _ = child.communicate()
-            outputs.append(out)
-    summary["children"] = {group: child.returncode for group, child in zip(groups[1:], children)}
+    summary["children"] = {group: child_proc.returncode for group, child_proc in zip(groups[1:], children)}
     for group, out in zip(groups[1:], outputs):
         try:
             summary.setdefault("reports", {}).update(json.loads(out).get("reports", {}))
         except (json.JSONDecodeError, TypeError, AttributeError):
             summary.setdefault("child_output", {})[group] = out
     return summary
+
+
+def _stop_children(children: list[subprocess.Popen], interrupted: bool, grace_s: float) -> list[str]:
+    """Collect each child's output: after a stop, SIGTERM them at once; after a duration,
+    let them finish theirs.  A child still running after ``grace_s`` is killed."""
+    outputs = []
+    for child_proc in children:
+        if interrupted and child_proc.poll() is None:
+            child_proc.terminate()
+        try:
+            out, _ = child_proc.communicate(timeout=grace_s)
+        except subprocess.TimeoutExpired:
+            child_proc.kill()
+            out, _ = child_proc.communicate()
+        outputs.append(out or "")
+    return outputs

@@ -24,6 +24,7 @@ explicit ``tcp/127.0.0.1`` endpoints.  The first process to start listens on the
 from __future__ import annotations
 
 import json
+import re
 import threading
 from collections import deque
 from typing import Any, Callable
@@ -31,9 +32,10 @@ from typing import Any, Callable
 import zenoh
 
 from carma import msgs
-from carma.core.errors import ServiceError, ServiceTimeout, TransportError
+from carma.core.errors import EndpointInUse, NoSystemAt, ServiceError, ServiceTimeout, TransportError
 
-__all__ = ["ZenohTransport", "loopback_config", "graph_key", "parse_graph_key", "GRAPH_PREFIX"]
+__all__ = ["ZenohTransport", "loopback_config", "graph_key", "parse_graph_key", "zenoh_reason", "GRAPH_PREFIX",
+           "DEFAULT_HUB"]
 
 GRAPH_PREFIX = "@carma/graph"
 DEFAULT_HUB = "tcp/127.0.0.1:7447"
@@ -53,6 +55,16 @@ def loopback_config(listen: list[str] | None = None, connect: list[str] | None =
     return config
 
 
+_RUST_SOURCE = re.compile(r"\s*\bat\s+/\S+?\.rs:\d+\.?")
+
+
+def zenoh_reason(exc: BaseException) -> str:
+    """A Zenoh error as one line, without the Rust source locations Zenoh appends."""
+    text = _RUST_SOURCE.sub("", str(exc))
+    text = " ".join(text.split()).replace("[", "").replace("]", "")
+    return text.rstrip(" .!") or type(exc).__name__
+
+
 def _encode(part: str) -> str:
     return part.replace("/", "%") or "%"
 
@@ -67,6 +79,17 @@ def parse_graph_key(key: str) -> tuple[str, str, str, str]:
         raise ValueError(key)
     kind, node, name, type_ = (p.replace("%", "/") for p in parts)
     return kind, node, "" if name == "-" else name, "" if type_ == "-" else type_
+
+
+def _open_error(exc: BaseException, listen: list[str], connect: list[str]) -> TransportError:
+    reason = zenoh_reason(exc)
+    if "in use" in reason.lower():
+        taken = next((e for e in listen if e.rsplit(":", 1)[-1] in reason), listen[0] if listen else "?")
+        return EndpointInUse(f"{taken} is already in use (another CARMA system is running there?)")
+    if connect and "connect" in reason.lower():
+        return NoSystemAt(f"nothing answers at {', '.join(connect)}")
+    return TransportError(f"zenoh: cannot open session (listen {listen or 'none'}, connect {connect or 'none'}): "
+                          f"{reason}")
 
 
 class ZenohTransport:
@@ -91,13 +114,18 @@ class ZenohTransport:
 
     @staticmethod
     def _open(config, listen, connect, hub, mode) -> zenoh.Session:
+        """Open the session.  Errors are one line: :class:`EndpointInUse` when a listen
+        endpoint is taken, :class:`NoSystemAt` when a client finds nothing to connect to."""
         if config is not None:
-            return zenoh.open(config)
+            try:
+                return zenoh.open(config)
+            except zenoh.ZError as exc:
+                raise TransportError(f"zenoh: cannot open session: {zenoh_reason(exc)}") from None
         if listen is not None or connect is not None or hub is None or mode != "peer":
             try:
                 return zenoh.open(loopback_config(listen, connect, mode))
             except zenoh.ZError as exc:
-                raise TransportError(f"zenoh: cannot open session (listen={listen}, connect={connect}): {exc}") from exc
+                raise _open_error(exc, listen or [], connect or []) from None
         try:  # become the hub ...
             return zenoh.open(loopback_config([hub], [], mode))
         except zenoh.ZError:
@@ -105,7 +133,7 @@ class ZenohTransport:
         try:  # ... or join it
             return zenoh.open(loopback_config(["tcp/127.0.0.1:0"], [hub], mode))
         except zenoh.ZError as exc:
-            raise TransportError(f"zenoh: cannot listen on or connect to {hub}: {exc}") from exc
+            raise TransportError(f"zenoh: cannot listen on or connect to {hub}: {zenoh_reason(exc)}") from None
 
     def attach(self, context: Any) -> None:
         self._executor = context.executor

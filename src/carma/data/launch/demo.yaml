@@ -1,8 +1,8 @@
-# Two demo nodes in two processes talking over Zenoh on 127.0.0.1.
+# Two demo nodes in two processes talking over Zenoh on 127.0.0.1, on the endpoint the
+# carma node/topic/service tools use by default.  Runs until Ctrl-C (or SIGTERM).
 transport: zenoh
 clock: wall
-duration_s: 3
-zenoh: {hub: "tcp/127.0.0.1:17448"}
+zenoh: {hub: "tcp/127.0.0.1:7447"}
 nodes:
   - class: carma.core.demo:Talker
     name: talker
