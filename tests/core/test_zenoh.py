@@ -1,6 +1,5 @@
 """Two OS processes exchange typed messages and a service call over Zenoh on 127.0.0.1."""
 
-import json
 import socket
 import subprocess
 import sys
@@ -50,42 +49,7 @@ def test_typed_messages_and_a_service_call_cross_processes(peer):
         ctx.shutdown()
 
 
-def run_cli(*args, timeout=30):
-    return subprocess.run([sys.executable, "-m", "carma", *args], capture_output=True, text=True, timeout=timeout)
-
-
-def test_cli_node_list(peer):
-    out = run_cli("node", "list", "--connect", peer)
-    assert out.returncode == 0, out.stderr
-    assert "/demo/talker" in out.stdout.split()
-
-
-def test_cli_topic_list_and_echo(peer):
-    listing = run_cli("topic", "list", "--connect", peer)
-    assert "/demo/chatter [carma_msgs/msg/Log]" in listing.stdout
-    echo = run_cli("topic", "echo", "/demo/chatter", "-n", "2", "--timeout", "10", "--connect", peer)
-    lines = echo.stdout.strip().splitlines()
-    assert echo.returncode == 0 and len(lines) == 2
-    assert json.loads(lines[0])["msg"].startswith("hello ")
-
-
-def test_cli_topic_hz(peer):
-    out = run_cli("topic", "hz", "/demo/chatter", "--window", "1.0", "--reports", "1", "--connect", peer)
-    rate = float(out.stdout.split("average rate ")[1].split()[0])
-    assert 30 < rate < 70  # the peer publishes at 50 Hz
-
-
-def test_cli_service_call(peer):
-    out = run_cli("service", "call", "/demo/talker/get_status", "{}", "--connect", peer)
-    assert out.returncode == 0, out.stderr
-    assert json.loads(out.stdout)["status"]["name"] == "/demo/talker"
-
-
-def test_cli_service_call_unknown_service_is_one_line_error(peer):
-    out = run_cli("service", "call", "/demo/nobody", "{}", "--connect", peer)
-    assert out.returncode == 1
-    assert out.stderr.strip().splitlines() == ["error: service /demo/nobody: not found in the running system "
-                                               "(give --type to call anyway)"]
+# The command-line tools against a running system are tested in tests/cli/test_system_tools.py.
 
 
 # ---------------------------------------------------------------- the batched receive path
