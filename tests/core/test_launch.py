@@ -1,6 +1,7 @@
 """Launch files: validation, one process and several."""
 
 import json
+import os
 import signal
 import socket
 import subprocess
@@ -212,6 +213,8 @@ def test_children_stop_when_the_parent_is_killed(tmp_path, watcher_for):
         if launch.poll() is None:
             launch.kill()
             launch.communicate()
+        for pid in _children_of(path):  # never leave an orphan behind, even when the test fails
+            os.kill(pid, signal.SIGKILL)
 
 
 def test_the_shipped_demo_uses_the_tools_default_endpoint_and_runs_until_stopped():

@@ -131,7 +131,14 @@ class _StopSignals:
     def __init__(self, stop: Callable[[], None]) -> None:
         self.stop = stop
         self.received: int | None = None
+        self.reason: str | None = None  # why the launch stopped early (a signal's name, ...)
         self._previous: dict[int, Any] = {}
+
+    def request_stop(self, reason: str) -> None:
+        """Stop for a reason other than a signal (on the executor thread)."""
+        if self.reason is None:
+            self.reason = reason
+        self.stop()
 
     def __enter__(self) -> "_StopSignals":
         if threading.current_thread() is threading.main_thread():
@@ -141,6 +148,7 @@ class _StopSignals:
 
     def _handle(self, signum: int, _frame: Any) -> None:
         self.received = signum
+        self.reason = signal.Signals(signum).name
         self.stop()
 
     def __exit__(self, *exc: Any) -> None:
@@ -148,7 +156,7 @@ class _StopSignals:
             signal.signal(sig, handler)
 
 
-def _watch_parent(ctx: Any) -> None:
+def _watch_parent(ctx: Any, signals: _StopSignals) -> None:
     """A child process stops when its parent goes away (its stdin pipe reaches EOF)."""
     def wait_for_eof() -> None:
         try:
@@ -156,7 +164,7 @@ def _watch_parent(ctx: Any) -> None:
                 pass
         except (OSError, ValueError):
             pass
-        ctx.executor.call_soon_threadsafe(ctx.stop)
+        ctx.executor.call_soon_threadsafe(signals.request_stop, "parent exited")
 
     threading.Thread(target=wait_for_eof, name="carma-launch-parent-watch", daemon=True).start()
 
@@ -195,7 +203,7 @@ def run_launch(launch: LaunchFile, process: str | None = None, *, duration_s: fl
     try:
         with signals:
             if child:
-                _watch_parent(ctx)
+                _watch_parent(ctx, signals)
             for index, spec in enumerate(launch.nodes):
                 if spec.process != own:
                     continue
@@ -210,11 +218,7 @@ def run_launch(launch: LaunchFile, process: str | None = None, *, duration_s: fl
                         cmd += ["--duration", str(duration)]
                     children.append(subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                                      text=True))
-            if signals.received is None:
-                if duration is None:
-                    ctx.spin()
-                else:
-                    ctx.spin_for(duration)
+            _spin(ctx, duration, signals, simulated=launch.clock == "sim")
         summary = {
             "process": own,
             "nodes": {n.fqn: n.state for n in started},
@@ -222,14 +226,14 @@ def run_launch(launch: LaunchFile, process: str | None = None, *, duration_s: fl
             "failures": ctx.failures,
             "callback_errors": len(ctx.callback_errors),
         }
-        if signals.received is not None:
-            summary["stopped_by"] = signal.Signals(signals.received).name
+        if signals.reason is not None:
+            summary["stopped_by"] = signals.reason
         for node in started:
             report = getattr(node, "summary", None)
             if callable(report):
                 summary.setdefault("reports", {})[node.fqn] = report()
     finally:
-        interrupted = signals.received is not None or duration is None
+        interrupted = signals.reason is not None or duration is None
         outputs = _stop_children(children, interrupted, child_grace_s)
         ctx.shutdown()
     summary["children"] = {group: child_proc.returncode for group, child_proc in zip(groups[1:], children)}
@@ -239,6 +243,24 @@ def run_launch(launch: LaunchFile, process: str | None = None, *, duration_s: fl
         except (json.JSONDecodeError, TypeError, AttributeError):
             summary.setdefault("child_output", {})[group] = out
     return summary
+
+
+def _spin(ctx: Any, duration: float | None, signals: _StopSignals, *, simulated: bool) -> None:
+    """Spin for ``duration`` (forever when None) or until a stop signal.  Wall-clock runs spin
+    in slices of at most 1 s, so a signal that came before a slice began still stops it."""
+    if simulated:
+        if signals.reason is None and duration is not None:
+            ctx.spin_for(duration)
+        return
+    end = None if duration is None else ctx.now() + duration
+    while signals.reason is None:
+        if end is None:
+            ctx.spin_for(1.0)
+            continue
+        remaining = end - ctx.now()
+        if remaining <= 0.0:
+            break
+        ctx.spin_for(min(1.0, remaining))
 
 
 def _stop_children(children: list[subprocess.Popen], interrupted: bool, grace_s: float) -> list[str]:
