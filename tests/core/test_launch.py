@@ -1,5 +1,6 @@
 """Launch files: validation, one process and several."""
 
+import contextlib
 import json
 import os
 import signal
@@ -214,7 +215,8 @@ def test_children_stop_when_the_parent_is_killed(tmp_path, watcher_for):
             launch.kill()
             launch.communicate()
         for pid in _children_of(path):  # never leave an orphan behind, even when the test fails
-            os.kill(pid, signal.SIGKILL)
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_the_shipped_demo_uses_the_tools_default_endpoint_and_runs_until_stopped():
