@@ -58,8 +58,9 @@ def wait_for(predicate, timeout_s: float = 60.0, period_s: float = 0.1) -> bool:
 
 
 def start_launch(path, *extra):
+    # Its own session, like a job in a terminal: Ctrl-C there is SIGINT to the whole group.
     return subprocess.Popen([sys.executable, "-m", "carma", "launch", str(path), *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
 class Watcher:
@@ -119,8 +120,9 @@ nodes:
 """
 
 
-@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
-def test_two_processes_over_zenoh_run_until_stopped(tmp_path, watcher_for, stop_signal):
+@pytest.mark.parametrize(("stop_signal", "to_group"), [(signal.SIGINT, True), (signal.SIGTERM, False)],
+                         ids=["ctrl-c-in-the-terminal", "sigterm-to-the-launch"])
+def test_two_processes_over_zenoh_run_until_stopped(tmp_path, watcher_for, stop_signal, to_group):
     hub = free_endpoint()
     path = write(tmp_path, TWO_PROCESSES.format(hub=hub))
     launch = start_launch(path)
@@ -133,7 +135,10 @@ def test_two_processes_over_zenoh_run_until_stopped(tmp_path, watcher_for, stop_
             ("publisher", "/demo/talker", "/demo/chatter", "carma_msgs/msg/Log")))
         seen = watcher.count
         assert watcher.spin_until(lambda: watcher.count >= seen + 40)
-        launch.send_signal(stop_signal)
+        if to_group:
+            os.killpg(launch.pid, stop_signal)  # every process of the launch gets it
+        else:
+            launch.send_signal(stop_signal)  # the children only hear from their parent
         out, err = launch.communicate(timeout=60)
     finally:
         if launch.poll() is None:

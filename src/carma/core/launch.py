@@ -128,8 +128,9 @@ def transport_options(launch: LaunchFile, *, hub_role: bool) -> dict[str, Any]:
 class _StopSignals:
     """SIGINT and SIGTERM stop the context's spin (cleanly, from the main thread only)."""
 
-    def __init__(self, stop: Callable[[], None]) -> None:
+    def __init__(self, stop: Callable[[], None], *, ignore_after: bool = False) -> None:
         self.stop = stop
+        self.ignore_after = ignore_after
         self.received: int | None = None
         self.reason: str | None = None  # why the launch stopped early (a signal's name, ...)
         self._previous: dict[int, Any] = {}
@@ -148,12 +149,15 @@ class _StopSignals:
 
     def _handle(self, signum: int, _frame: Any) -> None:
         self.received = signum
-        self.reason = signal.Signals(signum).name
+        if self.reason is None:
+            self.reason = signal.Signals(signum).name
         self.stop()
 
     def __exit__(self, *exc: Any) -> None:
         for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
+            # A stopped child ignores later signals: it is only exiting (its parent SIGTERMs
+            # it although it may already have stopped on the terminal's Ctrl-C).
+            signal.signal(sig, signal.SIG_IGN if self.ignore_after and self.reason is not None else handler)
 
 
 def _watch_parent(ctx: Any, signals: _StopSignals) -> None:
@@ -199,9 +203,12 @@ def run_launch(launch: LaunchFile, process: str | None = None, *, duration_s: fl
     children: list[subprocess.Popen] = []
     started = []
     summary: dict[str, Any] = {}
-    signals = _StopSignals(ctx.stop)
-    try:
-        with signals:
+    signals = _StopSignals(ctx.stop, ignore_after=child)
+    # The handlers stay installed through the shutdown: a second Ctrl-C, or the SIGTERM a
+    # parent sends to a child that already stopped on the terminal's Ctrl-C, does not cut
+    # the clean shutdown short (a child that hangs is killed after ``child_grace_s``).
+    with signals:
+        try:
             if child:
                 _watch_parent(ctx, signals)
             for index, spec in enumerate(launch.nodes):
@@ -219,23 +226,23 @@ def run_launch(launch: LaunchFile, process: str | None = None, *, duration_s: fl
                     children.append(subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                                      text=True))
             _spin(ctx, duration, signals, simulated=launch.clock == "sim")
-        summary = {
-            "process": own,
-            "nodes": {n.fqn: n.state for n in started},
-            "sim_time_s": ctx.now() if launch.clock == "sim" else None,
-            "failures": ctx.failures,
-            "callback_errors": len(ctx.callback_errors),
-        }
-        if signals.reason is not None:
-            summary["stopped_by"] = signals.reason
-        for node in started:
-            report = getattr(node, "summary", None)
-            if callable(report):
-                summary.setdefault("reports", {})[node.fqn] = report()
-    finally:
-        interrupted = signals.reason is not None or duration is None
-        outputs = _stop_children(children, interrupted, child_grace_s)
-        ctx.shutdown()
+            summary = {
+                "process": own,
+                "nodes": {n.fqn: n.state for n in started},
+                "sim_time_s": ctx.now() if launch.clock == "sim" else None,
+                "failures": ctx.failures,
+                "callback_errors": len(ctx.callback_errors),
+            }
+            if signals.reason is not None:
+                summary["stopped_by"] = signals.reason
+            for node in started:
+                report = getattr(node, "summary", None)
+                if callable(report):
+                    summary.setdefault("reports", {})[node.fqn] = report()
+        finally:
+            interrupted = signals.reason is not None or duration is None
+            outputs = _stop_children(children, interrupted, child_grace_s)
+            ctx.shutdown()
     summary["children"] = {group: child_proc.returncode for group, child_proc in zip(groups[1:], children)}
     for group, out in zip(groups[1:], outputs):
         try:
