@@ -189,7 +189,8 @@ def test_plugin_style_bool_answers(router: MobilityRouter, outbox: Outbox, value
 def test_request_builds_message_with_route_space_path(router: MobilityRouter, outbox: Outbox) -> None:
     outcomes: list[RequestOutcome] = []
     path = [(0.0, 0.0, 0.0), (10.0, 200.0, 3.7)]
-    plan_id = router.request(STRATEGY, 1, now=2.0, path=path, on_outcome=outcomes.append, timeout_s=1.0)
+    plan_id = router.request(STRATEGY, 1, now=2.0, path=path, params="to:1", on_outcome=outcomes.append,
+                             timeout_s=1.0)
     sent = outbox.requests[0]
     assert sent.plan_id == plan_id and len(plan_id) == 36 and router.is_broadcast_message(sent)
     assert sent.geometry.start_time_s == pytest.approx(2.0)
@@ -202,7 +203,7 @@ def test_request_builds_message_with_route_space_path(router: MobilityRouter, ou
 @pytest.mark.parametrize("urgency", [-1, 1001, 1.5], ids=["negative", "too-big", "not-int"])
 def test_request_rejects_bad_urgency(router: MobilityRouter, urgency) -> None:
     with pytest.raises(MobilityRouterError):
-        router.request(STRATEGY, 1, now=0.0, urgency=urgency)
+        router.request(STRATEGY, 1, now=0.0, params="to:1", urgency=urgency)
 
 
 @pytest.mark.parametrize(

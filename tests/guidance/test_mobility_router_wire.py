@@ -21,6 +21,7 @@ from carma.guidance.mobility_router import (
     MobilityOutbox,
     MobilityRouter,
     MobilityRouterConfig,
+    MobilityRouterError,
     PathGeometry,
     RequestDecision,
     ResponseReason,
@@ -147,3 +148,12 @@ def test_a_request_with_path_reads_back_with_its_geometry(codec: J2735Codec) -> 
     geometry = CarmaMobilityMessages().geometry(back)
     assert isinstance(geometry, PathGeometry)
     assert np.allclose(geometry.offsets_m[:, 0], 2.5, atol=0.011)
+
+
+@pytest.mark.parametrize("params", ["", "x", "é" * 3, "p" * 1001], ids=["empty", "one-char", "non-ascii", "too-long"])
+def test_params_the_wire_cannot_carry_are_refused_at_the_call(params: str) -> None:
+    sent = Sent()
+    router = make_router(sent)
+    with pytest.raises(MobilityRouterError, match="params must be 2..1000 ASCII characters"):
+        router.request(STRATEGY, 1, NOW, params=params)
+    assert sent.requests == [] and router.pending_plan_ids() == []

@@ -497,10 +497,15 @@ class MobilityRouter:
         ``path`` is the host's intended path in route space as ``(time_s, downtrack_m,
         crosstrack_m)`` points; it is sent as ECEF, resampled 0.1 s apart from ``now``,
         at most ``path_max_points`` (omitted when the router has no ``to_ecef``).
-        ``recipient_id`` None broadcasts.  This is the call plug-ins use: they build no
-        message themselves.
+        ``recipient_id`` None broadcasts.  ``params`` is the strategy's parameter string,
+        2..1000 ASCII characters as the wire format requires (checked here, so a plug-in
+        learns at the call rather than from a frame the radio node cannot encode).  This
+        is the call plug-ins use: they build no message themselves.
         """
         self._check_strategy(strategy)
+        if not isinstance(params, str) or not 2 <= len(params) <= 1000 or not params.isascii():
+            raise MobilityRouterError(f"mobility router: params must be 2..1000 ASCII characters (J2735 "
+                                      f"strategyParams), got {params!r:.60}")
         if not isinstance(urgency, int) or not 0 <= urgency <= 1000:
             raise MobilityRouterError(f"mobility router: urgency must be an int in 0..1000, got {urgency!r}")
         wait = self.config.request_timeout_s if timeout_s is None else timeout_s
