@@ -37,6 +37,7 @@ class Msg:
     accepted: bool = False
     geometry: PathGeometry | None = None
     decision: RequestDecision | None = None
+    expiration_s: float | None = None
 
 
 class FakeMessages:
@@ -59,8 +60,8 @@ class FakeMessages:
         return msg.geometry
 
     def make_request(self, sender_id, sender_bsm_id, recipient_id, plan_id, strategy, plan_type, urgency, params,
-                     geometry, now) -> Msg:
-        return Msg(sender_id, recipient_id, plan_id, strategy, geometry=geometry)
+                     geometry, now, *, expiration_s=None) -> Msg:
+        return Msg(sender_id, recipient_id, plan_id, strategy, geometry=geometry, expiration_s=expiration_s)
 
     def make_response(self, request: Msg, sender_id: str, sender_bsm_id: str, decision: RequestDecision,
                       now: float) -> Msg:
@@ -188,7 +189,8 @@ def test_plugin_style_bool_answers(router: MobilityRouter, outbox: Outbox, value
 def test_request_builds_message_with_route_space_path(router: MobilityRouter, outbox: Outbox) -> None:
     outcomes: list[RequestOutcome] = []
     path = [(0.0, 0.0, 0.0), (10.0, 200.0, 3.7)]
-    plan_id = router.request(STRATEGY, 1, now=2.0, path=path, on_outcome=outcomes.append, timeout_s=1.0)
+    plan_id = router.request(STRATEGY, 1, now=2.0, path=path, params="to:1", on_outcome=outcomes.append,
+                             timeout_s=1.0)
     sent = outbox.requests[0]
     assert sent.plan_id == plan_id and len(plan_id) == 36 and router.is_broadcast_message(sent)
     assert sent.geometry.start_time_s == pytest.approx(2.0)
@@ -201,7 +203,7 @@ def test_request_builds_message_with_route_space_path(router: MobilityRouter, ou
 @pytest.mark.parametrize("urgency", [-1, 1001, 1.5], ids=["negative", "too-big", "not-int"])
 def test_request_rejects_bad_urgency(router: MobilityRouter, urgency) -> None:
     with pytest.raises(MobilityRouterError):
-        router.request(STRATEGY, 1, now=0.0, urgency=urgency)
+        router.request(STRATEGY, 1, now=0.0, params="to:1", urgency=urgency)
 
 
 @pytest.mark.parametrize(
