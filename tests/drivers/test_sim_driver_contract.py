@@ -12,8 +12,8 @@ SIM_HARNESSES = [
     DriverHarness("sim_controller", "sim_controller", "controller", frozenset({"lon_controller"}), start_sim_bus),
     DriverHarness("sim_steering", "sim_steering", "steering", frozenset({"lat_controller"}), start_sim_bus),
     DriverHarness("sim_radar", "sim_radar", "radar", frozenset({"sensor"}), start_sim_bus, {"seed": 1}),
-    DriverHarness("sim_dsrc", "sim_dsrc", "dsrc", frozenset({"comms"}), start_sim_bus),
-    DriverHarness("sim_cellular", "sim_cellular", "cellular", frozenset({"comms"}), start_sim_bus),
+    DriverHarness("sim_dsrc", "sim_dsrc", "dsrc", frozenset({"comms", "dsrc"}), start_sim_bus),
+    DriverHarness("sim_cellular", "sim_cellular", "cellular", frozenset({"comms", "cellular"}), start_sim_bus),
 ]
 
 

@@ -59,15 +59,25 @@ def not_ready() -> tuple[InterfaceMonitor, float]:
     return m, 11.0
 
 
-def fatal() -> tuple[InterfaceMonitor, float]:
+def lost() -> tuple[InterfaceMonitor, float]:
     m, t = ready()
     report(m, C, FAULT, t)
-    assert m.state is ImState.FATAL
+    assert m.state is ImState.CAPABILITY_LOST
     return m, t + 0.5
 
 
+def fatal() -> tuple[InterfaceMonitor, float]:
+    m, t = not_ready()
+    while m.state is ImState.NOT_READY:
+        keepalive(m, t)
+        m.tick(t)
+        t += 0.5
+    assert m.state is ImState.FATAL and t == pytest.approx(WAIT + 30.5)
+    return m, t
+
+
 STATES: dict[str, Callable[[], tuple[InterfaceMonitor, float]]] = {
-    "waiting": waiting, "ready": ready, "not_ready": not_ready, "fatal": fatal}
+    "waiting": waiting, "ready": ready, "not_ready": not_ready, "lost": lost, "fatal": fatal}
 
 
 # ------------------------------------------------------------------ events
@@ -134,13 +144,13 @@ CASES = [
     ("waiting", "new_controller", S.WAITING, []),
     ("waiting", "new_controller_faulty", S.WAITING, [W]),
     ("waiting", "time_passes", S.DRIVERS_READY, [DR]),
-    ("ready", "controller_fault", S.FATAL, [F]),
-    ("ready", "controller_off", S.FATAL, [F]),
+    ("ready", "controller_fault", S.CAPABILITY_LOST, [W]),
+    ("ready", "controller_off", S.CAPABILITY_LOST, [W]),
     ("ready", "controller_degraded", S.DRIVERS_READY, [W]),
-    ("ready", "controller_silent", S.FATAL, [F]),
-    ("ready", "controller_fault_then_recover", S.FATAL, [F, CA]),
+    ("ready", "controller_silent", S.CAPABILITY_LOST, [W]),
+    ("ready", "controller_fault_then_recover", S.DRIVERS_READY, [W, CA, DR]),
     ("ready", "controller_recovers", S.DRIVERS_READY, []),
-    ("ready", "position_fault", S.FATAL, [F]),
+    ("ready", "position_fault", S.CAPABILITY_LOST, [W]),
     ("ready", "radar_fault", S.DRIVERS_READY, [W]),
     ("ready", "radar_degraded", S.DRIVERS_READY, [W]),
     ("ready", "radar_silent", S.DRIVERS_READY, [W]),
@@ -161,12 +171,26 @@ CASES = [
     ("not_ready", "new_controller", S.DRIVERS_READY, [DR]),
     ("not_ready", "new_controller_faulty", S.NOT_READY, [W]),
     ("not_ready", "time_passes", S.NOT_READY, []),
-    ("fatal", "controller_fault", S.FATAL, []),
+    ("lost", "controller_fault", S.CAPABILITY_LOST, []),
+    ("lost", "controller_off", S.CAPABILITY_LOST, []),
+    ("lost", "controller_degraded", S.DRIVERS_READY, [W, DR]),
+    ("lost", "controller_silent", S.CAPABILITY_LOST, []),
+    ("lost", "controller_fault_then_recover", S.DRIVERS_READY, [CA, DR]),
+    ("lost", "controller_recovers", S.DRIVERS_READY, [CA, DR]),
+    ("lost", "position_fault", S.CAPABILITY_LOST, [W]),
+    ("lost", "radar_fault", S.CAPABILITY_LOST, [W]),
+    ("lost", "radar_degraded", S.CAPABILITY_LOST, [W]),
+    ("lost", "radar_silent", S.CAPABILITY_LOST, [W]),
+    ("lost", "new_sensor", S.CAPABILITY_LOST, []),
+    ("lost", "new_controller", S.DRIVERS_READY, [DR]),
+    ("lost", "new_controller_faulty", S.CAPABILITY_LOST, [W]),
+    ("lost", "time_passes", S.CAPABILITY_LOST, []),
+    # FATAL is reached only by giving up on a controller that never came; it is latched.
+    ("fatal", "controller_fault", S.FATAL, [W]),
     ("fatal", "controller_off", S.FATAL, []),
     ("fatal", "controller_degraded", S.FATAL, [W]),
-    ("fatal", "controller_silent", S.FATAL, []),
-    ("fatal", "controller_fault_then_recover", S.FATAL, [CA]),
-    ("fatal", "controller_recovers", S.FATAL, [CA]),
+    ("fatal", "controller_fault_then_recover", S.FATAL, [W, CA]),
+    ("fatal", "controller_recovers", S.FATAL, []),
     ("fatal", "position_fault", S.FATAL, [W]),
     ("fatal", "radar_fault", S.FATAL, [W]),
     ("fatal", "radar_degraded", S.FATAL, [W]),
@@ -189,8 +213,8 @@ def test_state_event(state: str, event: str, after: ImState, alerts: list) -> No
 def test_every_state_and_event_has_a_case() -> None:
     covered = {(s, e) for s, e, *_ in CASES}
     missing = {(s, e) for s in STATES for e in EVENTS} - covered
-    # A controller cannot fall silent in NOT_READY: there is none.
-    assert missing == {("not_ready", "controller_silent")}
+    # A controller cannot fall silent in NOT_READY or FATAL: there is none.
+    assert missing == {("not_ready", "controller_silent"), ("fatal", "controller_silent")}
 
 
 # ------------------------------------------------------------------ details
@@ -233,7 +257,7 @@ def test_post_in_progress_then_operational_raises_nothing() -> None:
     assert report(m, C, OK, 0.3) == []
 
 
-def test_redundant_controller_loss_is_a_warning_then_fatal() -> None:
+def test_redundant_controller_loss_is_a_warning_then_capability_lost() -> None:
     m = InterfaceMonitor(1.0)
     m.start(0.0)
     for name in (C, C2, G):
@@ -243,7 +267,9 @@ def test_redundant_controller_loss_is_a_warning_then_fatal() -> None:
     assert [a.type for a in first] == [AlertType.WARNING] and m.state is ImState.DRIVERS_READY
     assert m.capability_health("lon_controller") is CapabilityHealth.DEGRADED
     second = report(m, C2, FAULT, 1.6)
-    assert [a.type for a in second] == [AlertType.FATAL] and "lon_controller" in second[0].description
+    assert [a.type for a in second] == [AlertType.WARNING] and m.state is ImState.CAPABILITY_LOST
+    assert "critical capability 'lon_controller' lost" in second[0].description
+    assert [a.type for a in report(m, C2, OK, 2.0)] == [AlertType.CAUTION, AlertType.DRIVERS_READY]
 
 
 def test_degraded_not_accepted_when_table_says_so() -> None:
@@ -273,7 +299,8 @@ def test_faster_status_rate_means_faster_silence_detection() -> None:
     report(m, G, OK, 0.0)
     m.tick(0.0)
     report(m, G, OK, 0.3)
-    assert [a.type for a in m.tick(0.31)] == [AlertType.FATAL]
+    alerts = m.tick(0.31)
+    assert [a.type for a in alerts] == [AlertType.WARNING] and "silent" in alerts[0].description
 
 
 def test_drivers_with_capability_lists_usable_ones_operational_first() -> None:
@@ -304,7 +331,8 @@ def test_capability_health(statuses: tuple[int, ...], expected: CapabilityHealth
 
 
 @pytest.mark.parametrize("state,alert", [("waiting", None), ("ready", AlertType.DRIVERS_READY),
-                                         ("not_ready", AlertType.NOT_READY), ("fatal", AlertType.FATAL)])
+                                         ("not_ready", AlertType.NOT_READY), ("lost", AlertType.WARNING),
+                                         ("fatal", AlertType.FATAL)])
 def test_state_alert(state: str, alert) -> None:
     m, _ = STATES[state]()
     got = m.state_alert()
@@ -338,3 +366,43 @@ def test_bad_capability_table(raw, match: str) -> None:
 
 def test_default_table_critical_capabilities() -> None:
     assert InterfaceMonitor(1.0).critical_capabilities == ["lon_controller", "position"]
+
+
+def test_gnss_gap_is_a_state_not_a_latch() -> None:
+    m, t = ready()
+    alerts = report(m, G, FAULT, t, "no data on 'truth' for 0.6 s")
+    assert [a.type for a in alerts] == [AlertType.WARNING] and m.state is ImState.CAPABILITY_LOST
+    assert "critical capability 'position' lost: /veh1/drivers/gnss FAULT: no data" in alerts[0].description
+    state = m.state_alert()
+    assert state.type is AlertType.WARNING and "position (/veh1/drivers/gnss FAULT" in state.description
+    back = report(m, G, OK, t + 0.2)
+    assert [a.type for a in back] == [AlertType.CAUTION, AlertType.DRIVERS_READY]
+    assert m.state is ImState.DRIVERS_READY
+
+
+def test_give_up_names_what_never_came() -> None:
+    m = InterfaceMonitor(1.0, give_up_after_s=5.0)
+    m.start(0.0)
+    report(m, G, OK, 0.0)
+    assert [a.type for a in m.tick(1.0)] == [AlertType.NOT_READY]
+    report(m, G, OK, 3.0)
+    assert m.tick(5.9) == []
+    alerts = m.tick(6.0)
+    assert [a.type for a in alerts] == [AlertType.FATAL]
+    assert "gave up 5 s after the driver wait" in alerts[0].description and "lon_controller" in alerts[0].description
+
+
+def test_give_up_zero_waits_for_ever() -> None:
+    m = InterfaceMonitor(1.0, give_up_after_s=0.0)
+    m.start(0.0)
+    m.tick(1.0)
+    assert m.tick(1000.0) == [] and m.state is ImState.NOT_READY
+    report(m, C, OK, 1000.5)
+    report(m, G, OK, 1000.5)
+    assert m.state is ImState.DRIVERS_READY
+
+
+@pytest.mark.parametrize("value", [-1.0, float("nan"), True])
+def test_bad_give_up(value) -> None:
+    with pytest.raises(InterfaceManagerConfigError, match="give_up_after_s"):
+        InterfaceMonitor(1.0, give_up_after_s=value)

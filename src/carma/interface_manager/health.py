@@ -65,6 +65,8 @@ DEFAULT_CAPABILITIES: dict[str, CapabilitySpec] = {
         CapabilitySpec("can"),
         CapabilitySpec("sensor"),
         CapabilitySpec("comms"),
+        CapabilitySpec("dsrc"),
+        CapabilitySpec("cellular"),
         CapabilitySpec("lightbar"),
     )
 }

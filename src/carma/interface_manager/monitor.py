@@ -5,15 +5,22 @@ system alerts to raise.  States::
 
     WAITING ──(wait over, critical capabilities present)──► DRIVERS_READY
     WAITING ──(wait over, one missing)──► NOT_READY ──(it appears)──► DRIVERS_READY
-    DRIVERS_READY ──(last usable provider of a critical capability lost)──► FATAL (latched)
+    NOT_READY ──(still missing ``give_up_after_s`` after the wait)──► FATAL (latched)
+    DRIVERS_READY ──(last usable provider of a critical capability lost)──► CAPABILITY_LOST
+    CAPABILITY_LOST ──(every critical capability usable again)──► DRIVERS_READY
 
 The wait (``driver_wait_time_s``) restarts whenever a driver not seen before reports,
 as in CARMA v2.  A driver is *usable* when it reports OPERATIONAL (or DEGRADED, if the
 capability accepts that) and is not silent.  Per-driver changes are edge-triggered:
-becoming unusable raises FATAL (last provider of a critical capability, after readiness)
-or WARNING; becoming DEGRADED raises WARNING; recovering raises CAUTION.  FATAL is
-latched: guidance disengages on it and the platform needs a restart, as a controller
-fault in v2 initiated a shutdown.
+becoming unusable or DEGRADED raises WARNING (naming the critical capability it took
+away, if any); recovering raises CAUTION.
+
+A fault is a state, not a latch: losing a critical capability after readiness (a GNSS
+gap, a controller fault) is reported as a WARNING and through the capability model
+(:mod:`carma.interface_manager.capability`), and the monitor returns to DRIVERS_READY
+when a provider is usable again.  FATAL is kept for what cannot recover: a critical
+capability with no usable driver ``give_up_after_s`` after the driver wait ended
+(a vehicle that never found its controller).
 """
 
 from __future__ import annotations
@@ -67,6 +74,7 @@ class ImState(enum.Enum):
     WAITING = "waiting"
     DRIVERS_READY = "drivers_ready"
     NOT_READY = "not_ready"
+    CAPABILITY_LOST = "capability_lost"
     FATAL = "fatal"
 
 
@@ -119,13 +127,16 @@ class InterfaceMonitor:
         driver_wait_time_s: float,
         capabilities: Mapping[str, CapabilitySpec] = DEFAULT_CAPABILITIES,
         expected_drivers: Sequence[str] = (),
+        give_up_after_s: float = 30.0,
     ) -> None:
-        if not (isinstance(driver_wait_time_s, (int, float)) and math.isfinite(driver_wait_time_s)
-                and driver_wait_time_s >= 0.0):
-            raise InterfaceManagerConfigError(
-                f"driver_wait_time_s must be a number >= 0, got {driver_wait_time_s!r}"
-            )
+        for key, value in (("driver_wait_time_s", driver_wait_time_s), ("give_up_after_s", give_up_after_s)):
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value) and value >= 0.0):
+                raise InterfaceManagerConfigError(f"{key} must be a number >= 0, got {value!r}")
         self._wait_s = float(driver_wait_time_s)
+        self._give_up_s = float(give_up_after_s)
+        self._not_ready_since_s: float | None = None
+        self._lost_reason = ""
         self._table = dict(capabilities)
         self._expected = tuple(expected_drivers)
         self._drivers: dict[str, DriverRecord] = {}
@@ -174,6 +185,8 @@ class InterfaceMonitor:
             return Alert(AlertType.DRIVERS_READY, self._ready_description())
         if self._state is ImState.NOT_READY:
             return Alert(AlertType.NOT_READY, self._not_ready_reason)
+        if self._state is ImState.CAPABILITY_LOST:
+            return Alert(AlertType.WARNING, self._lost_description())
         if self._state is ImState.FATAL:
             return Alert(AlertType.FATAL, self._fatal_reason)
         return None
@@ -260,16 +273,16 @@ class InterfaceMonitor:
             record._alerted = False
             return [Alert(AlertType.CAUTION, f"driver {record.name} recovered: {record.status_name}")]
         record._alerted = True
-        if after is _Usability.UNUSABLE and self._state is ImState.DRIVERS_READY:
+        if after is _Usability.UNUSABLE and self._state in (ImState.DRIVERS_READY, ImState.CAPABILITY_LOST):
             lost = [c for c in record.capabilities
                     if spec_for(self._table, c).critical
                     and self.capability_health(c) is CapabilityHealth.UNAVAILABLE]
             if lost:
-                self._state = ImState.FATAL
-                self._fatal_reason = (
+                self._state = ImState.CAPABILITY_LOST
+                self._lost_reason = (
                     f"critical capability {', '.join(repr(c) for c in lost)} lost: {record.describe()}"
                 )
-                return [Alert(AlertType.FATAL, self._fatal_reason)]
+                return [Alert(AlertType.WARNING, self._lost_reason)]
         return [Alert(AlertType.WARNING, f"driver {record.describe()}{self._capability_note(record)}")]
 
     def _capability_note(self, record: DriverRecord) -> str:
@@ -298,6 +311,16 @@ class InterfaceMonitor:
             text += f"; expected driver(s) never reported: {', '.join(never)}"
         return text
 
+    def _lost_description(self) -> str:
+        missing = self._missing()
+        if not missing:
+            return self._lost_reason
+        parts = []
+        for cap in missing:
+            seen = [r.describe() for r in self.drivers() if cap in r.capabilities]
+            parts.append(f"{cap} ({'; '.join(seen) if seen else 'no driver reported it'})")
+        return "critical capability unavailable: " + ", ".join(parts)
+
     def _evaluate(self, now: float) -> list[Alert]:
         if self._state is ImState.WAITING:
             since = self._wait_from_s if self._wait_from_s is not None else now
@@ -306,6 +329,7 @@ class InterfaceMonitor:
             missing = self._missing()
             if missing:
                 self._state = ImState.NOT_READY
+                self._not_ready_since_s = float(now)
                 self._not_ready_reason = self._not_ready_description(missing)
                 return [Alert(AlertType.NOT_READY, self._not_ready_reason)]
             self._state = ImState.DRIVERS_READY
@@ -314,7 +338,16 @@ class InterfaceMonitor:
             missing = self._missing()
             if missing:
                 self._not_ready_reason = self._not_ready_description(missing)
+                since = self._not_ready_since_s if self._not_ready_since_s is not None else now
+                if self._give_up_s > 0.0 and now - since >= self._give_up_s:
+                    self._state = ImState.FATAL
+                    self._fatal_reason = (f"gave up {self._give_up_s:g} s after the driver wait: "
+                                          f"{self._not_ready_reason}")
+                    return [Alert(AlertType.FATAL, self._fatal_reason)]
                 return []
             self._state = ImState.DRIVERS_READY
             return [Alert(AlertType.DRIVERS_READY, self._ready_description())]
+        if self._state is ImState.CAPABILITY_LOST and not self._missing():
+            self._state = ImState.DRIVERS_READY
+            return [Alert(AlertType.DRIVERS_READY, "critical capabilities back: " + self._ready_description())]
         return []

@@ -2,8 +2,15 @@
 
 * listens to ``/<vehicle>/drivers/discovery`` (DriverStatus from every driver);
 * after ``driver_wait_time_s`` without a new driver, publishes DRIVERS_READY or
-  NOT_READY on ``/<vehicle>/system_alert``, then keeps monitoring and raises FATAL,
-  WARNING and CAUTION alerts (see :mod:`carma.interface_manager.monitor`);
+  NOT_READY on ``/<vehicle>/system_alert``, then keeps monitoring and raises WARNING and
+  CAUTION alerts; a lost critical capability is a WARNING (it recovers), FATAL is kept
+  for a critical capability still missing ``give_up_after_s`` after the wait (see
+  :mod:`carma.interface_manager.monitor`);
+* publishes ``carma_msgs/SystemCapability`` on ``~/capabilities``
+  (``/<vehicle>/interface_manager/capabilities``) whenever it changes and every
+  ``capability_period_s``, from the capability model
+  (:mod:`carma.interface_manager.capability`); the position capability is bridged while
+  ``/<vehicle>/environment/host_state`` is fresh and valid;
 * re-announces the current readiness every ``state_alert_period_s`` so nodes that start
   late (or in another process) learn it;
 * answers ``~/get_drivers_with_capability`` (GetDriversWithCapability) so upper layers
@@ -16,6 +23,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from carma.core.node import Node
+from carma.interface_manager.capability import (
+    SYSTEM_CAPABILITIES,
+    CapabilityModel,
+    CapabilitySnapshot,
+    parse_system_capabilities,
+)
 from carma.interface_manager.health import CapabilitySpec, parse_capability_table
 from carma.interface_manager.monitor import Alert, AlertType, InterfaceMonitor
 from carma.msgs import carma_msgs, header
@@ -35,8 +48,19 @@ class InterfaceManagerParams:
     capabilities: dict[str, dict[str, Any]] = field(default_factory=dict, metadata={
         "help": "overrides of the health table: capability -> {critical, expected_status_rate_hz, "
                 "silence_periods, accept_degraded}"})
+    give_up_after_s: float = field(default=30.0, metadata={
+        "min": 0.0, "unit": "s", "help": "a critical capability still missing this long after the wait is FATAL "
+                                         "(0 = never give up)"})
+    system_capabilities: dict[str, dict[str, Any]] = field(default_factory=dict, metadata={
+        "help": "overrides of the capability model: capability -> {categories, accept_degraded, missing}"})
+    capability_period_s: float = field(default=1.0, metadata={
+        "min": 0.01, "unit": "s", "help": "republish SystemCapability this often (and on every change)"})
+    host_state_timeout_s: float = field(default=0.5, metadata={
+        "min": 0.0, "unit": "s", "help": "host state older than this does not bridge a position outage"})
     discovery_topic: str = "drivers/discovery"
     alert_topic: str = "system_alert"
+    capability_topic: str = "~/capabilities"
+    host_state_topic: str = "environment/host_state"
 
 
 class InterfaceManagerNode(Node):
@@ -55,8 +79,16 @@ class InterfaceManagerNode(Node):
     def on_configure(self) -> None:
         p = self.params
         self._table = parse_capability_table(p.capabilities)
-        self._monitor = InterfaceMonitor(p.driver_wait_time_s, self._table, p.expected_drivers)
+        self._monitor = InterfaceMonitor(p.driver_wait_time_s, self._table, p.expected_drivers,
+                                         give_up_after_s=p.give_up_after_s)
+        self._model = CapabilityModel(parse_system_capabilities(p.system_capabilities))
+        self._snapshot: CapabilitySnapshot | None = None
+        self._host_seen_s = -float("inf")      # last host state
+        self._host_valid = False               # ... and whether its position was valid
         self._alert_pub = self.create_publisher(carma_msgs.SystemAlert, p.alert_topic)
+        self._capability_pub = self.create_publisher(carma_msgs.SystemCapability, p.capability_topic)
+        self.create_subscription(carma_msgs.HostState, p.host_state_topic, self._on_host_state)
+        self.create_timer(p.capability_period_s, self._publish_capabilities)
         self.create_subscription(carma_msgs.DriverStatus, p.discovery_topic, self._on_status)
         self.create_service(carma_msgs.GetDriversWithCapability, "~/get_drivers_with_capability",
                             self._handle_query)
@@ -69,7 +101,16 @@ class InterfaceManagerNode(Node):
         self.log.info(f"waiting {self.params.driver_wait_time_s:g} s for drivers; critical capabilities: "
                       f"{', '.join(self._monitor.critical_capabilities)}")
 
+    @property
+    def capabilities(self) -> CapabilitySnapshot:
+        """The capability model's view now."""
+        return self._model.evaluate(self._monitor.drivers(), self._bridge())
+
     # -------------------------------------------------------------- handlers
+    def _on_host_state(self, msg: Any) -> None:
+        self._host_seen_s = self.now()
+        self._host_valid = bool(msg.position_valid)
+
     def _on_status(self, msg: Any) -> None:
         known = self._monitor.driver(msg.name) is not None
         alerts = self._monitor.on_status(msg.name, int(msg.status), list(msg.capabilities), list(msg.api),
@@ -77,9 +118,39 @@ class InterfaceManagerNode(Node):
         if not known and msg.name:
             self.log.info(f"discovered driver {msg.name} ({', '.join(msg.capabilities) or 'no capabilities'})")
         self._raise(alerts)
+        self._check_capabilities()
 
     def _tick(self) -> None:
         self._raise(self._monitor.tick(self.now()))
+        self._check_capabilities()
+
+    def _bridge(self) -> tuple[bool, str]:
+        if self.now() - self._host_seen_s > self.params.host_state_timeout_s:
+            return False, ""
+        if self._host_valid:
+            return True, ""
+        return False, "host state position invalid (dead reckoning exhausted)"
+
+    def _check_capabilities(self) -> None:
+        snapshot = self.capabilities
+        previous = self._snapshot
+        if previous is not None and previous.key() == snapshot.key():
+            return
+        self._snapshot = snapshot
+        if previous is not None:
+            for name in SYSTEM_CAPABILITIES:
+                if previous[name] != snapshot[name]:
+                    why = next((r for r in snapshot.reasons if r.startswith(name)), "")
+                    self.log.info(f"capability {name} {'restored' if snapshot[name] else 'lost'}"
+                                  + (f" ({why})" if why else ""))
+        self._publish_capabilities()
+
+    def _publish_capabilities(self) -> None:
+        snapshot = self._snapshot if self._snapshot is not None else self.capabilities
+        self._snapshot = snapshot
+        self._capability_pub.publish(carma_msgs.SystemCapability(
+            header=header(self.now()), reasons=list(snapshot.reasons),
+            **{name: bool(snapshot[name]) for name in SYSTEM_CAPABILITIES}))
 
     def _announce_state(self) -> None:
         alert = self._monitor.state_alert()

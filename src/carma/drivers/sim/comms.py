@@ -1,4 +1,4 @@
-"""Simulated V2X radios (capability ``comms``): bytes in, bytes out.
+"""Simulated V2X radios (capability ``comms``, plus ``dsrc`` or ``cellular``): bytes in, bytes out.
 
 Both drivers take ``carma_msgs/V2xFrame`` from ``/<vehicle>/drivers/comms/outbound``
 (each handles only frames of its own ``channel``) and put what the radio receives on
@@ -111,8 +111,9 @@ class _SimRadioDriver(SimDriver):
 
 
 class SimDsrcDriver(_SimRadioDriver):
-    """DSRC-like broadcast radio (the OBU)."""
+    """DSRC-like broadcast radio (the OBU); capabilities ``comms`` and ``dsrc``."""
 
+    capabilities = ("comms", "dsrc")
     channel_name = "dsrc"
     default_device_name = "comms"
     channel_code = carma_msgs.SimRadioFrame.CHANNEL_DSRC
@@ -127,9 +128,10 @@ class SimCellularParams(SimRadioParams):
 
 
 class SimCellularDriver(_SimRadioDriver):
-    """Cellular point-to-point link (the 4G modem)."""
+    """Cellular point-to-point link (the 4G modem); capabilities ``comms`` and ``cellular``."""
 
     Params = SimCellularParams
+    capabilities = ("comms", "cellular")
     channel_name = "cellular"
     default_device_name = "cellular"
     channel_code = carma_msgs.SimRadioFrame.CHANNEL_CELLULAR
