@@ -11,7 +11,7 @@ from carma.drivers.errors import DriverConfigError
 from carma.drivers.sim.can import OemCanConfig, OemCanEncoder, SimCanDriver
 from carma.msgs import carma_msgs, header
 
-QUIET = dict(wheel_speed_sigma_mps=0.0, accel_sigma_mps2=0.0)
+QUIET = dict(wheel_speed_sigma_mps=0.0, accel_sigma_mps2=0.0, yaw_rate_sigma_rps=0.0)
 
 
 @pytest.mark.parametrize("unit,expected", [("km/h", 72.0), ("mi/h", 44.74), ("ft/s", 65.62), ("m/s", 20.0),
@@ -56,6 +56,30 @@ def test_pedals_and_switches_pass_through() -> None:
 def test_bad_unit_rejected() -> None:
     with pytest.raises(DriverConfigError, match="wheel_speed_unit"):
         OemCanConfig(wheel_speed_unit="furlong/fortnight")
+    with pytest.raises(DriverConfigError, match="yaw_rate_unit"):
+        OemCanConfig(yaw_rate_unit="rpm")
+
+
+@pytest.mark.parametrize("unit,expected", [("deg/s", 5.73), ("rad/s", 0.1)])
+def test_yaw_rate_in_oem_unit_with_bias(unit: str, expected: float) -> None:
+    enc = OemCanEncoder(OemCanConfig(yaw_rate_unit=unit, **QUIET), np.random.default_rng(1))
+    f = enc.encode(20.0, 0.0, 0.0, 0.0, False, False, yaw_rate_rps=0.1)
+    assert (f.yaw_rate_unit, f.yaw_rate_valid) == (unit, True)
+    assert f.yaw_rate == pytest.approx(expected, abs=0.01)
+    biased = OemCanEncoder(OemCanConfig(yaw_rate_unit="rad/s", yaw_rate_resolution=0.0, yaw_rate_bias_rps=0.01,
+                                        **QUIET), np.random.default_rng(1))
+    assert biased.encode(20.0, 0.0, 0.0, 0.0, False, False, yaw_rate_rps=0.1).yaw_rate == pytest.approx(0.11)
+
+
+def test_yaw_rate_noise_does_not_change_the_other_signals_noise() -> None:
+    with_yaw = OemCanEncoder(OemCanConfig(), np.random.default_rng(3))
+    without = OemCanEncoder(OemCanConfig(report_yaw_rate=False), np.random.default_rng(3))
+    a = [with_yaw.encode(20.0, 0.5, 0, 0, False, False, 0.05) for _ in range(50)]
+    b = [without.encode(20.0, 0.5, 0, 0, False, False, 0.05) for _ in range(50)]
+    assert [f.wheel_speed for f in a[:1]] == [f.wheel_speed for f in b[:1]]
+    assert not b[0].yaw_rate_valid and b[0].yaw_rate == 0.0
+    rates = [f.yaw_rate for f in a]
+    assert np.std(rates) == pytest.approx(np.degrees(0.002), rel=0.4)
 
 
 class Bus(Node):
@@ -65,7 +89,7 @@ class Bus(Node):
         self.create_subscription(carma_msgs.CanVehicleData, "/veh1/drivers/can/vehicle_data", self.data.append)
         self.create_timer(0.1, lambda: self.truth.publish(carma_msgs.SimVehicleTruth(
             header=header(self.now()), vehicle_id="veh1", speed_mps=25.0, accel_mps2=-0.5,
-            brake_pedal=0.2, acc_switch_on=True, driver_override=True)))
+            yaw_rate_rps=-0.05, brake_pedal=0.2, acc_switch_on=True, driver_override=True)))
 
 
 def test_node_publishes_vehicle_data_in_default_oem_units() -> None:
@@ -77,4 +101,6 @@ def test_node_publishes_vehicle_data_in_default_oem_units() -> None:
     assert (d.wheel_speed_unit, d.accel_unit) == ("km/h", "ft/s^2")
     assert d.wheel_speed == pytest.approx(90.0) and d.accel == pytest.approx(-0.5 / 0.3048, abs=0.01)
     assert (d.brake_position, d.acc_switch_on, d.driver_override) == (0.2, True, True)
+    assert (d.yaw_rate_unit, d.yaw_rate_valid) == ("deg/s", True)
+    assert d.yaw_rate == pytest.approx(np.degrees(-0.05), abs=0.01)   # right turn: negative
     assert 18 <= len(bus.data) <= 20  # 20 Hz

@@ -27,6 +27,7 @@ class Quantity(Enum):
     ACCELERATION = "acceleration"  # SI: m/s^2
     LENGTH = "length"              # SI: m
     ANGLE = "angle"                # SI: rad
+    ANGULAR_RATE = "angular rate"  # SI: rad/s
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,6 +57,9 @@ UNITS: dict[str, Unit] = {
     # angle
     "rad": Unit(Quantity.ANGLE, 1.0),
     "deg": Unit(Quantity.ANGLE, math.pi / 180.0),
+    # angular rate (yaw rate)
+    "rad/s": Unit(Quantity.ANGULAR_RATE, 1.0),
+    "deg/s": Unit(Quantity.ANGULAR_RATE, math.pi / 180.0),
 }
 
 

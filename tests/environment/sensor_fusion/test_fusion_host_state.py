@@ -120,7 +120,9 @@ def test_map_origin_defaults_to_the_first_fix():
 
 
 def test_no_fix_is_ignored_and_position_expires():
-    est = HostStateEstimator(HostEstimatorConfig(position_timeout_s=1.0), map_origin=ORIGIN)
+    # no CAN here: without speed and yaw rate the lateral bound would end the coast first
+    est = HostStateEstimator(HostEstimatorConfig(position_timeout_s=1.0, max_lateral_std_m=100.0),
+                             map_origin=ORIGIN)
     est.update_gnss(gnss(0.0))
     est.update_gnss(gnss(0.5, east_m=999.0, status=GnssReading.STATUS_NO_FIX))
     assert est.stats.gnss_no_fix == 1

@@ -19,7 +19,8 @@ track a coast relies on the last heading and rate: the covariance says how far.
 
 Measurements:
 
-* CAN wheel speed ``(1 + wheel_scale) * speed`` (linearised) and CAN acceleration;
+* CAN wheel speed ``(1 + wheel_scale) * speed`` (linearised), CAN acceleration and CAN
+  yaw rate (``heading_rate = -yaw_rate``: the state's rate is clockwise);
 * GNSS ground speed ``speed`` (unbiased), heading (wrapped residual) and position
   ``[east, north]`` with the fix's covariance.  Because GNSS speed is unbiased, the
   wheel scale is observable whenever the host moves, so a tyre-size error does not bias
@@ -72,6 +73,7 @@ __all__ = [
     "SpeedObservation",
     "AccelObservation",
     "HeadingObservation",
+    "YawRateObservation",
     "PositionObservation",
     "Observation",
     "FilterState",
@@ -131,13 +133,19 @@ class HostEstimatorConfig:
     position_gate_nis: float = 13.82        # chi-square 2 dof, 99.9 %: reject fixes beyond
     position_reset_after_s: float = 1.0     # a gated fix this long after the last accepted
     #                                         one re-initialises the position
+    use_can_yaw_rate: bool = True           # fuse CanVehicleData.yaw_rate when it is valid
+    can_yaw_rate_std_rps: float = 0.005     # CAN gives no variance for the yaw rate
+    max_lateral_std_m: float = 1.5          # position invalid while the 1-sigma across the
+    #                                         heading exceeds this (a dead-reckoned coast that
+    #                                         can no longer tell the lane)
 
     def __post_init__(self) -> None:
         for name in ("jerk_psd_m2ps5", "initial_accel_std_mps2", "can_accel_std_mps2",
                      "heading_rate_psd_deg2ps3", "heading_rate_tau_s",
                      "initial_heading_rate_std_dps", "speed_timeout_s", "position_timeout_s",
                      "max_position_std_m", "max_lateness_s", "min_speed_std_mps", "min_heading_std_deg",
-                     "min_position_std_m", "position_gate_nis", "position_reset_after_s"):
+                     "min_position_std_m", "position_gate_nis", "position_reset_after_s",
+                     "can_yaw_rate_std_rps", "max_lateral_std_m"):
             value = getattr(self, name)
             if not _positive(value):
                 raise FusionConfigError(
@@ -154,9 +162,10 @@ class HostEstimatorConfig:
             raise FusionConfigError(
                 f"HostEstimatorConfig.wheel_scale_initial: must be a number in [-0.5, 0.5], "
                 f"got {value!r}")
-        if not isinstance(self.use_can_accel, bool):
-            raise FusionConfigError(f"HostEstimatorConfig.use_can_accel: must be true or false, "
-                                    f"got {self.use_can_accel!r}")
+        for name in ("use_can_accel", "use_can_yaw_rate"):
+            if not isinstance(getattr(self, name), bool):
+                raise FusionConfigError(f"HostEstimatorConfig.{name}: must be true or false, "
+                                        f"got {getattr(self, name)!r}")
 
 
 # ------------------------------------------------------------------ observations
@@ -211,6 +220,17 @@ class HeadingObservation:
 
 
 @dataclass(frozen=True, slots=True)
+class YawRateObservation:
+    """Yaw rate (CAN), radians per second counter-clockwise (left) positive, variance rad^2/s^2."""
+
+    yaw_rate_rps: float
+    variance: float
+
+    def __post_init__(self) -> None:
+        _check_scalar("YawRateObservation", self.yaw_rate_rps, self.variance)
+
+
+@dataclass(frozen=True, slots=True)
 class PositionObservation:
     """A position fix in the map frame: ``enu_m`` (east, north, up) and its 3x3 covariance
     (m^2); the horizontal block must be positive definite and the up variance > 0."""
@@ -234,9 +254,9 @@ class PositionObservation:
 
 
 Observation = (WheelSpeedObservation | SpeedObservation | AccelObservation
-               | HeadingObservation | PositionObservation)
+               | HeadingObservation | YawRateObservation | PositionObservation)
 _OBSERVATION_TYPES = (WheelSpeedObservation, SpeedObservation, AccelObservation,
-                      HeadingObservation, PositionObservation)
+                      HeadingObservation, YawRateObservation, PositionObservation)
 
 
 # ------------------------------------------------------------------ state
@@ -286,6 +306,16 @@ class FilterState:
             return math.inf
         block = self.p[:2, :2]
         return math.sqrt(max(0.0, float(np.linalg.eigvalsh(block)[-1])))
+
+    def lateral_std_m(self) -> float:
+        """The 1-sigma of the position across the heading (m); the largest axis without one."""
+        if not self.position_init:
+            return math.inf
+        if not self.heading_init:
+            return self.horizontal_std_m()
+        h = float(self.x[HEADING])
+        across = np.array([math.cos(h), -math.sin(h)])
+        return math.sqrt(max(0.0, float(across @ self.p[:2, :2] @ across)))
 
 
 @dataclass(slots=True)
@@ -435,6 +465,8 @@ class HostFilter:
                 self._accel(state, item)
             elif isinstance(item, HeadingObservation):
                 self._heading(state, stamp_s, item)
+            elif isinstance(item, YawRateObservation):
+                self._yaw_rate(state, item)
             else:
                 self._position(state, stamp_s, item)
 
@@ -603,6 +635,13 @@ class HostFilter:
             self._update(s, h, _wrap_pi(obs.heading_rad - float(s.x[HEADING])), obs.variance)
             s.x[HEADING] %= _TWO_PI
         s.last_heading_s = t_s if s.last_heading_s is None else max(s.last_heading_s, t_s)
+
+    def _yaw_rate(self, s: FilterState, obs: YawRateObservation) -> None:
+        if not s.heading_init:
+            return                  # a rate alone does not start the heading block
+        h = np.zeros(_DIM)
+        h[RATE] = 1.0
+        self._update(s, h, -obs.yaw_rate_rps - float(s.x[RATE]), obs.variance)
 
     def _reset_position(self, s: FilterState, t_s: float, obs: PositionObservation) -> None:
         self._init_block(s, _POSITION, obs.enu_m[:2], obs.covariance[:2, :2])

@@ -11,7 +11,11 @@ re-initialises the position.  See :mod:`.host_filter` for the model.
 
 Speed sources are blended by their variances; because GNSS ground speed is unbiased the
 filter also learns the wheel-speed scale (a tyre-size error), so neither speed nor
-position along track inherits it.  Heading comes from the GNSS heading, used only when
+position along track inherits it.  The CAN yaw rate (when the bus reports one) measures the heading rate, so a GNSS gap is
+bridged by dead reckoning on CAN speed and yaw rate; the position stays valid while its
+1-sigma across the heading is below ``max_lateral_std_m`` (and its largest axis below
+``max_position_std_m``, and the last fix is at most ``position_timeout_s`` old), and a
+returning fix restores it.  Heading comes from the GNSS heading, used only when
 the fix's own ground speed is at least ``heading_min_speed_mps``: the default 0 suits a
 GNSS/INS (CARMA's PinPoint), whose heading is good at standstill; for a plain receiver
 reporting course over ground, which is noise when nearly stopped, set it to about 1 m/s.
@@ -43,6 +47,7 @@ from carma.environment.sensor_fusion.host_filter import (
     PositionObservation,
     SpeedObservation,
     WheelSpeedObservation,
+    YawRateObservation,
 )
 from carma.environment.sensor_fusion.inputs import CanReading, GnssReading, HostPose
 from carma.environment.sensor_fusion.units import (
@@ -150,6 +155,10 @@ class HostStateEstimator:
         observations: list[Observation] = [WheelSpeedObservation(speed, speed_var)]
         if self.config.use_can_accel:
             observations.append(AccelObservation(accel, self.config.can_accel_std_mps2 ** 2))
+        if self.config.use_can_yaw_rate and reading.yaw_rate_valid:
+            yaw_rate = normalise(reading.yaw_rate, reading.yaw_rate_unit, field="CanVehicleData.yaw_rate",
+                                 quantity=Quantity.ANGULAR_RATE)
+            observations.append(YawRateObservation(yaw_rate, self.config.can_yaw_rate_std_rps ** 2))
         if not self._ingest(t, observations):
             return
         self.stats.can_readings += 1
@@ -232,7 +241,8 @@ class HostStateEstimator:
         cov = np.diag([math.inf, math.inf, math.inf])
         if s.position_init and self._frame is not None and s.last_fix_s is not None:
             position_valid = (abs(now_s - s.last_fix_s) <= cfg.position_timeout_s
-                              and s.horizontal_std_m() <= cfg.max_position_std_m)
+                              and s.horizontal_std_m() <= cfg.max_position_std_m
+                              and s.lateral_std_m() <= cfg.max_lateral_std_m)
             x, y = float(s.x[0]), float(s.x[1])
             cov = np.zeros((3, 3))
             cov[:2, :2] = s.p[:2, :2]

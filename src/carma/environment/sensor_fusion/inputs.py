@@ -296,6 +296,9 @@ class CanReading:
     throttle_position: float = 0.0
     acc_switch_on: bool = False
     driver_override: bool = False
+    yaw_rate: float = 0.0              # counter-clockwise (left) positive, in yaw_rate_unit
+    yaw_rate_unit: str = "rad/s"
+    yaw_rate_valid: bool = False
 
     @classmethod
     def from_msg(cls, msg: Any) -> CanReading:
@@ -304,5 +307,6 @@ class CanReading:
             wheel_speed_unit=msg.wheel_speed_unit, wheel_speed_variance=msg.wheel_speed_variance,
             accel=msg.accel, accel_unit=msg.accel_unit, brake_position=msg.brake_position,
             throttle_position=msg.throttle_position, acc_switch_on=bool(msg.acc_switch_on),
-            driver_override=bool(msg.driver_override),
+            driver_override=bool(msg.driver_override), yaw_rate=msg.yaw_rate,
+            yaw_rate_unit=msg.yaw_rate_unit or "rad/s", yaw_rate_valid=bool(msg.yaw_rate_valid),
         )

@@ -212,14 +212,20 @@ def gnss_reading(t_s: float, drive: HostDrive, frame: LocalFrame, rng: np.random
 
 def can_reading(t_s: float, drive: HostDrive, rng: np.random.Generator, *,
                 speed_std_mps: float = 0.02, scale_error: float = 0.0,
-                accel_std_mps2: float = 0.05) -> CanReading:
+                accel_std_mps2: float = 0.05, yaw_rate_std_rps: float | None = 0.002,
+                yaw_rate_bias_rps: float = 0.0) -> CanReading:
     """The CAN frame for ``drive`` at ``t_s``: wheel speed reading ``(1 + scale_error)``
-    times the true speed (a tyre-size error), and acceleration.  The reported variance is
-    the white noise's: the scale error is unknown to the bus, as on a real vehicle."""
+    times the true speed (a tyre-size error), acceleration and yaw rate (counter-clockwise
+    positive, white noise plus a constant bias; ``yaw_rate_std_rps=None``: the bus has no
+    yaw rate).  The reported variance is the white noise's: the scale error is unknown to
+    the bus, as on a real vehicle."""
+    yaw_rate = -math.radians(drive.turn_rate_dps) + yaw_rate_bias_rps
     return CanReading(
         stamp_s=t_s,
         wheel_speed=max(0.0, drive.speed(t_s) * (1.0 + scale_error)
                         + rng.normal(0.0, speed_std_mps)),
         wheel_speed_unit="m/s", wheel_speed_variance=speed_std_mps ** 2,
         accel=drive.accel_mps2 + rng.normal(0.0, accel_std_mps2), accel_unit="m/s^2",
+        yaw_rate=yaw_rate + (rng.normal(0.0, yaw_rate_std_rps) if yaw_rate_std_rps else 0.0),
+        yaw_rate_unit="rad/s", yaw_rate_valid=yaw_rate_std_rps is not None,
     )
