@@ -29,7 +29,8 @@ from carma.msgs import carma_msgs, header
 
 VEHICLE = "veh1"
 DISCOVERY = f"/{VEHICLE}/drivers/discovery"
-KNOWN_CAPABILITIES = {"can", "sensor", "position", "comms", "lon_controller", "lat_controller", "lightbar"}
+KNOWN_CAPABILITIES = {"can", "sensor", "position", "comms", "dsrc", "cellular", "lon_controller", "lat_controller",
+                      "lightbar"}
 OFF, OPERATIONAL, DEGRADED, FAULT = (carma_msgs.DriverStatus.OFF, carma_msgs.DriverStatus.OPERATIONAL,
                                      carma_msgs.DriverStatus.DEGRADED, carma_msgs.DriverStatus.FAULT)
 

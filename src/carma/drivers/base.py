@@ -71,7 +71,7 @@ class Driver(Node):
 
     Params: ClassVar[type] = DriverParams
     #: Capability categories (``position``, ``can``, ``lon_controller``, ``lat_controller``,
-    #: ``sensor``, ``comms``, ``lightbar`` ...).
+    #: ``sensor``, ``comms`` (with ``dsrc`` or ``cellular``), ``lightbar`` ...).
     capabilities: ClassVar[tuple[str, ...]] = ()
     #: Declared device streams; health is derived from their freshness.
     streams: ClassVar[tuple[StreamSpec, ...]] = ()
