@@ -409,7 +409,62 @@ def test_bad_scan_field_of_view_is_rejected():
     ({"gate_probability": 1.0}, "gate_probability"),
     ({"delete_after_s": 0.0}, "delete_after_s"),
     ({"radar_range_reference": "rear"}, "radar_range_reference"),
+    ({"coast_miss_probability": 0.0}, "coast_miss_probability"),
+    ({"max_coast_s": 1.0, "delete_after_s": 1.5}, "max_coast_s"),
 ])
 def test_bad_config_is_rejected_naming_the_key(kwargs, message):
     with pytest.raises(FusionConfigError, match=message):
         TrackerConfig(**kwargs)
+
+
+# ---------------------------------------------------------------- coasting through misses
+def drive_low_pd(seed: int, duration_s: float, detection_probability: float = 0.3, vanish_at_s: float = math.inf):
+    """A radar-only leader 40 m ahead at the host's speed; returns (times with a confirmed
+    track on it, ids seen on it, tracker)."""
+    rng = np.random.default_rng(seed)
+    lead = synth.TruthTarget("lead", 40.0, 0.0, 25.0, 0.0)
+    tracker = MultiObjectTracker()
+    present, ids = [], set()
+    for k in range(int(round(duration_s / DT))):
+        t = k * DT
+        host = synth.host_pose(t, speed_mps=25.0)
+        seen = [lead] if t < vanish_at_s else []
+        tracker.update_radar(synth.radar_scan(t, seen, host, rng, detection_probability=detection_probability),
+                             host)
+        near = [o for o in tracker.objects(t) if abs(o.x_m - lead.position(t)[0]) < 5.0 and abs(o.y_m) < 2.0]
+        if near:
+            present.append(t)
+        ids.update(o.id for o in near)
+    return present, ids, tracker
+
+
+@pytest.mark.parametrize("seed", [101, 103, 105])
+def test_a_leader_seen_with_detection_probability_0_3_does_not_flicker(seed):
+    present, ids, _ = drive_low_pd(seed, 60.0)
+    first = present[0]
+    assert first < 5.0
+    gaps = np.diff(present)
+    assert float(np.max(gaps)) < 0.15 and present[-1] >= 59.8      # one unbroken confirmed track
+    assert len(ids) == 1
+
+
+def test_with_the_old_fixed_coast_the_same_leader_flickers():
+    rng_seed = 105
+    present, ids, _ = drive_low_pd(rng_seed, 60.0)
+    assert len(ids) == 1
+    tracker_old = MultiObjectTracker(TrackerConfig(max_coast_s=1.5))   # coast limited to delete_after_s
+    rng = np.random.default_rng(rng_seed)
+    lead = synth.TruthTarget("lead", 40.0, 0.0, 25.0, 0.0)
+    old_ids = set()
+    for k in range(600):
+        t = k * DT
+        host = synth.host_pose(t, speed_mps=25.0)
+        tracker_old.update_radar(synth.radar_scan(t, [lead], host, rng, detection_probability=0.3), host)
+        old_ids.update(o.id for o in tracker_old.objects(t))
+    assert len(old_ids) > 1
+
+
+def test_a_low_detection_track_that_vanishes_is_deleted_by_max_coast():
+    present, _, tracker = drive_low_pd(101, 20.0, vanish_at_s=10.0)
+    assert 10.0 + tracker.config.delete_after_s < present[-1] + DT <= 10.0 + tracker.config.max_coast_s + DT
+    assert tracker.objects(19.9) == []

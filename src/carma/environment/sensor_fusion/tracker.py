@@ -10,8 +10,14 @@ not yet bound takes the best gated track that has no live binding, else starts a
 
 Tracks are born tentative and confirmed after ``confirm_hits`` hits among their first
 ``confirm_window`` chances (a radar scan that should have seen the track, or a BSM); a
-tentative track failing that, or silent for ``tentative_timeout_s``, is deleted, and a
-confirmed one after ``delete_after_s`` without updates.  Static ids count up from 1 and
+tentative track failing that, or silent for ``tentative_timeout_s``, is deleted.  A
+confirmed track coasts through missed detections: it is deleted after ``delete_after_s``
+without updates unless the radar's own record on it explains the silence -- each track
+counts the scans that should have seen it and the hits, and while a real object detected
+at that rate would still have been missed that many times in a row with a probability
+above ``coast_miss_probability``, it is kept (a radar with detection probability 0.3
+misses a leader for a second now and then; at 0.95 the first rule decides), never longer
+than ``max_coast_s``.  Static ids count up from 1 and
 are never reused.  Inputs are put in a canonical order before association and births, so
 ids do not depend on the order detections arrive in.
 """
@@ -87,7 +93,9 @@ class TrackerConfig:
     confirm_hits: int = 3                    # M of M-of-N confirmation
     confirm_window: int = 5                  # N of M-of-N confirmation
     tentative_timeout_s: float = 0.5         # a tentative track silent this long is deleted
-    delete_after_s: float = 1.5              # a confirmed track silent this long is deleted
+    delete_after_s: float = 1.5              # a confirmed track silent this long is deleted ...
+    coast_miss_probability: float = 1.0e-6   # ... unless its misses are this likely at its hit rate
+    max_coast_s: float = 4.0                 # ... and never later than this
     v2x_binding_timeout_s: float = 1.0       # a BSM binding is live this long after its last BSM
     source_recent_s: float = 0.5             # a source counts in ``sources`` this long
     max_lateness_s: float = 0.5              # measurements older than a track by more are dropped
@@ -102,6 +110,12 @@ class TrackerConfig:
         default_factory=lambda: dict(_DEFAULT_SIZES_M))
 
     def __post_init__(self) -> None:
+        if not 0.0 < self.coast_miss_probability < 1.0:
+            raise FusionConfigError("TrackerConfig.coast_miss_probability: must be in (0, 1), "
+                                    f"got {self.coast_miss_probability!r}")
+        if not (isinstance(self.max_coast_s, (int, float)) and self.max_coast_s >= self.delete_after_s):
+            raise FusionConfigError(f"TrackerConfig.max_coast_s ({self.max_coast_s!r}) must be >= "
+                                    f"delete_after_s ({self.delete_after_s!r})")
         for name in ("accel_psd_m2ps3", "tentative_timeout_s", "delete_after_s",
                      "v2x_binding_timeout_s", "source_recent_s", "max_lateness_s",
                      "init_tangential_speed_std_mps", "init_speed_std_mps",
@@ -185,6 +199,9 @@ class _Track:
     confirmed: bool = False
     hits: int = 1
     chances: int = 1
+    radar_hits: int = 0              # scans that detected it (after its birth)
+    radar_chances: int = 0           # scans that should have detected it
+    radar_misses_since_hit: int = 0  # consecutive scans that should have, and did not
     last_radar_s: float | None = None
     last_v2x_s: float | None = None
     bsm_id: str | None = None
@@ -295,16 +312,22 @@ class MultiObjectTracker:
                 if det.object_class != CLASS_UNKNOWN and track.v2x_size_m is None:
                     track.object_class = det.object_class
                 track.last_radar_s = t if track.last_radar_s is None else max(track.last_radar_s, t)
+                track.radar_hits += 1
+                track.radar_chances += 1
+                track.radar_misses_since_hit = 0
                 self._record_hit(track, t)
                 assigned_tracks.add(i)
                 assigned_dets.add(j)
                 self.stats.radar_associations += 1
 
         for i, track in enumerate(tracks):
-            if i in assigned_tracks or track.confirmed:
+            if i in assigned_tracks:
                 continue
             if self._radar_should_see(predictions[i][0], scan, host, mount):
-                self._record_miss(track)
+                track.radar_chances += 1
+                track.radar_misses_since_hit += 1
+                if not track.confirmed:
+                    self._record_miss(track)
 
         for j, geom in enumerate(geoms):
             if j not in assigned_dets:
@@ -577,12 +600,27 @@ class MultiObjectTracker:
         stale = []
         for tid, track in self._tracks.items():
             silent_s = now_s - track.last_update_s
-            limit = cfg.delete_after_s if track.confirmed else cfg.tentative_timeout_s
-            if silent_s > limit:
+            if not track.confirmed:
+                if silent_s > cfg.tentative_timeout_s:
+                    stale.append(tid)
+            elif silent_s > cfg.max_coast_s:
+                stale.append(tid)
+            elif silent_s > cfg.delete_after_s and not self._misses_explained(track):
                 stale.append(tid)
         for tid in stale:
             self._delete(tid)
         return stale
+
+    def _misses_explained(self, track: _Track) -> bool:
+        """True while the radar missing ``track`` this often in a row is still likely
+        (above ``coast_miss_probability``) at its own hit rate before this run of misses
+        (Laplace estimate), so an object that was seen every scan and then vanished is
+        not kept because of its own silence."""
+        misses = track.radar_misses_since_hit
+        if misses == 0:
+            return False          # silent without a scan that should have seen it
+        hit_rate = (track.radar_hits + 1) / (track.radar_chances - misses + 2)
+        return (1.0 - hit_rate) ** misses >= self.config.coast_miss_probability
 
     def _delete(self, tid: int) -> None:
         track = self._tracks.pop(tid, None)
