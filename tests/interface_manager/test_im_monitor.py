@@ -331,7 +331,7 @@ def test_capability_health(statuses: tuple[int, ...], expected: CapabilityHealth
 
 
 @pytest.mark.parametrize("state,alert", [("waiting", None), ("ready", AlertType.DRIVERS_READY),
-                                         ("not_ready", AlertType.NOT_READY), ("lost", AlertType.WARNING),
+                                         ("not_ready", AlertType.NOT_READY), ("lost", None),
                                          ("fatal", AlertType.FATAL)])
 def test_state_alert(state: str, alert) -> None:
     m, _ = STATES[state]()
@@ -373,8 +373,7 @@ def test_gnss_gap_is_a_state_not_a_latch() -> None:
     alerts = report(m, G, FAULT, t, "no data on 'truth' for 0.6 s")
     assert [a.type for a in alerts] == [AlertType.WARNING] and m.state is ImState.CAPABILITY_LOST
     assert "critical capability 'position' lost: /veh1/drivers/gnss FAULT: no data" in alerts[0].description
-    state = m.state_alert()
-    assert state.type is AlertType.WARNING and "position (/veh1/drivers/gnss FAULT" in state.description
+    assert m.state_alert() is None        # not re-announced: SystemCapability repeats it
     back = report(m, G, OK, t + 0.2)
     assert [a.type for a in back] == [AlertType.CAUTION, AlertType.DRIVERS_READY]
     assert m.state is ImState.DRIVERS_READY

@@ -180,13 +180,14 @@ class InterfaceMonitor:
         return CapabilityHealth.DEGRADED
 
     def state_alert(self) -> Alert | None:
-        """The alert that states the current readiness (for periodic re-announcement)."""
+        """The alert that states the current readiness (for periodic re-announcement).
+
+        None while WAITING and in CAPABILITY_LOST: the loss was a WARNING when it happened,
+        and the capability message repeats it every second."""
         if self._state is ImState.DRIVERS_READY:
             return Alert(AlertType.DRIVERS_READY, self._ready_description())
         if self._state is ImState.NOT_READY:
             return Alert(AlertType.NOT_READY, self._not_ready_reason)
-        if self._state is ImState.CAPABILITY_LOST:
-            return Alert(AlertType.WARNING, self._lost_description())
         if self._state is ImState.FATAL:
             return Alert(AlertType.FATAL, self._fatal_reason)
         return None
@@ -310,16 +311,6 @@ class InterfaceMonitor:
         if never:
             text += f"; expected driver(s) never reported: {', '.join(never)}"
         return text
-
-    def _lost_description(self) -> str:
-        missing = self._missing()
-        if not missing:
-            return self._lost_reason
-        parts = []
-        for cap in missing:
-            seen = [r.describe() for r in self.drivers() if cap in r.capabilities]
-            parts.append(f"{cap} ({'; '.join(seen) if seen else 'no driver reported it'})")
-        return "critical capability unavailable: " + ", ".join(parts)
 
     def _evaluate(self, now: float) -> list[Alert]:
         if self._state is ImState.WAITING:
