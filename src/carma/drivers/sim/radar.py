@@ -4,8 +4,10 @@ Reads the ground-truth surroundings from ``/<vehicle>/sim/surroundings`` (object
 host body frame, x forward, y left) and publishes ``carma_msgs/RadarObjectList`` on
 ``/<vehicle>/drivers/radar/objects`` after the :class:`RadarModel`:
 
-* the sensor sits at the host's front bumper (``mount_x_m`` overrides), the sensor frame
-  is x forward, y left;
+* the sensor sits at ``mount_x_m``, ``mount_y_m`` from the host centre -- the vehicle's
+  ``radar_offset_m``, which is also what sensor fusion uses, so the two cannot disagree --
+  or, when the driver runs without a vehicle configuration, at the front bumper; the
+  sensor frame is x forward, y left;
 * field of view (full angle, centred on the sensor +x axis) and range limits, applied
   to the object's nearest point (a lead vehicle's rear face);
 * Gaussian noise on range, azimuth and range rate, reported as the variances;
@@ -48,7 +50,8 @@ class RadarConfig:
     min_range_m: float = field(default=0.5, metadata={"min": 0.0, "unit": "m"})
     mount_x_m: float | None = field(default=None, metadata={"unit": "m", "help": (
         "sensor position ahead of the host centre (the body-frame origin of /<vehicle>/sim/surroundings); "
-        "default: the front bumper, half the host length from truth")})
+        "the platform passes the vehicle's radar_offset_m[0], the same value sensor fusion places "
+        "detections with; default (driver run alone): the front bumper, half the host length from truth")})
     mount_y_m: float = field(default=0.0, metadata={"unit": "m"})
     range_sigma_m: float = field(default=0.25, metadata={"min": 0.0, "unit": "m"})
     azimuth_sigma_deg: float = field(default=0.25, metadata={"min": 0.0, "unit": "deg"})
