@@ -180,7 +180,7 @@ class FaultObserver:
             before = self._caps.get(cap)
             if before is not None and before != value:
                 why = next((r for r in msg.reasons if r.startswith(cap)), "")
-                self._react(t, f"capability {cap} {'restored' if value else 'lost'}"
+                self._react(t, f"capability {cap} {'available' if value else 'lost'}"
                             + (f" ({why})" if why and not value else ""))
             self._caps[cap] = value
 

@@ -141,7 +141,7 @@ class InterfaceManagerNode(Node):
             for name in SYSTEM_CAPABILITIES:
                 if previous[name] != snapshot[name]:
                     why = next((r for r in snapshot.reasons if r.startswith(name)), "")
-                    self.log.info(f"capability {name} {'restored' if snapshot[name] else 'lost'}"
+                    self.log.info(f"capability {name} {'available' if snapshot[name] else 'lost'}"
                                   + (f" ({why})" if why else ""))
         self._publish_capabilities()
 
