@@ -137,6 +137,9 @@ def test_unavailable_plugins_left_route_and_capability_losses(rig):
     at(ctx, 2.0, lambda: feed.send("state", state_name="ENGAGED", unavailable_plugins=["LaneChange: no lateral"]))
     at(ctx, 3.0, lambda: feed.send("route", event=M.RouteEvent.LEFT_ROUTE, route_name="r", downtrack_m=812.34,
                                    description="3 readings outside"))
+    at(ctx, 0.5, lambda: feed.send("caps", position=False, forward_sensing=False,
+                                   reasons=["position: no position driver"]))  # start-up: not a loss
+    at(ctx, 3.5, lambda: feed.send("caps", position=True, forward_sensing=True))
     at(ctx, 4.0, lambda: feed.send("caps", position=True, forward_sensing=False,
                                    reasons=["forward_sensing: /veh1/drivers/radar FAULT"]))
     at(ctx, 5.0, lambda: feed.send("caps", position=True, forward_sensing=False,
@@ -146,6 +149,18 @@ def test_unavailable_plugins_left_route_and_capability_losses(rig):
     assert out["left_route"] == [{"t_s": 3.0, "route": "r", "downtrack_m": 812.3, "description": "3 readings outside"}]
     assert out["route_events"] == ["LEFT_ROUTE"]
     assert out["capability_losses"] == [{"reason": "forward_sensing: /veh1/drivers/radar FAULT", "first_t_s": 4.0}]
+    # lon_control was never reported present: unavailable, not lost
+    assert out["capabilities_unavailable"][:1] == ["lon_control: missing"]
+
+
+def test_a_capability_never_present_is_unavailable_not_lost(rig):
+    ctx, feed, metrics = rig
+    for t in (0.5, 1.5, 2.5):
+        at(ctx, t, lambda: feed.send("caps", position=True, lon_control=True, lat_control=True, v2x=True,
+                                     cellular=True, reasons=["forward_sensing: no forward sensor driver"]))
+    out = metrics.finish()
+    assert out["capability_losses"] == []
+    assert out["capabilities_unavailable"] == ["forward_sensing: no forward sensor driver"]
 
 
 def test_collisions_of_this_vehicle_are_listed(rig):

@@ -216,6 +216,14 @@ def summary_text(report: dict, report_path: str | None) -> str:
         lines.append(f"  radio: dsrc {radio['dsrc_received']} received / {radio['dsrc_sent']} sent")
     if report.get("callback_errors"):
         lines.append(f"  callback errors: {len(report['callback_errors'])} (see the report)")
+    rt = report.get("realtime")
+    if rt:
+        line = (f"  real time: integrated {100.0 * rt.get('integrated_fraction', 0.0):.2f} % of the clock, "
+                f"{rt.get('overruns', 0)} late ticks (worst lag {rt.get('worst_lag_s', 0.0):.2f} s), "
+                f"dropped {rt.get('dropped_s', 0.0):.2f} s, {rt.get('stalls', 0)} stalls")
+        if rt.get("stalls"):
+            line += f" (worst {rt.get('worst_stall_s', 0.0):.2f} s in {rt.get('worst_stall_callback', '?')})"
+        lines.append(line)
     if report_path:
         lines.append(f"report: {report_path}")
     return "\n".join(lines)
@@ -268,6 +276,8 @@ def fault_lines(v: dict) -> list[str]:
         out.append(f"LEFT_ROUTE {len(v['left_route'])}x (first at {v['left_route'][0]['t_s']:.1f} s)")
     if v.get("capability_losses"):
         out.append("capabilities lost: " + "; ".join(c["reason"] for c in v["capability_losses"][:3]))
+    if v.get("capabilities_unavailable"):
+        out.append("never available: " + "; ".join(v["capabilities_unavailable"][:3]))
     if not out:
         return ["faults: none"]
     return ["faults: " + out[0], *out[1:]]

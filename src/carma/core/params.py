@@ -208,6 +208,12 @@ class _Validator:
                     return self.value(arg, value, path)
                 except ConfigError as exc:
                     errors.append(exc)
+            if len(errors) == 1:  # Optional[X]: say what X wanted, and that null is fine too
+                reason = str(errors[0]).split(": ", 1)[-1]
+                null = " or null" if type(None) in args else ""
+                if reason.startswith("expected ") and ", got " in reason:
+                    wanted, got = reason[len("expected "):].split(", got ", 1)
+                    self.fail(path, f"expected {wanted}{null}, got {got}")
             self.fail(path, f"expected {_type_name(hint)}, got {_describe(value)}")
         if origin is typing.Literal:
             if value not in args:

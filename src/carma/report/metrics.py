@@ -58,6 +58,9 @@ def planned_speed_at(plan: Any, downtrack_m: float) -> float | None:
     return None
 
 
+#: The SystemCapability fields, in the order the summary lists them.
+CAPABILITY_FIELDS = ("position", "forward_sensing", "lon_control", "lat_control", "v2x", "cellular")
+
 @dataclass
 class _Series:
     count: int = 0
@@ -119,6 +122,9 @@ class _State:
     unavailable_plugins: dict[str, float] = field(default_factory=dict)
     engage_blockers: dict[str, float] = field(default_factory=dict)
     capability_losses: dict[str, float] = field(default_factory=dict)
+    capabilities_seen: set[str] = field(default_factory=set)  # ever reported present
+    capabilities_down: set[str] = field(default_factory=set)  # lost after being present, not back yet
+    capability_reasons: dict[str, str] = field(default_factory=dict)  # latest reason per missing capability
     left_route: list[dict] = field(default_factory=list)
     collisions: list[dict] = field(default_factory=list)
 
@@ -323,9 +329,21 @@ class VehicleMetrics:
         s.override_active = bool(msg.driver_override)
 
     def on_capabilities(self, msg: Any) -> None:
-        for reason in msg.reasons:
-            if reason not in self.s.capability_losses and len(self.s.capability_losses) < MAX_LISTED:
-                self.s.capability_losses[reason] = self._t(msg)
+        """A loss is a capability that was present and went away (start-up, before the drivers
+        are found, is not a loss); one never present is listed as unavailable at the end."""
+        s = self.s
+        for name in CAPABILITY_FIELDS:
+            reason = next((r for r in msg.reasons if r.startswith(f"{name}:")), f"{name}: missing")
+            if getattr(msg, name):
+                s.capabilities_seen.add(name)
+                s.capabilities_down.discard(name)
+                s.capability_reasons.pop(name, None)
+                continue
+            s.capability_reasons[name] = reason
+            if name in s.capabilities_seen and name not in s.capabilities_down:
+                s.capabilities_down.add(name)
+                if reason not in s.capability_losses and len(s.capability_losses) < MAX_LISTED:
+                    s.capability_losses[reason] = self._t(msg)
 
     def on_command(self, msg: Any) -> None:
         if msg.acc_active:
@@ -458,4 +476,6 @@ class VehicleMetrics:
             "left_route": s.left_route,
             "collisions": s.collisions,
             "capability_losses": [{"reason": k, "first_t_s": t} for k, t in s.capability_losses.items()],
+            "capabilities_unavailable": [s.capability_reasons[n] for n in CAPABILITY_FIELDS
+                                         if n in s.capability_reasons and n not in s.capabilities_seen],
         }

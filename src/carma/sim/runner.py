@@ -75,17 +75,21 @@ class ScenarioRunner:
             return self.ctx
         factory = Context.realtime if self.realtime else Context.simulated
         ctx = factory(seed=self.seed, **self._context_options)
-        world = build_world(self.scenario, self.seed, self.step_s)
-        self.world_node = ctx.add_node(
-            WorldNode, "world", namespace="/sim", world=world,
-            params={"step_s": self.step_s,
-                    "world_state_rate_hz": self.scenario.world.world_state_rate_hz,
-                    "signal_rate_hz": self.scenario.world.signal_rate_hz})
-        if self.vehicle_factory is not None:
-            for spec in self.scenario.carma_vehicles:
-                self.vehicle_factory(ctx, spec)
-        for collector in self.metrics:
-            collector.attach(ctx)
+        try:
+            world = build_world(self.scenario, self.seed, self.step_s)
+            self.world_node = ctx.add_node(
+                WorldNode, "world", namespace="/sim", world=world,
+                params={"step_s": self.step_s,
+                        "world_state_rate_hz": self.scenario.world.world_state_rate_hz,
+                        "signal_rate_hz": self.scenario.world.signal_rate_hz})
+            if self.vehicle_factory is not None:
+                for spec in self.scenario.carma_vehicles:
+                    self.vehicle_factory(ctx, spec)
+            for collector in self.metrics:
+                collector.attach(ctx)
+        except BaseException:
+            ctx.shutdown()  # a half-built context still holds its transport (a Zenoh session)
+            raise
         self.ctx = ctx
         return ctx
 
