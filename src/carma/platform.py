@@ -21,7 +21,7 @@ from carma.core.params import validate_params
 from carma.core.vehicle import VEHICLES_DIR, VehicleCharacteristics, load_vehicle_characteristics
 
 __all__ = ["DriverEntry", "StackConfig", "VehicleStack", "add_vehicle_stack", "load_stack_config",
-           "stack_characteristics", "DEFAULT_DRIVERS"]
+           "stack_characteristics", "controller_limits", "DEFAULT_DRIVERS", "VEHICLE_LIMITED_CONTROLLERS"]
 
 
 @dataclass
@@ -106,6 +106,37 @@ def stack_characteristics(config: StackConfig, source: str = "vehicle config") -
     return load_vehicle_characteristics(*layers)
 
 
+#: Controller drivers whose ``control`` limits come from the vehicle characteristics.
+VEHICLE_LIMITED_CONTROLLERS = ("sim_controller",)
+
+
+def controller_limits(vehicle: VehicleCharacteristics, control: Any, source: str,
+                      origins: dict[str, str] | None = None, prefix: str = "control") -> dict[str, Any]:
+    """The controller driver's ``control`` section with its limits from the vehicle
+    (acceleration = max_accel_mps2, deceleration = max_decel_mps2, speed = max_speed_mps);
+    a configured limit above the vehicle's is a ConfigError."""
+    merged = dict(control or {})
+    origins = origins or {}
+    for key, vehicle_key in (("max_accel_mps2", "max_accel_mps2"), ("max_decel_mps2", "max_decel_mps2"),
+                             ("max_speed_mps", "max_speed_mps")):
+        ceiling = float(getattr(vehicle, vehicle_key))
+        value = merged.get(key)
+        if value is None:
+            merged[key] = ceiling
+        elif isinstance(value, (int, float)) and value > ceiling + 1e-9:
+            dotted = f"{prefix}.{key}"
+            raise ConfigError(f"{origins.get(dotted, source)}: key '{dotted}': {value:g} exceeds the "
+                              f"vehicle's {vehicle_key} {ceiling:g}")
+    from carma.drivers.sim.controller import ControllerConfig
+
+    defaults = ControllerConfig()
+    for key, limit in (("default_accel_mps2", "max_accel_mps2"), ("default_decel_mps2", "max_decel_mps2"),
+                       ("timeout_decel_mps2", "max_decel_mps2")):
+        if merged.get(key) is None:  # the driver's default, but never above the vehicle's limit
+            merged[key] = min(getattr(defaults, key), merged[limit])
+    return merged
+
+
 def _load_route(route_name: str, route_dir: str) -> Any:
     """The named route from the route store the route node will use."""
     from carma.environment.route import load_route_directory
@@ -151,6 +182,9 @@ def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
         if not entry.enabled:
             continue
         params = {"vehicle_id": vehicle_id, **entry.params}
+        if entry.driver in VEHICLE_LIMITED_CONTROLLERS:
+            params["control"] = controller_limits(vehicle, entry.params.get("control"), source, origins,
+                                                  f"drivers.{name}.params.control")
         nodes[f"drivers/{name}"] = start_driver(ctx, vehicle_id, DriverSpec(entry.driver, name, params),
                                                 origins=origins, prefix=f"drivers.{name}.params")
     nodes["interface_manager"] = ctx.add_node(
@@ -187,12 +221,11 @@ def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
                             "vehicle_width_m": vehicle.width_m}),
         params_source=f"{source}: message",
         params_origins=origins, params_prefix="message")
-    # Planning limits never exceed what the vehicle can do.
-    guidance_params = section("guidance", {"max_accel_mps2": min(2.0, vehicle.max_accel_mps2),
-                                            "max_decel_mps2": min(2.0, vehicle.max_decel_mps2)})
+    # Every unset guidance limit comes from the vehicle; one above the vehicle's is refused.
+    guidance_params = section("guidance", {})
     if route_params.get("route_directory"):
         guidance_params.setdefault("route_directory", route_params["route_directory"])
     nodes["guidance"] = ctx.add_node(GuidanceNode, "guidance", f"{base}/guidance", guidance_params,
                                      params_source=f"{source}: guidance",
-        params_origins=origins, params_prefix="guidance")
+        params_origins=origins, params_prefix="guidance", vehicle=vehicle)
     return VehicleStack(vehicle_id, vehicle, nodes, route)

@@ -44,9 +44,38 @@ def test_enabled_and_commanded_tracks_the_command() -> None:
 ])
 def test_command_limits(speed, accel, expected_speed, expected_accel) -> None:
     logic = armed()
+    logic.on_feedback(False, 0.0, speed_mps=10.0)  # speeding up: the acceleration limit applies
     logic.on_command(speed, accel, 0.0)
     out = logic.output(0.0)
     assert (out.speed_mps, out.accel_mps2) == (expected_speed, expected_accel)
+
+
+@pytest.mark.parametrize("decel,expected", [
+    (0.0, 2.0),   # 0 = driver default
+    (6.0, 6.0),   # its own limit, not the acceleration limit
+    (12.0, 8.0),  # clamped to the maximum deceleration
+])
+def test_slowing_down_uses_the_deceleration_limit(decel, expected) -> None:
+    logic = LongitudinalControlLogic(ControllerConfig(max_accel_mps2=3.0, max_decel_mps2=8.0))
+    logic.request_enable(True, 0.0)
+    logic.on_feedback(False, 0.0, speed_mps=25.0)
+    logic.on_command(5.0, 1.0, 0.0, max_decel_mps2=decel)
+    assert logic.output(0.0).accel_mps2 == expected
+    logic.on_feedback(False, 0.1, speed_mps=4.0)  # now below the target: the acceleration limit
+    assert logic.output(0.1).accel_mps2 == 1.0
+
+
+def test_without_feedback_the_tighter_limit_applies() -> None:
+    logic = LongitudinalControlLogic(ControllerConfig(max_accel_mps2=3.0, max_decel_mps2=8.0))
+    logic.request_enable(True, 0.0)
+    logic.on_command(5.0, 3.0, 0.0, max_decel_mps2=6.0)
+    assert logic.output(0.0).accel_mps2 == 3.0
+
+
+def test_a_negative_deceleration_limit_is_rejected() -> None:
+    logic = armed()
+    with pytest.raises(DriverConfigError, match="max_decel_mps2"):
+        logic.on_command(5.0, 1.0, 0.0, max_decel_mps2=-1.0)
 
 
 @pytest.mark.parametrize("speed,accel", [(-1.0, 1.0), (float("nan"), 1.0), (10.0, -2.0), (float("inf"), 0.0)])

@@ -179,7 +179,7 @@ def _close_on_leader(lead_speed: float, start_gap: float, steps: int = 1200) -> 
     for k in range(steps):
         cmd = maneuver.command_at(_inputs(x, v, k * dt, gap=lead_x - x, lead=lead_speed), acc)
         a = (cmd.speed_mps - v) / tau
-        a = max(-cmd.max_accel_mps2, min(cmd.max_accel_mps2, a))
+        a = max(-cmd.decel_limit_mps2, min(cmd.max_accel_mps2, a))
         v = max(v + a * dt, 0.0)
         x += v * dt
         lead_x += lead_speed * dt
@@ -189,10 +189,27 @@ def _close_on_leader(lead_speed: float, start_gap: float, steps: int = 1200) -> 
 
 def test_acc_closed_loop_settles_at_desired_gap() -> None:
     gap, speed, min_gap = _close_on_leader(lead_speed=15.0, start_gap=120.0)
-    desired = 5.0 + 0.5 * 15.0
+    desired = 5.0 + AccParams().time_gap_s * 15.0
     assert speed == pytest.approx(15.0, abs=0.3)
     assert gap == pytest.approx(desired, abs=1.5)
     assert min_gap > 5.0  # never inside the minimum gap
+
+
+def test_acc_defaults_come_from_the_reference_vehicle_and_keep_a_1_2_s_gap() -> None:
+    p = AccParams()
+    assert (p.time_gap_s, p.min_gap_m) == (1.2, 5.0)
+    assert (p.max_accel_mps2, p.max_decel_mps2) == (2.5, 3.0)  # the car's max accel and comfort decel
+
+
+def test_acc_command_carries_separate_accel_and_decel_limits() -> None:
+    acc = AccController(AccParams(max_accel_mps2=1.5, max_decel_mps2=3.5))
+    out = acc.apply(LongitudinalCommand(20.0, 2.0), _inputs(0.0, 20.0, gap=12.0, lead=15.0))
+    assert out.acc_active
+    assert (out.max_accel_mps2, out.max_decel_mps2, out.decel_limit_mps2) == (1.5, 3.5, 3.5)
+
+
+def test_one_limit_command_brakes_with_its_acceleration_limit() -> None:
+    assert LongitudinalCommand(10.0, 2.0).decel_limit_mps2 == 2.0
 
 
 def test_acc_closed_loop_releases_behind_faster_leader() -> None:

@@ -44,14 +44,14 @@ def test_executor_commands_follow_the_maneuvers() -> None:
     assert later.lateral.action is LateralAction.CHANGE_LANE_LEFT and later.lateral.target_lane == 1
 
 
-@pytest.mark.parametrize("speed_now, expected_limit", [(12.0, 3.0), (30.0, 4.0)])
-def test_executor_gives_the_controller_its_full_authority(speed_now, expected_limit) -> None:
-    """Plans use part of the limits; commands carry the configured accel (speeding up) or
-    decel (slowing down) limit so that a lagging vehicle can catch up."""
+@pytest.mark.parametrize("speed_now", [12.0, 30.0])
+def test_executor_gives_the_controller_its_full_authority(speed_now) -> None:
+    """Plans use part of the limits; commands carry the configured accel and decel limits
+    separately so that a lagging vehicle can catch up either way."""
     ex = TrajectoryExecutor(command_limits=(3.0, 4.0))
     ex.run(plan())
     command = ex.step(at(40.0, speed_now)).longitudinal
-    assert command.max_accel_mps2 == expected_limit and not command.acc_active
+    assert (command.max_accel_mps2, command.max_decel_mps2) == (3.0, 4.0) and not command.acc_active
 
 
 def test_executor_without_command_limits_keeps_the_maneuver_limit() -> None:

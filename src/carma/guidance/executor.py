@@ -42,7 +42,8 @@ class TrajectoryExecutor:
     def __init__(self, acc: AccController | None = None,
                  command_limits: tuple[float, float] | None = None) -> None:
         """``command_limits`` (accel, decel magnitudes in m/s^2): the authority the controller
-        gets for plan-following commands.  Plans use less than that (see
+        gets for plan-following commands, sent as separate acceleration and deceleration
+        limits.  Plans use less than that (see
         GuidanceParams.planning_accel_fraction), so a lagging vehicle can catch up with its
         plan; ACC commands keep their own limits."""
         self.acc = acc or AccController()
@@ -99,7 +100,7 @@ class TrajectoryExecutor:
             lon = cplx.command_at(inputs, self.acc)
             lat = cplx.lateral_command_at(query)
             self._hold_lane = cplx.lane_index
-            self._hold = LongitudinalCommand(lon.speed_mps, lon.max_accel_mps2)
+            self._hold = LongitudinalCommand(lon.speed_mps, lon.max_accel_mps2, max_decel_mps2=lon.max_decel_mps2)
             return ExecutorOutput(lon, lat, cplx.kind, cplx.kind, None, switched)
         lon_m = trajectory.longitudinal_at(query)
         lat_m = trajectory.lateral_at(query)
@@ -111,7 +112,7 @@ class TrajectoryExecutor:
             lon_name = lon_m.kind
         else:
             hold = self._hold_command(trajectory)
-            lon = None if hold is None else self.acc.apply(hold, inputs)
+            lon = None if hold is None else self.acc.apply(self._with_authority(hold, inputs.speed_mps), inputs)
             planned = None
             lon_name = "Hold" if lon is not None else ""
         if lat_m is not None:
@@ -127,11 +128,13 @@ class TrajectoryExecutor:
         return ExecutorOutput(lon, lat, lon_name, lat_name, planned, switched, past_end)
 
     def _with_authority(self, command: LongitudinalCommand, speed_mps: float) -> LongitudinalCommand:
+        """A plan-following command gets the controller authority: its own acceleration and
+        deceleration limits (``command_limits``), never less than the maneuver planned with."""
         if self.command_limits is None or command.acc_active:
             return command
         accel, decel = self.command_limits
-        limit = max(command.max_accel_mps2, accel if command.speed_mps > speed_mps else decel)
-        return replace(command, max_accel_mps2=limit)
+        return replace(command, max_accel_mps2=max(command.max_accel_mps2, accel),
+                       max_decel_mps2=max(command.decel_limit_mps2, decel))
 
     def _hold_command(self, trajectory: Trajectory) -> LongitudinalCommand | None:
         if self._hold is not None:

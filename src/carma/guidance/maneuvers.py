@@ -30,7 +30,12 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import ClassVar
 
+from carma.core.vehicle import VehicleCharacteristics
 from carma.guidance.errors import ManeuverError
+
+#: The reference vehicle (the shipped default car): where component defaults come from when no
+#: vehicle is given.  Guidance itself always builds its components from the real vehicle.
+_REFERENCE_VEHICLE = VehicleCharacteristics()
 
 #: Distances closer than this are the same point [m].
 DISTANCE_EPSILON_M = 1e-6
@@ -87,13 +92,21 @@ class ManeuverInputs:
 class LongitudinalCommand:
     """A speed command for the controller driver (``carma_msgs/SpeedAccel``).
 
-    ``max_accel_mps2`` is the acceleration magnitude limit to reach the speed with;
-    ``acc_active`` tells whether the car-following override changed the command.
+    ``max_accel_mps2`` is the acceleration magnitude limit to reach the speed with when
+    speeding up, ``max_decel_mps2`` the deceleration magnitude limit when slowing down
+    (``None``: the same as ``max_accel_mps2``, for one-limit commands); ``acc_active``
+    tells whether the car-following override changed the command.
     """
 
     speed_mps: float
     max_accel_mps2: float
     acc_active: bool = False
+    max_decel_mps2: float | None = None
+
+    @property
+    def decel_limit_mps2(self) -> float:
+        """The deceleration magnitude limit [m/s^2]."""
+        return self.max_accel_mps2 if self.max_decel_mps2 is None else self.max_decel_mps2
 
 
 @dataclass(frozen=True)
@@ -151,7 +164,13 @@ class Maneuver(ABC):
 
 @dataclass(frozen=True)
 class AccParams:
-    """Car-following override settings (CARMA v2 defaults: time gap 0.5 s, PID -2.0/0/0.1).
+    """Car-following override settings (PID -2.0/0/0.1 as CARMA v2; time gap 1.2 s, not v2's 0.5 s).
+
+    The default time gap is 1.2 s (CARMA's ROS 2 platooning and the string-stable ACC
+    setting of REFERENCE.md; v2's 0.5 s rear-ends a leader that brakes to a stop).  The
+    acceleration limits default to the reference car's (``max_accel_mps2`` and its
+    *comfort* deceleration): guidance passes the real vehicle's.  The forward-collision
+    guard, not ACC, has the vehicle's full braking.
 
     The PID acts on the time-gap error ``e = time_gap_s - (gap - min_gap_m) / speed``
     [s] (v2 sign convention: positive when too close), so a negative ``kp`` lowers
@@ -160,13 +179,13 @@ class AccParams:
     speed before the gap is reached; ``exit_factor`` is the hysteresis for release.
     """
 
-    time_gap_s: float = 0.5
+    time_gap_s: float = 1.2
     min_gap_m: float = 5.0
     kp: float = -2.0
     ki: float = 0.0
     kd: float = 0.1
-    max_accel_mps2: float = 2.5
-    max_decel_mps2: float = 2.5
+    max_accel_mps2: float = _REFERENCE_VEHICLE.max_accel_mps2
+    max_decel_mps2: float = _REFERENCE_VEHICLE.comfort_decel_mps2
     exit_factor: float = 1.5
     min_speed_for_gap_mps: float = 1.0
 
@@ -266,7 +285,7 @@ class AccController:
         speed_cmd = min(max(leader + output, 0.0), command.speed_mps)
         if speed_cmd >= command.speed_mps - SPEED_EPSILON_MPS:
             return command
-        return LongitudinalCommand(speed_cmd, max(p.max_decel_mps2, p.max_accel_mps2), acc_active=True)
+        return LongitudinalCommand(speed_cmd, p.max_accel_mps2, acc_active=True, max_decel_mps2=p.max_decel_mps2)
 
 
 # ------------------------------------------------------------------ longitudinal
@@ -283,7 +302,7 @@ class LongitudinalManeuver(Maneuver):
     dimension: ClassVar[Dimension] = Dimension.LONGITUDINAL
     start_speed_mps: float = 0.0
     end_speed_mps: float = 0.0
-    max_accel_mps2: float = 2.0
+    max_accel_mps2: float = _REFERENCE_VEHICLE.max_accel_mps2
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -496,7 +515,7 @@ class ComplexManeuver(ABC):
         max_expected_speed_mps: float,
         lane_index: int,
         planner: str = "",
-        max_accel_mps2: float = 2.0,
+        max_accel_mps2: float = _REFERENCE_VEHICLE.max_accel_mps2,
     ) -> None:
         name = type(self).__name__
         _check_finite(
@@ -576,10 +595,13 @@ class ComplexManeuver(ABC):
 
 @dataclass(frozen=True)
 class VehicleLimits:
-    """Limits maneuvers are planned within (acceleration limits are magnitudes)."""
+    """Limits maneuvers are planned within (acceleration limits are magnitudes).
 
-    max_accel_mps2: float = 2.0
-    max_decel_mps2: float = 2.0
+    Defaults: the reference car's acceleration and comfort deceleration; guidance builds
+    them from the real vehicle (see GuidanceParams.vehicle_limits)."""
+
+    max_accel_mps2: float = _REFERENCE_VEHICLE.max_accel_mps2
+    max_decel_mps2: float = _REFERENCE_VEHICLE.comfort_decel_mps2
     speed_cap_mps: float = 34.0
     lane_change_duration_s: float = 5.0
     min_lane_change_length_m: float = 30.0

@@ -49,6 +49,7 @@ import numpy as np
 
 from carma import msgs
 from carma.core.node import Node
+from carma.core.vehicle import VehicleCharacteristics
 from carma.environment.route.errors import RouteError
 from carma.environment.route.files import load_route_directory
 from carma.environment.route.node import DEFAULT_ROUTE_DIRECTORY, override_from_msg
@@ -61,6 +62,7 @@ from carma.guidance.maneuvers import (
     ComplexManeuver,
     Dimension,
     LaneChange,
+    LongitudinalCommand,
     ManeuverInputs,
     ManeuverPlanner,
 )
@@ -83,6 +85,13 @@ from carma.guidance.plugins.services import (
     VehicleState,
 )
 from carma.guidance.route_view import RouteAdapter, RouteConversionError, as_route_view
+from carma.guidance.safety import (
+    ForwardCollisionGuard,
+    GuardDecision,
+    GuardInput,
+    GuardObject,
+    InterventionLevel,
+)
 from carma.guidance.state_machine import (
     GuidanceAction,
     GuidanceEvent,
@@ -224,6 +233,8 @@ class GuidanceNode(Node):
     ``routes`` (name -> route object) replaces loading the route store, for simulations
     that already hold the routes: route-package ``Route`` objects (wrapped in a
     :class:`RouteAdapter`) or objects implementing the whole ``RouteView``.
+    ``vehicle`` (VehicleCharacteristics, default the shipped car) is where every unset
+    limit comes from; a configured limit above the vehicle's is a ConfigError.
     """
 
     Params = GuidanceParams
@@ -231,8 +242,12 @@ class GuidanceNode(Node):
     def __init__(self, context: Any, name: str = "guidance", namespace: str = "/", params: Any = None, *,
                  mobility_router: Any = None, conflict_detector: Any = None,
                  timer: Callable[[], float] = time.perf_counter, routes: dict[str, RouteView] | None = None,
-                 **kwargs: Any) -> None:
+                 vehicle: VehicleCharacteristics | None = None, **kwargs: Any) -> None:
         super().__init__(context, name, namespace, params, **kwargs)
+        self.characteristics = vehicle if vehicle is not None else VehicleCharacteristics()
+        # every unset limit from the vehicle; one above it is refused here, at load time
+        self.params = self.params.with_vehicle(self.characteristics, kwargs.get("params_source") or self.fqn,
+                                               kwargs.get("params_origins"), kwargs.get("params_prefix") or "")
         self._mobility_router = mobility_router
         self._conflict_detector = conflict_detector
         self._timer = timer
@@ -249,7 +264,18 @@ class GuidanceNode(Node):
         self.state_machine.add_listener(self._on_transition)
         self.maneuver_planner = ManeuverPlanner(p.vehicle_limits())
         self.executor = TrajectoryExecutor(AccController(p.acc_params()),
-                                           command_limits=(p.max_accel_mps2, p.max_decel_mps2))
+                                           command_limits=(p.accel_limit_mps2, p.decel_limit_mps2))
+        self.guard = ForwardCollisionGuard(p.guard_params(self.characteristics))
+        self.last_decision: GuardDecision | None = None
+        self.safety_interventions = 0
+        self.planning_failures = 0
+        self.takeover_requested = False
+        self.collision_blocker = ""
+        # capabilities: unknown until the interface manager reports (present if drivers_ready_at_start)
+        self.capabilities: Any = None
+        self.capability_fault_since_s: float | None = None
+        self.capability_fault = ""
+        self._lateral_takeover_sent = False
         self.tracker = TrajectoryTracker(p.tracking_params())
         self.static_id = p.static_id or self.vehicle_id
         self.conflict_detector = self._conflict_detector or ConflictDetector()
@@ -295,10 +321,13 @@ class GuidanceNode(Node):
         self.create_subscription(carma_msgs.SystemAlert, f"{base}/system_alert", self._on_system_alert)
         self.create_subscription(carma_msgs.RobotStatus, f"{base}/drivers/controller/robot_status",
                                  self._on_robot_status)
+        self.create_subscription(carma_msgs.SystemCapability, f"{base}/interface_manager/capabilities",
+                                 self._on_capabilities)
         self.state_pub = self.create_publisher(carma_msgs.GuidanceState, "state")
         self.plan_pub = self.create_publisher(carma_msgs.TrajectoryPlan, "plan")
         self.alert_pub = self.create_publisher(carma_msgs.SystemAlert, f"{base}/system_alert")
         self.ui_pub = self.create_publisher(carma_msgs.UiInstruction, f"{base}/ui/instructions")
+        self.intervention_pub = self.create_publisher(carma_msgs.SafetyIntervention, "safety_intervention")
         self.lon_topic = f"{base}/drivers/controller/cmd"
         self.lat_topic = f"{base}/drivers/steering/cmd"
         self.enable_service = f"{base}/drivers/controller/enable_robotic"
@@ -438,8 +467,17 @@ class GuidanceNode(Node):
             arbitrator_state=self.arbitrator.state_machine.state.value,
             horizon_m=self.arbitrator.horizon.length_m(self.host_speed_mps),
             usable_plugins=self.arbitrator.planning_order(),
+            unavailable_plugins=self.unavailable_plugins(),
             longitudinal_maneuver=out.longitudinal_maneuver if out else "",
-            lateral_maneuver=out.lateral_maneuver if out else "", message=self.message))
+            lateral_maneuver=out.lateral_maneuver if out else "", message=self.message,
+            engage_blocker="" if state is GuidanceState.ENGAGED else self.engage_blocker(),
+            takeover_requested=self.takeover_requested, planning_failures=self.planning_failures,
+            safety_interventions=self.safety_interventions))
+
+    def unavailable_plugins(self) -> list[str]:
+        """Active plug-ins that are not available now, as "Name: reason"."""
+        return [f"{i.name}: {i.fault or 'not available'}" for i in self.plugin_manager.infos()
+                if i.activated and not i.available]
 
     # ------------------------------------------------------------------ inputs
     def _on_host_state(self, msg: Any) -> None:
@@ -460,14 +498,19 @@ class GuidanceNode(Node):
 
     def _update_vehicle(self) -> None:
         rs = self.route_state
+        caps = self.capabilities
+        forward_ok = True if caps is None else bool(caps.forward_sensing)
+        lateral_ok = True if caps is None else bool(caps.lat_control)
         if rs is None:
             self.vehicle = VehicleState(now_s=self.now(), speed_mps=self.host_speed_mps,
-                                        accel_mps2=self.host_accel_mps2, valid=False)
+                                        accel_mps2=self.host_accel_mps2, valid=False,
+                                        forward_sensing_ok=forward_ok, lateral_control_ok=lateral_ok)
             return
         self.vehicle = VehicleState(
             now_s=self.now(), downtrack_m=float(rs.downtrack_m), crosstrack_m=float(rs.crosstrack_m),
             speed_mps=self.host_speed_mps, accel_mps2=self.host_accel_mps2, lane_index=int(rs.lane_index),
-            segment_index=int(rs.segment_index), valid=bool(rs.position_valid) and self.host_speed_valid)
+            segment_index=int(rs.segment_index), valid=bool(rs.position_valid) and self.host_speed_valid,
+            forward_sensing_ok=forward_ok, lateral_control_ok=lateral_ok)
 
     def _on_route_event(self, msg: Any) -> None:
         event = {
@@ -483,7 +526,8 @@ class GuidanceNode(Node):
         self.objects = tuple(
             RoadwayObject(id=int(o.id), downtrack_m=float(o.downtrack_m), crosstrack_m=float(o.crosstrack_m),
                           speed_mps=float(o.speed_mps), lane_index=int(o.lane_index), length_m=float(o.length_m),
-                          width_m=float(o.width_m), static_id=o.static_id, bsm_id=o.bsm_id, gap_m=float(o.gap_m))
+                          width_m=float(o.width_m), static_id=o.static_id, bsm_id=o.bsm_id, gap_m=float(o.gap_m),
+                          crosstrack_speed_mps=float(o.crosstrack_speed_mps))
             for o in msg.obstacles)
 
     def _on_route_override(self, msg: Any) -> None:
@@ -542,13 +586,10 @@ class GuidanceNode(Node):
         if request.engage:
             if state in (GuidanceState.ACTIVE, GuidanceState.ENGAGED):
                 return Response(success=True, message=f"already {state.value}")
-            if state not in (GuidanceState.DRIVERS_READY, GuidanceState.INACTIVE):
-                return Response(success=False, message=f"cannot engage in state {state.value}")
-            problem = self._route_ready()
+            problem = self.engage_blocker()
             if problem:
-                return Response(success=False, message=problem)
-            if not self.arbitrator.planning_order():
-                return Response(success=False, message="no guidance plug-in is active and available")
+                self.publish_state()
+                return Response(success=False, message=f"cannot engage: {problem}")
             if state is GuidanceState.DRIVERS_READY:
                 self.state_machine.handle(GuidanceEvent.ACTIVATE)
             self._set_robotic(True)
@@ -631,6 +672,10 @@ class GuidanceNode(Node):
             self.plugin_manager.initialize_all()
             self._discover_controllers()
         elif action is GuidanceAction.ENGAGE:
+            self.guard.reset()
+            self.last_decision = None
+            self.takeover_requested = False
+            self.capability_fault_since_s = None
             self.arbitrator.state_machine.handle(ArbitratorEvent.CLEAN_RESTART)
             self.arbitrator.state_machine.handle(ArbitratorEvent.INITIALIZE)
             self.message = "engaged"
@@ -725,6 +770,7 @@ class GuidanceNode(Node):
         planning_time = time.perf_counter() - t0
         self.last_plan = result
         if not result.ok or result.trajectory is None:
+            self.planning_failures += 1
             detail = "; ".join(str(i) for i in result.issues[:2]) or self.message
             self.message = f"planning failed after {result.attempts} attempts: {detail}"
             self.log.warn(self.message)
@@ -789,16 +835,21 @@ class GuidanceNode(Node):
             self.executor.abort()
             self.tracker.track(None)
             self.arbitrator.state_machine.handle(ArbitratorEvent.TRAJECTORY_FAILED_EXECUTION)
-            return
+            out = ExecutorOutput(None, None)  # no plan command: the guard still watches ahead
         self.last_output = out
         if out.switched_trajectory:
             self.tracker.track(self.executor.current)
         header = msgs.header(now)
-        if out.longitudinal is not None:
-            lon = out.longitudinal
+        decision = self._guarded(now, out)
+        if decision is not None and self.state_machine.state is not GuidanceState.ENGAGED:
+            return  # the guard's reaction disengaged guidance
+        lon = decision.command if decision is not None else out.longitudinal
+        if lon is not None:
             self.lon_pub.publish(carma_msgs.SpeedAccel(header=header, speed_mps=lon.speed_mps,
                                                        max_accel_mps2=lon.max_accel_mps2,
-                                                       acc_active=lon.acc_active))
+                                                       max_decel_mps2=lon.decel_limit_mps2,
+                                                       acc_active=lon.acc_active,
+                                                       safety_override=bool(decision and decision.safety_override)))
         if out.lateral is not None:
             self.lat_pub.publish(carma_msgs.LateralControl(header=header, maneuver=int(out.lateral.action),
                                                            target_lane=out.lateral.target_lane,
@@ -808,6 +859,149 @@ class GuidanceNode(Node):
                                     next_queued=self.executor.queued is not None)
         if event is not None:
             self.arbitrator.state_machine.handle(_TRACKING_TO_ARBITRATOR[event])
+
+    # ------------------------------------------------------------------ safety
+    def _path_lanes(self, out: ExecutorOutput | None) -> frozenset[int]:
+        lanes = {self.vehicle.lane_index}
+        if out is not None and out.lateral is not None:
+            lanes.add(out.lateral.target_lane)
+        return frozenset(lanes)
+
+    def _guard_objects(self) -> tuple[GuardObject, ...]:
+        host = self.vehicle.downtrack_m
+        out = []
+        for o in self.objects:
+            if o.downtrack_m <= host - 0.5 * o.length_m:
+                continue  # behind the host: not the forward guard's business
+            gap = o.gap_m if o.gap_m is not None else o.downtrack_m - host
+            out.append(GuardObject(o.id, gap, o.speed_mps, o.lane_index, o.crosstrack_m, o.width_m,
+                                   o.crosstrack_speed_mps))
+        return tuple(out)
+
+    def _guarded(self, now: float, out: ExecutorOutput | None) -> GuardDecision | None:
+        """Run the forward-collision guard on the executor's command (None: guard disabled)."""
+        p: GuidanceParams = self.params
+        if not p.guard_enabled:
+            return None
+        command = out.longitudinal if out is not None else None
+        command = self._capability_limited(now, command)
+        decision = self.guard.step(GuardInput(
+            now_s=now, host_speed_mps=self.host_speed_mps, host_accel_mps2=self.host_accel_mps2,
+            host_crosstrack_m=self.vehicle.crosstrack_m, path_lanes=self._path_lanes(out),
+            objects=self._guard_objects(), command=command))
+        previous = self.last_decision.level if self.last_decision is not None else InterventionLevel.NONE
+        self.last_decision = decision
+        if decision.level != previous:
+            self._on_intervention_change(previous, decision)
+        if decision.level is InterventionLevel.COLLISION:
+            self.collision_blocker = f"collision: {decision.reason}"
+            self._safety_disengage(f"guidance disengaged after a collision ({decision.reason})")
+        elif decision.level is InterventionLevel.EMERGENCY_STOP and decision.stopped:
+            self._safety_disengage(f"guidance disengaged after an emergency stop ({decision.reason})")
+        return decision
+
+    def _on_intervention_change(self, previous: InterventionLevel, decision: GuardDecision) -> None:
+        level = decision.level
+        if previous is InterventionLevel.NONE and level > InterventionLevel.NONE:
+            self.safety_interventions += 1
+        nan = math.nan
+        self.intervention_pub.publish(carma_msgs.SafetyIntervention(
+            header=msgs.header(self.now()), level=int(level), reason=decision.reason or "released",
+            object_id=decision.object_id, gap_m=decision.gap_m if decision.object_id >= 0 else nan,
+            safe_gap_m=decision.safe_gap_m if decision.object_id >= 0 else nan,
+            host_speed_mps=self.host_speed_mps, object_speed_mps=decision.object_speed_mps,
+            commanded_speed_mps=decision.command.speed_mps if decision.command is not None else nan,
+            decel_mps2=decision.decel_mps2))
+        if level > previous and level >= InterventionLevel.BRAKE:
+            self.log.warn(f"forward-collision guard: {decision.reason}")
+            self.raise_alert(carma_msgs.SystemAlert.WARNING, f"forward-collision guard: {decision.reason}")
+            if self.params.takeover_on_brake and not self.takeover_requested:
+                self.request_takeover(f"Forward collision warning ({level.name}): take control")
+
+    def request_takeover(self, text: str) -> None:
+        """Ask the operator to take control (once until guidance engages again)."""
+        self.takeover_requested = True
+        self.instruct(text, InstructionType.ACK_REQUIRED, InstructionAction.TAKE_CONTROL)
+        self.publish_state()
+
+    def _safety_disengage(self, message: str) -> None:
+        self.message = message
+        self.log.warn(message)
+        if not self.takeover_requested:
+            self.request_takeover(f"{message}: take control")
+        self.state_machine.handle(GuidanceEvent.DISENGAGE)
+
+    # ------------------------------------------------------------------ capabilities
+    def _capability_problem(self) -> str:
+        """Why the vehicle cannot drive automated now ("" when it can)."""
+        caps = self.capabilities
+        if caps is None:
+            if self.params.drivers_ready_at_start:
+                return ""
+            return "no capability report from the interface manager yet"
+        missing = [name for name in ("position", "forward_sensing", "lon_control") if not getattr(caps, name)]
+        if not missing:
+            return ""
+        reasons = [r for r in caps.reasons if r.split(":", 1)[0].strip() in missing]
+        return "; ".join(reasons) if reasons else f"{', '.join(missing)} unavailable"
+
+    def _on_capabilities(self, msg: Any) -> None:
+        self.capabilities = msg
+        problem = self._capability_problem()
+        now = self.now()
+        engaged = self.state_machine.state is GuidanceState.ENGAGED
+        if problem and engaged and self.capability_fault_since_s is None:
+            self.capability_fault_since_s = now
+            self.capability_fault = problem
+            self.message = f"capability lost while engaged: {problem}"
+            self.log.warn(self.message)
+            self.raise_alert(carma_msgs.SystemAlert.WARNING, f"guidance: {self.message}")
+            self.request_takeover(f"{problem}: slowing down, take control")
+        elif not problem:
+            self.capability_fault_since_s = None
+            self.capability_fault = ""
+        lateral_ok = bool(msg.lat_control)
+        if not lateral_ok and engaged and not self._lateral_takeover_sent:
+            self._lateral_takeover_sent = True
+            self.raise_alert(carma_msgs.SystemAlert.WARNING, "guidance: lateral control lost; keeping the lane")
+            self.request_takeover("Lateral control lost: keeping the lane, take control")
+        elif lateral_ok:
+            self._lateral_takeover_sent = False
+        self._update_vehicle()
+        self.publish_state()
+
+    def _capability_limited(self, now: float, command: Any) -> Any:
+        """While a critical capability is lost: comfort braking, then disengage."""
+        since = self.capability_fault_since_s
+        if since is None:
+            return command
+        if now - since >= self.params.capability_fault_disengage_s or self.host_speed_mps <= 0.2:
+            self._safety_disengage(f"guidance disengaged: {self.capability_fault}")
+            return command
+        decel = self.characteristics.comfort_decel_mps2
+        target = max(self.host_speed_mps - 2.0 * decel / self.params.guard_speed_gain_per_s, 0.0)
+        if command is not None and command.speed_mps <= target:
+            return command
+        accel = command.max_accel_mps2 if command is not None else self.params.accel_limit_mps2
+        return LongitudinalCommand(target, accel, False, decel)
+
+    def engage_blocker(self) -> str:
+        """Why guidance cannot engage now ("" when it can)."""
+        if self.collision_blocker:
+            return self.collision_blocker
+        problem = self._capability_problem()
+        if problem:
+            return problem
+        state = self.state_machine.state
+        if state not in (GuidanceState.DRIVERS_READY, GuidanceState.INACTIVE, GuidanceState.ACTIVE,
+                         GuidanceState.ENGAGED):
+            return f"cannot engage in state {state.value}"
+        route = self._route_ready()
+        if route:
+            return route
+        if not self.arbitrator.planning_order():
+            return "no guidance plug-in is active and available"
+        return ""
 
     def _leader(self) -> tuple[float, float] | None:
         lane = self.vehicle.lane_index

@@ -7,12 +7,17 @@ methods build the typed settings of each component from it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from carma.core.errors import ConfigError
+from carma.core.vehicle import VehicleCharacteristics
 from carma.guidance.arbitrator import DEFAULT_PRIORITY, ArbitratorParams, HorizonParams
 from carma.guidance.maneuvers import AccParams, VehicleLimits
+from carma.guidance.safety import GuardParams
 from carma.guidance.tracking import TrackingParams
 from carma.guidance.trajectory import VerificationLimits
 
@@ -48,10 +53,18 @@ class GuidanceParams:
     max_horizon_time_s: float = field(default=30.0, metadata=_pos("s"))
     max_planning_attempts: int = field(default=5, metadata={"min": 1})
     max_extension_m: float = field(default=1000.0, metadata=_pos("m", minimum=0.0))
-    # limits
+    # limits: every default comes from the vehicle's characteristics (see with_vehicle)
     speed_cap_mps: float = field(default=34.0, metadata=_pos("m/s"))
-    max_accel_mps2: float = field(default=2.0, metadata=_pos("m/s^2"))
-    max_decel_mps2: float = field(default=2.0, metadata=_pos("m/s^2"))
+    vehicle_limit_fraction: float = field(default=0.8, metadata={
+        "min": 0.1, "max": 1.0,
+        "help": "unset max_accel_mps2 / max_decel_mps2 are this fraction of the vehicle's max_accel_mps2 / "
+                "comfort_decel_mps2"})
+    max_accel_mps2: float | None = field(default=None, metadata=_pos(
+        "m/s^2", "controller authority for plan-following commands; unset: vehicle_limit_fraction x the "
+                 "vehicle's max_accel_mps2; never above it"))
+    max_decel_mps2: float | None = field(default=None, metadata=_pos(
+        "m/s^2", "braking authority for plan-following commands; unset: vehicle_limit_fraction x the "
+                 "vehicle's comfort_decel_mps2; never above it"))
     planning_accel_fraction: float = field(default=0.8, metadata={
         "min": 0.1, "max": 1.0,
         "help": "maneuvers are planned at this fraction of max_accel/max_decel; the controller gets the "
@@ -69,13 +82,36 @@ class GuidanceParams:
     speed_error_duration_s: float = field(default=1.0, metadata=_pos("s", minimum=0.0))
     max_behind_m: float = field(default=20.0, metadata=_pos("m", minimum=0.0))
     # ACC inside every longitudinal maneuver
-    acc_time_gap_s: float = field(default=0.5, metadata=_pos("s"))
+    acc_time_gap_s: float = field(default=1.2, metadata=_pos(
+        "s", "time gap kept behind a leader (v2 used 0.5 s, which rear-ends a leader braking to a stop)"))
     acc_min_gap_m: float = field(default=5.0, metadata=_pos("m", minimum=0.0))
     acc_kp: float = field(default=-2.0, metadata={"max": 0.0, "unit": "(m/s)/s"})
     acc_ki: float = 0.0
     acc_kd: float = 0.1
-    acc_max_accel_mps2: float = field(default=2.5, metadata=_pos("m/s^2"))
-    acc_max_decel_mps2: float = field(default=2.5, metadata=_pos("m/s^2"))
+    acc_max_accel_mps2: float | None = field(default=None, metadata=_pos(
+        "m/s^2", "unset: the vehicle's max_accel_mps2; never above it"))
+    acc_max_decel_mps2: float | None = field(default=None, metadata=_pos(
+        "m/s^2", "unset: the vehicle's comfort_decel_mps2; never above it (the guard has full braking)"))
+    # forward-collision guard (carma.guidance.safety; docs/SAFETY.md)
+    guard_enabled: bool = field(default=True, metadata={"help": "check every command against what is ahead"})
+    guard_reaction_s: float = field(default=0.3, metadata=_pos(
+        "s", "sensing + command latency added to the vehicle's actuator_lag_s for the response time", 0.0))
+    guard_standstill_m: float = field(default=2.0, metadata=_pos("m", "gap the guard keeps at worst", 0.0))
+    guard_lateral_margin_m: float = field(default=0.3, metadata=_pos(
+        "m", "objects whose side is this close to the host's path count as in its path", 0.0))
+    guard_cut_in_horizon_s: float = field(default=1.5, metadata=_pos(
+        "s", "an object moving across whose path overlaps the host's within this time is a cut-in", 0.0))
+    guard_emergency_fraction: float = field(default=0.9, metadata={
+        "min": 0.1, "max": 1.0,
+        "help": "needed braking above this fraction of the vehicle's max_decel_mps2 is an emergency stop"})
+    guard_release_s: float = field(default=1.0, metadata=_pos(
+        "s", "the guard releases after this long with no need to brake", 0.0))
+    guard_speed_gain_per_s: float = field(default=1.0, metadata=_pos(
+        "1/s", "gain of the controller's speed loop: the guard commands speed - decel / gain"))
+    takeover_on_brake: bool = field(default=True, metadata={
+        "help": "ask the operator to take control when the guard brakes harder than comfort"})
+    capability_fault_disengage_s: float = field(default=3.0, metadata=_pos(
+        "s", "after losing forward sensing or position while engaged, slow down this long, then disengage", 0.0))
     # wiring
     route_directory: str = field(default="", metadata={"help": "route store; empty: the shipped routes"})
     drivers_ready_at_start: bool = field(
@@ -111,12 +147,68 @@ class GuidanceParams:
             if ":" not in target:
                 raise ValueError(f"extra_plugins.{name}: {target!r} is not 'module:Class'")
 
+    # -- the vehicle ------------------------------------------------------------------
+    def with_vehicle(self, vehicle: VehicleCharacteristics, source: str = "guidance",
+                     origins: Mapping[str, str] | None = None, prefix: str = "") -> GuidanceParams:
+        """These settings with every unset limit taken from ``vehicle``; raises ConfigError
+        (naming the key, the layer that set it and the vehicle's value) for a limit above the
+        vehicle's."""
+        origins = origins or {}
+        changes: dict[str, float] = {}
+        bounds = (("max_accel_mps2", "max_accel_mps2", self.vehicle_limit_fraction),
+                  ("max_decel_mps2", "comfort_decel_mps2", self.vehicle_limit_fraction),
+                  ("acc_max_accel_mps2", "max_accel_mps2", 1.0),
+                  ("acc_max_decel_mps2", "comfort_decel_mps2", 1.0))
+        for key, vehicle_key, fraction in bounds:
+            value = getattr(self, key)
+            ceiling = float(getattr(vehicle, vehicle_key))
+            if value is None:
+                changes[key] = fraction * ceiling
+            elif value > ceiling + 1e-9:
+                dotted = f"{prefix}.{key}" if prefix else key
+                where = origins.get(dotted, source)
+                raise ConfigError(f"{where}: key '{dotted}': {value:g} m/s^2 exceeds the vehicle's "
+                                  f"{vehicle_key} {ceiling:g} m/s^2")
+        return dataclasses.replace(self, **changes) if changes else self
+
+    def _limit(self, key: str) -> float:
+        value = getattr(self, key)
+        if value is None:  # not resolved against a vehicle: the reference car
+            return getattr(self.with_vehicle(VehicleCharacteristics()), key)
+        return float(value)
+
+    @property
+    def accel_limit_mps2(self) -> float:
+        """The resolved ``max_accel_mps2`` [m/s^2]."""
+        return self._limit("max_accel_mps2")
+
+    @property
+    def decel_limit_mps2(self) -> float:
+        """The resolved ``max_decel_mps2`` [m/s^2]."""
+        return self._limit("max_decel_mps2")
+
+    def guard_params(self, vehicle: VehicleCharacteristics) -> GuardParams:
+        """Settings of the forward-collision guard for ``vehicle``."""
+        return GuardParams(
+            response_time_s=vehicle.actuator_lag_s + self.guard_reaction_s,
+            comfort_decel_mps2=vehicle.comfort_decel_mps2,
+            max_decel_mps2=vehicle.max_decel_mps2,
+            max_accel_mps2=vehicle.max_accel_mps2,
+            host_width_m=vehicle.width_m,
+            standstill_m=self.guard_standstill_m,
+            lateral_margin_m=self.guard_lateral_margin_m,
+            cut_in_horizon_s=self.guard_cut_in_horizon_s,
+            emergency_fraction=self.guard_emergency_fraction,
+            release_s=self.guard_release_s,
+            speed_gain_per_s=self.guard_speed_gain_per_s,
+        )
+
     # -- component settings --------------------------------------------------------
     def vehicle_limits(self) -> VehicleLimits:
         """Limits for the maneuver planner."""
         return VehicleLimits(
-            max_accel_mps2=self.max_accel_mps2 * self.planning_accel_fraction,
-            max_decel_mps2=self.max_decel_mps2 * self.planning_accel_fraction,
+            max_accel_mps2=self.accel_limit_mps2 * self.planning_accel_fraction,
+            max_decel_mps2=self.decel_limit_mps2 * self.planning_accel_fraction,
             speed_cap_mps=self.speed_cap_mps,
             lane_change_duration_s=self.lane_change_duration_s,
             min_lane_change_length_m=self.min_lane_change_length_m,
@@ -130,8 +222,8 @@ class GuidanceParams:
             kp=self.acc_kp,
             ki=self.acc_ki,
             kd=self.acc_kd,
-            max_accel_mps2=self.acc_max_accel_mps2,
-            max_decel_mps2=self.acc_max_decel_mps2,
+            max_accel_mps2=self._limit("acc_max_accel_mps2"),
+            max_decel_mps2=self._limit("acc_max_decel_mps2"),
         )
 
     def arbitrator_params(self) -> ArbitratorParams:
@@ -151,8 +243,8 @@ class GuidanceParams:
             ),
             limits=VerificationLimits(
                 speed_cap_mps=self.speed_cap_mps,
-                max_accel_mps2=self.max_accel_mps2,
-                max_decel_mps2=self.max_decel_mps2,
+                max_accel_mps2=self.accel_limit_mps2,
+                max_decel_mps2=self.decel_limit_mps2,
                 speed_tolerance_mps=self.speed_tolerance_mps,
             ),
             max_extension_m=self.max_extension_m,

@@ -11,8 +11,10 @@ Safety behaviour (:class:`LongitudinalControlLogic`):
 * disabled: the actuators are released (``MODE_DISABLED``); the human drives;
 * enabled, no command yet: still released (the operator armed it, guidance has not
   started commanding);
-* enabled and commanded: ``MODE_SPEED`` toward the commanded speed with its
-  acceleration limit (clamped to the driver's limits);
+* enabled and commanded: ``MODE_SPEED`` toward the commanded speed; speeding up with
+  the command's acceleration limit, slowing down with its deceleration limit, each
+  clamped to the driver's own (the vehicle's) limit (``max_accel_mps2``,
+  ``max_decel_mps2``; the platform sets them from the vehicle characteristics);
 * command timeout (no command for ``command_timeout_s``, 0.5 s): decelerate at
   ``timeout_decel_mps2`` to a stop and hold there, reporting ``robot_active`` false,
   until commands resume;
@@ -44,20 +46,25 @@ class ControllerConfig:
                                       "help": "deceleration used to stop after a command timeout"})
     default_accel_mps2: float = field(default=2.0, metadata={"min": 0.01, "unit": "m/s^2",
                                       "help": "limit when a command gives max_accel_mps2 = 0"})
-    max_accel_mps2: float = field(default=3.0, metadata={"min": 0.01, "unit": "m/s^2",
-                                  "help": "no command may ask for more"})
+    default_decel_mps2: float = field(default=2.0, metadata={"min": 0.01, "unit": "m/s^2",
+                                      "help": "limit when a command gives max_decel_mps2 = 0"})
+    max_accel_mps2: float = field(default=2.5, metadata={"min": 0.01, "unit": "m/s^2",
+                                  "help": "no command may ask for more (the platform: the vehicle's max_accel_mps2)"})
+    max_decel_mps2: float = field(default=8.0, metadata={"min": 0.01, "unit": "m/s^2",
+                                  "help": "no command may brake harder (the platform: the vehicle's max_decel_mps2)"})
     max_speed_mps: float = field(default=40.0, metadata={"min": 0.0, "unit": "m/s"})
 
     def __post_init__(self) -> None:
-        for name in ("command_timeout_s", "timeout_decel_mps2", "default_accel_mps2",
-                     "max_accel_mps2", "max_speed_mps"):
+        for name in ("command_timeout_s", "timeout_decel_mps2", "default_accel_mps2", "default_decel_mps2",
+                     "max_accel_mps2", "max_decel_mps2", "max_speed_mps"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise DriverConfigError(f"controller: {name} must be >= 0, got {value!r}")
-        if self.default_accel_mps2 > self.max_accel_mps2:
-            raise DriverConfigError(
-                f"controller: default_accel_mps2 {self.default_accel_mps2} exceeds max_accel_mps2 "
-                f"{self.max_accel_mps2}")
+        for default, limit in (("default_accel_mps2", "max_accel_mps2"), ("default_decel_mps2", "max_decel_mps2"),
+                               ("timeout_decel_mps2", "max_decel_mps2")):
+            if getattr(self, default) > getattr(self, limit):
+                raise DriverConfigError(
+                    f"controller: {default} {getattr(self, default)} exceeds {limit} {getattr(self, limit)}")
 
 
 class ControlMode(enum.IntEnum):
@@ -89,7 +96,9 @@ class LongitudinalControlLogic:
         self.override_present = False
         self._cmd_speed_mps = 0.0
         self._cmd_accel_mps2 = 0.0
+        self._cmd_decel_mps2 = 0.0
         self._cmd_s: float | None = None
+        self.speed_mps: float | None = None  # the vehicle's speed, from feedback
 
     def request_enable(self, enable: bool, now: float) -> tuple[bool, str]:
         """The operator arms (``True``) or disarms robotic control; returns (success, message)."""
@@ -104,21 +113,26 @@ class LongitudinalControlLogic:
         self._cmd_s = None  # wait for a fresh command before touching the pedals
         return True, "robotic control enabled"
 
-    def on_command(self, speed_mps: float, max_accel_mps2: float, now: float) -> None:
-        """A SpeedAccel command arrived; raises DriverConfigError if it is not a valid command."""
+    def on_command(self, speed_mps: float, max_accel_mps2: float, now: float, max_decel_mps2: float = 0.0) -> None:
+        """A SpeedAccel command arrived; raises DriverConfigError if it is not a valid command.
+        Each limit is clamped to the driver's own; 0 means the driver's default."""
         if not (math.isfinite(speed_mps) and speed_mps >= 0.0):
             raise DriverConfigError(f"controller command: speed_mps must be finite and >= 0, got {speed_mps!r}")
-        if not (math.isfinite(max_accel_mps2) and max_accel_mps2 >= 0.0):
-            raise DriverConfigError(
-                f"controller command: max_accel_mps2 must be finite and >= 0, got {max_accel_mps2!r}")
+        for name, value in (("max_accel_mps2", max_accel_mps2), ("max_decel_mps2", max_decel_mps2)):
+            if not (math.isfinite(value) and value >= 0.0):
+                raise DriverConfigError(f"controller command: {name} must be finite and >= 0, got {value!r}")
         c = self.config
         self._cmd_speed_mps = min(speed_mps, c.max_speed_mps)
-        limit = c.default_accel_mps2 if max_accel_mps2 == 0.0 else max_accel_mps2
-        self._cmd_accel_mps2 = min(limit, c.max_accel_mps2)
+        self._cmd_accel_mps2 = min(c.default_accel_mps2 if max_accel_mps2 == 0.0 else max_accel_mps2,
+                                   c.max_accel_mps2)
+        self._cmd_decel_mps2 = min(c.default_decel_mps2 if max_decel_mps2 == 0.0 else max_decel_mps2,
+                                   c.max_decel_mps2)
         self._cmd_s = now
 
-    def on_feedback(self, driver_override: bool, now: float) -> bool:
+    def on_feedback(self, driver_override: bool, now: float, speed_mps: float | None = None) -> bool:
         """Truth feedback; returns True when this report newly disabled robotic control."""
+        if speed_mps is not None and math.isfinite(speed_mps):
+            self.speed_mps = max(float(speed_mps), 0.0)
         self.override_present = bool(driver_override)
         if self.override_present and self.enabled:
             self.enabled = False
@@ -134,7 +148,15 @@ class LongitudinalControlLogic:
         if now - self._cmd_s > self.config.command_timeout_s:
             return ActuatorOutput(ControlMode.SPEED, 0.0, self.config.timeout_decel_mps2,
                                   robot_active=False, timed_out=True)
-        return ActuatorOutput(ControlMode.SPEED, self._cmd_speed_mps, self._cmd_accel_mps2, robot_active=True)
+        # one limit goes to the actuators: the acceleration limit when speeding up, the
+        # deceleration limit when slowing down (no feedback yet: the tighter of the two)
+        if self.speed_mps is None:
+            limit = min(self._cmd_accel_mps2, self._cmd_decel_mps2)
+        elif self._cmd_speed_mps > self.speed_mps:
+            limit = self._cmd_accel_mps2
+        else:
+            limit = self._cmd_decel_mps2
+        return ActuatorOutput(ControlMode.SPEED, self._cmd_speed_mps, limit, robot_active=True)
 
 
 @dataclass
@@ -181,7 +203,8 @@ class SimControllerDriver(SimDriver):
     # ----------------------------------------------------------------- inputs
     def _on_command(self, msg: Any) -> None:
         try:
-            self._logic.on_command(float(msg.speed_mps), float(msg.max_accel_mps2), self.now())
+            self._logic.on_command(float(msg.speed_mps), float(msg.max_accel_mps2), self.now(),
+                                   float(msg.max_decel_mps2))
         except DriverConfigError as exc:
             self.log.warn(f"rejected command: {exc}")
 
@@ -193,7 +216,7 @@ class SimControllerDriver(SimDriver):
         return carma_msgs.SetEnableRobotic.Response(success=success, message=message)
 
     def _on_truth(self, truth: Any) -> None:
-        if self._logic.on_feedback(bool(truth.driver_override), self.now()):
+        if self._logic.on_feedback(bool(truth.driver_override), self.now(), float(truth.speed_mps)):
             self.log.warn("driver override: robotic control disabled until re-enabled")
             self._control()
             self._publish_robot_status()

@@ -58,6 +58,8 @@ class RoadwayObject:
     static_id: str = ""
     bsm_id: str = ""
     gap_m: float | None = None
+    #: velocity component across the route (positive: moving left) [m/s]
+    crosstrack_speed_mps: float = 0.0
 
 
 class InstructionType(enum.IntEnum):

@@ -1,0 +1,416 @@
+"""The forward-collision guard: a safety envelope under every plan (docs/SAFETY.md).
+
+Pure and time-injected: :meth:`ForwardCollisionGuard.step` takes what the host senses
+(its speed and acceleration, the objects ahead in route space) and the command the
+trajectory executor produced (or ``None`` when it has none) and returns the command to
+send plus an intervention level.  The guidance node sits it between the executor and the
+``SpeedAccel`` publisher.
+
+The model
+---------
+For each object in the host's path the guard computes the *needed deceleration*
+``b_req``: the smallest constant deceleration that, applied after the response time
+``rho`` (the vehicle's actuator lag plus sensing and command latency; the host keeps its
+current acceleration meanwhile, as in RSS), keeps the bumper-to-bumper gap at or above
+``standstill_m`` at every future instant while the object keeps decelerating at its
+estimated rate ``b_obj`` (from the change of its tracked speed) to a stop.  When both come
+to rest this is RSS's longitudinal safe distance (Shalev-Shwartz et al. 2017)::
+
+    d_safe(b) = v_h*rho + a*rho^2/2 + (v_h + a*rho)^2 / (2 b) - v_o^2 / (2 b_obj) + standstill_m
+
+with the front vehicle's braking ``b_obj`` measured instead of assumed; when the object
+does not stop first (a slower leader, a cut-in) the minimum gap is reached when the speeds
+match, which the guard evaluates exactly (piecewise-constant accelerations).
+
+Levels (hysteresis: a level is held ``release_s`` after its need goes away)::
+
+    b_req <= limit_fraction * comfort              NONE: the plan's command goes through
+    b_req <= comfort                               LIMIT: speed lowered, comfort braking
+    b_req <= emergency_fraction * max_decel        BRAKE: up to the vehicle's full braking
+    more (or not avoidable)                        EMERGENCY_STOP: full braking to a stop
+    gap <= contact_gap_m to an object in path      COLLISION
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+from carma.guidance.errors import GuidanceError
+from carma.guidance.maneuvers import LongitudinalCommand
+
+__all__ = [
+    "InterventionLevel",
+    "GuardParams",
+    "GuardError",
+    "GuardObject",
+    "GuardInput",
+    "GuardDecision",
+    "ForwardCollisionGuard",
+    "min_future_gap_m",
+    "required_decel_mps2",
+    "safe_gap_m",
+]
+
+#: Futures are evaluated up to this long [s] (a host that never brakes).
+_HORIZON_S = 60.0
+
+
+class InterventionLevel(enum.IntEnum):
+    """Values of ``carma_msgs/SafetyIntervention.level``."""
+
+    NONE = 0
+    LIMIT = 1
+    BRAKE = 2
+    EMERGENCY_STOP = 3
+    COLLISION = 4
+
+
+class GuardError(GuidanceError):
+    """The guard was configured or fed wrongly."""
+
+
+@dataclass(frozen=True)
+class GuardParams:
+    """Settings of the guard; magnitudes are positive (m, s, m/s^2)."""
+
+    response_time_s: float = 0.8
+    comfort_decel_mps2: float = 3.0
+    max_decel_mps2: float = 8.0
+    max_accel_mps2: float = 2.5
+    host_width_m: float = 1.9
+    standstill_m: float = 2.0
+    lateral_margin_m: float = 0.3
+    cut_in_horizon_s: float = 1.5
+    limit_fraction: float = 0.5
+    emergency_fraction: float = 0.9
+    release_s: float = 1.0
+    speed_gain_per_s: float = 1.0
+    brake_margin: float = 1.2
+    contact_gap_m: float = 0.05
+    stopped_speed_mps: float = 0.2
+    object_accel_time_constant_s: float = 0.3
+    object_timeout_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in ("response_time_s", "standstill_m", "lateral_margin_m", "cut_in_horizon_s", "release_s",
+                     "contact_gap_m", "stopped_speed_mps", "object_accel_time_constant_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise GuardError(f"GuardParams.{name} must be finite and >= 0, got {value!r}")
+        for name in ("comfort_decel_mps2", "max_decel_mps2", "max_accel_mps2", "host_width_m", "speed_gain_per_s",
+                     "object_timeout_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise GuardError(f"GuardParams.{name} must be finite and > 0, got {value!r}")
+        if self.comfort_decel_mps2 > self.max_decel_mps2:
+            raise GuardError(f"GuardParams: comfort_decel_mps2 {self.comfort_decel_mps2} exceeds "
+                             f"max_decel_mps2 {self.max_decel_mps2}")
+        if not 0.0 < self.limit_fraction <= 1.0 or not 0.0 < self.emergency_fraction <= 1.0:
+            raise GuardError("GuardParams: limit_fraction and emergency_fraction must be in (0, 1]")
+        if self.brake_margin < 1.0:
+            raise GuardError(f"GuardParams.brake_margin must be >= 1, got {self.brake_margin}")
+
+
+@dataclass(frozen=True)
+class GuardObject:
+    """An object in route space, relative to the host.
+
+    ``gap_m``: bumper-to-bumper distance along the route (negative: overlapping);
+    ``crosstrack_m`` and ``crosstrack_speed_mps`` positive to the left."""
+
+    id: int
+    gap_m: float
+    speed_mps: float
+    lane_index: int
+    crosstrack_m: float
+    width_m: float = 1.8
+    crosstrack_speed_mps: float = 0.0
+
+
+@dataclass(frozen=True)
+class GuardInput:
+    """What the guard sees at ``now_s``; ``path_lanes``: the host's lane and, during a lane
+    change, the lane it is entering."""
+
+    now_s: float
+    host_speed_mps: float
+    host_accel_mps2: float
+    host_crosstrack_m: float
+    path_lanes: frozenset[int]
+    objects: tuple[GuardObject, ...]
+    command: LongitudinalCommand | None
+
+
+@dataclass(frozen=True)
+class GuardDecision:
+    """The command to send (``None``: nothing to send) and why."""
+
+    command: LongitudinalCommand | None
+    level: InterventionLevel
+    safety_override: bool = False
+    reason: str = ""
+    object_id: int = -1
+    gap_m: float = math.nan
+    safe_gap_m: float = math.nan
+    object_speed_mps: float = math.nan
+    needed_decel_mps2: float = 0.0
+    decel_mps2: float = 0.0
+    stopped: bool = False
+
+
+# --------------------------------------------------------------------------- the model
+
+
+def min_future_gap_m(gap_m: float, host_speed_mps: float, host_accel_mps2: float, object_speed_mps: float,
+                     object_decel_mps2: float, response_time_s: float, decel_mps2: float) -> float:
+    """Smallest future gap [m] when the host keeps ``host_accel_mps2`` for ``response_time_s``
+    and then brakes at ``decel_mps2`` to a stop, while the object brakes at
+    ``object_decel_mps2`` (0: constant speed) to a stop."""
+    v_h = max(host_speed_mps, 0.0)
+    v_o = max(object_speed_mps, 0.0)
+    b_o = max(object_decel_mps2, 0.0)
+    rho = max(response_time_s, 0.0)
+    a = host_accel_mps2
+    if a < 0.0 and v_h + a * rho < 0.0:  # already braking to a stop within the response time
+        rho = v_h / -a
+    v1 = v_h + a * rho
+    t_hs = rho + (v1 / decel_mps2 if decel_mps2 > 0.0 else _HORIZON_S)
+    t_os = v_o / b_o if b_o > 0.0 else _HORIZON_S
+    end = min(max(t_hs, t_os), _HORIZON_S)
+
+    def host_x(t: float) -> float:
+        if t <= rho:
+            return v_h * t + 0.5 * a * t * t
+        tau = min(t, t_hs) - rho
+        return v_h * rho + 0.5 * a * rho * rho + v1 * tau - 0.5 * decel_mps2 * tau * tau
+
+    def host_v(t: float) -> float:
+        if t <= rho:
+            return v_h + a * t
+        return max(v1 - decel_mps2 * (t - rho), 0.0) if t < t_hs else 0.0
+
+    def obj_x(t: float) -> float:
+        tt = min(t, t_os)
+        return v_o * tt - 0.5 * b_o * tt * tt
+
+    def obj_v(t: float) -> float:
+        return max(v_o - b_o * t, 0.0) if t < t_os else 0.0
+
+    breaks = sorted({0.0, min(rho, end), min(t_hs, end), min(t_os, end), end})
+    candidates = list(breaks)
+    for ta, tb in zip(breaks, breaks[1:]):
+        if tb - ta <= 1e-12:
+            continue
+        eps = 1e-9 * (tb - ta)
+        ra = obj_v(ta + eps) - host_v(ta + eps)
+        rb = obj_v(tb - eps) - host_v(tb - eps)
+        if ra < 0.0 < rb or rb < 0.0 < ra:  # relative speed changes sign: a closest approach
+            candidates.append(ta + (tb - ta) * ra / (ra - rb))
+    return min(gap_m + obj_x(t) - host_x(t) for t in candidates)
+
+
+def required_decel_mps2(gap_m: float, host_speed_mps: float, host_accel_mps2: float, object_speed_mps: float,
+                        object_decel_mps2: float, response_time_s: float, standstill_m: float,
+                        max_decel_mps2: float) -> float:
+    """Smallest deceleration [m/s^2] after the response time that keeps the gap >= ``standstill_m``;
+    ``inf`` when even ``max_decel_mps2`` does not."""
+    args = (host_speed_mps, host_accel_mps2, object_speed_mps, object_decel_mps2, response_time_s)
+    if min_future_gap_m(gap_m, *args, max_decel_mps2) < standstill_m:
+        return math.inf
+    low, high = 0.0, max_decel_mps2
+    if min_future_gap_m(gap_m, *args, 0.0) >= standstill_m:
+        return 0.0
+    for _ in range(30):
+        mid = 0.5 * (low + high)
+        if min_future_gap_m(gap_m, *args, mid) >= standstill_m:
+            high = mid
+        else:
+            low = mid
+    return high
+
+
+def safe_gap_m(host_speed_mps: float, host_accel_mps2: float, object_speed_mps: float, object_decel_mps2: float,
+               response_time_s: float, standstill_m: float, decel_mps2: float) -> float:
+    """The smallest gap [m] from which braking at ``decel_mps2`` after the response time keeps
+    ``standstill_m`` (RSS's safe distance when both stop; >= ``standstill_m``)."""
+    closest = min_future_gap_m(0.0, host_speed_mps, host_accel_mps2, object_speed_mps, object_decel_mps2,
+                               response_time_s, decel_mps2)
+    return max(standstill_m - closest, standstill_m)
+
+
+# --------------------------------------------------------------------------- the guard
+
+
+@dataclass
+class _Track:
+    time_s: float
+    speed_mps: float
+    accel_mps2: float = 0.0
+
+
+@dataclass
+class _Assessment:
+    need: float
+    obj: GuardObject
+    object_decel: float
+    reason: str
+
+
+@dataclass
+class ForwardCollisionGuard:
+    """Checks every longitudinal command against what is ahead (see the module docstring)."""
+
+    params: GuardParams = field(default_factory=GuardParams)
+
+    def __post_init__(self) -> None:
+        self._tracks: dict[int, _Track] = {}
+        self._level = InterventionLevel.NONE
+        self._level_since_s = -math.inf
+        self._last_need_s = -math.inf
+        self._latched: InterventionLevel | None = None
+
+    @property
+    def level(self) -> InterventionLevel:
+        """The level of the last decision."""
+        return self._level
+
+    def reset(self) -> None:
+        """Forget latches and hysteresis (guidance re-engaged); object speed history is kept."""
+        self._level = InterventionLevel.NONE
+        self._level_since_s = -math.inf
+        self._last_need_s = -math.inf
+        self._latched = None
+
+    # ----------------------------------------------------------------- objects
+    def _object_decel(self, obj: GuardObject, now: float) -> float:
+        track = self._tracks.get(obj.id)
+        if track is None:
+            self._tracks[obj.id] = _Track(now, obj.speed_mps)
+            return 0.0
+        dt = now - track.time_s
+        if dt > 0.0:
+            raw = (obj.speed_mps - track.speed_mps) / dt
+            tc = self.params.object_accel_time_constant_s
+            weight = 1.0 - math.exp(-dt / tc) if tc > 0.0 else 1.0
+            track.accel_mps2 += (raw - track.accel_mps2) * weight
+            track.time_s, track.speed_mps = now, obj.speed_mps
+        return max(-track.accel_mps2, 0.0)
+
+    def _in_path(self, obj: GuardObject, inputs: GuardInput) -> str:
+        p = self.params
+        half = 0.5 * (p.host_width_m + obj.width_m) + p.lateral_margin_m
+        offset = obj.crosstrack_m - inputs.host_crosstrack_m
+        if abs(offset) < half:
+            return "in path"
+        if obj.lane_index in inputs.path_lanes:
+            return "in lane"
+        moving_in = obj.crosstrack_speed_mps * offset < 0.0
+        if moving_in and abs(offset + obj.crosstrack_speed_mps * p.cut_in_horizon_s) < half:
+            return "cutting in"
+        return ""
+
+    def _assess(self, inputs: GuardInput) -> tuple[_Assessment | None, GuardObject | None]:
+        p = self.params
+        now = inputs.now_s
+        worst: _Assessment | None = None
+        contact: GuardObject | None = None
+        accel = min(max(inputs.host_accel_mps2, 0.0), p.max_accel_mps2)
+        for obj in inputs.objects:
+            b_obj = self._object_decel(obj, now)
+            how = self._in_path(obj, inputs)
+            if not how:
+                continue
+            if obj.gap_m <= p.contact_gap_m and how == "in path":
+                if contact is None or obj.gap_m < contact.gap_m:
+                    contact = obj
+                continue
+            if obj.gap_m <= p.contact_gap_m:
+                continue  # beside the host in the next lane: not a contact in our path
+            # already closer than standstill_m (stopped close behind): keep at least half of it
+            margin = min(p.standstill_m, max(0.5 * obj.gap_m, p.contact_gap_m))
+            need = required_decel_mps2(obj.gap_m, inputs.host_speed_mps, accel, obj.speed_mps, b_obj,
+                                       p.response_time_s, margin, p.max_decel_mps2)
+            if worst is None or need > worst.need:
+                worst = _Assessment(need, obj, b_obj, how)
+        for stale in [k for k, t in self._tracks.items() if now - t.time_s > p.object_timeout_s]:
+            del self._tracks[stale]
+        return worst, contact
+
+    # ----------------------------------------------------------------- decision
+    def _raw_level(self, need: float) -> InterventionLevel:
+        p = self.params
+        if need > p.emergency_fraction * p.max_decel_mps2:
+            return InterventionLevel.EMERGENCY_STOP
+        if need > p.comfort_decel_mps2:
+            return InterventionLevel.BRAKE
+        if need > p.limit_fraction * p.comfort_decel_mps2:
+            return InterventionLevel.LIMIT
+        return InterventionLevel.NONE
+
+    def step(self, inputs: GuardInput) -> GuardDecision:
+        """The command to send now and the intervention level."""
+        p = self.params
+        now, v = inputs.now_s, max(inputs.host_speed_mps, 0.0)
+        worst, contact = self._assess(inputs)
+        stopped = v <= p.stopped_speed_mps
+        need = worst.need if worst is not None else 0.0
+        if contact is not None:
+            self._latched = InterventionLevel.COLLISION
+        raw = self._raw_level(need)
+        if raw >= InterventionLevel.EMERGENCY_STOP and self._latched is None:
+            self._latched = InterventionLevel.EMERGENCY_STOP
+        if raw > InterventionLevel.NONE:
+            self._last_need_s = now
+        if self._latched is not None:
+            level = self._latched
+            if level is InterventionLevel.EMERGENCY_STOP and stopped:
+                self._latched = None  # the stop is done; the node disengages on seeing `stopped`
+        elif raw >= self._level or now - self._last_need_s >= p.release_s:
+            level = raw
+        else:
+            level = self._level  # hysteresis: hold the level for release_s after the need fell
+        if level != self._level:
+            self._level_since_s = now
+        self._level = level
+        return self._decide(inputs, level, need, worst, contact, stopped)
+
+    def _decide(self, inputs: GuardInput, level: InterventionLevel, need: float, worst: _Assessment | None,
+                contact: GuardObject | None, stopped: bool) -> GuardDecision:
+        p = self.params
+        v = max(inputs.host_speed_mps, 0.0)
+        candidate = inputs.command
+        obj = contact if contact is not None else (worst.obj if worst is not None else None)
+        details: dict = {}
+        if obj is not None:
+            b_obj = worst.object_decel if worst is not None and worst.obj is obj else 0.0
+            details = dict(object_id=obj.id, gap_m=obj.gap_m, object_speed_mps=obj.speed_mps,
+                           safe_gap_m=safe_gap_m(v, min(max(inputs.host_accel_mps2, 0.0), p.max_accel_mps2),
+                                                 obj.speed_mps, b_obj, p.response_time_s, p.standstill_m,
+                                                 p.max_decel_mps2))
+        if level is InterventionLevel.NONE:
+            return GuardDecision(candidate, level, False, "", needed_decel_mps2=need, stopped=stopped, **details)
+        if level >= InterventionLevel.EMERGENCY_STOP:
+            decel = p.max_decel_mps2
+        elif level is InterventionLevel.BRAKE:
+            decel = min(max(need * p.brake_margin, p.comfort_decel_mps2), p.max_decel_mps2)
+        else:
+            decel = min(max(need * p.brake_margin, p.limit_fraction * p.comfort_decel_mps2), p.comfort_decel_mps2)
+        # the controller's speed loop gives gain * (target - v), clamped to the decel limit:
+        # aim below v by twice the needed step so the clamp, not the loop, sets the braking
+        target = 0.0 if level >= InterventionLevel.EMERGENCY_STOP else max(v - 2.0 * decel / p.speed_gain_per_s, 0.0)
+        if candidate is not None:
+            speed = min(candidate.speed_mps, target)
+            limit = decel if speed < candidate.speed_mps else max(decel, candidate.decel_limit_mps2)
+            command = LongitudinalCommand(speed, candidate.max_accel_mps2, candidate.acc_active, limit)
+        else:
+            command = LongitudinalCommand(target, p.max_accel_mps2, False, decel)
+        what = "contact with" if contact is not None else (worst.reason if worst is not None else "")
+        if obj is not None:
+            reason = (f"{level.name}: object {obj.id} {what}, gap {obj.gap_m:.1f} m, "
+                      f"{obj.speed_mps:.1f} m/s vs host {v:.1f} m/s; needs {need:.1f} m/s^2")
+        else:
+            reason = f"{level.name}: holding the stop"
+        return GuardDecision(command, level, True, reason, needed_decel_mps2=need, decel_mps2=decel,
+                             stopped=stopped, **details)
