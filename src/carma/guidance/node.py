@@ -915,7 +915,7 @@ class GuidanceNode(Node):
         if level > previous and level >= InterventionLevel.BRAKE:
             self.log.warn(f"forward-collision guard: {decision.reason}")
             self.raise_alert(carma_msgs.SystemAlert.WARNING, f"forward-collision guard: {decision.reason}")
-            if self.params.takeover_on_brake and not self.takeover_requested:
+            if self.params.takeover_on_intervention and not self.takeover_requested:
                 self.request_takeover(f"Forward collision warning ({level.name}): take control")
 
     def request_takeover(self, text: str) -> None:

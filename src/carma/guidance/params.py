@@ -108,8 +108,9 @@ class GuidanceParams:
         "s", "the guard releases after this long with no need to brake", 0.0))
     guard_speed_gain_per_s: float = field(default=1.0, metadata=_pos(
         "1/s", "gain of the controller's speed loop: the guard commands speed - decel / gain"))
-    takeover_on_brake: bool = field(default=True, metadata={
-        "help": "ask the operator to take control when the guard brakes harder than comfort"})
+    takeover_on_intervention: bool = field(default=True, metadata={
+        "help": "ask the operator to take control when the guard brakes harder than comfort (BRAKE, "
+                "EMERGENCY_STOP); false: only when guidance disengages after the stop"})
     capability_fault_disengage_s: float = field(default=3.0, metadata=_pos(
         "s", "after losing forward sensing or position while engaged, slow down this long, then disengage", 0.0))
     # wiring

@@ -83,7 +83,7 @@ class GuardParams:
     standstill_m: float = 2.0
     lateral_margin_m: float = 0.3
     cut_in_horizon_s: float = 1.5
-    limit_fraction: float = 0.5
+    limit_fraction: float = 0.8
     emergency_fraction: float = 0.9
     release_s: float = 1.0
     speed_gain_per_s: float = 1.0
@@ -363,10 +363,12 @@ class ForwardCollisionGuard:
             self._latched = InterventionLevel.EMERGENCY_STOP
         if raw > InterventionLevel.NONE:
             self._last_need_s = now
+        finished = False
         if self._latched is not None:
             level = self._latched
             if level is InterventionLevel.EMERGENCY_STOP and stopped:
                 self._latched = None  # the stop is done; the node disengages on seeing `stopped`
+                finished = True
         elif raw >= self._level or now - self._last_need_s >= p.release_s:
             level = raw
         else:
@@ -374,7 +376,11 @@ class ForwardCollisionGuard:
         if level != self._level:
             self._level_since_s = now
         self._level = level
-        return self._decide(inputs, level, need, worst, contact, stopped)
+        decision = self._decide(inputs, level, need, worst, contact, stopped)
+        if finished:  # no hysteresis after a completed emergency stop
+            self._level = InterventionLevel.NONE
+            self._last_need_s = -math.inf
+        return decision
 
     def _decide(self, inputs: GuardInput, level: InterventionLevel, need: float, worst: _Assessment | None,
                 contact: GuardObject | None, stopped: bool) -> GuardDecision:

@@ -12,6 +12,7 @@ __all__ = [
     "BrakeTap",
     "AccSwitch",
     "DriverFault",
+    "CutIn",
     "WorldEvent",
     "EVENT_KINDS",
     "FAULT_DEVICES",
@@ -119,6 +120,30 @@ class DriverFault:
                            f"not one of {', '.join(FAULT_KINDS)}")
         if self.duration_s < 0.0:
             raise InvalidValueError(f"driver fault of {self.vehicle_id}: negative duration")
+
+
+@dataclass(frozen=True, slots=True)
+class CutIn:
+    """From ``at_s`` on, the named vehicle ``cutter_id`` (in a lane next to ``vehicle_id``'s,
+    the vehicle cut in on) changes into ``vehicle_id``'s lane as soon as it is ahead of it by
+    at most ``time_gap_s`` times ``vehicle_id``'s speed (bumper to bumper), taking
+    ``duration_s`` for the lane change.  It fires once; ``give_up_s`` after ``at_s`` it is
+    dropped."""
+
+    vehicle_id: str
+    at_s: float
+    cutter_id: str
+    time_gap_s: float = 0.5
+    duration_s: float = 2.5
+    give_up_s: float = 120.0
+
+    def __post_init__(self) -> None:
+        if self.vehicle_id == self.cutter_id:
+            raise InvalidValueError(f"cut-in of {self.cutter_id}: cannot cut in front of itself")
+        for name in ("time_gap_s", "duration_s", "give_up_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise InvalidValueError(f"cut-in of {self.cutter_id}: {name} must be positive, got {value!r}")
 
 
 @dataclass(frozen=True, slots=True)

@@ -23,7 +23,7 @@ import numpy as np
 
 from carma.sim.collision import overlapping_pairs
 from carma.sim.errors import RoadError, SimError, UnknownVehicleError
-from carma.sim.events import AccSwitch, BrakeTap, DriverFault, SpeedDisturbance, WorldEvent
+from carma.sim.events import AccSwitch, BrakeTap, CutIn, DriverFault, SpeedDisturbance, WorldEvent
 from carma.sim.radio import (
     CellularConfig,
     Degradation,
@@ -237,6 +237,7 @@ class World:
         self._events: list[WorldEvent] = []
         self._scheduled: list[tuple[float, int, object]] = []
         self._disturbances: dict[str, _ActiveDisturbance] = {}
+        self._cut_ins: list[CutIn] = []
         self._flows: list[_FlowState] = []
         self._infrastructure: dict[str, tuple[float, float]] = {}
         self._contacts: set[tuple[int, int]] = set()
@@ -338,7 +339,7 @@ class World:
         e, n, _, _ = self.road.to_enu(s_m, d_m)
         self._infrastructure[node_id] = (float(e), float(n))
 
-    def schedule(self, event: SpeedDisturbance | BrakeTap | AccSwitch | DriverFault) -> None:
+    def schedule(self, event: SpeedDisturbance | BrakeTap | AccSwitch | DriverFault | CutIn) -> None:
         """Schedule a scripted event (its vehicle must exist when it fires)."""
         at = event.start_s if isinstance(event, SpeedDisturbance) else event.at_s
         self._scheduled.append((at, len(self._scheduled), event))
@@ -507,6 +508,7 @@ class World:
         if len(f):
             index = LaneIndex(f.s, f.lane, self._second_lane())
             acc = self._accelerations(index)
+            self._run_cut_ins()
             self._lane_change_decisions(index, acc)
             self._integrate(acc, dt)
             self._remove_departed()
@@ -625,6 +627,10 @@ class World:
             elif isinstance(ev, AccSwitch):
                 self._carma_state(ev.vehicle_id).acc_switch_on = ev.on
                 self._emit("acc_switch", (ev.vehicle_id,), "on" if ev.on else "off")
+            elif isinstance(ev, CutIn):
+                self._index(ev.vehicle_id)
+                self._index(ev.cutter_id)
+                self._cut_ins.append(ev)
             elif isinstance(ev, DriverFault):
                 self._index(ev.vehicle_id)
                 self._emit("driver_fault", (ev.vehicle_id,), f"{ev.device} {ev.kind}",
@@ -633,6 +639,21 @@ class World:
                 self._emit("radio_degradation", tuple(sorted(ev.nodes)),
                            f"{ev.channel}: extra loss {ev.extra_loss:.2f}, range x"
                            f"{ev.range_scale:.2f}, +{ev.extra_latency_s:.3f} s until {ev.end_s:.1f} s")
+
+    def _run_cut_ins(self) -> None:
+        """Start each armed cut-in whose vehicle is now close enough ahead of its target."""
+        f = self._fleet
+        for ev in list(self._cut_ins):
+            if ev.cutter_id not in f.names or ev.vehicle_id not in f.names or self.time_s > ev.at_s + ev.give_up_s:
+                self._cut_ins.remove(ev)
+                continue
+            k, h = f.names.index(ev.cutter_id), f.names.index(ev.vehicle_id)
+            if f.lc_to[k] >= 0 or abs(int(f.lane[k]) - int(f.lane[h])) != 1:
+                continue
+            gap = float(f.s[k] - f.length[k] - f.s[h])
+            if 0.0 < gap <= ev.time_gap_s * max(float(f.v[h]), 0.1):
+                self._cut_ins.remove(ev)
+                self._start_lane_change(k, int(f.lane[h]), ev.duration_s)
 
     def _brake_tap(self, vehicle_id: str, reason: str) -> None:
         st = self._carma[vehicle_id]
