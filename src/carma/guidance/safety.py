@@ -89,7 +89,7 @@ class GuardParams:
     speed_gain_per_s: float = 1.0
     brake_margin: float = 1.2
     contact_gap_m: float = 0.05
-    stopped_speed_mps: float = 0.2
+    stopped_speed_mps: float = 0.1
     object_accel_time_constant_s: float = 0.3
     object_timeout_s: float = 2.0
 
