@@ -229,3 +229,23 @@ def test_state_reports_planning_failures_and_unavailable_plugins(rig) -> None:
     guidance.publish_state()
     ctx.spin_for(0.01)
     assert seen["states"][-1].unavailable_plugins == ["KeepLane: not available"]
+
+
+def test_without_lateral_control_a_lane_change_command_becomes_keep_lane(rig) -> None:
+    from carma.guidance.maneuvers import LateralAction, LateralCommand
+
+    ctx, vehicle, recorder, start, seen = rig
+    guidance = start()
+    recorder.capabilities(lat_control=False)
+    assert engage(ctx, recorder).success
+    ctx.spin_for(2.0)
+    real_step = guidance.executor.step
+
+    def changing_lanes(inputs):
+        out = real_step(inputs)
+        return ExecutorOutput(out.longitudinal, LateralCommand(LateralAction.CHANGE_LANE_LEFT, 1, 500.0))
+
+    guidance.executor.step = changing_lanes
+    vehicle.lateral.clear()
+    ctx.spin_for(1.0)
+    assert vehicle.lateral and set(vehicle.lateral) == {carma_msgs.LateralControl.KEEP_LANE}

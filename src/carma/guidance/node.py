@@ -62,6 +62,8 @@ from carma.guidance.maneuvers import (
     ComplexManeuver,
     Dimension,
     LaneChange,
+    LateralAction,
+    LateralCommand,
     LongitudinalCommand,
     ManeuverInputs,
     ManeuverPlanner,
@@ -850,10 +852,15 @@ class GuidanceNode(Node):
                                                        max_decel_mps2=lon.decel_limit_mps2,
                                                        acc_active=lon.acc_active,
                                                        safety_override=bool(decision and decision.safety_override)))
-        if out.lateral is not None:
-            self.lat_pub.publish(carma_msgs.LateralControl(header=header, maneuver=int(out.lateral.action),
-                                                           target_lane=out.lateral.target_lane,
-                                                           end_downtrack_m=out.lateral.end_downtrack_m))
+        lateral = out.lateral
+        if (lateral is not None and not self.vehicle.lateral_control_ok
+                and lateral.action is not LateralAction.KEEP_LANE):
+            # no lateral control: never start (or keep asking for) a lane change; hold the lane
+            lateral = LateralCommand(LateralAction.KEEP_LANE, self.vehicle.lane_index, lateral.end_downtrack_m)
+        if lateral is not None:
+            self.lat_pub.publish(carma_msgs.LateralControl(header=header, maneuver=int(lateral.action),
+                                                           target_lane=lateral.target_lane,
+                                                           end_downtrack_m=lateral.end_downtrack_m))
         acc_active = out.longitudinal.acc_active if out.longitudinal is not None else False
         event = self.tracker.update(now, self.vehicle.downtrack_m, self.host_speed_mps, acc_active,
                                     next_queued=self.executor.queued is not None)
