@@ -66,7 +66,7 @@ from typing import Any, Literal
 from carma.core.errors import ConfigError
 from carma.core.params import load_yaml, validate_params
 from carma.sim.errors import RoadError, ScenarioError
-from carma.sim.events import AccSwitch, BrakeTap, CutIn, DriverFault, SpeedDisturbance
+from carma.sim.events import AccSwitch, BrakeTap, DriverFault, SpeedDisturbance
 from carma.sim.radio import CellularConfig, Degradation, DsrcConfig
 from carma.sim.roads import ROADS, ROUTES_DIR, Road, get_road, route_document
 from carma.sim.traffic import IdmParams, MobilParams
@@ -261,7 +261,9 @@ class _CutInEntry:
     time_gap_s: float = field(default=0.5, metadata={"min": 1e-3, "unit": "s"})
     duration_s: float = field(default=2.5, metadata={"min": 1e-3, "unit": "s"})
 
-    def build(self) -> CutIn:
+    def build(self):
+        from carma.sim.events import CutIn
+
         return CutIn(self.vehicle, self.at_s, self.cutter, self.time_gap_s, self.duration_s)
 
 
