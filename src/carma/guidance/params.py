@@ -59,12 +59,12 @@ class GuidanceParams:
         "min": 0.1, "max": 1.0,
         "help": "unset max_accel_mps2 / max_decel_mps2 are this fraction of the vehicle's max_accel_mps2 / "
                 "comfort_decel_mps2"})
-    max_accel_mps2: float | None = field(default=None, metadata=_pos(
-        "m/s^2", "controller authority for plan-following commands; unset: vehicle_limit_fraction x the "
-                 "vehicle's max_accel_mps2; never above it"))
-    max_decel_mps2: float | None = field(default=None, metadata=_pos(
-        "m/s^2", "braking authority for plan-following commands; unset: vehicle_limit_fraction x the "
-                 "vehicle's comfort_decel_mps2; never above it"))
+    max_accel_mps2: float = field(default=0.0, metadata=_pos(
+        "m/s^2", "controller authority for plan-following commands; 0: vehicle_limit_fraction x the "
+                 "vehicle's max_accel_mps2; never above it", 0.0))
+    max_decel_mps2: float = field(default=0.0, metadata=_pos(
+        "m/s^2", "braking authority for plan-following commands; 0: vehicle_limit_fraction x the "
+                 "vehicle's comfort_decel_mps2; never above it", 0.0))
     planning_accel_fraction: float = field(default=0.8, metadata={
         "min": 0.1, "max": 1.0,
         "help": "maneuvers are planned at this fraction of max_accel/max_decel; the controller gets the "
@@ -88,10 +88,10 @@ class GuidanceParams:
     acc_kp: float = field(default=-2.0, metadata={"max": 0.0, "unit": "(m/s)/s"})
     acc_ki: float = 0.0
     acc_kd: float = 0.1
-    acc_max_accel_mps2: float | None = field(default=None, metadata=_pos(
-        "m/s^2", "unset: the vehicle's max_accel_mps2; never above it"))
-    acc_max_decel_mps2: float | None = field(default=None, metadata=_pos(
-        "m/s^2", "unset: the vehicle's comfort_decel_mps2; never above it (the guard has full braking)"))
+    acc_max_accel_mps2: float = field(default=0.0, metadata=_pos(
+        "m/s^2", "0: the vehicle's max_accel_mps2; never above it", 0.0))
+    acc_max_decel_mps2: float = field(default=0.0, metadata=_pos(
+        "m/s^2", "0: the vehicle's comfort_decel_mps2; never above it (the guard has full braking)", 0.0))
     # forward-collision guard (carma.guidance.safety; docs/SAFETY.md)
     guard_enabled: bool = field(default=True, metadata={"help": "check every command against what is ahead"})
     guard_reaction_s: float = field(default=0.3, metadata=_pos(
@@ -151,7 +151,7 @@ class GuidanceParams:
     # -- the vehicle ------------------------------------------------------------------
     def with_vehicle(self, vehicle: VehicleCharacteristics, source: str = "guidance",
                      origins: Mapping[str, str] | None = None, prefix: str = "") -> GuidanceParams:
-        """These settings with every unset limit taken from ``vehicle``; raises ConfigError
+        """These settings with every unset (0) limit taken from ``vehicle``; raises ConfigError
         (naming the key, the layer that set it and the vehicle's value) for a limit above the
         vehicle's."""
         origins = origins or {}
@@ -163,7 +163,7 @@ class GuidanceParams:
         for key, vehicle_key, fraction in bounds:
             value = getattr(self, key)
             ceiling = float(getattr(vehicle, vehicle_key))
-            if value is None:
+            if not value:
                 changes[key] = fraction * ceiling
             elif value > ceiling + 1e-9:
                 dotted = f"{prefix}.{key}" if prefix else key
@@ -174,7 +174,7 @@ class GuidanceParams:
 
     def _limit(self, key: str) -> float:
         value = getattr(self, key)
-        if value is None:  # not resolved against a vehicle: the reference car
+        if not value:  # not resolved against a vehicle: the reference car
             return getattr(self.with_vehicle(VehicleCharacteristics()), key)
         return float(value)
 
