@@ -6,11 +6,13 @@ Subscribes
     ``/<veh>/environment/host_state`` (HostState), ``.../route_state`` (RouteState),
     ``.../route_event`` (RouteEvent), ``.../roadway_obstacles`` (RoadwayObstacleList),
     ``.../route_overrides`` (RouteOverride), ``/<veh>/system_alert`` (SystemAlert),
-    ``/<veh>/drivers/controller/robot_status`` (RobotStatus), and the Message node's
+    ``/<veh>/drivers/controller/robot_status`` (RobotStatus),
+    ``/<veh>/interface_manager/capabilities`` (SystemCapability), and the Message node's
     ``.../mobility_{request,response,path,operation}_inbound`` (Mobility*), routed by the
     mobility router.
 Publishes
-    ``state`` (GuidanceState), ``plan`` (TrajectoryPlan), ``/<veh>/system_alert``,
+    ``state`` (GuidanceState), ``plan`` (TrajectoryPlan), ``safety_intervention``
+    (SafetyIntervention, on every level change of the forward-collision guard), ``/<veh>/system_alert``,
     ``/<veh>/ui/instructions`` (UiInstruction), and the controller commands: SpeedAccel on
     the ``.../cmd`` topic of the ``lon_controller`` driver and LateralControl on that of
     the ``lat_controller`` driver, both asked of the interface manager
@@ -31,6 +33,14 @@ FINISH_ROUTE, LEFT_ROUTE -> LEFT_ROUTE, ROUTE_ABORTED -> DISENGAGE; FATAL alert 
 SHUTDOWN alert -> SHUTDOWN.  The interface manager re-announces its readiness every
 ``state_alert_period_s``, so guidance started after the first DRIVERS_READY still finds
 the drivers (or set ``drivers_ready_at_start`` without an interface manager).
+
+Safety (docs/SAFETY.md): every longitudinal command, and the lack of one while ENGAGED, goes
+through the forward-collision guard (:mod:`carma.guidance.safety`) before it is published;
+BRAKE and EMERGENCY_STOP raise a WARNING and ask the operator to take control, an emergency
+stop or a collision disengages.  Without a SystemCapability report (and without
+``drivers_ready_at_start``), or without forward sensing, position or longitudinal control,
+guidance does not engage (``engage_blocker``); losing one while engaged slows down, asks for
+take-over and disengages after ``capability_fault_disengage_s``.
 
 Replans: when 75 % of the trajectory is consumed (tracking), when a plug-in's delayed
 replan falls due, and when a plug-in calls ``services.request_replan`` (at most once
