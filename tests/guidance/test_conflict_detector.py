@@ -211,3 +211,33 @@ def test_bad_config_is_rejected(kwargs) -> None:
 def test_bad_route_path_is_rejected(arrays) -> None:
     with pytest.raises(ConflictDetectorError):
         RoutePath(*[np.asarray(a) for a in arrays])
+
+
+def test_follower_closing_in_from_behind_is_flagged(detector: ConflictDetector) -> None:
+    # Host 20 m/s from 0 m; a follower 20 m behind at 25 m/s reaches it from behind.
+    spaces = detector.add_mobility_path("follower", straight(0.0, -20.0, 25.0, 0.0), now=0.0)
+    assert len(spaces) == 1
+    space = spaces[0]
+    assert space.vehicle_ids == ("follower",) and space.behind_vehicle_ids == ("follower",)
+    assert space.from_behind and space.ahead_vehicle_ids == ()
+    assert space.other_downtrack_m < space.start_downtrack_m
+
+
+def test_leader_ahead_is_not_flagged_as_behind(detector: ConflictDetector) -> None:
+    spaces = detector.add_mobility_path("lead", straight(0.0, 40.0, 10.0, 0.0), now=0.0)
+    assert spaces[0].behind_vehicle_ids == () and not spaces[0].from_behind
+    assert spaces[0].ahead_vehicle_ids == ("lead",)
+    assert spaces[0].other_downtrack_m > spaces[0].start_downtrack_m
+
+
+def test_mixed_conflict_takes_the_speed_of_the_vehicle_ahead() -> None:
+    # The host (20 m/s) closes on a 15 m/s leader while a 30 m/s follower closes on the host.
+    det = ConflictDetector()
+    det.set_host_path(straight(0.0, 0.0, 20.0, 0.0), now=0.0)
+    det.add_mobility_path("lead", straight(0.0, 20.0, 15.0, 0.0), now=0.0)
+    spaces = det.add_mobility_path("follower", straight(0.0, -30.0, 30.0, 0.0), now=0.0)
+    spaces = det.conflicts(0.0)
+    both = [s for s in spaces if set(s.vehicle_ids) == {"lead", "follower"}]
+    assert both, spaces
+    assert both[0].behind_vehicle_ids == ("follower",) and not both[0].from_behind
+    assert both[0].other_speed_mps == pytest.approx(15.0)

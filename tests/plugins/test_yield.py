@@ -219,3 +219,55 @@ def test_gap_check_matches_dense_sampling(v0, a, vt, t_c, d_c, v_o, t_until) -> 
     sampled = all(_host_position(t, 0.0, 0.0, v0, a, vt) <= d_c + v_o * (t - t_c) - 10.0 + 1e-9
                   for t in np.linspace(t_c, t_until, 20001))
     assert _keeps_gap(0.0, 0.0, v0, a, vt, t_c, d_c, v_o, t_until, 10.0) is sampled
+
+
+def test_yield_ignores_a_follower_closing_in_from_behind() -> None:
+    import numpy as np
+
+    from carma.guidance.conflict_detector import ConflictDetector, RoutePath
+
+    detector, alerts, ui, asked = ConflictDetector(), Alerts(), Ui(), []
+    svc = services("Yield", route=FakeRoute(), state=VehicleState(valid=True, speed_mps=20.0),
+                   conflict_detector=detector, replan_requester=asked.append, alerts=alerts,
+                   limits=VehicleLimits(max_decel_mps2=3.0), ui=ui)
+    plugin = YieldPlugin(svc)
+    plugin.initialize()
+    t = 0.1 * np.arange(60)
+    detector.set_host_path(RoutePath(t, 20.0 * t, np.zeros(60)), now=0.0)
+    found = detector.add_mobility_path("FOLLOWER", RoutePath(t, -20.0 + 25.0 * t, np.zeros(60)), now=0.0)
+    assert found and found[0].from_behind  # the detector sees it ...
+    assert not plugin.available and plugin.conflicts == ()  # ... Yield does not react to it
+    trajectory = Trajectory(0.0, 200.0)
+    assert plugin.plan_trajectory(trajectory, 20.0) is None and trajectory.is_empty()
+    assert asked == [] and alerts.raised == [] and ui.shown == []
+
+
+def test_response_lag_makes_the_yield_brake_harder() -> None:
+    quick = plan_yield(0.0, 0.0, 25.0, 100.0, 4.0, 8.0, 10.0, max_decel_mps2=3.0, gap_m=10.0)
+    lagged = plan_yield(0.0, 0.0, 25.0, 100.0, 4.0, 8.0, 10.0, max_decel_mps2=4.0, gap_m=10.0,
+                        response_lag_s=1.0)
+    assert not plan_yield(0.0, 0.0, 25.0, 100.0, 4.0, 8.0, 10.0, max_decel_mps2=3.0, gap_m=10.0,
+                          response_lag_s=1.0).sufficient  # what was enough without the lag is not
+    assert quick.sufficient and lagged.sufficient
+    assert lagged.decel_mps2 > quick.decel_mps2
+    # the lagged host holds 25 m/s for 1 s, then brakes as planned: the gap is still kept
+    from carma.plugins.yield_ import _host_position
+    for k in range(0, 81):
+        t = 4.0 + 0.1 * k
+        host = _host_position(t, 1.0, 25.0, 25.0, lagged.decel_mps2, lagged.target_speed_mps)
+        assert host <= 100.0 + 10.0 * (t - 4.0) - 10.0 + 1e-6
+
+
+def test_yield_reads_the_lag_from_the_planner_limits() -> None:
+    from dataclasses import dataclass as dc
+
+    from carma.plugins.yield_ import response_lag_s
+
+    @dc(frozen=True)
+    class LaggedLimits(VehicleLimits):
+        actuator_lag_s: float = 0.8
+
+    assert response_lag_s(LaggedLimits()) == pytest.approx(0.8)
+    assert response_lag_s(VehicleLimits()) == 0.0
+    with pytest.raises(PluginError):
+        plan_yield(0.0, 0.0, 25.0, 100.0, 4.0, 8.0, 10.0, max_decel_mps2=3.0, response_lag_s=-1.0)

@@ -39,6 +39,7 @@ __all__ = [
     "ConflictDetector",
     "route_path_from_ecef",
     "PATH_POINT_PERIOD_S",
+    "BEHIND_TOLERANCE_M",
 ]
 
 #: Mobility paths carry one point every 0.1 s.
@@ -172,8 +173,14 @@ class ConflictSpace:
     """A stretch of the host plan that comes too close to one or more neighbours.
 
     Downtrack and time bounds are the host's first and last conflicting points.
-    ``other_speed_mps`` is the slowest downtrack speed of the conflicting neighbours
-    where they meet the host; ``crosstrack_m`` is the host's crosstrack at the start.
+    ``crosstrack_m`` is the host's crosstrack at the start.
+
+    A neighbour *behind* the host where their paths first meet (its downtrack there
+    below the host's) is a follower closing in: it is listed in ``behind_vehicle_ids``
+    too, and slowing down would only make that worse -- resolving it is the follower's
+    job.  ``other_speed_mps`` is the slowest downtrack speed, where they meet the host,
+    of the neighbours that are not behind (of all of them when every one is behind);
+    ``other_downtrack_m`` is the downtrack of the rearmost of those neighbours there.
     """
 
     start_downtrack_m: float
@@ -183,7 +190,24 @@ class ConflictSpace:
     crosstrack_m: float
     vehicle_ids: tuple[str, ...]
     other_speed_mps: float
+    behind_vehicle_ids: tuple[str, ...] = ()
+    other_downtrack_m: float = math.nan
 
+    @property
+    def from_behind(self) -> bool:
+        """True when every neighbour of the conflict is behind the host (followers only)."""
+        return bool(self.vehicle_ids) and set(self.vehicle_ids) <= set(self.behind_vehicle_ids)
+
+    @property
+    def ahead_vehicle_ids(self) -> tuple[str, ...]:
+        """The neighbours of the conflict that are not behind the host."""
+        behind = set(self.behind_vehicle_ids)
+        return tuple(v for v in self.vehicle_ids if v not in behind)
+
+
+#: A neighbour whose downtrack is more than this behind the host's where they meet is a
+#: follower (reference points of two vehicles side by side differ by a little).
+BEHIND_TOLERANCE_M = 0.5
 
 ConflictHandler = Callable[[Sequence[ConflictSpace]], None]
 
@@ -329,24 +353,29 @@ class ConflictDetector:
                 now: float) -> list[ConflictSpace]:
         cfg = self.config
         spaces: list[ConflictSpace] = []
-        run: list[tuple[int, dict[str, float]]] = []  # host index, vehicle -> speed there
+        # host index, vehicle -> (its speed, its downtrack minus the host's) there
+        run: list[tuple[int, dict[str, tuple[float, float, float]]]] = []
 
         def close_run() -> None:
             if not run:
                 return
             first, last = run[0][0], run[-1][0]
-            speeds: dict[str, float] = {}
+            met: dict[str, tuple[float, float, float]] = {}
             for _, hit in run:
-                for vid, speed in hit.items():
-                    speeds.setdefault(vid, speed)
+                for vid, seen in hit.items():
+                    met.setdefault(vid, seen)  # where the vehicle first meets the host
+            behind = tuple(sorted(v for v, (_, rel, _) in met.items() if rel < -BEHIND_TOLERANCE_M))
+            relevant = {v: m for v, m in met.items() if v not in behind} or met
             spaces.append(ConflictSpace(
                 start_downtrack_m=float(host.downtrack_m[first]),
                 end_downtrack_m=float(host.downtrack_m[last]),
                 start_time_s=float(host.time_s[first]),
                 end_time_s=float(host.time_s[last]),
                 crosstrack_m=float(host.crosstrack_m[first]),
-                vehicle_ids=tuple(sorted(speeds)),
-                other_speed_mps=min(speeds.values()),
+                vehicle_ids=tuple(sorted(met)),
+                other_speed_mps=min(speed for speed, _, _ in relevant.values()),
+                behind_vehicle_ids=behind,
+                other_downtrack_m=min(d for _, _, d in relevant.values()),
             ))
             run.clear()
 
@@ -358,15 +387,19 @@ class ConflictDetector:
             if t < now:
                 continue
             d, c = float(host.downtrack_m[i]), float(host.crosstrack_m[i])
-            hit: dict[str, float] = {}
+            hit: dict[str, tuple[float, float, float]] = {}
+            closest: dict[str, float] = {}  # vehicle -> |time difference| of the point kept
             for key, j in grid.candidates(d, c, t):
                 other = paths[key].path
+                dt = abs(other.time_s[j] - t)
                 if (abs(other.downtrack_m[j] - d) <= md
                         and abs(other.crosstrack_m[j] - c) <= mc
-                        and abs(other.time_s[j] - t) <= mt):
+                        and dt <= mt):
                     vid = paths[key].vehicle_id
-                    if vid not in hit:
-                        hit[vid] = other.speed_at(j)
+                    if dt < closest.get(vid, math.inf):  # the neighbour's point nearest in time
+                        closest[vid] = dt
+                        od = float(other.downtrack_m[j])
+                        hit[vid] = (other.speed_at(j), od - d, od)
             if hit:
                 run.append((i, hit))
             else:

@@ -1,13 +1,22 @@
 """Yield: slow down to stay out of a conflict the conflict detector found.
 
 The plug-in registers itself as the conflict detector's handler (the CARMA v2
-default).  For the earliest conflict ahead it plans a SlowDown to a target speed
-followed by a SteadySpeed until the conflict is over, so that the host stays at least
-``gap_m`` behind the other vehicle from the conflict's start on.  It picks the highest
-target speed (at most the other vehicle's speed) and the gentlest deceleration that do
-this within ``max_decel_mps2``.  When nothing within the limit is enough it plans the
-best effort -- the hardest allowed braking -- and alerts the operator, who is the
-ultimate arbiter of safety.
+default).  It yields only to road users whose path meets the host's from ahead or
+alongside: a follower closing in from behind (every neighbour of the conflict behind
+the host where they meet, :attr:`ConflictSpace.from_behind`) is the follower's to
+resolve -- braking for it would only make it worse -- so it is ignored: no replan, no
+slow-down, no take-over request.
+
+For the earliest conflict ahead it plans a SlowDown to a target speed followed by a
+SteadySpeed until the conflict is over, so that the host stays at least ``gap_m``
+behind the other vehicle from the conflict's start on.  It picks the highest target
+speed (at most the other vehicle's speed) and the gentlest deceleration that do this
+within the planner's deceleration limit (``maneuver_planner.limits.max_decel_mps2``,
+the host's own limit), modelling the host's response lag
+(``limits.actuator_lag_s`` when the limits give it): the host keeps its speed for that
+long before the braking bites.  When nothing within the limit is enough it plans the
+best effort -- the hardest allowed braking -- and asks the driver to take over, once
+per conflict.
 
 The search is :func:`plan_yield`, a pure function.
 """
@@ -35,7 +44,7 @@ from carma.guidance.plugins import (
 )
 from carma.plugins._params import check_known, param_float
 
-__all__ = ["YieldPlan", "plan_yield", "YieldPlugin"]
+__all__ = ["YieldPlan", "plan_yield", "response_lag_s", "YieldPlugin"]
 
 _SPEED_EPS_MPS = 1e-6
 
@@ -59,8 +68,11 @@ class YieldPlan:
 
 
 def _host_position(t: float, t0: float, d0: float, v0: float, a: float, vt: float) -> float:
-    """Host downtrack at ``t``: brake at ``a`` from ``v0`` to ``vt`` from ``(t0, d0)``, then hold."""
-    dt = max(t - t0, 0.0)
+    """Host downtrack at ``t``: brake at ``a`` from ``v0`` to ``vt`` from ``(t0, d0)``, then hold
+    (before ``t0`` the host holds ``v0``)."""
+    dt = t - t0
+    if dt < 0.0:
+        return d0 + v0 * dt
     if a <= 0.0 or v0 <= vt:
         return d0 + v0 * dt
     t_brake = (v0 - vt) / a
@@ -77,11 +89,12 @@ def _keeps_gap(t0: float, d0: float, v0: float, a: float, vt: float, t_c: float,
 
     Exact and O(1): the margin ``other - gap - host`` is convex while braking (host
     quadratic, other linear) and linear while holding, so its minimum over the interval
-    is at an end, at the switch from braking to holding, or at the braking vertex.
+    is at an end, where the braking starts (before it the host holds ``v0``), at the
+    switch from braking to holding, or at the braking vertex.
     """
     if t_until < t_c:
         return True
-    times = [t_c, t_until]
+    times = [t_c, t_until, t0]
     if a > 0.0 and v0 > vt:
         t_switch = t0 + (v0 - vt) / a
         times.append(t_switch)
@@ -97,11 +110,14 @@ def _keeps_gap(t0: float, d0: float, v0: float, a: float, vt: float, t_c: float,
 def plan_yield(start_dist_m: float, start_time_s: float, entry_speed_mps: float,
                conflict_downtrack_m: float, conflict_time_s: float, conflict_end_time_s: float,
                other_speed_mps: float, max_decel_mps2: float, gap_m: float = 10.0,
-               speed_step_mps: float = 0.5) -> YieldPlan:
+               speed_step_mps: float = 0.5, response_lag_s: float = 0.0) -> YieldPlan:
     """Slow-down that keeps ``gap_m`` behind a vehicle at ``conflict_downtrack_m`` at ``conflict_time_s``.
 
     The other vehicle is modelled as moving at ``other_speed_mps`` from the conflict
-    point on.  Candidate target speeds run from ``min(entry, other)`` down to 0 in
+    point on.  The host is commanded to brake from ``start_dist_m`` at ``start_time_s``
+    but, with an actuator lag, keeps ``entry_speed_mps`` for ``response_lag_s`` before the
+    deceleration takes effect (a first-order lag delays the speed profile by about its
+    time constant).  Candidate target speeds run from ``min(entry, other)`` down to 0 in
     ``speed_step_mps``; for each, the gentlest deceleration up to ``max_decel_mps2`` that
     keeps the gap until ``conflict_end_time_s`` (and until the host has settled) is found
     by bisection.  The first (fastest) feasible target wins; if none is, the best effort
@@ -110,26 +126,31 @@ def plan_yield(start_dist_m: float, start_time_s: float, entry_speed_mps: float,
     for name, value in (("start_dist_m", start_dist_m), ("start_time_s", start_time_s),
                         ("entry_speed_mps", entry_speed_mps), ("conflict_downtrack_m", conflict_downtrack_m),
                         ("conflict_time_s", conflict_time_s), ("conflict_end_time_s", conflict_end_time_s),
-                        ("other_speed_mps", other_speed_mps), ("max_decel_mps2", max_decel_mps2), ("gap_m", gap_m)):
+                        ("other_speed_mps", other_speed_mps), ("max_decel_mps2", max_decel_mps2), ("gap_m", gap_m),
+                        ("response_lag_s", response_lag_s)):
         if not math.isfinite(value):
             raise PluginError(f"plan_yield: {name} must be finite, got {value!r}")
     if max_decel_mps2 <= 0.0 or speed_step_mps <= 0.0:
         raise PluginError("plan_yield: max_decel_mps2 and speed_step_mps must be > 0")
+    if response_lag_s < 0.0:
+        raise PluginError(f"plan_yield: response_lag_s must be >= 0, got {response_lag_s!r}")
     v0 = max(entry_speed_mps, 0.0)
     v_o = max(other_speed_mps, 0.0)
     t_c = max(conflict_time_s, start_time_s)
+    # where and when the braking takes effect (the commanded start plus the lag)
+    t_eff = start_time_s + response_lag_s
+    d_eff = start_dist_m + v0 * response_lag_s
 
     def until(a: float, vt: float) -> float:
-        settle = start_time_s + ((v0 - vt) / a if a > 0 else 0.0)
+        settle = t_eff + ((v0 - vt) / a if a > 0 else 0.0)
         return max(conflict_end_time_s, settle, t_c)
 
     def feasible(a: float, vt: float) -> bool:
-        return _keeps_gap(start_time_s, start_dist_m, v0, a, vt, t_c, conflict_downtrack_m, v_o,
-                          until(a, vt), gap_m)
+        return _keeps_gap(t_eff, d_eff, v0, a, vt, t_c, conflict_downtrack_m, v_o, until(a, vt), gap_m)
 
     def make(a: float, vt: float, ok: bool) -> YieldPlan:
         brake_end = start_dist_m + ((v0 * v0 - vt * vt) / (2.0 * a) if a > 0 and v0 > vt else 0.0)
-        hold_end = _host_position(until(a, vt), start_time_s, start_dist_m, v0, a, vt)
+        hold_end = _host_position(until(a, vt), t_eff, d_eff, v0, a, vt)
         return YieldPlan(start_dist_m, v0, vt, a if v0 > vt else 0.0, brake_end, max(hold_end, brake_end), ok)
 
     top = min(v0, v_o)
@@ -160,6 +181,25 @@ def _field(obj: Any, name: str) -> float:
     return float(value)
 
 
+def _ids(conflict: Any) -> tuple[str, ...]:
+    return tuple(sorted(getattr(conflict, "vehicle_ids", ()) or ()))
+
+
+def _from_behind(conflict: Any) -> bool:
+    """A conflict whose every neighbour is behind the host where they meet (a follower)."""
+    return bool(getattr(conflict, "from_behind", False))
+
+
+def response_lag_s(limits: Any) -> float:
+    """The host's actuator response lag from the planner's limits (0 when they do not give it)."""
+    lag = getattr(limits, "actuator_lag_s", 0.0)
+    try:
+        lag = float(lag)
+    except (TypeError, ValueError):
+        return 0.0
+    return lag if math.isfinite(lag) and lag > 0.0 else 0.0
+
+
 class YieldPlugin(StrategicPlugin):
     """Plans a slow-down around conflicts reported by the conflict detector.
 
@@ -183,7 +223,7 @@ class YieldPlugin(StrategicPlugin):
         self._planned_for: dict[tuple[str, ...], float] = {}
         self._register = bool(params.get("register_as_conflict_handler", True))
         self._conflicts: list[Any] = []
-        self._alerted_for: set[tuple[float, float]] = set()
+        self._alerted_for: set[tuple[str, ...]] = set()  # conflicts (by neighbours) already alerted
         self.last_plan: YieldPlan | None = None
 
     # -- lifecycle ------------------------------------------------------------------
@@ -210,7 +250,8 @@ class YieldPlugin(StrategicPlugin):
         guidance for an immediate replan; one already planned around does not (so the
         plan the host publishes after yielding does not trigger another replan).
         """
-        self._conflicts = sorted(conflicts, key=lambda c: _field(c, "start_time_s"))
+        self._conflicts = sorted((c for c in conflicts if not _from_behind(c)),
+                                 key=lambda c: _field(c, "start_time_s"))
         self.set_available(bool(self._conflicts))
         news = [c for c in self._conflicts if self._is_new(c)]
         if news:
@@ -229,7 +270,9 @@ class YieldPlugin(StrategicPlugin):
 
     def _drop_expired(self) -> None:
         now = self.services.now()
-        self._conflicts = [c for c in self._conflicts if _field(c, "end_time_s") >= now]
+        self._conflicts = [c for c in self._conflicts if _field(c, "end_time_s") >= now and not _from_behind(c)]
+        # a take-over request is made once per conflict: forget those that are over
+        self._alerted_for &= {_ids(c) for c in self._conflicts}
 
     # -- planning -------------------------------------------------------------------
     def plan_trajectory(self, trajectory: Trajectory, expected_entry_speed_mps: float) -> PlanResponse | None:
@@ -252,7 +295,8 @@ class YieldPlugin(StrategicPlugin):
         limits = self.services.maneuver_planner.limits
         plan = plan_yield(start, start_time, entry, _field(conflict, "start_downtrack_m"),
                           _field(conflict, "start_time_s"), _field(conflict, "end_time_s"),
-                          _field(conflict, "other_speed_mps"), limits.max_decel_mps2, self._gap_m)
+                          _field(conflict, "other_speed_mps"), limits.max_decel_mps2, self._gap_m,
+                          response_lag_s=response_lag_s(limits))
         self.last_plan = plan
         self._planned_for = {tuple(sorted(getattr(c, "vehicle_ids", ()) or ())): _field(c, "start_time_s")
                              for c in self._conflicts}
@@ -282,7 +326,7 @@ class YieldPlugin(StrategicPlugin):
         return maneuvers
 
     def _alert_insufficient(self, conflict: Any, plan: YieldPlan) -> None:
-        key = (round(_field(conflict, "start_downtrack_m"), 1), round(_field(conflict, "start_time_s"), 1))
+        key = _ids(conflict)
         if key in self._alerted_for:
             return
         self._alerted_for.add(key)
