@@ -272,3 +272,18 @@ def test_shipped_example_routes_load():
     examples = {n for n in routes if n.startswith("example_")}
     assert {"example_curved_freeway", "example_reference_lane"} <= examples
     assert not [e for e in errors if "example_" in e.file]
+
+
+def test_reference_lane_end_needs_a_reference_lane_and_lanes_are_checked():
+    from carma.environment.route.errors import RouteFileError
+    from carma.environment.route.files import load_route_text
+    from route_helpers import document, dump
+
+    doc = document()
+    doc["waypoints"][0]["reference_lane_end"] = 1
+    doc["waypoints"][1]["ending_lanes"] = [5]
+    with pytest.raises(RouteFileError) as info:
+        load_route_text(dump(doc), "r.yaml")
+    text = "\n".join(str(p) for p in info.value.problems)
+    assert "waypoint 0: reference_lane_end: needs reference_lane" in text
+    assert "waypoint 1: ending_lanes: lane 5 is not a lane of this road" in text

@@ -277,3 +277,48 @@ def test_downtrack_and_lane_accuracy_with_gnss_noise():
     rms = float(np.sqrt(np.mean(np.square(errors))))
     assert rms < 0.35
     assert lanes_ok / len(true_dt) >= 0.99
+
+
+def _crossing_route():
+    from carma.environment.route.files import load_route_text
+    from route_helpers import document, dump, waypoint
+
+    doc = document(((0.0, 0.0), (100.0, 0.0), (200.0, 3.7), (300.0, 3.7)), lane_count=3,
+                   reference_lane=0, min_crosstrack_m=-1.85, max_crosstrack_m=9.25)
+    doc["waypoints"][1]["reference_lane_end"] = 1        # 100 -> 200 m: from lane 0 to lane 1
+    for wp in doc["waypoints"][2:]:
+        wp.update(reference_lane=1, min_crosstrack_m=-5.55, max_crosstrack_m=5.55)
+    doc["waypoints"][2]["ending_lanes"] = [0]             # lane 0 ends at 300 m
+    doc["waypoints"][3].update(lane_count=2, reference_lane=0, min_crosstrack_m=-1.85, max_crosstrack_m=5.55)
+    doc["waypoints"].append(waypoint(400.0, 3.7, lane_count=2, reference_lane=0, min_crosstrack_m=-1.85,
+                                     max_crosstrack_m=5.55))
+    return load_route_text(dump(doc))
+
+
+@pytest.mark.parametrize("east_m", [100.0, 125.0, 150.0, 175.0, 199.0])
+@pytest.mark.parametrize("lane, north_m", [(0, 0.0), (1, 3.7), (2, 7.4)])
+def test_a_segment_crossing_lanes_keeps_lanes_and_bounds_lane_relative(east_m, lane, north_m):
+    from route_helpers import FRAME
+
+    route = _crossing_route()
+    lat, lon, _ = FRAME.to_geodetic(east_m, north_m, 0.0)
+    pos = route.locate(float(lat), float(lon))
+    assert pos.lane_index == lane and pos.in_bounds
+    assert route.lane_center_crosstrack_at(pos.downtrack_m, lane) == pytest.approx(pos.crosstrack_m, abs=0.05)
+
+
+def test_outside_the_roadbed_on_a_crossing_segment_is_out_of_bounds():
+    from route_helpers import FRAME
+
+    route = _crossing_route()
+    lat, lon, _ = FRAME.to_geodetic(190.0, -2.5, 0.0)  # right of lane 0 near the crossing's end
+    pos = route.locate(float(lat), float(lon))
+    assert pos.lane_index == -1 and not pos.in_bounds
+
+
+def test_lane_end_follows_the_lane_through_renumbering():
+    route = _crossing_route()
+    assert route.lane_end_m(50.0, 0) == pytest.approx(route.segments[2].end_downtrack_m)
+    assert route.lane_end_m(50.0, 1) is None and route.lane_end_m(250.0, 2) is None
+    assert route.lane_end_m(350.0, 0) is None  # past the drop, lane 0 is the old lane 1
+    assert route.lane_end_m(50.0, 5) is None

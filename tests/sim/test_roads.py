@@ -136,3 +136,32 @@ def test_robotic_vehicle_is_not_stopped_by_the_world_at_red(make_world):
         w.set_actuator_command("veh1", 1, 15.0)
         w.step()
     assert state(w, "veh1").s_m > 600.0  # the platform, not the world, must obey the signal
+
+
+@pytest.mark.parametrize("route_name, lane", [("freeway_onramp_lane0", 0), ("freeway_onramp", 1),
+                                               ("freeway_onramp", 2), ("freeway_onramp_lane0", 1)])
+def test_onramp_routes_are_lane_relative_through_the_merge_zone(route_name, lane):
+    # Every lane centre on the roadbed is inside the route's bounds and in the right lane,
+    # including on the segment where the lane-0 route crosses to lane 1 (400-550 m).
+    road = get_road("freeway_onramp")
+    route = load_route_file(ROUTES_DIR / f"{route_name}.yaml")
+    wrong = []
+    for s in np.arange(400.0, 1990.0, 5.0):
+        if not road.lanes[lane].start_m <= s < road.lanes[lane].end_m:
+            continue
+        lat, lon, _ = road.to_geodetic(s, road.lane_center_offset_m(lane, s))
+        pos = route.locate(float(lat), float(lon))
+        if not pos.in_bounds or pos.lane_index != int(road.lane_rank(lane, s)):
+            wrong.append((float(s), round(pos.crosstrack_m, 2), pos.lane_index))
+    assert wrong == []
+
+
+@pytest.mark.parametrize("route_name", ["freeway_onramp_lane0", "freeway_onramp"])
+def test_onramp_routes_know_where_the_acceleration_lane_ends(route_name):
+    road = get_road("freeway_onramp")
+    route = load_route_file(ROUTES_DIR / f"{route_name}.yaml")
+    lat, lon, _ = road.to_geodetic(450.0, road.lane_center_offset_m(0, 450.0))
+    pos = route.locate(float(lat), float(lon))
+    assert pos.lane_index == 0
+    assert route.lane_end_m(pos.downtrack_m, 0) == pytest.approx(pos.downtrack_m + 250.0, abs=2.0)
+    assert route.lane_end_m(pos.downtrack_m, 1) is None  # the mainline runs on

@@ -63,7 +63,11 @@ class RouteAdapter:
 
     def lane_center_crosstrack_m(self, downtrack_m: float, lane: int) -> float:
         """Crosstrack of the centre of ``lane`` at ``downtrack_m`` [m]; RouteError for a lane not there."""
-        return self.route.segment_at(downtrack_m).lane_center_crosstrack_m(lane)
+        return self.route.lane_center_crosstrack_at(downtrack_m, lane)
+
+    def lane_end_m(self, downtrack_m: float, lane: int) -> float | None:
+        """Downtrack where ``lane`` (numbered as at ``downtrack_m``) ends; None if it does not."""
+        return self.route.lane_end_m(downtrack_m, lane)
 
     # -- span queries ----------------------------------------------------------------
     def _segment_edges(self, start_m: float, end_m: float) -> list[float]:

@@ -332,8 +332,10 @@ class Road:
         road end.  Waypoints lie on the centre of the route's lane (``reference_lane``).
         A lane that ends (an on-ramp's acceleration lane) is followed to its merge-zone
         start; the route then crosses to the lane on its left over ``merge_length_m`` and
-        follows that lane to the end (crosstrack on that one diagonal segment is only
-        approximately lane-relative).  Speed limits are whole mph, as CARMA v2 files had.
+        follows that lane to the end.  The crossing segment's first waypoint says so with
+        ``reference_lane_end`` (the lane it ends on), so crosstrack bounds and lane indices
+        stay lane-relative along it.  The waypoint before a lane's end lists it in
+        ``ending_lanes``.  Speed limits are whole mph, as CARMA v2 files had.
         """
         ln = self.lane(lane)
         if spacing_m <= 0.0 or merge_length_m <= 0.0:
@@ -379,10 +381,22 @@ class Road:
         for k, (leg_lane, s) in enumerate(points):
             w = self.lane_width_m
             ramp = bool(self.on_ramp(leg_lane, s))
+            here = min(s, self.length_m - 1e-6)
             count = 1 if ramp else self.lanes_present(min(s, self.length_m))
-            ref = int(self.lane_rank(leg_lane, min(s, self.length_m - 1e-6)))
-            required = 0 if ramp else int(self.lane_rank(target, min(s, self.length_m - 1e-6)))
+            ref = int(self.lane_rank(leg_lane, here))
+            required = 0 if ramp else int(self.lane_rank(target, here))
             limit_mph = int(round(self.lane(leg_lane).speed_limit_at(float(s)) / MPH_TO_MPS))
+            extra: dict = {}
+            if k + 1 < len(points):
+                next_lane, next_s = points[k + 1]
+                if next_lane != leg_lane:  # the segment to the next waypoint crosses lanes
+                    extra["reference_lane_end"] = int(self.lane_rank(next_lane, here))
+                if not ramp:
+                    ending = sorted(int(self.lane_rank(ln.index, here)) for ln in self.lanes
+                                    if s < ln.end_m <= next_s + 1e-6 and ln.end_m < self.length_m - 1e-6
+                                    and self.joined_from_m(ln.index) <= s)
+                    if ending:
+                        extra["ending_lanes"] = ending
             out.append({
                 "latitude": round(float(lat[k]), 8),
                 "longitude": round(float(lon[k]), 8),
@@ -393,6 +407,7 @@ class Road:
                 "lane_width_m": w,
                 "reference_lane": ref,
                 "required_lane": required,
+                **extra,
                 "min_crosstrack_m": round(-(ref + 0.5) * w, 3),
                 "max_crosstrack_m": round((count - ref - 0.5) * w, 3),
                 "road_type": "ramp" if ramp else self.road_type,

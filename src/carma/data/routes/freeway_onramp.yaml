@@ -84,6 +84,8 @@ waypoints:
   lane_width_m: 3.7
   reference_lane: 1
   required_lane: 1
+  ending_lanes:
+  - 0
   min_crosstrack_m: -5.55
   max_crosstrack_m: 5.55
   road_type: freeway

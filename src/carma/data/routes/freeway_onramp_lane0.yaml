@@ -108,6 +108,7 @@ waypoints:
   lane_width_m: 3.7
   reference_lane: 0
   required_lane: 1
+  reference_lane_end: 1
   min_crosstrack_m: -1.85
   max_crosstrack_m: 9.25
   road_type: freeway
@@ -132,6 +133,8 @@ waypoints:
   lane_width_m: 3.7
   reference_lane: 1
   required_lane: 1
+  ending_lanes:
+  - 0
   min_crosstrack_m: -5.55
   max_crosstrack_m: 5.55
   road_type: freeway

@@ -21,6 +21,9 @@ Format (every distance in metres, named ``*_m``; every speed with its unit state
         road_type: freeway          # freeway, highway, arterial, local, ramp, intersection, parking (required)
         required_lane: 1            # lane the vehicle must be in, 0 = rightmost (optional)
         reference_lane: 1           # waypoints lie on this lane's centre, not the roadbed's (optional)
+        reference_lane_end: 2       # the segment to the next waypoint ends on this lane's centre:
+                                    # the route line crosses lanes (optional; needs reference_lane)
+        ending_lanes: [0]           # lanes that end at the next waypoint (optional)
         closed_lanes: [2]           # lanes closed here (optional)
         disabled_guidance_algorithms: [PLATOONING, SPEEDHARM]   # (optional)
         features: [overpass at mile 3, lane drop ahead]        # free text (optional)
@@ -77,7 +80,7 @@ _SUFFIXES = {"mps": "mps", "mph": "mph", "kph": "kph"}
 _PLAIN_KEYS = {
     "latitude", "longitude", "altitude_m", "altitude",
     "lane_count", "lane_width_m", "min_crosstrack_m", "max_crosstrack_m", "road_type",
-    "required_lane", "reference_lane", "closed_lanes", "disabled_guidance_algorithms",
+    "required_lane", "reference_lane", "reference_lane_end", "ending_lanes", "closed_lanes", "disabled_guidance_algorithms",
     "features", "nearest_mile_marker", "name",
 }
 _WAYPOINT_KEYS = _PLAIN_KEYS | set(_SPEED_BASES) | {
@@ -277,16 +280,25 @@ def _parse_waypoint(raw: Any, defaults: Mapping[str, Any], index: int,
 
     required_lane = lane("required_lane", wp.get("required_lane"))
     reference_lane = lane("reference_lane", wp.get("reference_lane"))
-    closed: set[int] = set()
-    if "closed_lanes" in wp:
-        raw_closed = wp["closed_lanes"]
-        if not isinstance(raw_closed, list):
-            problems.add(f"{raw_closed!r} is not a list of lane indices", index, "closed_lanes")
-        else:
-            for v in raw_closed:
-                k = lane("closed_lanes", v)
-                if k is not None:
-                    closed.add(k)
+    reference_lane_end = lane("reference_lane_end", wp.get("reference_lane_end"))
+    if reference_lane_end is not None and "reference_lane" not in wp:
+        problems.add("needs reference_lane (the lane the segment starts on)", index, "reference_lane_end")
+
+    def lane_list(key: str) -> set[int]:
+        out: set[int] = set()
+        if key in wp:
+            raw_list = wp[key]
+            if not isinstance(raw_list, list):
+                problems.add(f"{raw_list!r} is not a list of lane indices", index, key)
+            else:
+                for v in raw_list:
+                    k = lane(key, v)
+                    if k is not None:
+                        out.add(k)
+        return out
+
+    closed = lane_list("closed_lanes")
+    ending = lane_list("ending_lanes")
     algorithms: set[str] = set()
     if "disabled_guidance_algorithms" in wp:
         raw_alg = wp["disabled_guidance_algorithms"]
@@ -332,6 +344,8 @@ def _parse_waypoint(raw: Any, defaults: Mapping[str, Any], index: int,
         minimum_speed_mps=0.0 if lower is None else lower,
         required_lane=required_lane,
         reference_lane=reference_lane,
+        reference_lane_end=reference_lane_end,
+        ending_lanes=frozenset(ending),
         disabled_algorithms=frozenset(algorithms),
         closed_lanes=frozenset(closed),
         features=features,

@@ -31,6 +31,19 @@ So lane ``k``'s centre is at crosstrack
 and a position is in lane ``floor((crosstrack - right_edge) / lane_width_m)``, where
 ``right_edge`` is the crosstrack of lane 0's right edge; outside the roadbed the lane
 index is -1.
+
+A segment whose route line crosses lanes (an on-ramp route going from the acceleration
+lane to the mainline) says so with ``reference_lane_end``: the segment starts on the
+centre of ``reference_lane`` and ends on the centre of ``reference_lane_end`` (in this
+segment's lane numbering), the reference moving linearly between.  Lane centres, lane
+indices and the crosstrack bounds (given relative to the route line at the segment's
+start) move with it, so they stay lane-relative all along the segment.
+
+``ending_lanes`` lists the lanes of a segment that end at its end (a lane drop, an
+acceleration lane): they do not continue into the next segment.  Lanes are matched
+from one segment to the next through the reference lanes (the route line stays on one
+physical lane across a waypoint), else by index.  :meth:`Route.lane_end_m` gives where
+a lane ends.
 """
 
 from __future__ import annotations
@@ -75,6 +88,8 @@ class Waypoint:
     minimum_speed_mps: float = 0.0
     required_lane: int | None = None
     reference_lane: int | None = None
+    reference_lane_end: int | None = None
+    ending_lanes: frozenset[int] = field(default_factory=frozenset)
     disabled_algorithms: frozenset[str] = field(default_factory=frozenset)
     closed_lanes: frozenset[int] = field(default_factory=frozenset)
     features: tuple[str, ...] = ()
@@ -155,10 +170,35 @@ class RouteSegment:
     def features(self) -> tuple[str, ...]:
         return self.start.features
 
+    @property
+    def ending_lanes(self) -> frozenset[int]:
+        """Lanes of this segment that end at its end."""
+        return self.start.ending_lanes
+
     # lanes
     @property
+    def reference_lane_end(self) -> int | None:
+        """Lane whose centre the segment's end lies on (``reference_lane`` unless it crosses lanes)."""
+        if self.start.reference_lane_end is not None:
+            return self.start.reference_lane_end
+        return self.reference_lane
+
+    def reference_shift_lanes(self, segment_downtrack_m: float = 0.0) -> float:
+        """How many lanes the route line has moved left of ``reference_lane`` at
+        ``segment_downtrack_m`` along the segment (0 unless it crosses lanes)."""
+        ref, end = self.reference_lane, self.reference_lane_end
+        if ref is None or end is None or end == ref or self.length_m <= 0.0:
+            return 0.0
+        frac = min(max(segment_downtrack_m / self.length_m, 0.0), 1.0)
+        return (end - ref) * frac
+
+    def right_edge_at(self, segment_downtrack_m: float = 0.0) -> float:
+        """Crosstrack of the right edge of lane 0 at ``segment_downtrack_m`` along the segment."""
+        return self.right_edge_crosstrack_m - self.reference_shift_lanes(segment_downtrack_m) * self.lane_width_m
+
+    @property
     def right_edge_crosstrack_m(self) -> float:
-        """Crosstrack of the right edge of lane 0 (see the module docstring)."""
+        """Crosstrack of the right edge of lane 0 at the segment's start (see the module docstring)."""
         w = self.lane_width_m
         if self.reference_lane is None:
             return -self.lane_count * w / 2.0
@@ -168,20 +208,38 @@ class RouteSegment:
     def left_edge_crosstrack_m(self) -> float:
         return self.right_edge_crosstrack_m + self.lane_count * self.lane_width_m
 
-    def lane_index(self, crosstrack_m: float) -> int:
+    def lane_index(self, crosstrack_m: float, segment_downtrack_m: float = 0.0) -> int:
         """Lane containing ``crosstrack_m`` (0 = rightmost), -1 outside the roadbed."""
-        k = math.floor((crosstrack_m - self.right_edge_crosstrack_m) / self.lane_width_m)
+        k = math.floor((crosstrack_m - self.right_edge_at(segment_downtrack_m)) / self.lane_width_m)
         return k if 0 <= k < self.lane_count else -1
 
-    def lane_center_crosstrack_m(self, lane: int) -> float:
-        """Crosstrack of the centre of ``lane``."""
+    def lane_center_crosstrack_m(self, lane: int, segment_downtrack_m: float = 0.0) -> float:
+        """Crosstrack of the centre of ``lane`` at ``segment_downtrack_m`` along the segment."""
         if not 0 <= lane < self.lane_count:
             raise RouteError(f"segment {self.index} has lanes 0..{self.lane_count - 1}, not {lane}")
-        return self.right_edge_crosstrack_m + (lane + 0.5) * self.lane_width_m
+        return self.right_edge_at(segment_downtrack_m) + (lane + 0.5) * self.lane_width_m
 
-    def in_bounds(self, crosstrack_m: float) -> bool:
-        """True when ``crosstrack_m`` is inside this segment's [min, max] crosstrack."""
-        return self.min_crosstrack_m <= crosstrack_m <= self.max_crosstrack_m
+    def bounds_at(self, segment_downtrack_m: float = 0.0) -> tuple[float, float]:
+        """``(min, max)`` crosstrack bounds at ``segment_downtrack_m`` along the segment."""
+        shift = self.reference_shift_lanes(segment_downtrack_m) * self.lane_width_m
+        return self.min_crosstrack_m - shift, self.max_crosstrack_m - shift
+
+    def in_bounds(self, crosstrack_m: float, segment_downtrack_m: float = 0.0) -> bool:
+        """True when ``crosstrack_m`` is inside this segment's [min, max] crosstrack there."""
+        lo, hi = self.bounds_at(segment_downtrack_m)
+        return lo <= crosstrack_m <= hi
+
+    def next_lane(self, lane: int, following: "RouteSegment") -> int | None:
+        """The lane of ``following`` (the next segment) that ``lane`` of this segment continues
+        as; None when it ends here or has no counterpart there."""
+        if lane in self.ending_lanes or not 0 <= lane < self.lane_count:
+            return None
+        end_ref, next_ref = self.reference_lane_end, following.reference_lane
+        if end_ref is not None and next_ref is not None:
+            mapped = lane + (next_ref - end_ref)
+        else:
+            mapped = lane - sum(1 for k in self.ending_lanes if k < lane)
+        return mapped if 0 <= mapped < following.lane_count else None
 
 
 @dataclass(frozen=True, slots=True)
@@ -279,13 +337,14 @@ class Route:
             raise RouteError(f"route {self.name!r}: {exc}") from exc
         seg = self.segments[proj.segment_index]
         ct = proj.offset_m
+        along = proj.distance_along_m - seg.start_downtrack_m
         return RoutePosition(
             downtrack_m=proj.distance_along_m,
             crosstrack_m=ct,
             segment_index=seg.index,
-            segment_downtrack_m=proj.distance_along_m - seg.start_downtrack_m,
-            lane_index=seg.lane_index(ct),
-            in_bounds=seg.in_bounds(ct),
+            segment_downtrack_m=along,
+            lane_index=seg.lane_index(ct, along),
+            in_bounds=seg.in_bounds(ct, along),
             east_m=east_m,
             north_m=north_m,
         )
@@ -323,7 +382,31 @@ class Route:
         return self.segment_at(downtrack_m).required_lane
 
     def lane_index_at(self, downtrack_m: float, crosstrack_m: float) -> int:
-        return self.segment_at(downtrack_m).lane_index(crosstrack_m)
+        seg = self.segment_at(downtrack_m)
+        return seg.lane_index(crosstrack_m, downtrack_m - seg.start_downtrack_m)
+
+    def lane_center_crosstrack_at(self, downtrack_m: float, lane: int) -> float:
+        """Crosstrack of the centre of ``lane`` at ``downtrack_m`` (RouteError if no such lane there)."""
+        seg = self.segment_at(downtrack_m)
+        return seg.lane_center_crosstrack_m(lane, downtrack_m - seg.start_downtrack_m)
+
+    def lane_end_m(self, downtrack_m: float, lane: int) -> float | None:
+        """Downtrack where ``lane`` (numbered as at ``downtrack_m``) ends, following it through
+        the segments ahead; None when it runs to the end of the route (or is not a lane there)."""
+        seg = self.segment_at(downtrack_m)
+        if not 0 <= lane < seg.lane_count:
+            return None
+        current: int | None = lane
+        for i in range(seg.index, len(self.segments)):
+            here = self.segments[i]
+            if current in here.ending_lanes:
+                return here.end_downtrack_m
+            if i + 1 == len(self.segments):
+                return None
+            current = here.next_lane(current, self.segments[i + 1])
+            if current is None:
+                return here.end_downtrack_m
+        return None
 
     def speed_limit_at(self, downtrack_m: float, now: float | None = None) -> float:
         """Speed limit (m/s) at ``downtrack_m``: the segment's, lowered by any variable

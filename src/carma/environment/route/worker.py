@@ -153,9 +153,10 @@ class RouteWorker:
             raise StartLocationError(f"route {route.name!r}: no host position received yet")
         if not pos.in_bounds:
             seg = route.segments[pos.segment_index]
+            lo, hi = seg.bounds_at(pos.segment_downtrack_m)
             raise StartLocationError(
                 f"route {route.name!r}: crosstrack {pos.crosstrack_m:.2f} m is outside "
-                f"[{seg.min_crosstrack_m:.2f}, {seg.max_crosstrack_m:.2f}] m of segment {seg.index}"
+                f"[{lo:.2f}, {hi:.2f}] m of segment {seg.index}"
             )
         if pos.downtrack_m < -self.start_tolerance_m:
             raise StartLocationError(
@@ -198,9 +199,10 @@ class RouteWorker:
         self._out_of_bounds = self._out_of_bounds + 1 if outside else 0
         if self._out_of_bounds >= self.left_route_readings:
             seg = route.segments[pos.segment_index]
+            lo, hi = seg.bounds_at(pos.segment_downtrack_m)
             description = (
                 f"{self._out_of_bounds} consecutive readings out of bounds; crosstrack "
-                f"{pos.crosstrack_m:.2f} m, bounds [{seg.min_crosstrack_m:.2f}, {seg.max_crosstrack_m:.2f}] m"
+                f"{pos.crosstrack_m:.2f} m, bounds [{lo:.2f}, {hi:.2f}] m"
             )
             self._out_of_bounds = 0
             return [self._fire(RouteEventType.LEFT_ROUTE, now, description)]

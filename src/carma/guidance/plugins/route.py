@@ -90,6 +90,11 @@ class RouteView(Protocol):
         """Crosstrack of the centre of ``lane`` at ``downtrack_m`` [m, positive left]."""
         ...
 
+    def lane_end_m(self, downtrack_m: float, lane: int) -> float | None:
+        """Downtrack where ``lane`` (numbered as at ``downtrack_m``) ends -- an acceleration
+        lane, a lane drop -- or None when it runs to the end of the route."""
+        ...
+
 
 class PiecewiseRoute:
     """A straight, self-contained :class:`RouteView` built from property steps (for tests).
@@ -106,7 +111,8 @@ class PiecewiseRoute:
     def __init__(self, length_m: float = 5000.0,
                  speed_limits: Sequence[tuple[float, float]] = ((0.0, 25.0),),
                  lanes: Sequence[tuple[float, int, int | None]] = ((0.0, 2, None),),
-                 lane_width_m: float = 3.7, reference_lane: int | None = None) -> None:
+                 lane_width_m: float = 3.7, reference_lane: int | None = None,
+                 lane_ends: dict[int, float] | None = None) -> None:
         if not (math.isfinite(length_m) and length_m > 0.0):
             raise PluginError(f"PiecewiseRoute: length_m must be > 0, got {length_m!r}")
         if not speed_limits or not lanes:
@@ -127,6 +133,7 @@ class PiecewiseRoute:
             if count < 1 or (required is not None and not 0 <= required < count):
                 raise PluginError(f"PiecewiseRoute: bad lane step at {start} m: {count} lanes, required {required}")
         self.limit_overrides: list[tuple[float, float, float]] = []  # (start_m, end_m, limit_mps)
+        self.lane_ends: dict[int, float] = {int(k): float(v) for k, v in (lane_ends or {}).items()}
 
     @property
     def length_m(self) -> float:
@@ -157,6 +164,10 @@ class PiecewiseRoute:
 
         return [LaneSpan(a, b, *layout(a, b))
                 for a, b in merge_equal(split_at(start_m, end_m, [s for s, _ in self._lanes]), layout)]
+
+    def lane_end_m(self, downtrack_m: float, lane: int) -> float | None:
+        end = self.lane_ends.get(lane)
+        return end if end is not None and end >= downtrack_m else None
 
     def lane_center_crosstrack_m(self, downtrack_m: float, lane: int) -> float:
         count = self.lane_count_at(downtrack_m)
