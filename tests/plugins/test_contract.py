@@ -14,7 +14,7 @@ from .contract import PluginCase, PluginContract
 
 CASES = {
     "Cruising": PluginCase(CruisingPlugin, frozenset({Dimension.LONGITUDINAL})),
-    "RouteFollowing": PluginCase(RouteFollowingPlugin, frozenset({Dimension.LATERAL})),
+    "RouteFollowing": PluginCase(RouteFollowingPlugin, frozenset({Dimension.LATERAL, Dimension.LONGITUDINAL})),
     "LaneChange": PluginCase(LaneChangePlugin, frozenset({Dimension.LATERAL})),
     "Yield": PluginCase(YieldPlugin, frozenset({Dimension.LONGITUDINAL})),
 }

@@ -135,6 +135,8 @@ class LaneChangePlugin(TacticalPlugin):
         self.lane_width_m = param_float(p, "lane_width_m", 3.7, owner, strictly_positive=True)
         self.cleared_valid_s = param_float(p, "cleared_valid_s", 5.0, owner, strictly_positive=True)
         self._respond = bool(p.get("respond_to_requests", True))
+        #: Why the plug-in is unavailable beyond the obvious (empty: it is not limited).
+        self.limitation = ""
         self._reset()
 
     def _reset(self) -> None:
@@ -153,7 +155,10 @@ class LaneChangePlugin(TacticalPlugin):
             router.register_request_handler(LANE_CHANGE_STRATEGY, self.on_lane_change_request)
 
     def loop(self) -> None:
-        self.set_available(self.services.route is not None and self.services.vehicle.valid)
+        vehicle = self.services.vehicle
+        lateral_ok = bool(getattr(vehicle, "lateral_control_ok", True))
+        self.limitation = "" if lateral_ok else "lateral control unavailable: no lane changes"
+        self.set_available(self.services.route is not None and vehicle.valid and lateral_ok)
 
     def suspend(self) -> None:
         self._cancel()
@@ -189,6 +194,8 @@ class LaneChangePlugin(TacticalPlugin):
             raise PluginError(f"LaneChange: target_lane must be an int >= 0, got {target_lane!r}")
         route = self.services.route
         vehicle = self.services.vehicle
+        if not getattr(vehicle, "lateral_control_ok", True):
+            return False  # nothing could execute it (see loop: the plug-in is unavailable)
         from_lane = self._lane_at(trajectory, start_dist_m, vehicle.lane_index)
         target = target_lane
         if target is None and route is not None:
