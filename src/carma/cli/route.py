@@ -3,6 +3,10 @@
 ``carma route check FILE|DIR ...`` prints every problem as ``FILE: waypoint N: KEY: reason``
 (exit status 1 if any) and a summary of each good route: length, segments, speed limits,
 lanes.  A directory is checked as the route node loads it (duplicate names included).
+Besides the values, the geometry is checked (:mod:`carma.environment.route.checks`):
+swapped latitude/longitude, jumps, reversals, kinks sharper than the speed limit allows
+and a length far from the one the description states, each as
+``FILE: waypoint N: geometry: what, by how much``.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ import argparse
 from pathlib import Path
 
 from carma.environment.route import Route, RouteFileError, load_route_directory, load_route_file
+from carma.environment.route.checks import geometry_problems
 
 _MPH = 0.44704
 
@@ -65,8 +70,7 @@ def _check(args: argparse.Namespace) -> int:
                 print(err)
             bad += len(errors)
             for name in sorted(routes):
-                print(f"{routes[name].source}: ok")
-                print("\n".join(summary_lines(routes[name])))
+                bad += _report(routes[name], routes[name].source)
             continue
         try:
             route = load_route_file(path)
@@ -75,9 +79,19 @@ def _check(args: argparse.Namespace) -> int:
                 print(problem)
             bad += len(exc.problems)
             continue
-        print(f"{path}: ok")
-        print("\n".join(summary_lines(route)))
+        bad += _report(route, path)
     return 1 if bad else 0
+
+
+def _report(route: Route, where) -> int:
+    """Print the geometry problems of a loaded route, or ok and its summary; the problem count."""
+    problems = geometry_problems(route)
+    for problem in problems:
+        print(problem)
+    if not problems:
+        print(f"{where}: ok")
+        print("\n".join(summary_lines(route)))
+    return len(problems)
 
 
 def _list(args: argparse.Namespace) -> int:
