@@ -1,0 +1,139 @@
+"""Route Following and lane ends: a lane that ends forces the merge, or a stop before the
+end with a take-over request; lane keeping only without lateral control."""
+
+from __future__ import annotations
+
+import pytest
+
+from carma.guidance.plugins import (
+    AlertLevel,
+    Dimension,
+    InstructionAction,
+    PiecewiseRoute,
+    RoadwayObject,
+    Trajectory,
+    VehicleLimits,
+    VehicleState,
+)
+from carma.plugins.lane_change import LaneChangePlugin
+from carma.plugins.route_following import LATERAL_CONTROL_UNAVAILABLE, RouteFollowingPlugin, plan_stop
+
+from .fakes import Alerts, services
+from .test_lane_change import FakeRouter
+
+LANE_END_M = 500.0  # lane 0 of two ends here; margin 15 m -> stop point 485 m
+
+
+class Ui:
+    def __init__(self) -> None:
+        self.shown = []
+
+    def instruct(self, text, kind=None, action=None) -> None:
+        self.shown.append((text, kind, action))
+
+
+def ending_route(required=None) -> PiecewiseRoute:
+    return PiecewiseRoute(2000.0, ((0.0, 25.0),), ((0.0, 2, required),), reference_lane=0,
+                          lane_ends={0: LANE_END_M})
+
+
+def setup(state: VehicleState, objects=(), router=None, route=None):
+    route = route or ending_route()
+    alerts, ui = Alerts(), Ui()
+    limits = VehicleLimits(max_decel_mps2=2.0)
+    lc = LaneChangePlugin(services("LaneChange", route=route, state=state, objects=objects,
+                                   mobility_router=router, limits=limits))
+    lc.initialize()
+    lc.loop()
+    rf = RouteFollowingPlugin(services("RouteFollowing", route=route, state=state, alerts=alerts, ui=ui,
+                                       limits=limits,
+                                       tactical_lookup=lambda name: lc if name == "LaneChange" and lc.available
+                                       else None))
+    rf.loop()
+    return rf, lc, alerts, ui
+
+
+def test_plan_stop_brakes_at_the_latest_point() -> None:
+    stop = plan_stop(0.0, 20.0, 485.0, 2.0)
+    assert stop.feasible and stop.brake_start_m == pytest.approx(385.0) and stop.stop_m == 485.0
+    late = plan_stop(450.0, 20.0, 485.0, 2.0)
+    assert not late.feasible and late.brake_start_m == 450.0 and late.stop_m == pytest.approx(550.0)
+
+
+def test_a_lane_end_forces_the_merge_before_the_stop_point() -> None:
+    host = VehicleState(downtrack_m=100.0, speed_mps=20.0, lane_index=0, valid=True)
+    rf, _lc, alerts, ui = setup(host)
+    trajectory = Trajectory(100.0, 400.0)
+    rf.plan_trajectory(trajectory, 20.0)
+    changes = [m for m in trajectory.lateral if m.kind == "LaneChange"]
+    assert len(changes) == 1 and (changes[0].start_lane, changes[0].end_lane) == (0, 1)
+    assert changes[0].end_dist_m <= LANE_END_M - 15.0
+    assert trajectory.free_spans(Dimension.LATERAL) == []
+    assert alerts.raised == [] and ui.shown == []
+
+
+def test_while_in_the_ending_lane_the_plan_can_always_stand_before_its_end() -> None:
+    # A neighbour alongside in lane 1: the change waits on a negotiation, so the host keeps
+    # the lane -- and the longitudinal plan stops at 485 m, braking at 2 m/s^2 from 385 m.
+    host = VehicleState(downtrack_m=300.0, speed_mps=20.0, lane_index=0, valid=True)
+    neighbour = RoadwayObject(id=7, downtrack_m=305.0, crosstrack_m=3.7, speed_mps=20.0, lane_index=1)
+    router = FakeRouter()
+    rf, lc, alerts, ui = setup(host, objects=(neighbour,), router=router)
+    trajectory = Trajectory(300.0, 600.0)
+    response = rf.plan_trajectory(trajectory, 20.0)
+    assert [m.kind for m in trajectory.lateral] == ["LaneKeeping"] and len(router.requests) == 1
+    assert response is not None and response.delayed_replan_ms is not None  # retry while approaching
+    stop = [(m.kind, round(m.start_dist_m, 1), round(m.end_dist_m, 1), m.end_speed_mps)
+            for m in trajectory.longitudinal]
+    assert stop == [("SlowDown", 385.0, 485.0, 0.0), ("SteadySpeed", 485.0, 600.0, 0.0)]
+    assert trajectory.free_spans(Dimension.LONGITUDINAL) == [(300.0, 385.0)]  # Cruising plans up to it
+    assert ui.shown == []  # a merge still fits
+
+
+def test_no_merge_possible_before_the_end_stops_and_asks_for_a_take_over() -> None:
+    host = VehicleState(downtrack_m=455.0, speed_mps=8.0, lane_index=0, valid=True)
+    neighbour = RoadwayObject(id=7, downtrack_m=458.0, crosstrack_m=3.7, speed_mps=8.0, lane_index=1)
+    rf, _lc, alerts, ui = setup(host, objects=(neighbour,), router=FakeRouter())
+    trajectory = Trajectory(455.0, 600.0)
+    rf.plan_trajectory(trajectory, 8.0)
+    assert not any(m.kind == "LaneChange" for m in trajectory.lateral)
+    last = trajectory.longitudinal[-1]
+    assert last.end_speed_mps == 0.0 and trajectory.longitudinal[0].kind == "SlowDown"
+    assert max(m.end_dist_m for m in trajectory.longitudinal if m.kind == "SlowDown") <= LANE_END_M - 15.0 + 1e-6
+    assert [a for a, _ in alerts.raised] == [AlertLevel.WARNING]
+    assert len(ui.shown) == 1 and ui.shown[0][2] is InstructionAction.TAKE_CONTROL
+    rf.plan_trajectory(Trajectory(455.0, 600.0), 8.0)
+    assert len(ui.shown) == 1  # once per lane end
+
+
+def test_without_lateral_control_only_lane_keeping_and_no_endless_replans() -> None:
+    host = VehicleState(downtrack_m=0.0, speed_mps=20.0, lane_index=0, valid=True, lateral_control_ok=False)
+    route = PiecewiseRoute(2000.0, ((0.0, 25.0),), ((0.0, 2, None), (300.0, 2, 1)), reference_lane=0)
+    rf, lc, alerts, ui = setup(host, route=route)
+    assert not lc.available and "lateral control" in lc.limitation
+    trajectory = Trajectory(0.0, 400.0)
+    assert rf.plan_trajectory(trajectory, 20.0) is None  # no delayed replan for a change it cannot make
+    assert [m.kind for m in trajectory.lateral] == ["LaneKeeping"]
+    assert rf.limitation == LATERAL_CONTROL_UNAVAILABLE and rf.available
+
+
+def test_without_lateral_control_a_lane_end_asks_for_a_take_over_at_once() -> None:
+    host = VehicleState(downtrack_m=100.0, speed_mps=20.0, lane_index=0, valid=True, lateral_control_ok=False)
+    rf, _lc, alerts, ui = setup(host)
+    trajectory = Trajectory(100.0, 600.0)
+    assert rf.plan_trajectory(trajectory, 20.0) is None
+    assert [m.kind for m in trajectory.lateral] == ["LaneKeeping"]
+    assert [m.kind for m in trajectory.longitudinal] == ["SlowDown", "SteadySpeed"]
+    assert ui.shown[0][2] is InstructionAction.TAKE_CONTROL and "lateral control" in ui.shown[0][0]
+
+
+def test_the_merge_target_is_the_lane_that_continues() -> None:
+    # Lane 1 of three ends; lane 2 ends too: the merge goes right, to lane 0.
+    route = PiecewiseRoute(2000.0, ((0.0, 25.0),), ((0.0, 3, None),), reference_lane=0,
+                           lane_ends={1: LANE_END_M, 2: 800.0})
+    host = VehicleState(downtrack_m=100.0, speed_mps=20.0, lane_index=1, valid=True)
+    rf, _lc, _alerts, _ui = setup(host, route=route)
+    trajectory = Trajectory(100.0, 400.0)
+    rf.plan_trajectory(trajectory, 20.0)
+    changes = [m for m in trajectory.lateral if m.kind == "LaneChange"]
+    assert [(m.start_lane, m.end_lane) for m in changes] == [(1, 0)]
