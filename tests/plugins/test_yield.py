@@ -271,3 +271,20 @@ def test_yield_reads_the_lag_from_the_planner_limits() -> None:
     assert response_lag_s(VehicleLimits()) == 0.0
     with pytest.raises(PluginError):
         plan_yield(0.0, 0.0, 25.0, 100.0, 4.0, 8.0, 10.0, max_decel_mps2=3.0, response_lag_s=-1.0)
+
+
+def test_no_take_over_for_the_leader_the_acc_already_follows() -> None:
+    from carma.guidance.plugins import RoadwayObject
+
+    leader = RoadwayObject(id=3, downtrack_m=30.0, crosstrack_m=0.0, speed_mps=0.0, lane_index=0, static_id="OTHER")
+    alerts, ui = Alerts(), Ui()
+    svc = services("Yield", route=FakeRoute(), state=VehicleState(valid=True, speed_mps=30.0, lane_index=0),
+                   objects=(leader,), conflict_detector=Detector(), alerts=alerts, ui=ui,
+                   limits=VehicleLimits(max_decel_mps2=2.0))
+    plugin = YieldPlugin(svc)
+    plugin.initialize()
+    plugin.on_conflicts([Conflict(30.0, 40.0, 0.0, 10.0, 0.0)])
+    trajectory = Trajectory(0.0, 300.0)
+    plugin.plan_trajectory(trajectory, 30.0)
+    assert not plugin.last_plan.sufficient and trajectory.longitudinal[0].kind == "SlowDown"  # still slows
+    assert alerts.raised == [] and ui.shown == []

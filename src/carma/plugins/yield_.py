@@ -16,7 +16,8 @@ the host's own limit), modelling the host's response lag
 (``limits.actuator_lag_s`` when the limits give it): the host keeps its speed for that
 long before the braking bites.  When nothing within the limit is enough it plans the
 best effort -- the hardest allowed braking -- and asks the driver to take over, once
-per conflict.
+per conflict; not when the only neighbour is the leader the host already follows in its
+lane (the ACC of every maneuver keeps that gap, with more authority than planning).
 
 The search is :func:`plan_yield`, a pure function.
 """
@@ -300,7 +301,7 @@ class YieldPlugin(StrategicPlugin):
         self.last_plan = plan
         self._planned_for = {tuple(sorted(getattr(c, "vehicle_ids", ()) or ())): _field(c, "start_time_s")
                              for c in self._conflicts}
-        if not plan.sufficient:
+        if not plan.sufficient and not self._followed_by_acc(conflict):
             self._alert_insufficient(conflict, plan)
         response = None
         for maneuver in self._maneuvers(plan, span_end, limits.max_decel_mps2, limits.max_accel_mps2):
@@ -324,6 +325,18 @@ class YieldPlugin(StrategicPlugin):
             maneuvers.append(SteadySpeed(cursor, hold_end, start_speed_mps=speed, max_accel_mps2=max_accel,
                                          planner=self.name))
         return maneuvers
+
+    def _followed_by_acc(self, conflict: Any) -> bool:
+        """True when every neighbour of the conflict is the leader the host already follows in
+        its lane: the ACC in every maneuver (and the forward-collision guard) keeps the gap to
+        it with more authority than planning has, so no take-over is asked for."""
+        leader = self.services.leader()
+        if leader is None:
+            return False
+        names = {n for n in (getattr(leader, "static_id", ""), getattr(leader, "bsm_id", "")) if n}
+        ahead = getattr(conflict, "ahead_vehicle_ids", None)
+        ids = tuple(ahead) if ahead is not None else _ids(conflict)
+        return bool(ids) and set(ids) <= names
 
     def _alert_insufficient(self, conflict: Any, plan: YieldPlan) -> None:
         key = _ids(conflict)

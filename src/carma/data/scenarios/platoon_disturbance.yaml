@@ -1,5 +1,10 @@
 # The standard platoon disturbance (docs: REFERENCE "Standard platoon disturbance"), with
 # 7 CARMA vehicles behind a human-driven leader, for side-by-side comparison with SUMO.
+# The simulated humans of the CARMA vehicles keep the default driver.override_ttc_s (none):
+# in a string this tight (ACC time gap 0.5 s) a TTC trigger would make safety drivers tap the
+# brake at every disturbance; when set, the world measures TTC to the vehicle ahead only.
+# Take-over requests come only from the plug-ins, and Yield does not make them for a follower
+# behind or for the leader the ACC already follows.
 name: platoon_disturbance
 description: Leader + 7 CARMA vehicles at 25 m/s in lane 0 of the 6 km freeway; the leader
   holds 25 m/s until 60 s, brakes at 2 m/s^2 to 20 m/s, holds 20 s, then accelerates at
