@@ -56,6 +56,10 @@ def setup(state: VehicleState, objects=(), router=None, route=None):
 def test_plan_stop_brakes_at_the_latest_point() -> None:
     stop = plan_stop(0.0, 20.0, 485.0, 2.0)
     assert stop.feasible and stop.brake_start_m == pytest.approx(385.0) and stop.stop_m == 485.0
+    faster = plan_stop(0.0, 20.0, 485.0, 2.0, max_accel_mps2=2.0, speed_cap_mps=25.0)
+    assert faster.start_speed_mps == 25.0 and faster.brake_start_m == pytest.approx(485.0 - 625.0 / 4.0)
+    uncapped = plan_stop(300.0, 20.0, 485.0, 2.0, max_accel_mps2=2.0)
+    assert uncapped.start_speed_mps ** 2 == pytest.approx(400.0 + 2.0 * 2.0 * (uncapped.brake_start_m - 300.0))
     late = plan_stop(450.0, 20.0, 485.0, 2.0)
     assert not late.feasible and late.brake_start_m == 450.0 and late.stop_m == pytest.approx(550.0)
 
@@ -74,7 +78,8 @@ def test_a_lane_end_forces_the_merge_before_the_stop_point() -> None:
 
 def test_while_in_the_ending_lane_the_plan_can_always_stand_before_its_end() -> None:
     # A neighbour alongside in lane 1: the change waits on a negotiation, so the host keeps
-    # the lane -- and the longitudinal plan stops at 485 m, braking at 2 m/s^2 from 385 m.
+    # the lane -- and the longitudinal plan stops at 485 m: speeding up at 2 m/s^2 from 20 m/s
+    # the host meets the 2 m/s^2 braking curve at 342.5 m (23.9 m/s), under the 25 m/s limit.
     host = VehicleState(downtrack_m=300.0, speed_mps=20.0, lane_index=0, valid=True)
     neighbour = RoadwayObject(id=7, downtrack_m=305.0, crosstrack_m=3.7, speed_mps=20.0, lane_index=1)
     router = FakeRouter()
@@ -85,8 +90,9 @@ def test_while_in_the_ending_lane_the_plan_can_always_stand_before_its_end() -> 
     assert response is not None and response.delayed_replan_ms is not None  # retry while approaching
     stop = [(m.kind, round(m.start_dist_m, 1), round(m.end_dist_m, 1), m.end_speed_mps)
             for m in trajectory.longitudinal]
-    assert stop == [("SlowDown", 385.0, 485.0, 0.0), ("SteadySpeed", 485.0, 600.0, 0.0)]
-    assert trajectory.free_spans(Dimension.LONGITUDINAL) == [(300.0, 385.0)]  # Cruising plans up to it
+    assert stop == [("SlowDown", 342.5, 485.0, 0.0), ("SteadySpeed", 485.0, 600.0, 0.0)]
+    assert trajectory.longitudinal[0].start_speed_mps == pytest.approx(570.0 ** 0.5)
+    assert trajectory.free_spans(Dimension.LONGITUDINAL) == [(300.0, 342.5)]  # Cruising plans up to it
     assert ui.shown == []  # a merge still fits
 
 

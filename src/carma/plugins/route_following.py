@@ -18,8 +18,10 @@ a lane drop) is a constraint, not a hint:
 * as long as the host is still in the ending lane, the longitudinal plan keeps it able
   to stop at the stop point within the planning deceleration: Route Following plans the
   stop (a SlowDown to 0 at the stop point, starting where that deceleration needs it,
-  then standing) and Cruising plans up to it.  Slowing down in the ending lane also lets
-  the target lane's traffic slide past, so gaps come by;
+  then standing) and Cruising plans up to it.  The brake point is as late as the
+  planning limits allow after speeding up toward the speed limit (:func:`plan_stop`),
+  so the host keeps up with the traffic it merges into until it must slow down; then
+  the target lane's traffic slides past and gaps come by;
 * once a lane change no longer fits before the stop point (or lateral control is not
   available), it asks the driver to take over (``TAKE_CONTROL``), once per lane end.
 
@@ -85,7 +87,7 @@ def lane_end_ahead(route: RouteView, downtrack_m: float, lane: int) -> float | N
 
 @dataclass(frozen=True, slots=True)
 class StopPlan:
-    """Where to start braking (at ``decel_mps2``) to stand still at ``stop_m``.
+    """Where to start braking (at ``decel_mps2``, from ``start_speed_mps``) to stand still at ``stop_m``.
 
     ``feasible`` is False when the stop needs more than the allowed deceleration: then the
     plan brakes at the limit from ``brake_start_m`` and stands still at ``stop_m`` later
@@ -98,18 +100,27 @@ class StopPlan:
     feasible: bool
 
 
-def plan_stop(start_m: float, speed_mps: float, stop_m: float, max_decel_mps2: float) -> StopPlan:
-    """The latest braking at ``max_decel_mps2`` from ``speed_mps`` that stops at ``stop_m``.
+def plan_stop(start_m: float, speed_mps: float, stop_m: float, max_decel_mps2: float,
+              max_accel_mps2: float = 0.0, speed_cap_mps: float = math.inf) -> StopPlan:
+    """The latest braking at ``max_decel_mps2`` that stands still at ``stop_m``.
 
-    Before ``brake_start_m`` the host may keep ``speed_mps``; if even braking at once from
-    ``start_m`` needs more than the limit, the best effort brakes at the limit from
-    ``start_m``.
+    From ``speed_mps`` at ``start_m`` the host may first speed up at ``max_accel_mps2``
+    (0: keep the speed), up to ``speed_cap_mps``: the brake point is where that speed-up
+    meets the braking curve, so the host goes as fast as it can while still able to stop
+    (in an acceleration lane it keeps up with the traffic it merges into).  If even
+    braking at once from ``start_m`` needs more than the limit, the best effort brakes at
+    the limit from ``start_m``.
     """
-    v = max(speed_mps, 0.0)
-    need = v * v / (2.0 * max_decel_mps2)
-    if stop_m - need >= start_m:
-        return StopPlan(stop_m - need, stop_m, v, max_decel_mps2, True)
-    return StopPlan(start_m, start_m + need, v, max_decel_mps2, False)
+    v0 = max(speed_mps, 0.0)
+    reach = stop_m - start_m
+    if v0 * v0 > 2.0 * max_decel_mps2 * max(reach, 0.0) + 1e-9:
+        return StopPlan(start_m, start_m + v0 * v0 / (2.0 * max_decel_mps2), v0, max_decel_mps2, False)
+    peak2 = v0 * v0
+    if max_accel_mps2 > 0.0:
+        peak2 = (v0 * v0 * max_decel_mps2 + 2.0 * max_accel_mps2 * max_decel_mps2 * reach) / (
+            max_accel_mps2 + max_decel_mps2)
+    v_brake = min(math.sqrt(max(peak2, 0.0)), max(speed_cap_mps, 0.0)) if max_accel_mps2 > 0.0 else v0
+    return StopPlan(stop_m - v_brake * v_brake / (2.0 * max_decel_mps2), stop_m, v_brake, max_decel_mps2, True)
 
 
 class RouteFollowingPlugin(StrategicPlugin):
@@ -236,7 +247,12 @@ class RouteFollowingPlugin(StrategicPlugin):
             start, span_end = span
             planned = trajectory.planned_speed_at(start) if start > trajectory.start_dist_m + 1e-6 else None
             speed = entry_speed_mps if planned is None else planned
-            stop = plan_stop(start, speed, stop_m, limits.max_decel_mps2)
+            route = self.services.route
+            cap = min((span.speed_limit_mps for span in route.speed_limit_spans(start, max(stop_m, start),
+                                                                                   self.services.now())),
+                      default=limits.speed_cap_mps) if route is not None else limits.speed_cap_mps
+            stop = plan_stop(start, speed, stop_m, limits.max_decel_mps2, limits.max_accel_mps2,
+                             min(cap, limits.speed_cap_mps))
             self.last_stop = stop
             for maneuver in self._stop_maneuvers(stop, span_end, limits.max_decel_mps2):
                 trajectory.add_maneuver(maneuver)
