@@ -199,7 +199,9 @@ class RouteFollowingPlugin(StrategicPlugin):
                 self._keep(trajectory, cursor, span_end, lane)
                 break
         if ending is not None:
-            delay_ms = self._lane_end_constraint(trajectory, expected_entry_speed_mps, ending, can_change, delay_ms)
+            merging = any(m.kind == "LaneChange" and m.start_lane == ending[0] for m in trajectory.lateral)
+            delay_ms = self._lane_end_constraint(trajectory, expected_entry_speed_mps, ending,
+                                                 can_change, delay_ms, merging)
         return PlanResponse(delayed_replan_ms=delay_ms) if delay_ms is not None else None
 
     # -- lane ends ----------------------------------------------------------------------
@@ -235,8 +237,11 @@ class RouteFollowingPlugin(StrategicPlugin):
         return None
 
     def _lane_end_constraint(self, trajectory: Trajectory, entry_speed_mps: float, ending: tuple[int, float],
-                             can_change: bool, delay_ms: int | None) -> int | None:
-        """Keep the host able to stand at the stop point while it is in the ending lane."""
+                             can_change: bool, delay_ms: int | None, merging: bool) -> int | None:
+        """Keep the host able to stand at the stop point while it is in the ending lane.
+
+        ``merging``: the trajectory holds the merge; the replan that follows it lifts the
+        stop once the host is out of the lane (asked for after the change's duration)."""
         lane, end = ending
         stop_m = end - self.lane_end_margin_m
         vehicle = self.services.vehicle
@@ -269,7 +274,11 @@ class RouteFollowingPlugin(StrategicPlugin):
             self.services.ui.instruct(text, InstructionType.ACK_REQUIRED, InstructionAction.TAKE_CONTROL)
             self.services.log.warning(text)
         if can_change and not too_late:
-            retry = int(round(self.merge_retry_s * 1000.0))
+            if merging:  # let the driver act on the prompt; replan when the change should be done
+                wait_s = self.services.maneuver_planner.limits.lane_change_duration_s
+            else:
+                wait_s = self.merge_retry_s
+            retry = int(round(wait_s * 1000.0))
             delay_ms = retry if delay_ms is None else min(delay_ms, retry)
         return delay_ms
 
