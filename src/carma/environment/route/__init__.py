@@ -1,6 +1,7 @@
 """Vehicle Environment.Route: route files, route space (downtrack/crosstrack), overrides
 and the route worker.  The node is in :mod:`carma.environment.route.node`."""
 
+from carma.environment.route.checks import GeometryLimits, geometry_problems, position_problem
 from carma.environment.route.errors import (
     OverrideError,
     RouteError,
@@ -36,6 +37,9 @@ from carma.environment.route.worker import (
 )
 
 __all__ = [
+    "GeometryLimits",
+    "geometry_problems",
+    "position_problem",
     "MAX_SPEED_LIMIT_MPS",
     "MIN_WAYPOINT_SPACING_M",
     "OverrideError",
