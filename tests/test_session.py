@@ -4,7 +4,6 @@ interrupted report, real-time reports use run seconds."""
 
 import pytest
 
-from carma import msgs
 from carma.core import Node
 from carma.msgs import carma_msgs
 from carma.session import Session, StackConfigureError, run_session

@@ -150,6 +150,25 @@ def _load_route(route_name: str, route_dir: str) -> Any:
     return route
 
 
+#: Simulated radars whose mount is the vehicle's ``radar_offset_m`` (the one source: sensor
+#: fusion places detections from the same point).
+VEHICLE_MOUNTED_RADARS = ("sim_radar",)
+
+
+def radar_mount(vehicle: VehicleCharacteristics, radar: Any, source: str,
+                origins: dict[str, str] | None, key: str) -> dict[str, Any]:
+    """The radar section with the mount from the vehicle; a mount set on the driver is refused,
+    because sensor fusion would place detections from another point."""
+    radar = dict(radar or {})
+    for axis in ("mount_x_m", "mount_y_m"):
+        if axis in radar:
+            where = (origins or {}).get(f"{key}.{axis}", source)
+            raise ConfigError(f"{where}: key '{key}.{axis}': the radar mount is the vehicle's "
+                              f"radar_offset_m (set characteristics.radar_offset_m instead)")
+    radar["mount_x_m"], radar["mount_y_m"] = vehicle.radar_offset_m[0], vehicle.radar_offset_m[1]
+    return radar
+
+
 def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
                       config: StackConfig | dict[str, Any] | None = None, *,
                       source: str = "vehicle config", origins: dict[str, str] | None = None) -> VehicleStack:
@@ -185,6 +204,9 @@ def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
         if entry.driver in VEHICLE_LIMITED_CONTROLLERS:
             params["control"] = controller_limits(vehicle, entry.params.get("control"), source, origins,
                                                   f"drivers.{name}.params.control")
+        if entry.driver in VEHICLE_MOUNTED_RADARS:
+            params["radar"] = radar_mount(vehicle, entry.params.get("radar"), source, origins,
+                                          f"drivers.{name}.params.radar")
         nodes[f"drivers/{name}"] = start_driver(ctx, vehicle_id, DriverSpec(entry.driver, name, params),
                                                 origins=origins, prefix=f"drivers.{name}.params")
     nodes["interface_manager"] = ctx.add_node(

@@ -111,8 +111,8 @@ def test_late_controller_turns_not_ready_into_ready() -> None:
 def test_controller_failing_post_gives_not_ready() -> None:
     ctx = Context.simulated(seed=1)
     world = ctx.add_node(World, "world", "/sim")
-    im = ctx.add_node(InterfaceManagerNode, "interface_manager", "/veh1",
-                      {"driver_wait_time_s": 4.0, "state_alert_period_s": 0.0})
+    ctx.add_node(InterfaceManagerNode, "interface_manager", "/veh1",
+                 {"driver_wait_time_s": 4.0, "state_alert_period_s": 0.0})
     start_drivers(ctx, "veh1", ALL)
     world.fault("controller", "fault")       # the controller is broken from power-on
     ctx.spin_for(5.0)

@@ -40,7 +40,7 @@ def ending_route(required=None) -> PiecewiseRoute:
 def setup(state: VehicleState, objects=(), router=None, route=None):
     route = route or ending_route()
     alerts, ui = Alerts(), Ui()
-    limits = VehicleLimits(max_decel_mps2=2.0)
+    limits = VehicleLimits(max_accel_mps2=2.0, max_decel_mps2=2.0)
     lc = LaneChangePlugin(services("LaneChange", route=route, state=state, objects=objects,
                                    mobility_router=router, limits=limits))
     lc.initialize()

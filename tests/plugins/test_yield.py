@@ -158,7 +158,8 @@ def test_yield_with_the_real_conflict_detector() -> None:
     from carma.guidance.conflict_detector import ConflictDetector, RoutePath
 
     detector, alerts, ui = ConflictDetector(), Alerts(), Ui()
-    plugin = make_plugin(None, VehicleLimits(max_decel_mps2=3.0), alerts, ui, detector)  # registers itself
+    # no actuator lag here: the lag's effect is tested on its own below
+    plugin = make_plugin(None, VehicleLimits(max_decel_mps2=3.0, actuator_lag_s=0.0), alerts, ui, detector)
     t = 0.1 * np.arange(60)
     detector.set_host_path(RoutePath(t, 25.0 * t, np.zeros(60)), now=0.0)
     detector.add_mobility_path("SLOW-1", RoutePath(t, 60.0 + 10.0 * t, np.zeros(60)), now=0.0)
@@ -259,16 +260,12 @@ def test_response_lag_makes_the_yield_brake_harder() -> None:
 
 
 def test_yield_reads_the_lag_from_the_planner_limits() -> None:
-    from dataclasses import dataclass as dc
-
     from carma.plugins.yield_ import response_lag_s
 
-    @dc(frozen=True)
-    class LaggedLimits(VehicleLimits):
-        actuator_lag_s: float = 0.8
+    from carma.core.vehicle import VehicleCharacteristics
 
-    assert response_lag_s(LaggedLimits()) == pytest.approx(0.8)
-    assert response_lag_s(VehicleLimits()) == 0.0
+    assert response_lag_s(VehicleLimits(actuator_lag_s=0.8)) == pytest.approx(0.8)
+    assert response_lag_s(VehicleLimits()) == VehicleCharacteristics().actuator_lag_s  # the reference car's
     with pytest.raises(PluginError):
         plan_yield(0.0, 0.0, 25.0, 100.0, 4.0, 8.0, 10.0, max_decel_mps2=3.0, response_lag_s=-1.0)
 

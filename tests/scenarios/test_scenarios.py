@@ -24,7 +24,7 @@ def test_cruise_tracks_the_plan(cruise):
 def test_cruise_never_exceeds_the_configured_acceleration_limits(cruise):
     v = cruise["vehicles"]["veh1"]
     assert 1.0 < v["max_accel_mps2"] <= 2.0 + 1e-6
-    assert 1.0 < v["max_decel_mps2"] <= 2.0 + 1e-6
+    assert 1.0 < v["max_decel_mps2"] <= 0.8 * 3.0 + 1e-6  # plans use 0.8 x the car's comfort decel
 
 
 def test_cruise_disengages_at_route_end(cruise):

@@ -605,8 +605,13 @@ class VehicleLimits:
     speed_cap_mps: float = 34.0
     lane_change_duration_s: float = 5.0
     min_lane_change_length_m: float = 30.0
+    #: The vehicle's actuator lag [s]: how long a new command takes to show in the motion
+    #: (plug-ins that time a reaction, such as Yield, add it).
+    actuator_lag_s: float = _REFERENCE_VEHICLE.actuator_lag_s
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.actuator_lag_s) and self.actuator_lag_s >= 0.0):
+            raise ManeuverError(f"VehicleLimits.actuator_lag_s must be >= 0, got {self.actuator_lag_s!r}")
         _check_finite(
             "VehicleLimits",
             max_accel_mps2=self.max_accel_mps2,

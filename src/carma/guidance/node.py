@@ -274,7 +274,7 @@ class GuidanceNode(Node):
         self.base = base
         self.state_machine = GuidanceStateMachine()
         self.state_machine.add_listener(self._on_transition)
-        self.maneuver_planner = ManeuverPlanner(p.vehicle_limits())
+        self.maneuver_planner = ManeuverPlanner(p.vehicle_limits(self.characteristics))
         self.executor = TrajectoryExecutor(AccController(p.acc_params()),
                                            command_limits=(p.accel_limit_mps2, p.decel_limit_mps2))
         self.guard = ForwardCollisionGuard(p.guard_params(self.characteristics))
@@ -314,8 +314,18 @@ class GuidanceNode(Node):
         self.plan_count = 0
         self.last_plan_time_s: float | None = None
 
+        # Outputs first: loading plug-ins may already raise alerts.
+        self.state_pub = self.create_publisher(carma_msgs.GuidanceState, "state")
+        self.plan_pub = self.create_publisher(carma_msgs.TrajectoryPlan, "plan")
+        self.alert_pub = self.create_publisher(carma_msgs.SystemAlert, f"{base}/system_alert")
+        self.ui_pub = self.create_publisher(carma_msgs.UiInstruction, f"{base}/ui/instructions")
+        self.intervention_pub = self.create_publisher(carma_msgs.SafetyIntervention, "safety_intervention")
+        # Wall-time budgets are the real-time contract; on a simulated clock a loaded machine
+        # must not change the run, so budgets there are sim_budget_scale times longer.
+        scale = p.sim_budget_scale if self.context.simulated_time else 1.0
         self.plugin_manager = PluginManager(self._services_for, self._plugin_alert,
-                                            required=p.required_plugins, default_active=p.default_plugin_active)
+                                            required=p.required_plugins, default_active=p.default_plugin_active,
+                                            budget_scale=scale)
         table = discover_plugins()
         table.update(p.extra_plugins)
         self.plugin_manager.load(p.plugins or None, table)
@@ -335,11 +345,6 @@ class GuidanceNode(Node):
                                  self._on_robot_status)
         self.create_subscription(carma_msgs.SystemCapability, f"{base}/interface_manager/capabilities",
                                  self._on_capabilities)
-        self.state_pub = self.create_publisher(carma_msgs.GuidanceState, "state")
-        self.plan_pub = self.create_publisher(carma_msgs.TrajectoryPlan, "plan")
-        self.alert_pub = self.create_publisher(carma_msgs.SystemAlert, f"{base}/system_alert")
-        self.ui_pub = self.create_publisher(carma_msgs.UiInstruction, f"{base}/ui/instructions")
-        self.intervention_pub = self.create_publisher(carma_msgs.SafetyIntervention, "safety_intervention")
         self.lon_topic = f"{base}/drivers/controller/cmd"
         self.lat_topic = f"{base}/drivers/steering/cmd"
         self.enable_service = f"{base}/drivers/controller/enable_robotic"
@@ -488,8 +493,7 @@ class GuidanceNode(Node):
 
     def unavailable_plugins(self) -> list[str]:
         """Active plug-ins that are not available now, as "Name: reason"."""
-        return [f"{i.name}: {i.fault or 'not available'}" for i in self.plugin_manager.infos()
-                if i.activated and not i.available]
+        return self.plugin_manager.unavailable_plugins()
 
     # ------------------------------------------------------------------ inputs
     def _on_host_state(self, msg: Any) -> None:

@@ -43,6 +43,9 @@ class GuidanceParams:
     default_plugin_active: bool = True
     plugin_params: dict[str, dict[str, Any]] = field(default_factory=dict)
     plugin_budget_s: float = field(default=0.1, metadata=_pos("s", "planning time budget per plug-in call"))
+    sim_budget_scale: float = field(default=10.0, metadata={
+        "min": 1.0, "help": "on a simulated clock every plug-in budget is this many times longer, so that a "
+                            "loaded machine does not change a deterministic run"})
     # planning
     initial_horizon_m: float = field(default=50.0, metadata=_pos("m"))
     horizon_growth: float = field(default=1.25, metadata={"min": 1.0})
@@ -205,9 +208,12 @@ class GuidanceParams:
         )
 
     # -- component settings --------------------------------------------------------
-    def vehicle_limits(self) -> VehicleLimits:
-        """Limits for the maneuver planner."""
+    def vehicle_limits(self, vehicle: VehicleCharacteristics | None = None) -> VehicleLimits:
+        """Limits for the maneuver planner (the actuator lag is ``vehicle``'s, default the
+        reference car's)."""
+        vehicle = vehicle if vehicle is not None else VehicleCharacteristics()
         return VehicleLimits(
+            actuator_lag_s=vehicle.actuator_lag_s,
             max_accel_mps2=self.accel_limit_mps2 * self.planning_accel_fraction,
             max_decel_mps2=self.decel_limit_mps2 * self.planning_accel_fraction,
             speed_cap_mps=self.speed_cap_mps,

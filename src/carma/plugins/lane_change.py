@@ -158,7 +158,9 @@ class LaneChangePlugin(TacticalPlugin):
         vehicle = self.services.vehicle
         lateral_ok = bool(getattr(vehicle, "lateral_control_ok", True))
         self.limitation = "" if lateral_ok else "lateral control unavailable: no lane changes"
-        self.set_available(self.services.route is not None and vehicle.valid and lateral_ok)
+        reason = ("no active route" if self.services.route is None else
+                  "the host is not located on the route" if not vehicle.valid else self.limitation)
+        self.set_available(self.services.route is not None and vehicle.valid and lateral_ok, reason)
 
     def suspend(self) -> None:
         self._cancel()

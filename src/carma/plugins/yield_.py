@@ -13,7 +13,7 @@ behind the other vehicle from the conflict's start on.  It picks the highest tar
 speed (at most the other vehicle's speed) and the gentlest deceleration that do this
 within the planner's deceleration limit (``maneuver_planner.limits.max_decel_mps2``,
 the host's own limit), modelling the host's response lag
-(``limits.actuator_lag_s`` when the limits give it): the host keeps its speed for that
+(``limits.actuator_lag_s``, the vehicle's): the host keeps its speed for that
 long before the braking bites.  When nothing within the limit is enough it plans the
 best effort -- the hardest allowed braking -- and asks the driver to take over, once
 per conflict; not when the only neighbour is the leader the host already follows in its
@@ -192,13 +192,8 @@ def _from_behind(conflict: Any) -> bool:
 
 
 def response_lag_s(limits: Any) -> float:
-    """The host's actuator response lag from the planner's limits (0 when they do not give it)."""
-    lag = getattr(limits, "actuator_lag_s", 0.0)
-    try:
-        lag = float(lag)
-    except (TypeError, ValueError):
-        return 0.0
-    return lag if math.isfinite(lag) and lag > 0.0 else 0.0
+    """The host's actuator response lag from the planner's limits (VehicleLimits validates it)."""
+    return float(limits.actuator_lag_s)
 
 
 class YieldPlugin(StrategicPlugin):

@@ -95,9 +95,16 @@ class Plugin:
         """The plug-in's own judgement that it can plan now."""
         return self._available
 
-    def set_available(self, available: bool) -> None:
-        """Declare whether the plug-in can plan now."""
+    def set_available(self, available: bool, reason: str = "") -> None:
+        """Declare whether the plug-in can plan now; ``reason`` says why not (one line, shown
+        to the operator in ``GuidanceState.unavailable_plugins``)."""
         self._available = bool(available)
+        self._unavailable_reason = "" if self._available else str(reason)
+
+    @property
+    def unavailable_reason(self) -> str:
+        """Why the plug-in said it cannot plan now ("" when it can or gave no reason)."""
+        return getattr(self, "_unavailable_reason", "")
 
     # hooks
     def initialize(self) -> None:

@@ -38,7 +38,7 @@ from typing import Any
 
 from carma.guidance.errors import GuidanceConfigError, PluginError, PluginLoadError
 from carma.guidance.plugins.api import Plugin, StrategicPlugin, TacticalPlugin
-from carma.guidance.plugins.deadline import BUSY, LATE, OK, RAISED, CallRecord, CallResult, PluginWorker
+from carma.guidance.plugins.deadline import LATE, OK, RAISED, CallRecord, CallResult, PluginWorker
 from carma.guidance.plugins.lifecycle import RUNNING_STATES, PluginEvent, PluginLifecycle, PluginState
 from carma.guidance.plugins.registry import discover_plugins, load_plugin_class
 from carma.guidance.plugins.services import AlertLevel, PluginServices
@@ -134,7 +134,7 @@ class PluginHandle:
         if self.state not in RUNNING_STATES:
             return f"not running ({self.state.value})"
         if not self.plugin.available:
-            return "reports itself unavailable"
+            return self.plugin.unavailable_reason or "reports itself unavailable"
         return ""
 
     def info(self) -> PluginInfo:
@@ -230,11 +230,17 @@ class PluginManager:
     def load(self, names: Iterable[str] | None = None, table: Mapping[str, str] | None = None) -> list[str]:
         """Load plug-ins by name (default: every discovered one); return the names loaded.
 
-        A plug-in that fails to import or construct is skipped with an alert, unless it
-        is required, which raises :class:`PluginLoadError`.
+        A plug-in that fails to import or construct is skipped with an alert (the system
+        degrades), unless it is required, which raises :class:`PluginLoadError`.  A name in
+        ``names`` that nothing registers is a configuration mistake (a typo must not quietly
+        run without the plug-in): it raises :class:`PluginLoadError` too.
         """
         known = dict(discover_plugins() if table is None else table)
         wanted = list(known) if names is None else list(names)
+        unknown = [name for name in wanted if name not in known]
+        if unknown:
+            raise PluginLoadError(f"unknown guidance plug-in{'s' if len(unknown) > 1 else ''} "
+                                  f"{', '.join(map(repr, unknown))} (registered: {', '.join(sorted(known))})")
         for name in self.required:
             if name not in wanted:
                 wanted.append(name)
