@@ -3,6 +3,7 @@
 import pytest
 from conftest import carma, human, run, state
 
+from carma.sim.errors import InvalidValueError
 from carma.sim.vehicles import HumanDriverParams
 from carma.sim.world import ACTION_LANE_CHANGE_LEFT, ACTION_LANE_CHANGE_RIGHT, ACTION_TAKE_CONTROL
 
@@ -73,14 +74,25 @@ def test_prompt_abandoned_after_timeout(make_world):
     assert times["lane_change_abandoned"] == pytest.approx(3.5, abs=0.11)
 
 
-def test_take_control_instruction_disengages(make_world):
+def test_take_control_instruction_disengages_after_the_take_over_reaction_time(make_world):
     w = make_world()
-    w.add_vehicle(carma("veh1", 1, 500.0, 25.0, driver=DRIVER))
+    w.add_vehicle(carma("veh1", 1, 500.0, 25.0, driver=DRIVER))  # takeover_reaction_s 1.2 s by default
     w.instruct("veh1", ACTION_TAKE_CONTROL)
+    for _ in range(11):  # 1.1 s: the robotic controller still drives
+        w.set_actuator_command("veh1", 1, 25.0)
+        w.step()
+        assert not state(w, "veh1").driver_override
+    w.instruct("veh1", ACTION_TAKE_CONTROL)  # asked again: the take-over already coming is not delayed
     w.set_actuator_command("veh1", 1, 25.0)
+    w.step()
     w.step()
     t = state(w, "veh1")
     assert t.driver_override and not t.actuators_enabled
+
+
+def test_take_over_reaction_time_is_validated():
+    with pytest.raises(InvalidValueError, match="takeover_reaction_s"):
+        HumanDriverParams(takeover_reaction_s=-1.0)
 
 
 def test_reaction_time_jitter_comes_from_the_seed(make_world):

@@ -84,8 +84,11 @@ class HumanDriverParams:
     override_ttc_s: float | None = None
     brake_tap_decel_mps2: float = 1.0
     brake_tap_duration_s: float = 0.5
+    takeover_reaction_s: float = 1.2  # from a take-over request to the driver's foot on the brake
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.takeover_reaction_s) and self.takeover_reaction_s >= 0.0):
+            raise InvalidValueError(f"driver.takeover_reaction_s must be >= 0, got {self.takeover_reaction_s!r}")
         _positive("driver", lane_change_duration_s=self.lane_change_duration_s,
                   safe_decel_mps2=self.safe_decel_mps2, prompt_timeout_s=self.prompt_timeout_s,
                   brake_tap_duration_s=self.brake_tap_duration_s)

@@ -200,6 +200,7 @@ class _CarmaState:
     prompt_action: int = 0
     prompt_due_s: float = math.inf
     prompt_deadline_s: float = math.inf
+    takeover_due_s: float = math.inf  # asked to take control: the human's hands and feet arrive then
 
 
 @dataclass
@@ -378,7 +379,10 @@ class World:
             state.prompt_due_s = self.time_s + delay
             state.prompt_deadline_s = self.time_s + delay + state.driver.prompt_timeout_s
         elif action == ACTION_TAKE_CONTROL:
-            self._brake_tap(vehicle_id, "operator asked to take control")
+            # A human needs time to take over (the robotic controller keeps driving until then);
+            # a repeated request does not delay one already coming.
+            due = self.time_s + state.driver.takeover_reaction_s
+            state.takeover_due_s = min(state.takeover_due_s, due)
         elif action == ACTION_NONE:
             state.prompt_action = 0  # "keep lane": forget a prompt not yet acted on
 
@@ -503,6 +507,7 @@ class World:
         if not dt > 0.0:
             raise SimError(f"world step dt must be positive, got {dt}")
         self._fire_scheduled()
+        self._run_takeovers()
         self._run_flows()
         f = self._fleet
         if len(f):
@@ -654,6 +659,12 @@ class World:
             if 0.0 < gap <= ev.time_gap_s * max(float(f.v[h]), 0.1):
                 self._cut_ins.remove(ev)
                 self._start_lane_change(k, int(f.lane[h]), ev.duration_s)
+
+    def _run_takeovers(self) -> None:
+        for name, st in self._carma.items():
+            if st.takeover_due_s <= self.time_s + 1e-9:
+                st.takeover_due_s = math.inf
+                self._brake_tap(name, "operator asked to take control")
 
     def _brake_tap(self, vehicle_id: str, reason: str) -> None:
         st = self._carma[vehicle_id]
