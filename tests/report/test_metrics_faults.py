@@ -171,3 +171,13 @@ def test_collisions_of_this_vehicle_are_listed(rig):
                                    vehicle_ids=["a", "b"], detail="not ours", value=1.0))
     out = metrics.finish()
     assert out["collisions"] == [{"t_s": 7.0, "with": "lead", "relative_speed_mps": 4.26, "detail": "rear-end"}]
+
+
+def test_plugins_unavailable_before_the_route_starts_are_not_faults(rig):
+    ctx, feed, metrics = rig
+    at(ctx, 0.5, lambda: feed.send("state", state_name="DRIVERS_READY",
+                                   unavailable_plugins=["Cruising: no active route"]))
+    at(ctx, 1.0, lambda: feed.send("state", state_name="ENGAGED"))
+    at(ctx, 2.0, lambda: feed.send("state", state_name="ENGAGED", unavailable_plugins=["Yield: planning call exceeded"]))
+    out = metrics.finish()
+    assert out["unavailable_plugins"] == [{"plugin": "Yield: planning call exceeded", "first_t_s": 2.0}]

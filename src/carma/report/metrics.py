@@ -18,9 +18,10 @@ truth and what guidance planned with what the vehicle did:
   ACTION_TAKE_CONTROL episodes), ``overrides`` (the driver took over: RobotStatus
   ``driver_override`` rising edges), ``safety_interventions`` (forward-collision guard
   interventions by level) and ``emergency_interventions`` (EMERGENCY_STOP and COLLISION,
-  with their reasons), ``planning_failures``, ``unavailable_plugins`` and
+  with their reasons), ``planning_failures``, ``unavailable_plugins`` (while engaged) and
   ``engage_blockers`` (distinct values seen in GuidanceState), ``left_route`` (LEFT_ROUTE
-  events) and ``capability_losses`` (distinct SystemCapability reasons).
+  events), ``capability_losses`` (a SystemCapability field that was present went away) and
+  ``capabilities_unavailable`` (never present during the run).
 
 Times in the report are seconds since ``time_origin_s`` (set by the session to the run's
 start: 0 on the simulated clock, the wall time at start in real time), so real-time
@@ -419,7 +420,9 @@ class VehicleMetrics:
         s.takeover_flag = bool(msg.takeover_requested)
         s.planning_failures = max(s.planning_failures, int(msg.planning_failures))
         s.guard_interventions_reported = max(s.guard_interventions_reported, int(msg.safety_interventions))
-        for entry in msg.unavailable_plugins:
+        # While engaged only: before a route starts and after it ends, plug-ins rightly say
+        # they cannot plan, which is not a fault.
+        for entry in (msg.unavailable_plugins if engaged else ()):
             if entry not in s.unavailable_plugins and len(s.unavailable_plugins) < MAX_LISTED:
                 s.unavailable_plugins[entry] = self._t(msg)
         if msg.engage_blocker and msg.engage_blocker not in s.engage_blockers \
