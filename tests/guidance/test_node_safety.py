@@ -129,6 +129,23 @@ def test_stationary_obstacle_brakes_alerts_requests_takeover_then_disengages(rig
         assert "emergency stop" in guidance.message
 
 
+def test_moderate_braking_above_comfort_does_not_ask_for_a_take_over(rig) -> None:
+    """BRAKE at a need under takeover_decel_fraction x max_decel (0.5 x 8 = 4 m/s^2): the guard
+    brakes harder than comfort on its own; the operator is only warned (alert), not asked."""
+    ctx, vehicle, recorder, start, seen = rig
+    guidance = start()
+    assert engage(ctx, recorder).success
+    ctx.spin_for(15.0)
+    # 20 m/s toward a stopped car: v^2 / 2 / (gap - v * rho - s0) = 3.5 m/s^2 with rho 0.8 s
+    recorder.obstacle_at_m = vehicle.x + 20.0 ** 2 / 7.0 + 20.0 * 0.8 + 2.0
+    ctx.spin_for(16.0)
+    assert vehicle.v < 0.15 and recorder.obstacle_at_m - vehicle.x > 1.0
+    decisions = [m for m in seen["interventions"] if m.level >= InterventionLevel.BRAKE]
+    assert decisions and max(m.level for m in decisions) == InterventionLevel.BRAKE
+    assert not [u for u in seen["ui"] if u.action == carma_msgs.UiInstruction.ACTION_TAKE_CONTROL]
+    assert not guidance.takeover_requested
+
+
 def test_the_guard_acts_when_the_executor_has_no_command(rig) -> None:
     ctx, vehicle, recorder, start, _ = rig
     guidance = start()

@@ -914,6 +914,11 @@ class GuidanceNode(Node):
         self.last_decision = decision
         if decision.level != previous:
             self._on_intervention_change(previous, decision)
+        if (p.takeover_on_intervention and not self.takeover_requested
+                and decision.level >= InterventionLevel.BRAKE
+                and (decision.level >= InterventionLevel.EMERGENCY_STOP
+                     or decision.needed_decel_mps2 > p.takeover_decel_fraction * self.characteristics.max_decel_mps2)):
+            self.request_takeover(f"Forward collision warning ({decision.level.name}): take control")
         if decision.level is InterventionLevel.COLLISION:
             self.collision_blocker = f"collision: {decision.reason}"
             self._safety_disengage(f"guidance disengaged after a collision ({decision.reason})")
@@ -936,8 +941,6 @@ class GuidanceNode(Node):
         if level > previous and level >= InterventionLevel.BRAKE:
             self.log.warn(f"forward-collision guard: {decision.reason}")
             self.raise_alert(carma_msgs.SystemAlert.WARNING, f"forward-collision guard: {decision.reason}")
-            if self.params.takeover_on_intervention and not self.takeover_requested:
-                self.request_takeover(f"Forward collision warning ({level.name}): take control")
 
     def request_takeover(self, text: str) -> None:
         """Ask the operator to take control (once until guidance engages again)."""

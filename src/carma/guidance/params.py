@@ -112,8 +112,12 @@ class GuidanceParams:
     guard_speed_gain_per_s: float = field(default=1.0, metadata=_pos(
         "1/s", "gain of the controller's speed loop: the guard commands speed - decel / gain"))
     takeover_on_intervention: bool = field(default=True, metadata={
-        "help": "ask the operator to take control when the guard brakes harder than comfort (BRAKE, "
-                "EMERGENCY_STOP); false: only when guidance disengages after the stop"})
+        "help": "ask the operator to take control when the guard needs hard braking (see "
+                "takeover_decel_fraction) or an emergency stop; false: only when guidance disengages after "
+                "the stop"})
+    takeover_decel_fraction: float = field(default=0.5, metadata={
+        "min": 0.0, "max": 1.0, "help": "a BRAKE intervention asks for a take-over once the deceleration it "
+                                        "needs exceeds this fraction of the vehicle's max_decel_mps2 (car: 4 m/s^2)"})
     capability_fault_disengage_s: float = field(default=3.0, metadata=_pos(
         "s", "after losing forward sensing or position while engaged, slow down this long, then disengage", 0.0))
     # wiring
