@@ -66,13 +66,19 @@ def find_required_lane_change(route: RouteView, lane: int, start_dist_m: float,
                               end_dist_m: float) -> tuple[float, int] | None:
     """First ``(downtrack, required lane)`` in ``[start, end]`` whose required lane is not ``lane``.
 
+    ``lane`` is numbered as at ``start_dist_m``; lanes count from the rightmost present,
+    so past the end of a lane to its right (an acceleration lane, a lane drop) the same
+    physical lane has a lower number, and it is compared in that span's numbering.
     Exact: reads the route's lane spans (one entry per change of lane layout).
     """
     if end_dist_m < start_dist_m:
         return None
+    ends = [end for end in (lane_end_ahead(route, start_dist_m, k) for k in range(max(lane, 0)))
+            if end is not None]
     for span in route.lane_spans(start_dist_m, end_dist_m):
-        if span.required_lane is not None and span.required_lane != lane:
-            return max(span.start_dist_m, start_dist_m), span.required_lane
+        here = lane - sum(1 for end in ends if end <= span.start_dist_m + 1e-6)
+        if span.required_lane is not None and span.required_lane != here:
+            return max(span.start_dist_m, start_dist_m), span.required_lane + (lane - here)
     return None
 
 

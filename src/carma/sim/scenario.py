@@ -36,7 +36,8 @@ Schema (every key but ``name`` and ``road`` optional)::
                    actuator_lag_s, speed_gain_per_s, command_timeout_s}
         driver: {desired_speed_mps, reaction_time_s, reaction_jitter_s, lane_change_duration_s,
                  safe_decel_mps2, prompt_timeout_s, override_ttc_s, brake_tap_decel_mps2,
-                 brake_tap_duration_s, idm: {...}}
+                 brake_tap_duration_s, low_speed_merge_mps, merge_follower_reaction_s,
+                 idm: {...}}
         mobil: null                   # human type: MOBIL parameters to change lanes itself
     traffic:                          # anonymous non-connected IDM/MOBIL traffic
       dynamics: {...}

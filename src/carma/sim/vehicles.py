@@ -69,7 +69,12 @@ class HumanDriverParams:
     Drives longitudinally with IDM when the robotic controller is not engaged, performs
     prompted lane changes after ``reaction_time_s`` (+ ``U(0, reaction_jitter_s)``) once the
     target lane is free enough (MOBIL safety criterion), and gives up after
-    ``prompt_timeout_s``.  With ``override_ttc_s`` set, the driver taps the brake (which
+    ``prompt_timeout_s``.  At or below ``low_speed_merge_mps`` (merging from a crawl or a
+    stop at a lane end) the human judges the gap as people do, kinematically: it goes
+    when the new follower, reacting after ``merge_follower_reaction_s`` and while the host
+    speeds up at its own IDM acceleration, needs no harder braking than
+    ``safe_decel_mps2`` to stay ``idm.min_gap_m`` behind (IDM's desired-gap term, which
+    asks for a full time headway at the follower's speed, refuses every gap from a stop).  With ``override_ttc_s`` set, the driver taps the brake (which
     disengages the robotic controller) when time-to-collision under robotic control falls
     below it.
     """
@@ -84,11 +89,16 @@ class HumanDriverParams:
     override_ttc_s: float | None = None
     brake_tap_decel_mps2: float = 1.0
     brake_tap_duration_s: float = 0.5
+    low_speed_merge_mps: float = 8.0  # at or below this speed a prompted change uses the kinematic gap check
+    merge_follower_reaction_s: float = 1.0  # the new follower's reaction in that check
+
 
     def __post_init__(self) -> None:
         _positive("driver", lane_change_duration_s=self.lane_change_duration_s,
                   safe_decel_mps2=self.safe_decel_mps2, prompt_timeout_s=self.prompt_timeout_s,
                   brake_tap_duration_s=self.brake_tap_duration_s)
+        if self.low_speed_merge_mps < 0.0 or self.merge_follower_reaction_s < 0.0:
+            raise InvalidValueError("driver.low_speed_merge_mps and merge_follower_reaction_s must be >= 0")
         if self.reaction_time_s < 0.0 or self.reaction_jitter_s < 0.0:
             raise InvalidValueError("driver.reaction_time_s and reaction_jitter_s must be >= 0")
         if self.desired_speed_mps is not None:

@@ -848,6 +848,8 @@ class World:
             target = np.array([f.lane[k] + direction])
             ok, a_c_new, a_n_new, _, _ = self._target_lane_check(
                 index, np.array([k]), target, safe_decel=st.driver.safe_decel_mps2)
+            if not ok[0] and f.v[k] <= st.driver.low_speed_merge_mps:
+                ok = self._low_speed_gap_ok(index, k, int(target[0]), st.driver)
             if ok[0]:
                 st.prompt_action = 0
                 self._start_lane_change(k, int(target[0]), st.driver.lane_change_duration_s)
@@ -880,6 +882,33 @@ class World:
         b_safe = f.b_safe[cand] if safe_decel is None else np.full(len(cand), safe_decel)
         safe = (gap_l > 0.0) & (gap_f > 0.0) & (a_n_new >= -b_safe) & (a_c_new >= -b_safe)
         return valid & safe, a_c_new, a_n_new, foll, gap_f
+
+    def _low_speed_gap_ok(self, index: LaneIndex, k: int, target: int,
+                          driver: HumanDriverParams) -> np.ndarray:
+        """A human's gap acceptance from low speed (see :class:`HumanDriverParams`): the
+        lane-change rules of :meth:`_target_lane_check` with a kinematic follower check.
+
+        The new follower at ``v_f``, ``g`` behind, keeps its speed for its reaction time
+        ``t_r`` and then brakes at ``b``; the host speeds up from ``v_h`` at its IDM
+        acceleration ``a_h``.  The gap shrinks least-safely when the speeds meet:
+        ``g - s0 - (v_f - v_h) t_r - (v_f - v_h)^2 / (2 (b + a_h)) >= 0`` (with the host's
+        speed-up during ``t_r`` neglected, on the safe side) gives ``b_req``; accepted
+        when ``b_req <= safe_decel_mps2``."""
+        f = self._fleet
+        cand, tgt = np.array([k]), np.array([target])
+        ok, a_c_new, _, foll, gap_f = self._target_lane_check(index, cand, tgt, safe_decel=math.inf)
+        ok &= a_c_new >= -driver.safe_decel_mps2  # the new leader as MOBIL judges it
+        if not ok[0] or foll[0] == NO_VEHICLE:
+            return ok
+        j = int(foll[0])
+        dv = float(f.v[j] - f.v[k])
+        room = float(gap_f[0]) - float(f.s0[j]) - max(dv, 0.0) * driver.merge_follower_reaction_s
+        if dv <= 0.0:
+            return np.array([room >= 0.0])
+        if room <= 0.0:
+            return np.array([False])
+        b_req = dv * dv / (2.0 * room) - float(f.a_idm[k])
+        return np.array([b_req <= driver.safe_decel_mps2])
 
     def _start_lane_change(self, k: int, target: int, duration_s: float) -> None:
         f = self._fleet
