@@ -143,3 +143,28 @@ def test_the_merge_target_is_the_lane_that_continues() -> None:
     rf.plan_trajectory(trajectory, 20.0)
     changes = [m for m in trajectory.lateral if m.kind == "LaneChange"]
     assert [(m.start_lane, m.end_lane) for m in changes] == [(1, 0)]
+
+
+def onramp_route() -> PiecewiseRoute:
+    """An acceleration lane: 3 lanes (0 ends at 500 m, lane 1 required), then 2 lanes where the
+    same physical lane is numbered 0 (lanes count from the rightmost present)."""
+    return PiecewiseRoute(2000.0, ((0.0, 25.0),), ((0.0, 3, 1), (LANE_END_M, 2, 0)), lane_ends={0: LANE_END_M})
+
+
+def test_a_required_lane_past_a_lane_drop_is_read_in_that_stretch_s_numbering() -> None:
+    from carma.plugins.route_following import find_required_lane_change
+    route = onramp_route()
+    assert find_required_lane_change(route, 1, 200.0, 900.0) is None  # lane 1 here is lane 0 there
+    assert find_required_lane_change(route, 0, 200.0, 900.0) == (200.0, 1)
+    assert find_required_lane_change(route, 2, 200.0, 900.0) == (200.0, 1)  # left of it: one to the right
+
+
+def test_after_the_merge_the_plan_keeps_the_lane_it_merged_into() -> None:
+    # no change back "right" once past the end of the acceleration lane (the renumbering)
+    host = VehicleState(downtrack_m=100.0, speed_mps=20.0, lane_index=0, valid=True)
+    rf, _lc, _alerts, _ui = setup(host, route=onramp_route())
+    trajectory = Trajectory(100.0, 800.0)
+    rf.plan_trajectory(trajectory, 20.0)
+    changes = [(m.start_lane, m.end_lane) for m in trajectory.lateral if m.kind == "LaneChange"]
+    assert changes == [(0, 1)]
+    assert trajectory.free_spans(Dimension.LATERAL) == []

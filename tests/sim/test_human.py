@@ -93,3 +93,51 @@ def test_reaction_time_jitter_comes_from_the_seed(make_world):
     assert start_time(3) == start_time(3)
     assert 1.0 <= start_time(3) <= 2.1
     assert {start_time(s) for s in range(1, 6)} != {start_time(3)}
+
+
+# -- merging from low speed at a lane end (freeway_onramp: lane 0 ends at 700 m) ----------
+
+def _standing_at_lane_end(make_world, follower_gap_m, follower_mps=27.0, driver=None):
+    """veh1 stopped (human driving) at 690 m in the ending lane 0, one car in lane 1 behind it."""
+    w = make_world(road="freeway_onramp")
+    drv = driver or HumanDriverParams(reaction_time_s=0.5, reaction_jitter_s=0.0, lane_change_duration_s=3.0)
+    w.add_vehicle(carma("veh1", 0, 690.0, 0.0, driver=drv))
+    w.add_vehicle(human("follower", 1, 690.0 - 4.5 - follower_gap_m, follower_mps, desired_mps=follower_mps))
+    return w
+
+
+def test_human_merges_from_a_stop_into_a_gap_a_person_would_take(make_world):
+    # 140 m behind at 27 m/s: IDM's desired gap (a full time headway plus the speed term)
+    # refuses it, but the follower needs only ~2.3 m/s^2 after a 1 s reaction.
+    w = _standing_at_lane_end(make_world, 140.0)
+    times = _lane_change_times(w, 12.0)
+    assert times["lane_change_started"] < 1.0  # the human leaves the ending lane on its own
+    assert state(w, "veh1").road_lane == 1
+    assert w.collision_count == 0
+
+
+def test_human_from_a_stop_refuses_a_gap_too_short_to_brake_for(make_world):
+    w = _standing_at_lane_end(make_world, 50.0)
+    times = _lane_change_times(w, 1.5)
+    assert "lane_change_started" not in times
+
+
+def test_kinematic_gap_check_only_at_low_speed(make_world):
+    # 80 m behind, host at 8.5 m/s: above low_speed_merge_mps the MOBIL (IDM) criterion rules
+    w = make_world(road="freeway_onramp")
+    drv = HumanDriverParams(reaction_time_s=0.5, reaction_jitter_s=0.0, low_speed_merge_mps=8.0)
+    w.add_vehicle(carma("veh1", 0, 500.0, 8.5, driver=drv))
+    w.add_vehicle(human("follower", 1, 500.0 - 4.5 - 80.0, 27.0, desired_mps=27.0))
+    w.instruct("veh1", ACTION_LANE_CHANGE_LEFT)
+    assert "lane_change_started" not in _lane_change_times(w, 1.0)
+    w2 = make_world(road="freeway_onramp")
+    w2.add_vehicle(carma("veh1", 0, 500.0, 8.5, driver=HumanDriverParams(
+        reaction_time_s=0.5, reaction_jitter_s=0.0, low_speed_merge_mps=10.0)))
+    w2.add_vehicle(human("follower", 1, 500.0 - 4.5 - 80.0, 27.0, desired_mps=27.0))
+    w2.instruct("veh1", ACTION_LANE_CHANGE_LEFT)
+    assert "lane_change_started" in _lane_change_times(w2, 1.0)
+
+
+def test_low_speed_merge_parameters_are_validated():
+    with pytest.raises(Exception, match="low_speed_merge_mps"):
+        HumanDriverParams(low_speed_merge_mps=-1.0)

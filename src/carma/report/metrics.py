@@ -376,8 +376,10 @@ class VehicleMetrics:
                                           "relative_speed_mps": round(msg.value, 2), "detail": msg.detail})
             return
         if self.vehicle_id in msg.vehicle_ids and msg.kind_name.startswith("lane_change"):
-            self.s.lane_changes.append({"t_s": self._t(msg),
-                                        "event": msg.kind_name, "detail": msg.detail})
+            entry = {"t_s": self._t(msg), "event": msg.kind_name, "detail": msg.detail}
+            if self.s.truth_downtrack:  # where (route downtrack of the footprint centre, latest truth)
+                entry["downtrack_m"] = round(self.s.truth_downtrack[-1], 1)
+            self.s.lane_changes.append(entry)
 
     def on_plan(self, msg: Any) -> None:
         s = self.s
