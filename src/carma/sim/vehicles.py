@@ -89,7 +89,7 @@ class HumanDriverParams:
     override_ttc_s: float | None = None
     brake_tap_decel_mps2: float = 1.0
     brake_tap_duration_s: float = 0.5
-    low_speed_merge_mps: float = 8.0  # at or below this speed a prompted change uses the kinematic gap check
+    low_speed_merge_mps: float = 15.0  # at or below this speed a prompted change uses the kinematic gap check
     merge_follower_reaction_s: float = 1.0  # the new follower's reaction in that check
 
 
