@@ -67,6 +67,21 @@ def test_the_nack_delays_the_lane_change(lane_change):
 
 
 @pytest.fixture(scope="module")
+def onramp_104():
+    # seed 104 stood at the end of the acceleration lane for 30 s: no gap acceptable from a stop
+    return run_session("onramp_merge", seed=104, duration_s=40.0)
+
+
+def test_onramp_merge_leaves_the_acceleration_lane_before_its_end(onramp_104):
+    v = onramp_104["vehicles"]["veh1"]
+    done = [c for c in v["lane_changes"] if c["event"] == "lane_change_completed"]
+    assert done and done[0]["detail"] == "now in lane 1"
+    assert done[0]["downtrack_m"] < 700.0  # the lane ends at 700 m
+    assert not any(c["event"] == "lane_change_started" and "-> 0" in c["detail"] for c in v["lane_changes"])
+    assert onramp_104["collisions"] == 0 and v["left_route"] == []
+
+
+@pytest.fixture(scope="module")
 def yield_run():
     return run_session("yield", seed=11, duration_s=30.0)
 
