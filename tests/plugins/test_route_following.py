@@ -37,16 +37,17 @@ def ending_route(required=None) -> PiecewiseRoute:
                           lane_ends={0: LANE_END_M})
 
 
-def setup(state: VehicleState, objects=(), router=None, route=None):
+def setup(state: VehicleState, objects=(), router=None, route=None, lag_s=None):
     route = route or ending_route()
     alerts, ui = Alerts(), Ui()
-    limits = VehicleLimits(max_accel_mps2=2.0, max_decel_mps2=2.0)
+    limits = VehicleLimits(max_accel_mps2=2.0, max_decel_mps2=2.0) if lag_s is None else \
+        VehicleLimits(max_accel_mps2=2.0, max_decel_mps2=2.0, actuator_lag_s=lag_s)
     lc = LaneChangePlugin(services("LaneChange", route=route, state=state, objects=objects,
                                    mobility_router=router, limits=limits))
     lc.initialize()
     lc.loop()
     rf = RouteFollowingPlugin(services("RouteFollowing", route=route, state=state, alerts=alerts, ui=ui,
-                                       limits=limits,
+                                       limits=limits, params={} if lag_s is None else {"stop_response_s": 0.0},
                                        tactical_lookup=lambda name: lc if name == "LaneChange" and lc.available
                                        else None))
     rf.loop()
@@ -83,7 +84,7 @@ def test_while_in_the_ending_lane_the_plan_can_always_stand_before_its_end() -> 
     host = VehicleState(downtrack_m=300.0, speed_mps=20.0, lane_index=0, valid=True)
     neighbour = RoadwayObject(id=7, downtrack_m=305.0, crosstrack_m=3.7, speed_mps=20.0, lane_index=1)
     router = FakeRouter()
-    rf, lc, alerts, ui = setup(host, objects=(neighbour,), router=router)
+    rf, lc, alerts, ui = setup(host, objects=(neighbour,), router=router, lag_s=0.0)  # no lag: exact numbers
     trajectory = Trajectory(300.0, 600.0)
     response = rf.plan_trajectory(trajectory, 20.0)
     assert [m.kind for m in trajectory.lateral] == ["LaneKeeping"] and len(router.requests) == 1
@@ -168,3 +169,22 @@ def test_after_the_merge_the_plan_keeps_the_lane_it_merged_into() -> None:
     changes = [(m.start_lane, m.end_lane) for m in trajectory.lateral if m.kind == "LaneChange"]
     assert changes == [(0, 1)]
     assert trajectory.free_spans(Dimension.LATERAL) == []
+
+
+def test_plan_stop_brakes_early_enough_for_the_lag() -> None:
+    plain = plan_stop(0.0, 20.0, 485.0, 2.0)
+    lagged = plan_stop(0.0, 20.0, 485.0, 2.0, lag_s=1.5)
+    assert lagged.feasible and lagged.stop_m == 485.0
+    # braking at the limit from the brake point would stand v * lag short of the stop point
+    assert lagged.brake_start_m == pytest.approx(485.0 - 20.0 * 1.5 - 100.0)
+    assert lagged.brake_start_m < plain.brake_start_m and lagged.decel_mps2 < 2.0
+    close = plan_stop(360.0, 20.0, 485.0, 2.0, lag_s=1.5)  # no room for the margin: brake at once
+    assert close.feasible and close.brake_start_m == 360.0 and close.decel_mps2 == pytest.approx(400.0 / 250.0)
+    assert plan_stop(450.0, 20.0, 485.0, 2.0, lag_s=1.5) == plan_stop(450.0, 20.0, 485.0, 2.0)  # infeasible
+
+
+def test_stop_response_is_a_validated_parameter() -> None:
+    host = VehicleState(downtrack_m=100.0, speed_mps=20.0, lane_index=0, valid=True)
+    with pytest.raises(Exception, match="stop_response_s"):
+        RouteFollowingPlugin(services("RouteFollowing", route=ending_route(), state=host,
+                                      params={"stop_response_s": -1.0}))

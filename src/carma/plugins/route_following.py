@@ -107,7 +107,7 @@ class StopPlan:
 
 
 def plan_stop(start_m: float, speed_mps: float, stop_m: float, max_decel_mps2: float,
-              max_accel_mps2: float = 0.0, speed_cap_mps: float = math.inf) -> StopPlan:
+              max_accel_mps2: float = 0.0, speed_cap_mps: float = math.inf, lag_s: float = 0.0) -> StopPlan:
     """The latest braking at ``max_decel_mps2`` that stands still at ``stop_m``.
 
     From ``speed_mps`` at ``start_m`` the host may first speed up at ``max_accel_mps2``
@@ -116,9 +116,29 @@ def plan_stop(start_m: float, speed_mps: float, stop_m: float, max_decel_mps2: f
     (in an acceleration lane it keeps up with the traffic it merges into).  If even
     braking at once from ``start_m`` needs more than the limit, the best effort brakes at
     the limit from ``start_m``.
+
+    ``lag_s`` (the actuator lag): the vehicle reaches the brake point still speeding up
+    and brakes fully only about ``lag_s`` later, so the brake point is where braking at
+    the limit would stop ``v * lag_s`` short of ``stop_m``; the plan's braking to
+    ``stop_m`` is then a little gentler than the limit, and the lagging vehicle, braking
+    late at up to the limit, still stands at ``stop_m`` and not past it (each replan
+    from where it really is then stays feasible).
     """
     v0 = max(speed_mps, 0.0)
     reach = stop_m - start_m
+    if lag_s > 0.0:
+        lagged = plan_stop(start_m, v0, stop_m, max_decel_mps2, max_accel_mps2, speed_cap_mps)
+        short = lagged.start_speed_mps * lag_s
+        if lagged.feasible and short > 0.0:
+            ahead = plan_stop(start_m, v0, stop_m - short, max_decel_mps2, max_accel_mps2, speed_cap_mps)
+            if ahead.feasible:
+                v = ahead.start_speed_mps
+                decel = v * v / (2.0 * (stop_m - ahead.brake_start_m)) if v > 0.0 else max_decel_mps2
+                return StopPlan(ahead.brake_start_m, stop_m, v, decel, True)
+            # too close for the margin: brake at once, at what standing at stop_m needs
+            decel = v0 * v0 / (2.0 * reach) if reach > 0.0 else max_decel_mps2
+            return StopPlan(start_m, stop_m, v0, max(decel, 1e-6), True)
+        return lagged
     if v0 * v0 > 2.0 * max_decel_mps2 * max(reach, 0.0) + 1e-9:
         return StopPlan(start_m, start_m + v0 * v0 / (2.0 * max_decel_mps2), v0, max_decel_mps2, False)
     peak2 = v0 * v0
@@ -137,7 +157,10 @@ class RouteFollowingPlugin(StrategicPlugin):
     change may start; ``lane_change_plugin`` ("LaneChange") the tactical plug-in to use;
     ``lane_end_margin_m`` (15.0) where, before a lane's end, the merge must be done and
     otherwise the host stands; ``merge_retry_s`` (1.0) how soon to replan while a merge
-    out of an ending lane is pending.
+    out of an ending lane is pending; ``stop_response_s`` (1.0) how much later than the
+    actuator lag the vehicle's speed follows a braking plan (the speed loop): the stop's
+    brake point is moved ahead by the speed times their sum (see :func:`plan_stop`), so
+    the host stands at the stop point, not past it.
     """
 
     name = "RouteFollowing"
@@ -147,11 +170,13 @@ class RouteFollowingPlugin(StrategicPlugin):
     def __init__(self, services: PluginServices) -> None:
         super().__init__(services)
         p = services.params
-        check_known(p, {"lane_change_lead_m", "lane_change_plugin", "lane_end_margin_m", "merge_retry_s"}, self.name)
+        check_known(p, {"lane_change_lead_m", "lane_change_plugin", "lane_end_margin_m", "merge_retry_s",
+                        "stop_response_s"}, self.name)
         self.lead_m = param_float(p, "lane_change_lead_m", 300.0, self.name, minimum=0.0)
         self.tactical_name = str(p.get("lane_change_plugin", "LaneChange"))
         self.lane_end_margin_m = param_float(p, "lane_end_margin_m", 15.0, self.name, minimum=0.0)
         self.merge_retry_s = param_float(p, "merge_retry_s", 1.0, self.name, strictly_positive=True)
+        self.stop_response_s = param_float(p, "stop_response_s", 1.0, self.name, minimum=0.0)
         self._warned_no_tactical = False
         self._takeover_for: set[int] = set()  # lane ends (rounded downtrack) a take-over was asked for
         self.limitation = ""  # why the plug-in plans less than it would (empty: it does not)
@@ -263,7 +288,8 @@ class RouteFollowingPlugin(StrategicPlugin):
                                                                                    self.services.now())),
                       default=limits.speed_cap_mps) if route is not None else limits.speed_cap_mps
             stop = plan_stop(start, speed, stop_m, limits.max_decel_mps2, limits.max_accel_mps2,
-                             min(cap, limits.speed_cap_mps))
+                             min(cap, limits.speed_cap_mps),
+                             lag_s=getattr(limits, "actuator_lag_s", 0.0) + self.stop_response_s)
             self.last_stop = stop
             for maneuver in self._stop_maneuvers(stop, span_end, limits.max_decel_mps2):
                 trajectory.add_maneuver(maneuver)
