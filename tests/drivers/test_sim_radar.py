@@ -33,9 +33,29 @@ def car(x: float, y: float, vx: float = 0.0, vy: float = 0.0, id_: int = 1, head
     (-20.0, 0.0, False),                        # behind
 ])
 def test_field_of_view(x: float, y: float, seen: bool) -> None:
-    m = model(fov_deg=20.0)
+    m = model(fov_deg=20.0, near_range_m=0.0)   # the far beam only
     target = RadarTarget(1, x, y, 0.0, 0.0)  # point target
     assert bool(m.scan([target], 0.0, 0.0)) is seen
+
+
+@pytest.mark.parametrize("x,y,seen", [
+    (8.0, 3.7, True),                           # the next lane 8 m ahead: 25 deg, near beam
+    (8.0, 8.0 * math.tan(math.radians(44.0)), True),
+    (8.0, 8.0 * math.tan(math.radians(46.0)), False),   # outside +-45 deg
+    (50.0, 50.0 * math.tan(math.radians(30.0)), True),  # 57.7 m, 30 deg: near beam
+    (80.0, 80.0 * math.tan(math.radians(20.0)), False),  # beyond the near range, outside the far beam
+    (80.0, 80.0 * math.tan(math.radians(9.0)), True),
+])
+def test_wide_near_range_field_of_view(x: float, y: float, seen: bool) -> None:
+    m = model(fov_deg=20.0, near_fov_deg=90.0, near_range_m=70.0)
+    assert bool(m.scan([RadarTarget(1, x, y, 0.0, 0.0)], 0.0, 0.0)) is seen
+
+
+def test_near_range_mode_is_reported_in_the_config_checks() -> None:
+    with pytest.raises(DriverConfigError, match="near_range_m"):
+        RadarConfig(near_range_m=200.0, max_range_m=150.0)
+    with pytest.raises(DriverConfigError, match="near_fov_deg"):
+        RadarConfig(near_fov_deg=400.0)
 
 
 @pytest.mark.parametrize("x,seen", [(0.3, False), (1.0, True), (149.0, True), (151.0, False)])
@@ -92,7 +112,10 @@ def test_clutter_count_matches_rate_and_stays_in_coverage(rate: float) -> None:
     returns = [d for k in range(scans) for d in m.scan([], 20.0, k * 0.1)]
     assert len(returns) / scans == pytest.approx(rate, abs=4 * math.sqrt(rate / scans))
     assert all(d.truth_id is None for d in returns)
-    assert all(abs(d.azimuth_rad) <= math.radians(15.0) and 0.5 <= d.range_m <= 100.0 for d in returns)
+    assert all(abs(d.azimuth_rad) <= math.radians(45.0 if d.range_m <= 60.0 else 15.0)
+               and 0.5 <= d.range_m <= 100.0 for d in returns)
+    assert any(abs(d.azimuth_rad) > math.radians(15.0) for d in returns)   # the near beam has clutter too
+    assert all(abs(d.azimuth_rad) <= math.radians(15.0) for d in returns if d.range_m > 60.0)
     # Clutter is stationary: it closes at the host's speed.
     assert all(d.range_rate_mps == pytest.approx(-20.0 * math.cos(d.azimuth_rad)) for d in returns)
 
@@ -170,6 +193,7 @@ def test_node_publishes_what_the_radar_sees() -> None:
     ctx.spin_for(2.0)
     last = bus.lists[-1]
     assert last.max_range_m == 150.0 and last.fov_rad == pytest.approx(math.radians(20.0))
+    assert last.near_range_m == 60.0 and last.near_fov_rad == pytest.approx(math.radians(90.0))
     assert len(last.objects) == 1
     obj = last.objects[0]
     assert (obj.range_m, obj.range_rate_mps, obj.object_class) == (pytest.approx(40.0), pytest.approx(-2.0), 1)

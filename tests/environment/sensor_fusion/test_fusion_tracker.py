@@ -468,3 +468,26 @@ def test_a_low_detection_track_that_vanishes_is_deleted_by_max_coast():
     present, _, tracker = drive_low_pd(101, 20.0, vanish_at_s=10.0)
     assert 10.0 + tracker.config.delete_after_s < present[-1] + DT <= 10.0 + tracker.config.max_coast_s + DT
     assert tracker.objects(19.9) == []
+
+
+def test_car_in_the_next_lane_is_placed_at_its_centre_not_on_the_line_of_sight():
+    # The radar sees the near rear corner; the centre is half a length ahead and half a
+    # width further out, not half a width closer to the host's lane.
+    rng = np.random.default_rng(11)
+    target = synth.TruthTarget("next_lane", 18.0, 3.7, 20.0, 0.0)
+    tracker = MultiObjectTracker()
+    run(tracker, [target], 0.0, 2.0, rng, v2x=False)
+    track = nearest_track(tracker.objects(1.9), target, 1.9)
+    truth = target.position(1.9)
+    assert abs(track.y_m - truth[1]) < 0.2
+    assert abs(track.x_m - truth[0]) < 0.3
+
+
+def test_track_follows_a_car_moving_across_into_the_host_lane():
+    rng = np.random.default_rng(12)
+    target = synth.TruthTarget("cutter", 14.0, 3.7, 20.0, -1.5)   # 1.5 m/s toward the host lane
+    tracker = MultiObjectTracker()
+    run(tracker, [target], 0.0, 1.5, rng, v2x=False)
+    track = nearest_track(tracker.objects(1.4), target, 1.4)
+    assert abs(track.y_m - target.position(1.4)[1]) < 0.25
+    assert track.vy_mps == pytest.approx(-1.5, abs=0.4)

@@ -9,7 +9,10 @@ host body frame, x forward, y left) and publishes ``carma_msgs/RadarObjectList``
   or, when the driver runs without a vehicle configuration, at the front bumper; the
   sensor frame is x forward, y left;
 * field of view (full angle, centred on the sensor +x axis) and range limits, applied
-  to the object's nearest point (a lead vehicle's rear face);
+  to the object's nearest point (a lead vehicle's rear face); like automotive forward
+  radars (a wide near-range beam and a narrow far-range one) it also sees ``near_fov_deg``
+  up to ``near_range_m``, so a car in the next lane a few metres ahead stays in view
+  (default +-45 deg to 60 m, +-10 deg to 150 m; ``near_range_m: 0`` turns the mode off);
 * Gaussian noise on range, azimuth and range rate, reported as the variances;
 * missed detections (``detection_probability`` per object per scan);
 * clutter: a Poisson number of false returns per scan, uniform over the field of view,
@@ -45,7 +48,11 @@ _UINT32_MAX = 2**32 - 1
 @dataclass(frozen=True)
 class RadarConfig:
     fov_deg: float = field(default=20.0, metadata={"min": 0.1, "max": 360.0, "unit": "deg",
-                           "help": "full field of view"})
+                           "help": "full field of view (far range)"})
+    near_fov_deg: float = field(default=90.0, metadata={"min": 0.0, "max": 360.0, "unit": "deg",
+                                "help": "full field of view of the wide near-range mode"})
+    near_range_m: float = field(default=60.0, metadata={"min": 0.0, "unit": "m",
+                                "help": "range of the wide near-range mode (0: none)"})
     max_range_m: float = field(default=150.0, metadata={"min": 0.1, "unit": "m"})
     min_range_m: float = field(default=0.5, metadata={"min": 0.0, "unit": "m"})
     mount_x_m: float | None = field(default=None, metadata={"unit": "m", "help": (
@@ -67,13 +74,17 @@ class RadarConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise DriverConfigError(f"radar: {name} must be > 0, got {value!r}")
-        for name in ("min_range_m", "range_sigma_m", "azimuth_sigma_deg", "range_rate_sigma_mps",
+        for name in ("near_fov_deg", "near_range_m", "min_range_m", "range_sigma_m", "azimuth_sigma_deg", "range_rate_sigma_mps",
                      "clutter_rate", "track_drop_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise DriverConfigError(f"radar: {name} must be >= 0, got {value!r}")
-        if self.fov_deg > 360.0:
-            raise DriverConfigError(f"radar: fov_deg must be <= 360, got {self.fov_deg!r}")
+        for name in ("fov_deg", "near_fov_deg"):
+            if getattr(self, name) > 360.0:
+                raise DriverConfigError(f"radar: {name} must be <= 360, got {getattr(self, name)!r}")
+        if self.near_range_m > self.max_range_m:
+            raise DriverConfigError(
+                f"radar: near_range_m {self.near_range_m} must be at most max_range_m {self.max_range_m}")
         if self.min_range_m >= self.max_range_m:
             raise DriverConfigError(
                 f"radar: min_range_m {self.min_range_m} must be below max_range_m {self.max_range_m}")
@@ -84,6 +95,17 @@ class RadarConfig:
     @property
     def half_fov_rad(self) -> float:
         return math.radians(self.fov_deg) / 2.0
+
+    @property
+    def near_half_fov_rad(self) -> float:
+        """Half the near-range field of view (0 without the mode)."""
+        return math.radians(self.near_fov_deg) / 2.0 if self.near_range_m > 0.0 else 0.0
+
+    def half_fov_at(self, range_m: float) -> float:
+        """Half the field of view at ``range_m``: the wider of the modes that reach it."""
+        if range_m <= self.near_range_m:
+            return max(self.half_fov_rad, self.near_half_fov_rad)
+        return self.half_fov_rad
 
 
 @dataclass(frozen=True, slots=True)
@@ -159,7 +181,7 @@ class RadarModel:
         if rng_m < c.min_range_m or rng_m > c.max_range_m:
             return None
         azimuth = math.atan2(py, px)
-        if abs(azimuth) > c.half_fov_rad:
+        if abs(azimuth) > c.half_fov_at(rng_m):
             return None
         range_rate = (px * target.vx_mps + py * target.vy_mps) / rng_m
         return rng_m, azimuth, range_rate
@@ -196,7 +218,8 @@ class RadarModel:
             ))
         for _ in range(int(self._rng.poisson(c.clutter_rate)) if c.clutter_rate > 0.0 else 0):
             rng_m = float(self._rng.uniform(c.min_range_m, c.max_range_m))
-            azimuth = float(self._rng.uniform(-c.half_fov_rad, c.half_fov_rad))
+            half = c.half_fov_at(rng_m)
+            azimuth = float(self._rng.uniform(-half, half))
             range_rate = -host_speed_mps * math.cos(azimuth) + (
                 self._rng.normal(0.0, c.range_rate_sigma_mps) if rr_var else 0.0)
             out.append(RadarDetection(
@@ -279,4 +302,6 @@ class SimRadarDriver(SimDriver):
                 object_class=d.object_class,
             ) for d in detections],
             max_range_m=c.max_range_m, fov_rad=math.radians(c.fov_deg),
+            near_range_m=c.near_range_m if c.near_fov_deg > 0.0 else 0.0,
+            near_fov_rad=math.radians(c.near_fov_deg) if c.near_range_m > 0.0 else 0.0,
         ))

@@ -146,6 +146,8 @@ class RadarScan:
     detections: Sequence[RadarDetection]
     max_range_m: float
     fov_rad: float
+    near_range_m: float = 0.0   # a wide near-range mode up to this range (0: none)
+    near_fov_rad: float = 0.0   # its full field of view
 
     def validate(self) -> None:
         require_finite(self.stamp_s, "RadarObjectList.header.stamp")
@@ -155,12 +157,23 @@ class RadarScan:
             raise FusionInputError(f"RadarObjectList.max_range_m: must be > 0, got {max_range}")
         if not 0.0 < fov <= 2.0 * math.pi:
             raise FusionInputError(f"RadarObjectList.fov_rad: must be in (0, 2 pi], got {fov}")
+        near_range = require_finite(self.near_range_m, "RadarObjectList.near_range_m")
+        near_fov = require_finite(self.near_fov_rad, "RadarObjectList.near_fov_rad")
+        if near_range < 0.0:
+            raise FusionInputError(f"RadarObjectList.near_range_m: must be >= 0, got {near_range}")
+        if not 0.0 <= near_fov <= 2.0 * math.pi:
+            raise FusionInputError(f"RadarObjectList.near_fov_rad: must be in [0, 2 pi], got {near_fov}")
         for i, det in enumerate(self.detections):
             det.validate(f"RadarObjectList.objects[{i}]")
 
     def covers(self, range_m: float, azimuth_rad: float) -> bool:
-        """True when a point at this range and azimuth (sensor frame) was in view."""
-        return range_m <= self.max_range_m and abs(azimuth_rad) <= 0.5 * self.fov_rad
+        """True when a point at this range and azimuth (sensor frame) was in view: inside the
+        far field of view, or inside the wide near-range one."""
+        if range_m > self.max_range_m:
+            return False
+        if abs(azimuth_rad) <= 0.5 * self.fov_rad:
+            return True
+        return range_m <= self.near_range_m and abs(azimuth_rad) <= 0.5 * self.near_fov_rad
 
     @classmethod
     def from_msg(cls, msg: Any) -> RadarScan:
@@ -168,6 +181,7 @@ class RadarScan:
             stamp_s=stamp_to_s(msg.header.stamp),
             detections=tuple(RadarDetection.from_msg(o) for o in msg.objects),
             max_range_m=msg.max_range_m, fov_rad=msg.fov_rad,
+            near_range_m=msg.near_range_m, near_fov_rad=msg.near_fov_rad,
         )
 
 

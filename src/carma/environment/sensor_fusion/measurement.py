@@ -48,6 +48,7 @@ __all__ = [
     "footprint_offset",
     "nearest_point",
     "radar_measurement",
+    "box_radar_measurement",
     "v2x_observation",
 ]
 
@@ -191,6 +192,49 @@ def radar_measurement(geom: RadarGeometry, footprint: FootprintOffset, offset_st
     h[2, 3] = los[1]
     r = np.zeros((3, 3))
     r[:2, :2] = r_pos
+    r[2, 2] = geom.los_speed_variance
+    return z, h, r
+
+
+def box_radar_measurement(geom: RadarGeometry, sensor_rel_centre_xy: np.ndarray, object_yaw_rad: float,
+                          length_m: float, width_m: float, size_std_m: float
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(z, H, R)`` of ``geom`` as a measurement of the centre of a box footprint.
+
+    The return is the point of the box nearest the sensor.  On each of the box's axes
+    (along, across) the sensor is either outside the box's extent -- then the return lies
+    on that face and the centre is half the extent further (uncertain by ``size_std_m``) --
+    or inside it -- then the return has the sensor's own coordinate on that axis and the
+    centre is anywhere within half the extent of it (uniform: variance ``half^2 / 3``).
+    ``sensor_rel_centre_xy`` (the sensor minus the hypothesised centre, map frame) picks
+    the case per axis.  A car in the next lane ahead is seen at its near rear corner, so
+    its centre is half a length ahead *and half a width further out*; moving the return
+    along the line of sight instead puts it half a width too close to the host's lane.
+    """
+    c, s = math.cos(object_yaw_rad), math.sin(object_yaw_rad)
+    axes = np.array([[c, s], [-s, c]])          # rows: along, across (map -> box axes)
+    q = axes @ np.asarray(sensor_rel_centre_xy, dtype=float)
+    offset = np.zeros(2)
+    var = np.zeros(2)
+    for k, half in enumerate((0.5 * length_m, 0.5 * width_m)):
+        if half <= 0.0:
+            continue
+        if abs(q[k]) > half:
+            offset[k] = -math.copysign(half, q[k])   # centre = return - sign(q) * half
+            var[k] = size_std_m ** 2
+        else:
+            var[k] = half ** 2 / 3.0
+    centre = geom.reflection_xy + axes.T @ offset
+    r_pos = geom.position_covariance + axes.T @ np.diag(var) @ axes
+    los = geom.los_unit
+    z = np.array([centre[0], centre[1], geom.los_speed_mps])
+    h = np.zeros((3, 4))
+    h[0, 0] = 1.0
+    h[1, 1] = 1.0
+    h[2, 2] = los[0]
+    h[2, 3] = los[1]
+    r = np.zeros((3, 3))
+    r[:2, :2] = 0.5 * (r_pos + r_pos.T)
     r[2, 2] = geom.los_speed_variance
     return z, h, r
 

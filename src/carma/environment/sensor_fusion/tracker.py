@@ -51,6 +51,7 @@ from carma.environment.sensor_fusion.measurement import (
     RadarGeometry,
     V2xObservation,
     FootprintOffset,
+    box_radar_measurement,
     footprint_offset,
     radar_geometry,
     radar_measurement,
@@ -356,9 +357,8 @@ class MultiObjectTracker:
             yaw = track.heading_yaw_rad
         else:
             yaw = host_yaw_rad
-        footprint = footprint_offset(geom.los_unit, yaw, size[0], size[1])
-        std = cfg.known_size_offset_std_m if known else cfg.offset_std_fraction * footprint.offset_m
-        return radar_measurement(geom, footprint, std)
+        std = cfg.known_size_offset_std_m if known else cfg.offset_std_fraction * 0.5 * max(size)
+        return box_radar_measurement(geom, geom.sensor_xy - xp[:2], yaw, size[0], size[1], std)
 
     def _default_size(self, *classes: int) -> tuple[float, float]:
         for cls in classes:
