@@ -1,7 +1,7 @@
 """Rear-end matrix in the style of Euro NCAP's car-to-car rear tests, with the whole platform.
 
-One CARMA vehicle (veh1, default settings) on the straight freeway behind a human-driven
-vehicle (lead), no other traffic:
+One CARMA vehicle (veh1, default settings) on the test track (``test_track``: straight,
+3 lanes, 3 km, 80 mph) behind a human-driven vehicle (lead), no other traffic:
 
 * ``stationary`` (CCRs): lead stands still far ahead;
 * ``slower`` (CCRm): lead drives at 20 km/h far ahead;
@@ -11,13 +11,13 @@ vehicle (lead), no other traffic:
   4 m/s), changes into the host's lane in 2.5 s as soon as it is 0.5 s (time gap) ahead.
 
 The host drives at the case's speed: the route's limit is lowered to it by a route
-override (the freeway's own limit, 65 mph = 29.06 m/s, is the highest speed it reaches).
+override (the track's own limit, 80 mph = 35.76 m/s, is above the car's 35 m/s top speed).
 Outcome per run: collision while guidance was engaged, minimum bumper-to-bumper gap to
 lead (ground truth), the guard's highest intervention level, whether guidance disengaged.
 
     python bench/bench_safety.py                 # the whole matrix, 10 seeds (101-110)
-    python bench/bench_safety.py --quick         # 2 seeds, speeds 10, 20, 29
-    python bench/bench_safety.py --cases brake8,cutin --speeds 29 --seeds 101-103 --jobs 2
+    python bench/bench_safety.py --quick         # 2 seeds, speeds 10, 20, 35
+    python bench/bench_safety.py --cases brake8,cutin --speeds 35 --seeds 101-103 --jobs 2
     python bench/bench_safety.py --set veh1.characteristics.actuator_lag_s=1.0 --lag 1.0
 
 Prints the matrix (collisions / runs and the smallest minimum gap per cell) to stdout and,
@@ -35,12 +35,12 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-ROAD = "freeway_straight"
-ROAD_LIMIT_MPS = 65 * 0.44704
+ROAD = "test_track"
+ROAD_LIMIT_MPS = 80 * 0.44704
 HOST_START_M = 200.0
 BRAKE_AT_S = 14.0
 CASES = ("stationary", "slower", "brake2", "brake4", "brake6", "brake8", "cutin")
-SPEEDS = (10.0, 15.0, 20.0, 25.0, 29.0)
+SPEEDS = (10.0, 15.0, 20.0, 25.0, 30.0, 35.0)
 SLOWER_LEAD_MPS = 20.0 / 3.6
 
 
@@ -63,6 +63,7 @@ class Outcome:
     collision_engaged: bool = False
     collision_any: bool = False
     min_gap_m: float = math.inf
+    min_gap_any_m: float = math.inf   # also after guidance handed over (ground truth, whole run)
     max_level: int = 0
     disengaged: bool = False
     takeover: bool = False
@@ -184,8 +185,10 @@ def run_case(case: Case) -> Outcome:
                 if other.vehicle_id == "veh1" or other.road_lane != host.road_lane:
                     continue
                 gap = other.s_m - other.length_m - host.s_m
-                if gap > -other.length_m and state["engaged"]:
-                    out.min_gap_m = min(out.min_gap_m, gap)
+                if gap > -other.length_m:
+                    out.min_gap_any_m = min(out.min_gap_any_m, gap)
+                    if state["engaged"]:
+                        out.min_gap_m = min(out.min_gap_m, gap)
 
     ctx.add_node(Probe, "bench_probe", "/bench")
     try:
@@ -239,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", default="101-110", help="e.g. 101-110 or 101,105")
     parser.add_argument("--speeds", default=",".join(f"{v:g}" for v in SPEEDS), help="host speeds, m/s")
     parser.add_argument("--cases", default=",".join(CASES), help=f"subset of {','.join(CASES)}")
-    parser.add_argument("--quick", action="store_true", help="seeds 101-102, speeds 10,20,29")
+    parser.add_argument("--quick", action="store_true", help="seeds 101-102, speeds 10,20,35")
     parser.add_argument("--jobs", type=int, default=1, help="parallel processes (2 cores: 2)")
     parser.add_argument("--set", action="append", default=[], metavar="VEHICLE.KEY=VALUE",
                         help="override veh1's config, as carma sim run --set")
@@ -251,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--verbose", action="store_true", help="one line per run")
     args = parser.parse_args(argv)
     seeds = [101, 102] if args.quick else _parse_seeds(args.seeds)
-    speeds = [10.0, 20.0, 29.0] if args.quick else [float(v) for v in args.speeds.split(",")]
+    speeds = [10.0, 20.0, 35.0] if args.quick else [float(v) for v in args.speeds.split(",")]
     kinds = [k for k in args.cases.split(",") if k]
     unknown = [k for k in kinds if k not in CASES]
     if unknown:
@@ -267,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.verbose:
         for o in outcomes:
             print(f"  {o.kind:<10} {o.speed_mps:5.1f} m/s seed {o.seed}: engaged {o.engaged} collision "
-                  f"{o.collision_engaged}/{o.collision_any} min gap {o.min_gap_m:.1f} m level {o.max_level} "
+                  f"{o.collision_engaged}/{o.collision_any} min gap {o.min_gap_m:.1f} m (whole run {o.min_gap_any_m:.1f} m) level {o.max_level} "
                   f"disengaged {o.disengaged} ({o.message}) {o.wall_s:.0f} s")
     print(matrix_text(outcomes, speeds, kinds))
     bad = [o for o in outcomes if o.errors]

@@ -85,3 +85,11 @@ def test_a_cut_in_event_in_a_scenario_file_is_validated() -> None:
     data["events"][0]["time_gap_s"] = -1.0
     with pytest.raises(Exception, match="time_gap_s"):
         parse_scenario(data, "test")
+
+
+def test_a_cut_in_at_half_a_second_is_not_rear_ended() -> None:
+    # The near-range radar beam keeps the cutter in view and fusion follows it across.
+    out = bench.run_case(bench.Case("cutin", 15.0, 101, READY))
+    assert out.engaged and not out.errors
+    assert not out.collision_engaged and out.min_gap_m > 0.5
+    assert out.max_level >= 2

@@ -73,7 +73,8 @@ def test_lane_centres_are_one_lane_width_apart_in_the_map_plane():
 
 @pytest.mark.parametrize("road_name, heading_deg", [("freeway_straight", 60.0),
                                                      ("freeway_onramp", 95.0),
-                                                     ("arterial_signal", 350.0)])
+                                                     ("arterial_signal", 350.0),
+                                                     ("test_track", 90.0)])
 def test_road_heading_from_geodetic_definition(make_world, road_name, heading_deg):
     w = make_world(road_name)
     w.add_vehicle(human("v", 1, 800.0, 0.0))
@@ -165,3 +166,17 @@ def test_onramp_routes_know_where_the_acceleration_lane_ends(route_name):
     assert pos.lane_index == 0
     assert route.lane_end_m(pos.downtrack_m, 0) == pytest.approx(pos.downtrack_m + 250.0, abs=2.0)
     assert route.lane_end_m(pos.downtrack_m, 1) is None  # the mainline runs on
+
+
+def test_test_track_allows_the_cars_top_speed():
+    # The rear-end matrix runs host speeds up to 35 m/s (the car's max_speed_mps) there.
+    from carma.environment.route import load_route_file
+    from carma.sim.roads import ROUTES_DIR
+
+    road = ROADS["test_track"]
+    assert len(road.lanes) == 3 and road.length_m == pytest.approx(3000.0, abs=0.01)
+    assert all(ln.speed_limit_mps >= 35.0 for ln in road.lanes)
+    route = load_route_file(ROUTES_DIR / "test_track.yaml")
+    assert route.segments[-1].end_downtrack_m == pytest.approx(3000.0, abs=0.1)
+    assert min(w.speed_limit_mps for w in route.waypoints) >= 35.0
+    assert {w.lane_count for w in route.waypoints} == {3}

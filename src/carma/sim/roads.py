@@ -536,8 +536,20 @@ FREEWAY_LONG = Road(
     route_lane=0,
 )
 
+# A closed test track for the rear-end matrix: straight, 3 lanes, 80 mph (35.8 m/s), so
+# host speeds up to the car's 35 m/s can be run (the freeways stop at 65 mph = 29 m/s).
+TEST_TRACK = Road(
+    name="test_track",
+    description="Straight three-lane test track, 3 km, heading 090, 80 mph (safety matrix up to 35 m/s)",
+    road_type="freeway",
+    reference=(GeoPoint(38.9000000, -77.2500000, 80.0), GeoPoint(38.8999949, -77.2154176, 80.0)),
+    lane_width_m=3.7,
+    lanes=tuple(Lane(i, 0.0, 3000.0, 80 * MPH_TO_MPS) for i in range(3)),
+    route_lane=1,
+)
+
 ROADS: dict[str, Road] = {r.name: r for r in (FREEWAY_STRAIGHT, FREEWAY_SPEED_ZONES, FREEWAY_ONRAMP,
-                                              ARTERIAL_SIGNAL, FREEWAY_LONG)}
+                                              ARTERIAL_SIGNAL, FREEWAY_LONG, TEST_TRACK)}
 
 
 def get_road(name: str) -> Road:
