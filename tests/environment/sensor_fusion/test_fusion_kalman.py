@@ -43,3 +43,11 @@ def test_innovation_nis_is_the_squared_mahalanobis_distance():
     innov = kalman.innovation(x, p, np.array([2.0, 0.0]), h, np.eye(2))
     assert innov.nis == pytest.approx(2.0)   # 2^2 / (1 + 1)
     assert innov.log_det_s == pytest.approx(np.log(4.0))
+
+
+def test_process_noise_across_the_heading_can_differ_from_along_it():
+    import math
+    q = kalman.process_noise(1.0, 3.0, cross_psd=12.0, yaw_rad=math.pi / 2.0)   # heading north
+    assert q[0, 0] == pytest.approx(12.0 / 3.0) and q[1, 1] == pytest.approx(3.0 / 3.0)   # east is across
+    assert q[2, 2] == pytest.approx(12.0) and q[3, 3] == pytest.approx(3.0)
+    assert np.allclose(kalman.process_noise(0.5, 2.0), kalman.process_noise(0.5, 2.0, 2.0, 0.7))

@@ -2,7 +2,10 @@
 
 State ``[x, y, vx, vy]`` (m, m, m/s, m/s).  The process noise is the continuous
 white-acceleration model: acceleration is white noise with power spectral density
-``accel_psd`` (m^2/s^3) on each axis.  Functions are pure: they return new arrays.
+``accel_psd`` (m^2/s^3) on each axis, or, with ``cross_psd`` and ``yaw_rad``, ``accel_psd``
+along the direction ``yaw_rad`` and ``cross_psd`` across it (a road vehicle's lateral
+manoeuvres -- a lane change -- are quicker than its along-track speed changes would let a
+single isotropic value follow).  Functions are pure: they return new arrays.
 """
 
 from __future__ import annotations
@@ -48,25 +51,29 @@ def transition_matrix(dt_s: float) -> np.ndarray:
     return f
 
 
-def process_noise(dt_s: float, accel_psd: float) -> np.ndarray:
-    """Discretised white-acceleration noise over ``|dt_s|`` seconds."""
+def process_noise(dt_s: float, accel_psd: float, cross_psd: float | None = None,
+                  yaw_rad: float = 0.0) -> np.ndarray:
+    """Discretised white-acceleration noise over ``|dt_s|`` seconds: ``accel_psd`` on both
+    axes, or ``accel_psd`` along ``yaw_rad`` and ``cross_psd`` across it."""
     dt = abs(dt_s)
-    q_pp = accel_psd * dt ** 3 / 3.0
-    q_pv = accel_psd * dt ** 2 / 2.0
-    q_vv = accel_psd * dt
-    return np.array([
-        [q_pp, 0.0, q_pv, 0.0],
-        [0.0, q_pp, 0.0, q_pv],
-        [q_pv, 0.0, q_vv, 0.0],
-        [0.0, q_pv, 0.0, q_vv],
-    ])
+    if cross_psd is None:
+        axis = accel_psd * np.eye(2)
+    else:
+        c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+        along, across = np.array([c, s]), np.array([-s, c])
+        axis = accel_psd * np.outer(along, along) + cross_psd * np.outer(across, across)
+    q = np.zeros((4, 4))
+    q[:2, :2] = axis * dt ** 3 / 3.0
+    q[:2, 2:] = q[2:, :2] = axis * dt ** 2 / 2.0
+    q[2:, 2:] = axis * dt
+    return q
 
 
-def predict(x: np.ndarray, p: np.ndarray, dt_s: float, accel_psd: float
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """Propagate state and covariance by ``dt_s`` seconds."""
+def predict(x: np.ndarray, p: np.ndarray, dt_s: float, accel_psd: float,
+            cross_psd: float | None = None, yaw_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Propagate state and covariance by ``dt_s`` seconds (see :func:`process_noise`)."""
     f = transition_matrix(dt_s)
-    p_new = f @ p @ f.T + process_noise(dt_s, accel_psd)
+    p_new = f @ p @ f.T + process_noise(dt_s, accel_psd, cross_psd, yaw_rad)
     return f @ x, 0.5 * (p_new + p_new.T)
 
 
