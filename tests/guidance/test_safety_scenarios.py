@@ -89,7 +89,8 @@ def test_a_cut_in_event_in_a_scenario_file_is_validated() -> None:
 
 def test_a_cut_in_at_half_a_second_is_not_rear_ended() -> None:
     # The near-range radar beam keeps the cutter in view and fusion follows it across.
-    out = bench.run_case(bench.Case("cutin", 15.0, 101, READY))
+    out = bench.run_case(bench.Case("cutin", 15.0, 101))   # as the bench runs it
     assert out.engaged and not out.errors
-    assert not out.collision_engaged and out.min_gap_m > 0.5
+    assert not out.collision_engaged and not out.collision_any
+    assert out.min_gap_any_m > 0.5        # to the cutter, also after the hand-over
     assert out.max_level >= 2
