@@ -491,3 +491,15 @@ def test_track_follows_a_car_moving_across_into_the_host_lane():
     track = nearest_track(tracker.objects(1.4), target, 1.4)
     assert abs(track.y_m - target.position(1.4)[1]) < 0.25
     assert track.vy_mps == pytest.approx(-1.5, abs=0.4)
+
+
+def test_a_scan_covers_the_wide_near_range_beam_too():
+    scan = RadarScan(0.0, (), max_range_m=150.0, fov_rad=math.radians(20.0),
+                     near_range_m=60.0, near_fov_rad=math.radians(90.0))
+    scan.validate()
+    assert scan.covers(10.0, math.radians(30.0))          # near beam
+    assert not scan.covers(80.0, math.radians(30.0))      # beyond it, outside the far beam
+    assert scan.covers(140.0, math.radians(9.0))
+    assert not one_scan(0.0).covers(10.0, math.radians(30.0))   # no near mode reported
+    with pytest.raises(FusionInputError, match="near_range_m"):
+        RadarScan(0.0, (), 150.0, 0.3, near_range_m=-1.0).validate()
