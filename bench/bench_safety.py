@@ -226,14 +226,14 @@ def matrix_text(outcomes: list[Outcome], speeds: list[float], kinds: list[str]) 
                 row += f"{'-':>17}"
                 continue
             hits = sum(o.collision_engaged for o in cell)
+            any_hits = sum(o.collision_any for o in cell)
             not_engaged = sum(not o.engaged for o in cell)
-            gap = min(o.min_gap_m for o in cell)
-            text = f"{hits}/{len(cell)} {gap:5.1f}m" + ("!" if not_engaged else "")
+            gap = min(o.min_gap_any_m for o in cell)
+            text = f"{hits}/{any_hits}/{len(cell)} {gap:5.1f}m" + ("!" if not_engaged else "")
             row += f"{text:>17}"
         lines.append(row)
-    after = sum(o.collision_any and not o.collision_engaged for o in outcomes)
-    lines.append("cell: collisions while engaged / runs, smallest minimum gap to lead while engaged "
-                 f"(! = a run never engaged); collisions after guidance handed over: {after}")
+    lines.append("cell: collisions while engaged / collisions at any time (after a hand-over too) / runs, "
+                 "smallest minimum gap to the vehicle ahead over the whole run (! = a run never engaged)")
     return "\n".join(lines)
 
 
