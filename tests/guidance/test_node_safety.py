@@ -242,6 +242,10 @@ def test_state_reports_planning_failures_and_unavailable_plugins(rig) -> None:
     state = seen["states"][-1]
     assert state.planning_failures == 0 and state.safety_interventions == 0 and not state.takeover_requested
     assert state.unavailable_plugins == [] and math.isfinite(state.horizon_m)
+    guidance.plugin_manager._handles["KeepLane"].plugin.set_available(False)  # nothing to do: not listed
+    guidance.publish_state()
+    ctx.spin_for(0.01)
+    assert seen["states"][-1].unavailable_plugins == []
     guidance.plugin_manager._handles["KeepLane"].plugin.set_available(False, "no lane to keep")
     guidance.publish_state()
     ctx.spin_for(0.01)

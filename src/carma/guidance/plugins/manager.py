@@ -317,8 +317,11 @@ class PluginManager:
     def unavailable_plugins(self) -> list[str]:
         """``"Name: reason"`` for every activated plug-in that cannot be used now
         (``GuidanceState.unavailable_plugins``)."""
+        # A plug-in that just has nothing to do now (Yield without a conflict) says it is not
+        # available without a reason: that is its normal judgement, not something to report.
         return [f"{h.name}: {h.unavailable_reason}" for h in self._handles.values()
-                if h.activated and not h.usable and h.state is not PluginState.UNINITIALIZED]
+                if h.activated and not h.usable and h.state is not PluginState.UNINITIALIZED
+                and (h.fault or h.late is not None or h.state not in RUNNING_STATES or h.plugin.unavailable_reason)]
 
     # -- calls under a deadline ------------------------------------------------
     def planning_budget_for(self, handle: PluginHandle) -> float:
