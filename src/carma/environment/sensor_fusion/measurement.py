@@ -184,6 +184,14 @@ def radar_measurement(geom: RadarGeometry, footprint: FootprintOffset, offset_st
     r_pos = (geom.position_covariance
              + offset_std_m ** 2 * np.outer(los, los)
              + footprint.face_half_m ** 2 / 3.0 * np.outer(normal, normal))
+    return _centre_and_range_rate(geom, centre, r_pos)
+
+
+def _centre_and_range_rate(geom: RadarGeometry, centre: np.ndarray, r_pos: np.ndarray
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(z, H, R)`` of a centre position (covariance ``r_pos``) plus the range rate along
+    the line of sight, for the state (x, y, vx, vy)."""
+    los = geom.los_unit
     z = np.array([centre[0], centre[1], geom.los_speed_mps])
     h = np.zeros((3, 4))
     h[0, 0] = 1.0
@@ -226,17 +234,7 @@ def box_radar_measurement(geom: RadarGeometry, sensor_rel_centre_xy: np.ndarray,
             var[k] = half ** 2 / 3.0
     centre = geom.reflection_xy + axes.T @ offset
     r_pos = geom.position_covariance + axes.T @ np.diag(var) @ axes
-    los = geom.los_unit
-    z = np.array([centre[0], centre[1], geom.los_speed_mps])
-    h = np.zeros((3, 4))
-    h[0, 0] = 1.0
-    h[1, 1] = 1.0
-    h[2, 2] = los[0]
-    h[2, 3] = los[1]
-    r = np.zeros((3, 3))
-    r[:2, :2] = 0.5 * (r_pos + r_pos.T)
-    r[2, 2] = geom.los_speed_variance
-    return z, h, r
+    return _centre_and_range_rate(geom, centre, 0.5 * (r_pos + r_pos.T))
 
 
 @dataclass(frozen=True, slots=True)
