@@ -26,6 +26,9 @@ import yaml
 
 from carma.core.errors import ConfigError
 
+#: libyaml's safe loader where PyYAML has it (about 10x faster), else the pure-Python one.
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 __all__ = [
     "ConfigLayers",
     "load_yaml",
@@ -45,7 +48,7 @@ def load_yaml(path: str | Path, *, what: str = "file") -> dict[str, Any]:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read {what}: {exc.strerror}") from exc
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=SAFE_LOADER)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""

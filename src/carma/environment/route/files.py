@@ -46,7 +46,8 @@ from typing import Any, Mapping
 
 import yaml
 
-from carma.environment.geometry import LocalFrame, GeoPoint
+from carma.core.params import SAFE_LOADER
+from carma.environment.geometry import GeoPoint, LocalFrame
 from carma.environment.route.errors import RouteError, RouteFileError
 from carma.environment.route.route import ROAD_TYPES, Route, Waypoint
 
@@ -419,7 +420,7 @@ def _parse_document(doc: Any, file: str) -> Route:
 def load_route_text(text: str, source: str = "<text>") -> Route:
     """Parse and validate a route from YAML text; ``source`` names it in errors."""
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml.load(text, Loader=SAFE_LOADER)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
