@@ -11,7 +11,7 @@ import pytest
 import guidance_fakes as fakes
 from carma.guidance.arbitrator import Arbitrator, ArbitratorParams
 from carma.guidance.errors import GuidanceConfigError
-from carma.guidance.plugins import PlanResponse, PluginServices, PluginState, StrategicPlugin, TacticalPlugin
+from carma.guidance.plugins import PlanResponse, PluginServices, PluginState, TacticalPlugin
 from carma.guidance.plugins.deadline import BUSY, LATE, OK, RAISED, PluginWorker
 from carma.guidance.plugins.manager import PluginManager
 from carma.guidance.trajectory import Trajectory
@@ -113,8 +113,9 @@ def test_stopped_worker_restarts_on_the_next_call() -> None:
 # ------------------------------------------------------------------ plug-ins
 
 
-class Sleeper(StrategicPlugin):
-    """Sleeps ``sleep_s`` (wall) in the calls listed in ``hooks`` and counts overlapping calls."""
+class Sleeper(fakes.LifecycleProbe):
+    """Sleeps ``sleep_s`` (wall) in the calls listed in ``hooks`` and counts overlapping calls
+    (the probe's hooks all go through ``_hook``)."""
 
     name = "Sleeper"
     hooks: tuple[str, ...] = ("plan_trajectory",)
@@ -138,22 +139,6 @@ class Sleeper(StrategicPlugin):
         finally:
             with self._lock:
                 self.active -= 1
-
-    def initialize(self) -> None:
-        self._hook("initialize")
-        self.set_available(True)
-
-    def resume(self) -> None:
-        self._hook("resume")
-
-    def loop(self) -> None:
-        self._hook("loop")
-
-    def suspend(self) -> None:
-        self._hook("suspend")
-
-    def terminate(self) -> None:
-        self._hook("terminate")
 
     def plan_trajectory(self, trajectory: Trajectory, expected_entry_speed_mps: float) -> PlanResponse | None:
         self._hook("plan_trajectory")
