@@ -548,12 +548,17 @@ class MobilityRouter:
             pending.on_outcome(outcome)
 
     # -- host path ------------------------------------------------------------------
-    def set_host_plan(self, plan: RoutePath, now: float) -> None:
-        """Give the router the host's planned path; publishes at once if it changed."""
+    def set_host_plan(self, plan: RoutePath, now: float, same_plan: bool = False) -> None:
+        """Give the router the host's planned path; publishes at once if it changed.
+
+        ``same_plan``: the path is the current plan predicted again from where the host is
+        now (it keeps its plan id); otherwise a changed path is a new plan with a new id.
+        """
         changed = not _same_path(plan, self._host_plan)
         self._host_plan = plan
         if changed:
-            self._host_plan_id = self.new_plan_id()
+            if not same_plan or not self._host_plan_id:
+                self._host_plan_id = self.new_plan_id()
             self.conflict_detector.set_host_path(plan, now)
             self._path_dirty = True
             self._publish_host_path(now)

@@ -128,6 +128,8 @@ MOBILITY_KINDS: tuple[tuple[str, Any], ...] = (
 
 #: At most this many 0.1 s points of the host plan are shared with the mobility router (60 s).
 HOST_PLAN_MAX_POINTS = 600
+#: The shared host path is predicted again at most this often [s].
+HOST_PATH_MIN_REFRESH_S = 0.5
 
 _STATE_CODES = {
     GuidanceState.STARTUP: 0,
@@ -311,6 +313,8 @@ class GuidanceNode(Node):
         self.last_output: ExecutorOutput | None = None
         self.last_plan: PlanResult | None = None
         self.replan_at_s: float | None = None
+        self._shared_path: RoutePath | None = None  # the host path last given to the router
+        self._shared_at_s = -math.inf
         self.plan_count = 0
         self.last_plan_time_s: float | None = None
 
@@ -715,6 +719,7 @@ class GuidanceNode(Node):
         self.tracker.track(None)
         self.replan_at_s = None
         self._replan_request = None
+        self._shared_path = None
         router = self.mobility_router
         if router is not None and hasattr(router, "set_host_plan"):
             try:
@@ -755,6 +760,8 @@ class GuidanceNode(Node):
             if self.state_machine.state is not GuidanceState.ENGAGED:
                 return
         self._execute(now)
+        if self.state_machine.state is GuidanceState.ENGAGED:
+            self._refresh_host_path(now)
 
     def _plan(self, now: float) -> None:
         arb = self.arbitrator.state_machine
@@ -809,32 +816,63 @@ class GuidanceNode(Node):
             self.replan_at_s = result.replan_at_s
         self.plan_pub.publish(trajectory_plan_msg(trajectory, result, now, self.route_name, entry, reason.value,
                                                   planning_time, queued))
-        self._share_host_path(trajectory, now, start, entry)
+        self._share_host_path(now)
         arb.handle(ArbitratorEvent.EXECUTING_COMPLEX_TRAJECTORY if trajectory.complex_maneuver is not None
                    else ArbitratorEvent.FINISHED_TRAJECTORY_PLANNING)
 
-    def _share_host_path(self, trajectory: Trajectory, now: float, start: float, entry: float) -> None:
+    def _share_host_path(self, now: float, same_plan: bool = False) -> None:
+        """Give the mobility router (and so the conflict detector and the neighbours) the
+        path the host will drive: the executing trajectory, then the queued one, predicted
+        from where the host is now.  While the ACC holds the host behind a leader the
+        prediction never runs faster than that leader."""
         router = self.mobility_router
-        if router is None or not hasattr(router, "set_host_plan"):
-            return
         current = self.executor.current
-        source = current if current is not None else trajectory
-        d0 = max(self.vehicle.downtrack_m, source.start_dist_m)
+        if router is None or not hasattr(router, "set_host_plan") or current is None:
+            return
+        queued = self.executor.queued
+        cap = math.inf
+        out = self.last_output
+        if out is not None and out.longitudinal is not None and out.longitudinal.acc_active:
+            leader = self._leader()
+            if leader is not None:
+                cap = max(leader[1], 0.0)
+        d0 = max(self.vehicle.downtrack_m, current.start_dist_m)
         # The whole plan (up to HOST_PLAN_MAX_POINTS): the router publishes 6 s of it from
         # "now" every 3 s, and the conflict detector checks requests against all of it.
-        points = source.time_profile(now, d0, self.host_speed_mps, max_points=HOST_PLAN_MAX_POINTS)
-        if trajectory is not source:
-            tail = trajectory.time_profile(points[-1][0], max(points[-1][1], trajectory.start_dist_m), entry,
-                                           max_points=max(1, HOST_PLAN_MAX_POINTS + 1 - len(points)))
+        points = current.time_profile(now, d0, min(self.host_speed_mps, cap), max_points=HOST_PLAN_MAX_POINTS,
+                                      max_speed_mps=cap)
+        if queued is not None and len(points) < HOST_PLAN_MAX_POINTS:
+            end_speed = current.end_speed_mps()
+            entry = min(end_speed if end_speed is not None else self.host_speed_mps, cap)
+            tail = queued.time_profile(points[-1][0], max(points[-1][1], queued.start_dist_m), entry,
+                                       max_points=max(1, HOST_PLAN_MAX_POINTS + 1 - len(points)),
+                                       max_speed_mps=cap)
             points += tail[1:]
         arr = np.asarray(points, dtype=float)
-        plans = (source,) if trajectory is source else (source, trajectory)
+        plans = (current,) if queued is None else (current, queued)
         crosstrack = np.array([planned_crosstrack_m(plans, float(d), self.route, self.vehicle.crosstrack_m)
                                for d in arr[:, 1]])
+        path = RoutePath(arr[:, 0], arr[:, 1], crosstrack)
         try:
-            router.set_host_plan(RoutePath(arr[:, 0], arr[:, 1], crosstrack), now)
+            router.set_host_plan(path, now, same_plan=same_plan)
         except Exception as exc:
             self.log.warn(f"mobility router refused the host plan: {exc}")
+            return
+        self._shared_path = path
+        self._shared_at_s = now
+
+    def _refresh_host_path(self, now: float) -> None:
+        """Predict the shared path again when the host has drifted from it (an ACC holding
+        it behind a slower leader, a guard intervention) by more than
+        ``host_path_tolerance_m``, or when it is ``host_path_period_s`` old: a path
+        predicted from a stale start puts the host where it is not (a follower would then
+        be "ahead" of the vehicle it follows)."""
+        path = self._shared_path
+        if path is None or len(path) == 0 or now - self._shared_at_s < HOST_PATH_MIN_REFRESH_S:
+            return
+        drift = abs(float(np.interp(now, path.time_s, path.downtrack_m)) - self.vehicle.downtrack_m)
+        if drift > self.params.host_path_tolerance_m or now - self._shared_at_s >= self.params.host_path_period_s:
+            self._share_host_path(now, same_plan=True)
 
     def _execute(self, now: float) -> None:
         leader = self._leader()

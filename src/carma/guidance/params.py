@@ -138,6 +138,8 @@ class GuidanceParams:
     mobility_request_timeout_s: float = field(
         default=1.5, metadata=_pos("s", "default wait for answers to an outgoing mobility request"))
     host_path_period_s: float = field(default=3.0, metadata=_pos("s", "MobilityPath re-broadcast period"))
+    host_path_tolerance_m: float = field(
+        default=2.0, metadata=_pos("m", "predict the shared host path again when the host is this far from it"))
 
     def __post_init__(self) -> None:
         if self.min_horizon_m > self.initial_horizon_m or self.initial_horizon_m > self.max_horizon_m:

@@ -220,11 +220,13 @@ class Trajectory:
         return self._longitudinal[-1].end_speed_mps if self._longitudinal else None
 
     def time_profile(self, start_time_s: float, from_dist_m: float, entry_speed_mps: float,
-                     dt_s: float = 0.1, max_points: int = 60) -> list[tuple[float, float]]:
+                     dt_s: float = 0.1, max_points: int = 60,
+                     max_speed_mps: float = math.inf) -> list[tuple[float, float]]:
         """Predicted ``(time_s, downtrack_m)`` points ``dt_s`` apart from ``from_dist_m``.
 
-        Follows the planned speeds; inside a complex maneuver (speeds unknown) it keeps
-        the speed it had.  Used to publish the host's intended path.  Stops at the end.
+        Follows the planned speeds, never above ``max_speed_mps`` (the host's speed while
+        its ACC holds it behind a leader); inside a complex maneuver (speeds unknown) it
+        keeps the speed it had.  Used to publish the host's intended path.  Stops at the end.
         """
         if dt_s <= 0 or max_points < 1:
             raise TrajectoryError(f"time_profile: need dt_s > 0 and max_points >= 1, got {dt_s}, {max_points}")
@@ -234,7 +236,7 @@ class Trajectory:
         for i in range(1, max_points):
             planned = self.planned_speed_at(d)
             if planned is not None:
-                speed = planned
+                speed = min(planned, max_speed_mps)
             if speed <= 1e-3 or d >= self._end_dist_m:
                 break
             d = min(d + speed * dt_s, self._end_dist_m)
