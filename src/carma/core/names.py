@@ -7,7 +7,8 @@ import re
 
 from carma.core.errors import CarmaError
 
-__all__ = ["NameError", "join", "resolve", "validate_namespace", "validate_node_name"]
+__all__ = ["NameError", "join", "resolve", "validate_namespace", "validate_node_name", "vehicle_of",
+           "vehicle_namespace"]
 
 _TOKEN = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
@@ -59,3 +60,15 @@ def resolve(name: str, namespace: str, node_name: str) -> str:
     full = full.rstrip("/")
     _check_tokens(full, "name")
     return full
+
+
+def vehicle_of(namespace: str) -> str:
+    """The vehicle a node in ``namespace`` belongs to: the namespace's first token
+    (``/veh1/environment`` -> ``veh1``); ``""`` for a node at the root (the world, tools)."""
+    return namespace.strip("/").split("/", 1)[0]
+
+
+def vehicle_namespace(namespace: str) -> str:
+    """The vehicle's namespace (``/veh1/environment`` -> ``/veh1``; ``/`` at the root)."""
+    vehicle = vehicle_of(namespace)
+    return f"/{vehicle}" if vehicle else "/"

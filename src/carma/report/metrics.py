@@ -37,7 +37,7 @@ from typing import Any
 
 from carma import msgs
 from carma.core.node import Node
-from carma.msgs import carma_msgs
+from carma.msgs import carma_msgs, topics
 
 __all__ = ["VehicleMetrics", "planned_speed_at"]
 
@@ -149,28 +149,25 @@ class _MetricsNode(Node):
     def on_configure(self) -> None:
         owner: VehicleMetrics = self.params["owner"]
         v = owner.vehicle_id
-        self.create_subscription(carma_msgs.SimVehicleTruth, f"/{v}/sim/truth", owner.on_truth)
-        self.create_subscription(carma_msgs.SimObjectList, f"/{v}/sim/surroundings", owner.on_surroundings)
-        self.create_subscription(carma_msgs.RouteState, f"/{v}/environment/route_state", owner.on_route_state)
-        self.create_subscription(carma_msgs.RouteEvent, f"/{v}/environment/route_event", owner.on_route_event)
-        self.create_subscription(carma_msgs.TrajectoryPlan, f"/{v}/guidance/plan", owner.on_plan)
-        self.create_subscription(carma_msgs.GuidanceState, f"/{v}/guidance/state", owner.on_guidance_state)
-        env = f"/{v}/environment"
-        self.create_subscription(carma_msgs.MobilityRequest, f"{env}/mobility_request_outbound", owner.on_request_out)
-        self.create_subscription(carma_msgs.MobilityRequest, f"{env}/mobility_request_inbound", owner.on_request_in)
-        self.create_subscription(carma_msgs.MobilityResponse, f"{env}/mobility_response_inbound", owner.on_response_in)
-        self.create_subscription(carma_msgs.MobilityResponse, f"{env}/mobility_response_outbound",
-                                 owner.on_response_out)
-        self.create_subscription(carma_msgs.SimEvent, "/sim/events", owner.on_sim_event)
-        self.create_subscription(carma_msgs.SpeedAccel, f"/{v}/drivers/controller/cmd", owner.on_command)
-        self.create_subscription(carma_msgs.SystemAlert, f"/{v}/system_alert", owner.on_alert)
-        self.create_subscription(carma_msgs.SafetyIntervention, f"/{v}/guidance/safety_intervention",
-                                 owner.on_safety_intervention)
-        self.create_subscription(carma_msgs.UiInstruction, f"/{v}/ui/instructions", owner.on_instruction)
-        self.create_subscription(carma_msgs.RobotStatus, f"/{v}/drivers/controller/robot_status",
-                                 owner.on_robot_status)
-        self.create_subscription(carma_msgs.SystemCapability, f"/{v}/interface_manager/capabilities",
-                                 owner.on_capabilities)
+        for spec, callback in (
+                (topics.SIM_TRUTH, owner.on_truth),
+                (topics.SIM_SURROUNDINGS, owner.on_surroundings),
+                (topics.ROUTE_STATE, owner.on_route_state),
+                (topics.ROUTE_EVENT, owner.on_route_event),
+                (topics.GUIDANCE_PLAN, owner.on_plan),
+                (topics.GUIDANCE_STATE, owner.on_guidance_state),
+                (topics.MOBILITY_REQUEST_OUTBOUND, owner.on_request_out),
+                (topics.MOBILITY_REQUEST_INBOUND, owner.on_request_in),
+                (topics.MOBILITY_RESPONSE_INBOUND, owner.on_response_in),
+                (topics.MOBILITY_RESPONSE_OUTBOUND, owner.on_response_out),
+                (topics.SIM_EVENTS, owner.on_sim_event),
+                (topics.CONTROLLER_CMD, owner.on_command),
+                (topics.SYSTEM_ALERT, owner.on_alert),
+                (topics.SAFETY_INTERVENTION, owner.on_safety_intervention),
+                (topics.UI_INSTRUCTIONS, owner.on_instruction),
+                (topics.ROBOT_STATUS, owner.on_robot_status),
+                (topics.CAPABILITIES, owner.on_capabilities)):
+            self.create_subscription(spec.msg_type, spec.under(v), callback)
 
 
 class VehicleMetrics:
