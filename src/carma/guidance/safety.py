@@ -400,9 +400,13 @@ class ForwardCollisionGuard:
         if level >= InterventionLevel.EMERGENCY_STOP:
             decel = p.max_decel_mps2
         elif level is InterventionLevel.BRAKE:
-            decel = min(max(need * p.brake_margin, p.comfort_decel_mps2), p.max_decel_mps2)
+            decel = min(need * p.brake_margin, p.max_decel_mps2)
         else:
-            decel = min(max(need * p.brake_margin, p.limit_fraction * p.comfort_decel_mps2), p.comfort_decel_mps2)
+            # As hard as needed (with the margin), never by a floor: while a level is held
+            # after its need fell, a floor would brake harder than the object asks for, and
+            # in a string each follower would then see a harder-braking leader than the one
+            # before it (measured: -2.0 -> -4.7 m/s^2 over five ACC followers with floors).
+            decel = min(need * p.brake_margin, p.comfort_decel_mps2)
         # the controller's speed loop gives gain * (target - v), clamped to the decel limit:
         # aim below v by twice the needed step so the clamp, not the loop, sets the braking
         target = 0.0 if level >= InterventionLevel.EMERGENCY_STOP else max(v - 2.0 * decel / p.speed_gain_per_s, 0.0)
