@@ -1,4 +1,8 @@
-"""The root of carma's exception tree.
+"""The runtime's errors, under carma's root error.
+
+:class:`CarmaError` itself is defined in :mod:`carma.errors` (so that ``carma.msgs``, which
+must not import ``core``, derives from the same base) and re-exported here:
+``carma.core.errors.CarmaError`` is ``carma.errors.CarmaError``.
 
 Every package defines its own small tree under :class:`CarmaError` and translates
 third-party errors at its boundary with ``raise ... from exc``.  The CLI prints
@@ -7,11 +11,19 @@ third-party errors at its boundary with ``raise ... from exc``.  The CLI prints
 
 from __future__ import annotations
 
+from carma.errors import CarmaError
 
-class CarmaError(Exception):
-    """Base of every error carma raises on purpose."""
-
-    exit_code: int = 1
+__all__ = [
+    "CarmaError",
+    "ConfigError",
+    "TransportError",
+    "EndpointInUse",
+    "NoSystemAt",
+    "ServiceError",
+    "ServiceTimeout",
+    "LifecycleError",
+    "NameError_",
+]
 
 
 class ConfigError(CarmaError):

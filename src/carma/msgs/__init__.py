@@ -33,7 +33,7 @@ from typing import Any, Callable, ClassVar
 import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from carma.core.errors import CarmaError
+from carma.errors import CarmaError
 from carma.msgs.cdr import Codec, UnsupportedType, compile_codec
 
 __all__ = [

@@ -33,7 +33,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from carma.core.errors import CarmaError
+from carma.errors import CarmaError
 
 __all__ = ["CdrError", "UnsupportedType", "Codec", "compile_codec", "generated_source"]
 
