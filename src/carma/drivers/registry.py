@@ -1,24 +1,23 @@
 """Drivers by name: a built-in table merged with the ``carma.drivers`` entry point group.
 
-As python-can does for its interfaces, each name maps to a ``"module:Class"`` target
-that is imported only when the driver is asked for, so a missing vendor library breaks
-only the driver that needs it.  A third-party package adds drivers with::
+The policy is carma's one registry policy (:mod:`carma.core.registry`, shared with the
+guidance plug-ins): each name maps to a ``"module:Class"`` target that is imported only
+when the driver is asked for, so a missing vendor library breaks only the driver that
+needs it; the first registration of a name wins (built-ins first, then entry points in
+order), a later claim with another target is ignored with a warning and listed in
+:attr:`DriverRegistry.conflicts`, one repeating the same target is harmless.  A
+third-party package adds drivers with::
 
     [project.entry-points."carma.drivers"]
     acme_radar = "acme_carma.radar:AcmeRadarDriver"
-
-Built-in names win over entry points that claim the same name for another target (the
-conflict is listed in :attr:`DriverRegistry.conflicts`); an entry point that repeats a
-built-in with the same target is harmless.
 """
 
 from __future__ import annotations
 
-import importlib.metadata
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from carma.core.targets import TargetError, import_target
+from carma.core.registry import Registry
 from carma.drivers.errors import DriverLoadError, UnknownDriverError
 
 __all__ = [
@@ -30,8 +29,10 @@ __all__ = [
     "available_drivers",
 ]
 
+#: Entry-point group third-party drivers register under.
 ENTRY_POINT_GROUP = "carma.drivers"
 
+#: Drivers shipped with carma (``carma.drivers.sim``).
 BUILTIN_DRIVERS: dict[str, str] = {
     "sim_gnss": "carma.drivers.sim.gnss:SimGnssDriver",
     "sim_can": "carma.drivers.sim.can:SimCanDriver",
@@ -43,61 +44,28 @@ BUILTIN_DRIVERS: dict[str, str] = {
 }
 
 
-def _entry_points() -> list[Any]:
-    return list(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP))
+def _driver_base() -> type:
+    # imported on first load: carma.drivers.base pulls in the node runtime and messages
+    from carma.drivers.base import Driver
+
+    return Driver
 
 
-class DriverRegistry:
-    """A name -> ``"module:Class"`` table; classes are imported on demand and cached.
+class DriverRegistry(Registry):
+    """The driver table; classes are imported on demand and cached.
 
     ``entry_points`` defaults to the installed ``carma.drivers`` group; tests pass their own
     (objects with ``name`` and ``value``, like ``importlib.metadata.EntryPoint``).
+    :meth:`load` raises :class:`UnknownDriverError` for an unknown name and
+    :class:`DriverLoadError` (naming the driver, its target and the cause) when the import
+    fails or the target is not a :class:`~carma.drivers.base.Driver` subclass.
     """
 
     def __init__(self, builtins: Mapping[str, str] = BUILTIN_DRIVERS,
                  entry_points: Iterable[Any] | None = None) -> None:
-        self._table: dict[str, str] = dict(builtins)
-        self.conflicts: list[str] = []
-        for ep in (_entry_points() if entry_points is None else entry_points):
-            name, target = str(ep.name), str(ep.value)
-            existing = self._table.get(name)
-            if existing is not None and existing != target:
-                self.conflicts.append(
-                    f"entry point {name!r} = {target!r} ignored: name already maps to {existing!r}")
-                continue
-            self._table[name] = target
-        self._loaded: dict[str, type] = {}
-
-    def table(self) -> dict[str, str]:
-        """Every known name and its ``"module:Class"`` target (nothing is imported)."""
-        return dict(sorted(self._table.items()))
-
-    def target(self, name: str) -> str:
-        try:
-            return self._table[name]
-        except KeyError:
-            known = ", ".join(sorted(self._table)) or "none"
-            raise UnknownDriverError(f"unknown driver {name!r} (known drivers: {known})") from None
-
-    def load(self, name: str) -> type:
-        """Import and return the driver class registered as ``name``.
-
-        Raises :class:`UnknownDriverError` for an unknown name and :class:`DriverLoadError`
-        (naming the driver, its target and the cause) when the import fails or the target
-        is not a :class:`~carma.drivers.base.Driver` subclass.
-        """
-        cached = self._loaded.get(name)
-        if cached is not None:
-            return cached
-        target = self.target(name)
-        from carma.drivers.base import Driver
-
-        try:
-            obj = import_target(target, Driver)
-        except TargetError as exc:
-            raise DriverLoadError(name, target, str(exc)) from exc.__cause__
-        self._loaded[name] = obj
-        return obj
+        super().__init__("driver", builtins, ENTRY_POINT_GROUP, base=_driver_base,
+                         unknown_error=UnknownDriverError, load_error=DriverLoadError,
+                         entry_points=entry_points)
 
     def available(self) -> dict[str, str | DriverLoadError]:
         """Every driver: its target if it imports, else the :class:`DriverLoadError`.

@@ -266,6 +266,9 @@ class GuidanceNode(Node):
         self._conflict_detector = conflict_detector
         self._timer = timer
         self._given_routes = routes
+        # where plugin_params sits in the configuration: plug-in parameter errors name the layer
+        self._plugin_params_at = (kwargs.get("params_origins"),
+                                  ".".join(filter(None, (kwargs.get("params_prefix"), "plugin_params"))))
 
     # ------------------------------------------------------------------ setup
     def on_configure(self) -> None:
@@ -329,7 +332,8 @@ class GuidanceNode(Node):
         scale = p.sim_budget_scale if self.context.simulated_time else 1.0
         self.plugin_manager = PluginManager(self._services_for, self._plugin_alert,
                                             required=p.required_plugins, default_active=p.default_plugin_active,
-                                            budget_scale=scale)
+                                            budget_scale=scale, params_origins=self._plugin_params_at[0],
+                                            params_prefix=self._plugin_params_at[1])
         table = discover_plugins()
         table.update(p.extra_plugins)
         self.plugin_manager.load(p.plugins or None, table)

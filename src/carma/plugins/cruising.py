@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from carma.guidance.plugins import (
     Dimension,
@@ -30,7 +30,6 @@ from carma.guidance.plugins import (
     StrategicPlugin,
     Trajectory,
 )
-from carma.plugins._params import check_known, param_float
 
 __all__ = [
     "SpeedLimitSpan",
@@ -192,20 +191,24 @@ def profile_maneuvers(pieces: Sequence[ProfilePiece], max_accel_mps2: float, max
 class CruisingPlugin(StrategicPlugin):
     """Fills free longitudinal spans with the speed-limit profile of the route.
 
-    Parameters (``services.params``): ``speed_limit_margin_mps`` (0.0) planned below
-    the limit.  Without an active route it holds the entry speed (and reports itself
-    unavailable).
+    Parameters: :class:`CruisingPlugin.Params`.  Without an active route it holds the
+    entry speed (and reports itself unavailable).
     """
 
     name = "Cruising"
     version = "1.1.0"
     description = "Follows the route's speed limits with acceleration-limited ramps between segments."
 
+    @dataclass(frozen=True)
+    class Params:
+        """Cruising's parameters (``guidance.plugin_params.Cruising``)."""
+
+        #: Planned this far below the speed limit [m/s].
+        speed_limit_margin_mps: float = field(default=0.0, metadata={"min": 0.0, "unit": "m/s"})
+
     def __init__(self, services: PluginServices) -> None:
         super().__init__(services)
-        params = services.params
-        check_known(params, {"speed_limit_margin_mps"}, self.name)
-        self._margin_mps = param_float(params, "speed_limit_margin_mps", 0.0, self.name, minimum=0.0)
+        self._margin_mps = self.params.speed_limit_margin_mps
 
     def loop(self) -> None:
         self.set_available(self.services.route is not None)

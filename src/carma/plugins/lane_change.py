@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from carma.guidance.plugins import (
@@ -40,7 +40,6 @@ from carma.guidance.plugins import (
     Trajectory,
 )
 from carma.msgs import carma_msgs
-from carma.plugins._params import check_known, param_float, param_int
 
 __all__ = [
     "LANE_CHANGE_STRATEGY",
@@ -51,6 +50,8 @@ __all__ = [
     "LaneChangePlugin",
 ]
 
+#: Lower bound of a parameter that must be > 0 (``carma.core.params`` bounds are inclusive).
+_POSITIVE = 1e-9
 #: Mobility strategy string of lane-change negotiations.
 LANE_CHANGE_STRATEGY = "Carma/LaneChange"
 #: MobilityRequest plan types (CARMA's J2735-style extension).
@@ -120,21 +121,38 @@ class LaneChangePlugin(TacticalPlugin):
     version = "1.0.0"
     description = "Tactical lane change into an adjacent lane, negotiated over mobility messages."
 
-    _KNOWN = {"negotiation_wait_s", "retry_delay_s", "max_attempts", "min_gap_m", "time_gap_s", "lane_width_m",
-              "cleared_valid_s", "respond_to_requests"}
+    @dataclass(frozen=True)
+    class Params:
+        """LaneChange's parameters (``guidance.plugin_params.LaneChange``)."""
+
+        #: How long to wait for answers to a lane-change request [s] (> 0).
+        negotiation_wait_s: float = field(default=1.5, metadata={"min": _POSITIVE, "unit": "s"})
+        #: How long to wait after a refused negotiation before asking again [s].
+        retry_delay_s: float = field(default=3.0, metadata={"min": 0.0, "unit": "s"})
+        #: Negotiations per lane change before giving up.
+        max_attempts: int = field(default=3, metadata={"min": 1})
+        #: Gap always kept to a vehicle in the target lane [m].
+        min_gap_m: float = field(default=5.0, metadata={"min": 0.0, "unit": "m"})
+        #: Time gap kept to a vehicle in the target lane, on top of ``min_gap_m`` [s].
+        time_gap_s: float = field(default=1.0, metadata={"min": 0.0, "unit": "s"})
+        #: Lane width for the requested path where the route cannot give the target lane's centre [m] (> 0).
+        lane_width_m: float = field(default=3.7, metadata={"min": _POSITIVE, "unit": "m"})
+        #: How long a cleared negotiation stays usable [s] (> 0).
+        cleared_valid_s: float = field(default=5.0, metadata={"min": _POSITIVE, "unit": "s"})
+        #: Answer other hosts' lane-change requests.
+        respond_to_requests: bool = True
 
     def __init__(self, services: PluginServices) -> None:
         super().__init__(services)
-        p, owner = services.params, self.name
-        check_known(p, self._KNOWN, owner)
-        self.wait_s = param_float(p, "negotiation_wait_s", 1.5, owner, strictly_positive=True)
-        self.retry_delay_s = param_float(p, "retry_delay_s", 3.0, owner, minimum=0.0)
-        self.max_attempts = param_int(p, "max_attempts", 3, owner, minimum=1)
-        self.min_gap_m = param_float(p, "min_gap_m", 5.0, owner, minimum=0.0)
-        self.time_gap_s = param_float(p, "time_gap_s", 1.0, owner, minimum=0.0)
-        self.lane_width_m = param_float(p, "lane_width_m", 3.7, owner, strictly_positive=True)
-        self.cleared_valid_s = param_float(p, "cleared_valid_s", 5.0, owner, strictly_positive=True)
-        self._respond = bool(p.get("respond_to_requests", True))
+        p = self.params
+        self.wait_s = p.negotiation_wait_s
+        self.retry_delay_s = p.retry_delay_s
+        self.max_attempts = p.max_attempts
+        self.min_gap_m = p.min_gap_m
+        self.time_gap_s = p.time_gap_s
+        self.lane_width_m = p.lane_width_m
+        self.cleared_valid_s = p.cleared_valid_s
+        self._respond = p.respond_to_requests
         #: Why the plug-in is unavailable beyond the obvious (empty: it is not limited).
         self.limitation = ""
         self._reset()

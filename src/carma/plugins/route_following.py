@@ -34,7 +34,7 @@ says why in :attr:`RouteFollowingPlugin.limitation`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from carma.guidance.plugins import (
     AlertLevel,
@@ -51,11 +51,12 @@ from carma.guidance.plugins import (
     StrategicPlugin,
     Trajectory,
 )
-from carma.plugins._params import check_known, param_float
 
 __all__ = ["RouteFollowingPlugin", "find_required_lane_change", "lane_end_ahead", "StopPlan", "plan_stop",
            "LATERAL_CONTROL_UNAVAILABLE"]
 
+#: Lower bound of a parameter that must be > 0 (``carma.core.params`` bounds are inclusive).
+_POSITIVE = 1e-9
 #: The reason given when lateral control is not available.
 LATERAL_CONTROL_UNAVAILABLE = "lateral control unavailable: lane keeping only, no lane changes"
 
@@ -167,16 +168,29 @@ class RouteFollowingPlugin(StrategicPlugin):
     version = "1.1.0"
     description = "Keeps the lane, changes lanes where the route requires it, leaves lanes that end."
 
+    @dataclass(frozen=True)
+    class Params:
+        """RouteFollowing's parameters (``guidance.plugin_params.RouteFollowing``)."""
+
+        #: How far before the required stretch a lane change may start [m].
+        lane_change_lead_m: float = field(default=300.0, metadata={"min": 0.0, "unit": "m"})
+        #: The tactical plug-in that plans lane changes.
+        lane_change_plugin: str = "LaneChange"
+        #: Where, before a lane's end, the merge must be done; otherwise the host stands there [m].
+        lane_end_margin_m: float = field(default=15.0, metadata={"min": 0.0, "unit": "m"})
+        #: How soon to replan while a merge out of an ending lane is pending [s] (> 0).
+        merge_retry_s: float = field(default=1.0, metadata={"min": _POSITIVE, "unit": "s"})
+        #: How much later than the actuator lag the speed follows a braking plan [s].
+        stop_response_s: float = field(default=1.0, metadata={"min": 0.0, "unit": "s"})
+
     def __init__(self, services: PluginServices) -> None:
         super().__init__(services)
-        p = services.params
-        check_known(p, {"lane_change_lead_m", "lane_change_plugin", "lane_end_margin_m", "merge_retry_s",
-                        "stop_response_s"}, self.name)
-        self.lead_m = param_float(p, "lane_change_lead_m", 300.0, self.name, minimum=0.0)
-        self.tactical_name = str(p.get("lane_change_plugin", "LaneChange"))
-        self.lane_end_margin_m = param_float(p, "lane_end_margin_m", 15.0, self.name, minimum=0.0)
-        self.merge_retry_s = param_float(p, "merge_retry_s", 1.0, self.name, strictly_positive=True)
-        self.stop_response_s = param_float(p, "stop_response_s", 1.0, self.name, minimum=0.0)
+        p = self.params
+        self.lead_m = p.lane_change_lead_m
+        self.tactical_name = p.lane_change_plugin
+        self.lane_end_margin_m = p.lane_end_margin_m
+        self.merge_retry_s = p.merge_retry_s
+        self.stop_response_s = p.stop_response_s
         self._warned_no_tactical = False
         self._takeover_for: set[int] = set()  # lane ends (rounded downtrack) a take-over was asked for
         self.limitation = ""  # why the plug-in plans less than it would (empty: it does not)

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from carma.guidance.plugins import (
@@ -43,7 +43,6 @@ from carma.guidance.plugins import (
     StrategicPlugin,
     Trajectory,
 )
-from carma.plugins._params import check_known, param_float
 
 __all__ = ["YieldPlan", "plan_yield", "response_lag_s", "YieldPlugin"]
 
@@ -210,14 +209,24 @@ class YieldPlugin(StrategicPlugin):
     version = "1.0.0"
     description = "Slows down to avoid conflicts with neighbours' planned paths."
 
+    @dataclass(frozen=True)
+    class Params:
+        """Yield's parameters (``guidance.plugin_params.Yield``)."""
+
+        #: Distance to keep behind the other vehicle [m].
+        gap_m: float = field(default=10.0, metadata={"min": 0.0, "unit": "m"})
+        #: Take the conflict detector's handler slot on ``initialize``.
+        register_as_conflict_handler: bool = True
+        #: How much earlier than planned a known conflict must start to ask for an immediate replan [s].
+        replan_time_tolerance_s: float = field(default=0.5, metadata={"min": 0.0, "unit": "s"})
+
     def __init__(self, services: PluginServices) -> None:
         super().__init__(services)
-        params = services.params
-        check_known(params, {"gap_m", "register_as_conflict_handler", "replan_time_tolerance_s"}, self.name)
-        self._gap_m = param_float(params, "gap_m", 10.0, self.name, minimum=0.0)
-        self._replan_tolerance_s = param_float(params, "replan_time_tolerance_s", 0.5, self.name, minimum=0.0)
+        params = self.params
+        self._gap_m = params.gap_m
+        self._replan_tolerance_s = params.replan_time_tolerance_s
         self._planned_for: dict[tuple[str, ...], float] = {}
-        self._register = bool(params.get("register_as_conflict_handler", True))
+        self._register = params.register_as_conflict_handler
         self._conflicts: list[Any] = []
         self._alerted_for: set[tuple[str, ...]] = set()  # conflicts (by neighbours) already alerted
         self.last_plan: YieldPlan | None = None

@@ -11,9 +11,10 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from carma.guidance.errors import PluginError
+from carma.guidance.plugins.params import validate_plugin_params
 from carma.guidance.plugins.services import PluginServices
 from carma.guidance.trajectory import Trajectory
 
@@ -59,7 +60,17 @@ class Plugin:
 
     Class attributes a plug-in sets: ``name`` (unique; defaults to the class name),
     ``version``, ``description``, ``planning_budget_s`` (override of the guidance-wide
-    budget, None to use it) and ``loop_period_s`` (how often ``loop`` runs).
+    budget, None to use it), ``loop_period_s`` (how often ``loop`` runs) and ``Params``.
+
+    Parameters.  ``Params`` is a dataclass of the plug-in's parameters (SI units in the
+    names; ``min`` / ``max`` / ``choices`` / ``unit`` / ``help`` in field metadata, as in
+    :mod:`carma.core.params`).  Guidance validates the plug-in's section of its
+    configuration (``plugin_params: {<name>: {...}}``) into it when it loads the plug-in --
+    an unknown key, a wrong type, an out-of-range or non-finite number stops guidance with
+    one line naming the file or ``--set`` argument and the key -- and the plug-in reads
+    the instance as ``self.params`` (``services.params`` is the same object).  A plug-in
+    built by hand (in a test) gets the same validation here, from ``services.params``.
+    Without ``Params``, ``self.params`` is the section as a read-only mapping.
 
     Hooks, all optional, called by the plug-in manager:
         ``initialize()`` once at startup (acquire resources, register mobility handlers);
@@ -78,11 +89,16 @@ class Plugin:
     description: ClassVar[str] = ""
     planning_budget_s: ClassVar[float | None] = None
     loop_period_s: ClassVar[float] = 0.1
+    #: The parameters dataclass (None: the plug-in takes no declared parameters).
+    Params: ClassVar[type | None] = None
 
     def __init__(self, services: PluginServices) -> None:
         if not isinstance(services, PluginServices):
             raise PluginError(f"{type(self).__name__}: services must be PluginServices, got {type(services).__name__}")
         self.services = services
+        #: The validated parameters: an instance of ``Params`` (see the class docstring).
+        self.params: Any = validate_plugin_params(type(self), self.plugin_name(), services.params)
+        services.params = self.params
         self._available = False
 
     @classmethod

@@ -40,7 +40,8 @@ from carma.guidance.errors import GuidanceConfigError, PluginError, PluginLoadEr
 from carma.guidance.plugins.api import Plugin, StrategicPlugin, TacticalPlugin
 from carma.guidance.plugins.deadline import LATE, OK, RAISED, CallRecord, CallResult, PluginWorker
 from carma.guidance.plugins.lifecycle import RUNNING_STATES, PluginEvent, PluginLifecycle, PluginState
-from carma.guidance.plugins.registry import discover_plugins, load_plugin_class
+from carma.guidance.plugins.params import PluginConfigError, validate_plugin_params
+from carma.guidance.plugins.registry import KIND, PluginRegistry, discover_plugins
 from carma.guidance.plugins.services import AlertLevel, PluginServices
 
 _log = logging.getLogger(__name__)
@@ -185,6 +186,18 @@ class PluginManager:
         alert: raises a system alert (level, text).
         required: names that must load; a missing required plug-in raises PluginLoadError.
         default_active: whether non-required plug-ins start activated.
+        params_source: names where the plug-in parameters came from, for errors about keys
+            ``params_origins`` does not know (default "parameters of guidance plug-in 'X'").
+        params_origins: dotted key -> file or ``--set`` argument that set it (as
+            :class:`~carma.core.params.ConfigLayers` keeps them), so an error names the layer.
+        params_prefix: the dotted key under which the plug-in sections sit in that
+            configuration (e.g. ``guidance.plugin_params``; a plug-in's is ``<prefix>.<name>``).
+
+    Parameters.  Before a plug-in class is built, its section (``services.params`` from
+    the factory) is validated into the class's ``Params`` dataclass
+    (:func:`~carma.guidance.plugins.params.validate_plugin_params`) and handed over as
+    ``services.params``; a bad section raises :class:`PluginConfigError` -- a
+    configuration mistake stops loading even for an optional plug-in.
     """
 
     def __init__(
@@ -200,8 +213,14 @@ class PluginManager:
         retry_cooldown_s: float = 2.0,
         max_retry_cooldown_s: float = 60.0,
         budget_scale: float = 1.0,
+        params_source: str = "",
+        params_origins: Mapping[str, str] | None = None,
+        params_prefix: str = "",
     ) -> None:
         self._services_factory = services_factory
+        self._params_source = params_source
+        self._params_origins = dict(params_origins or {})
+        self._params_prefix = params_prefix
         self._alert = alert or (lambda level, text: _log.warning("%s", text))
         self.required = tuple(required)
         self.default_active = default_active
@@ -239,20 +258,24 @@ class PluginManager:
         wanted = list(known) if names is None else list(names)
         unknown = [name for name in wanted if name not in known]
         if unknown:
-            raise PluginLoadError(f"unknown guidance plug-in{'s' if len(unknown) > 1 else ''} "
-                                  f"{', '.join(map(repr, unknown))} (registered: {', '.join(sorted(known))})")
+            plural = "s" if len(unknown) > 1 else ""
+            raise PluginLoadError(f"unknown {KIND}{plural} {', '.join(map(repr, unknown))} "
+                                  f"(known {KIND}s: {', '.join(sorted(known)) or 'none'})")
         for name in self.required:
             if name not in wanted:
                 wanted.append(name)
+        registry = PluginRegistry(known, entry_points=())
         loaded: list[str] = []
         for name in wanted:
             try:
-                cls = load_plugin_class(name, known)
+                cls = registry.load(name)
                 self.add(cls)
+            except PluginConfigError:
+                raise  # a configuration mistake: never run quietly without the plug-in
             except PluginError as exc:
                 if name in self.required:
-                    raise PluginLoadError(f"required guidance plug-in {name!r} did not load: {exc}") from exc
-                self._alert(AlertLevel.WARNING, f"guidance plug-in {name!r} skipped: {exc}")
+                    raise PluginLoadError(f"required {KIND} {name!r} did not load: {exc}") from exc
+                self._alert(AlertLevel.WARNING, f"{KIND} {name!r} skipped: {exc}")
                 continue
             loaded.append(name)
         return loaded
@@ -265,8 +288,12 @@ class PluginManager:
             name = plugin.plugin_name()
             if name in self._handles:
                 raise PluginLoadError(f"guidance plug-in {name!r} is already loaded")
+            services = self._services_factory(name)
+            services.params = self.validate_params(plugin, name, services.params)
             try:
-                instance = plugin(self._services_factory(name))
+                instance = plugin(services)
+            except PluginConfigError:
+                raise
             except Exception as exc:
                 raise PluginLoadError(f"guidance plug-in {name!r} failed to construct: {exc}") from exc
         elif isinstance(plugin, Plugin):
@@ -279,6 +306,13 @@ class PluginManager:
         handle = PluginHandle(instance, required=name in self.required, activated=self.default_active)
         self._handles[name] = handle
         return handle
+
+    def validate_params(self, plugin: type[Plugin], name: str, section: Any) -> Any:
+        """``section`` validated into ``plugin.Params``, errors naming the layer that set the
+        key (see the class docstring); :class:`PluginConfigError` when it is wrong."""
+        prefix = f"{self._params_prefix}.{name}" if self._params_prefix else ""
+        return validate_plugin_params(plugin, name, section, source=self._params_source, origins=self._params_origins,
+                                      prefix=prefix)
 
     # -- lookup ----------------------------------------------------------------
     def names(self) -> list[str]:

@@ -1,8 +1,11 @@
 """Finding plug-ins: the built-in table merged with the ``carma.guidance_plugins`` entry points.
 
-Like python-can's interface table, a name maps to ``"module:Class"`` and the module
-is imported only when the plug-in is loaded, so one broken plug-in breaks only
-itself.  An installed distribution advertises a plug-in with::
+The policy is carma's one registry policy (:mod:`carma.core.registry`, shared with the
+drivers): a name maps to ``"module:Class"`` and the module is imported only when the
+plug-in is loaded, so one broken plug-in breaks only itself; the first registration of a
+name wins (built-ins first, then entry points in order), so installing a package cannot
+silently swap the default cruising -- a clash is ignored with a warning.  An installed
+distribution advertises a plug-in with::
 
     [project.entry-points."carma.guidance_plugins"]
     MyPlugin = "my_package.my_module:MyPlugin"
@@ -12,15 +15,18 @@ and appears after guidance restarts.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from importlib import metadata
+from collections.abc import Iterable, Mapping
+from typing import Any
 
+from carma.core.registry import Registry, load_failure
 from carma.guidance.errors import PluginLoadError
-from carma.core.targets import TargetError, import_target
 from carma.guidance.plugins.api import Plugin
 
 #: Entry-point group third-party plug-ins register under.
 ENTRY_POINT_GROUP = "carma.guidance_plugins"
+
+#: What the registry calls its entries in messages.
+KIND = "guidance plug-in"
 
 #: Plug-ins shipped with carma (``carma.plugins``).
 BUILTIN_PLUGINS: Mapping[str, str] = {
@@ -31,31 +37,35 @@ BUILTIN_PLUGINS: Mapping[str, str] = {
 }
 
 
-def discover_plugins(include_entry_points: bool = True) -> dict[str, str]:
-    """Name -> ``"module:Class"`` for every known plug-in.
+def _load_error(name: str, target: str, reason: str) -> PluginLoadError:
+    return PluginLoadError(load_failure(KIND, name, target, reason))
 
-    Entry points may add plug-ins but not replace a built-in (a clash keeps the
-    built-in, so installing a package cannot silently swap the default cruising).
+
+class PluginRegistry(Registry):
+    """The plug-in table: ``builtins`` then the installed entry points (or ``entry_points``)."""
+
+    def __init__(self, builtins: Mapping[str, str] = BUILTIN_PLUGINS,
+                 entry_points: Iterable[Any] | None = None) -> None:
+        super().__init__(KIND, builtins, ENTRY_POINT_GROUP, base=Plugin, unknown_error=PluginLoadError,
+                         load_error=_load_error, entry_points=entry_points)
+
+
+def discover_plugins(include_entry_points: bool = True) -> dict[str, str]:
+    """Name -> ``"module:Class"`` for every known plug-in, built-ins first.
+
+    The installed entry points are read on every call (a package installed since the last
+    call is found).  A name keeps its first registration: an entry point cannot replace a
+    built-in (the clash is logged as a warning).
     """
-    table = dict(BUILTIN_PLUGINS)
-    if include_entry_points:
-        for entry_point in metadata.entry_points(group=ENTRY_POINT_GROUP):
-            table.setdefault(entry_point.name, entry_point.value)
-    return table
+    registry = PluginRegistry(entry_points=None if include_entry_points else ())
+    return {name: registry.target(name) for name in registry.names()}
 
 
 def load_plugin_class(name: str, table: Mapping[str, str] | None = None) -> type[Plugin]:
-    """Import and return the plug-in class registered as ``name``."""
-    known = discover_plugins() if table is None else table
-    try:
-        target = known[name]
-    except KeyError:
-        raise PluginLoadError(f"guidance plug-in {name!r} is not registered (known: {', '.join(sorted(known))})") from None
-    try:
-        obj = import_target(target, Plugin)
-    except TargetError as exc:
-        raise PluginLoadError(f"guidance plug-in {name!r}: {exc}") from exc.__cause__
-    return obj
+    """Import and return the plug-in class registered as ``name`` in ``table`` (default:
+    :func:`discover_plugins`); :class:`PluginLoadError` in the registry's wording otherwise."""
+    registry = PluginRegistry() if table is None else PluginRegistry(table, entry_points=())
+    return registry.load(name)
 
 
-__all__ = ["ENTRY_POINT_GROUP", "BUILTIN_PLUGINS", "discover_plugins", "load_plugin_class"]
+__all__ = ["ENTRY_POINT_GROUP", "BUILTIN_PLUGINS", "PluginRegistry", "discover_plugins", "load_plugin_class"]

@@ -155,7 +155,9 @@ class PluginServices:
 
     Attributes:
         name: the plug-in's name (used for its logger and alerts).
-        params: the plug-in's own parameters (its section of the guidance config).
+        params: the plug-in's own parameters: its section of the guidance config
+            (``plugin_params.<name>``) as given; once the plug-in is built, the validated
+            ``Params`` instance it also reads as ``self.params``.
         clock: returns the current time [s] of the injected clock.
         route_provider: returns the active route, or None before one is active.
         vehicle_state_provider: returns the host vehicle state in route space.
@@ -172,7 +174,7 @@ class PluginServices:
     """
 
     name: str = "plugin"
-    params: Mapping[str, Any] = field(default_factory=dict)
+    params: Mapping[str, Any] | Any = field(default_factory=dict)
     clock: Callable[[], float] = _zero_clock
     route_provider: Callable[[], RouteView | None] = _no_route
     vehicle_state_provider: Callable[[], VehicleState] = _no_state
