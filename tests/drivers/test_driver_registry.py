@@ -133,3 +133,38 @@ def test_start_driver_puts_the_driver_in_the_vehicle_drivers_namespace() -> None
     ctx = Context.simulated(seed=1)
     node = start_driver(ctx, "veh2", DriverSpec("sim_gnss", "gnss", {"seed": 4}))
     assert node.fqn == "/veh2/drivers/gnss" and node.vehicle_id == "veh2"
+
+
+def test_first_registration_wins_with_a_warning(caplog) -> None:
+    """carma's one registry policy (core.registry), shared with the guidance plug-ins."""
+    caplog.set_level("WARNING", logger="carma.core.registry")
+    registry = DriverRegistry(entry_points=[ep("acme_radar", "first_pkg:Radar"), ep("acme_radar", "second_pkg:Radar"),
+                                            ep("sim_can", "evil:Can")])
+    assert registry.target("acme_radar") == "first_pkg:Radar"
+    assert registry.target("sim_can") == BUILTIN_DRIVERS["sim_can"]
+    assert len(registry.conflicts) == 2
+    assert "'second_pkg:Radar' ignored, the name already maps to 'first_pkg:Radar'" in registry.conflicts[0]
+    warned = [r.getMessage() for r in caplog.records]
+    assert warned == registry.conflicts
+    DriverRegistry(entry_points=[ep("sim_can", "evil:Can")])  # the same clash again: warned once per process
+    assert [r.getMessage() for r in caplog.records] == warned
+
+
+def test_driver_and_plugin_registries_word_a_broken_entry_point_alike(vendor_dir) -> None:
+    from carma.guidance.errors import PluginLoadError
+    from carma.guidance.plugins.registry import PluginRegistry
+
+    drivers = DriverRegistry(builtins={}, entry_points=[ep("acme", "acme_broken_driver:Radar")])
+    plugins = PluginRegistry(builtins={}, entry_points=[ep("Acme", "acme_broken_driver:Radar")])
+    with pytest.raises(DriverLoadError) as d:
+        drivers.load("acme")
+    with pytest.raises(PluginLoadError) as p:
+        plugins.load("Acme")
+    reason = "cannot import module 'acme_broken_driver': ModuleNotFoundError: No module named " \
+             "'acme_vendor_sdk_that_is_not_installed'"
+    assert str(d.value) == f"driver 'acme' (acme_broken_driver:Radar) failed to load: {reason}"
+    assert str(p.value) == f"guidance plug-in 'Acme' (acme_broken_driver:Radar) failed to load: {reason}"
+    with pytest.raises(UnknownDriverError, match=r"^unknown driver 'x' \(known drivers: acme\)$"):
+        drivers.load("x")
+    with pytest.raises(PluginLoadError, match=r"^unknown guidance plug-in 'x' \(known guidance plug-ins: Acme\)$"):
+        plugins.load("x")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
 import textwrap
 from pathlib import Path
 
@@ -11,15 +12,10 @@ import pytest
 import guidance_fakes as fakes
 from carma.guidance.arbitrator import Arbitrator, ArbitratorParams
 from carma.guidance.errors import PluginError, PluginLoadError
-from carma.guidance.plugins import (
-    BUILTIN_PLUGINS,
-    ENTRY_POINT_GROUP,
-    PluginServices,
-    PluginState,
-    discover_plugins,
-    load_plugin_class,
-)
+from carma.guidance.plugins import ENTRY_POINT_GROUP, PluginServices
+from carma.guidance.plugins.lifecycle import PluginState
 from carma.guidance.plugins.manager import PluginManager
+from carma.guidance.plugins.registry import BUILTIN_PLUGINS, discover_plugins, load_plugin_class
 
 
 @pytest.fixture
@@ -190,3 +186,22 @@ def test_entry_point_cannot_replace_a_builtin(tmp_path: Path, monkeypatch) -> No
     monkeypatch.syspath_prepend(str(tmp_path))
     importlib.invalidate_caches()
     assert discover_plugins()["Cruising"] == BUILTIN_PLUGINS["Cruising"]
+
+
+def test_unknown_plugin_names_use_the_registry_wording(manager: PluginManager) -> None:
+    with pytest.raises(PluginLoadError, match=r"^unknown guidance plug-in 'Nope' \(known guidance plug-ins: "
+                                              r"FillSpeed\)$"):
+        manager.load(["Nope"], {"FillSpeed": "guidance_fakes:FillSpeedPlugin"})
+
+
+def test_two_entry_points_claiming_a_name_keep_the_first(tmp_path: Path, monkeypatch) -> None:
+    for dist_name, target in (("aaa", "aaa_pkg:Crawl"), ("bbb", "bbb_pkg:Crawl")):
+        dist = tmp_path / f"{dist_name}-0.1.dist-info"
+        dist.mkdir()
+        (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist_name}\nVersion: 0.1\n")
+        (dist / "entry_points.txt").write_text(f"[{ENTRY_POINT_GROUP}]\nCrawlX = {target}\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    importlib.invalidate_caches()
+    table = discover_plugins()
+    first = [ep.value for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.name == "CrawlX"][0]
+    assert table["CrawlX"] == first

@@ -11,7 +11,8 @@ import pytest
 import guidance_fakes as fakes
 from carma.guidance.arbitrator import Arbitrator, ArbitratorParams
 from carma.guidance.errors import GuidanceConfigError
-from carma.guidance.plugins import PlanResponse, PluginServices, PluginState, TacticalPlugin
+from carma.guidance.plugins import PlanResponse, PluginServices, TacticalPlugin
+from carma.guidance.plugins.lifecycle import PluginState
 from carma.guidance.plugins.deadline import BUSY, LATE, OK, RAISED, PluginWorker
 from carma.guidance.plugins.manager import PluginManager
 from carma.guidance.trajectory import Trajectory

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from carma.guidance.plugins import BUILTIN_PLUGINS, Dimension, load_plugin_class
+from carma.guidance.plugins import Dimension
+from carma.guidance.plugins.registry import BUILTIN_PLUGINS, load_plugin_class
 from carma.plugins.cruising import CruisingPlugin
 from carma.plugins.lane_change import LaneChangePlugin
 from carma.plugins.route_following import RouteFollowingPlugin

@@ -2,49 +2,57 @@
 
 A plug-in is a class deriving from :class:`StrategicPlugin` (fills trajectories when
 the arbitrator asks) and/or :class:`TacticalPlugin` (plans a piece on request of
-another plug-in).  It receives a :class:`PluginServices` locator giving it the route,
-roadway objects, vehicle state, its parameters, the mobility router, the conflict
-detector, the maneuver planner, operator instructions, pub/sub and replan requests,
-with no transport code.  The route answers span queries (where the speed limit or
-lane layout changes), so plug-ins plan without sampling it.  It is registered under the ``carma.guidance_plugins`` entry-point group (or in
-:data:`BUILTIN_PLUGINS`) and appears when guidance restarts.  See docs/PLUGINS.md.
+another plug-in).  It declares its parameters as a ``Params`` dataclass, which guidance
+validates from its configuration and hands over as ``self.params``.  It receives a
+:class:`PluginServices` locator giving it the route, roadway objects, vehicle state, the
+mobility router, the conflict detector, the maneuver planner, operator instructions,
+pub/sub and replan requests, with no transport code.  The route answers span queries
+(where the speed limit or lane layout changes), so plug-ins plan without sampling it.
+It is registered under the :data:`ENTRY_POINT_GROUP` entry-point group and appears when
+guidance restarts.  See docs/PLUGINS.md.
+
+This module exports what a plug-in author uses and nothing else: the base classes and
+responses, the services and the types they hand out, the plan vocabulary (trajectory,
+maneuvers, the commands a complex maneuver computes), the mobility types a handler sees
+and returns, the entry-point group and the errors a plug-in raises or catches.  The
+machinery behind it lives in its own modules: the manager (:mod:`.manager`), lifecycle
+states (:mod:`.lifecycle`), deadlines (:mod:`.deadline`), the registry (:mod:`.registry`:
+``BUILTIN_PLUGINS``, ``discover_plugins``, ``load_plugin_class``), parameter validation
+(:mod:`.params`); the ACC law and executor commands live in guidance.
 
 Example::
+
+    from dataclasses import dataclass, field
 
     from carma.guidance.plugins import StrategicPlugin, PlanResponse, Dimension
 
     class HoldSpeedPlugin(StrategicPlugin):
         name = "HoldSpeed"
 
+        @dataclass(frozen=True)
+        class Params:
+            margin_mps: float = field(default=0.0, metadata={"min": 0.0, "unit": "m/s"})
+
         def loop(self) -> None:
             self.set_available(self.services.route is not None)
 
         def plan_trajectory(self, trajectory, expected_entry_speed_mps):
             planner = self.services.maneuver_planner
+            speed = max(expected_entry_speed_mps - self.params.margin_mps, 0.0)
             for start, end in trajectory.free_spans(Dimension.LONGITUDINAL):
-                trajectory.add_maneuver(planner.steady_speed(start, end, expected_entry_speed_mps,
-                                                             planner=self.name))
+                trajectory.add_maneuver(planner.steady_speed(start, end, speed, planner=self.name))
                 break
             return PlanResponse()
 """
 
 from __future__ import annotations
 
-from carma.guidance.errors import (
-    GuidanceError,
-    ManeuverError,
-    PluginError,
-    TrajectoryError,
-)
+from carma.guidance.errors import ManeuverError, PluginError, TrajectoryError
 from carma.guidance.maneuvers import (
-    AccController,
-    AccParams,
     ComplexManeuver,
     Dimension,
     LaneChange,
     LaneKeeping,
-    LateralAction,
-    LateralCommand,
     LateralManeuver,
     LongitudinalCommand,
     LongitudinalManeuver,
@@ -63,9 +71,8 @@ from carma.guidance.mobility_router import (
     ResponseReason,
 )
 from carma.guidance.plugins.api import NO_REQUESTS, PlanResponse, Plugin, StrategicPlugin, TacticalPlugin
-from carma.guidance.plugins.lifecycle import PluginEvent, PluginState
 from carma.guidance.plugins.route import LaneSpan, PiecewiseRoute, RouteView, SpeedLimitSpan
-from carma.guidance.plugins.registry import BUILTIN_PLUGINS, ENTRY_POINT_GROUP, discover_plugins, load_plugin_class
+from carma.guidance.plugins.registry import ENTRY_POINT_GROUP
 from carma.guidance.plugins.services import (
     AlertLevel,
     InstructionAction,
@@ -86,9 +93,7 @@ __all__ = [
     "TacticalPlugin",
     "PlanResponse",
     "NO_REQUESTS",
-    "PluginState",
-    "PluginEvent",
-    # services
+    # services and what they hand out
     "PluginServices",
     "RouteView",
     "SpeedLimitSpan",
@@ -102,15 +107,11 @@ __all__ = [
     "AlertLevel",
     "PubSub",
     "Publisher",
-    # trajectory and maneuvers
+    # plan vocabulary: trajectory, maneuvers, the planner that builds them within the limits
     "Trajectory",
     "Dimension",
     "ManeuverPlanner",
     "VehicleLimits",
-    "ManeuverInputs",
-    "LongitudinalCommand",
-    "LateralCommand",
-    "LateralAction",
     "LongitudinalManeuver",
     "SpeedUp",
     "SlowDown",
@@ -119,21 +120,17 @@ __all__ = [
     "LaneKeeping",
     "LaneChange",
     "ComplexManeuver",
-    "AccController",
-    "AccParams",
-    # mobility
+    "ManeuverInputs",
+    "LongitudinalCommand",
+    # mobility: what a handler sees and returns
     "ConflictSpace",
     "RequestDecision",
     "RequestOutcome",
     "MobilityAnswer",
     "ResponseReason",
-    # registry
+    # packaging
     "ENTRY_POINT_GROUP",
-    "BUILTIN_PLUGINS",
-    "discover_plugins",
-    "load_plugin_class",
     # errors
-    "GuidanceError",
     "PluginError",
     "ManeuverError",
     "TrajectoryError",
