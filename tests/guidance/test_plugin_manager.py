@@ -203,5 +203,5 @@ def test_two_entry_points_claiming_a_name_keep_the_first(tmp_path: Path, monkeyp
     monkeypatch.syspath_prepend(str(tmp_path))
     importlib.invalidate_caches()
     table = discover_plugins()
-    first = [ep.value for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.name == "CrawlX"][0]
+    first = next(ep.value for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.name == "CrawlX")
     assert table["CrawlX"] == first

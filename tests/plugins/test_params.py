@@ -138,3 +138,16 @@ def test_params_that_is_not_a_dataclass_is_a_broken_plugin() -> None:
 def test_misspelt_builtin_key_names_key_and_known_ones() -> None:
     with pytest.raises(PluginError, match=r"'negotiaton_wait_s': unknown key \(known keys: .*negotiation_wait_s"):
         LaneChangePlugin(PluginServices(name="LaneChange", params={"negotiaton_wait_s": 5}))
+
+
+def test_params_with_an_unresolvable_annotation_is_a_broken_plugin() -> None:
+    @dataclass(frozen=True)
+    class Odd:
+        x: "NoSuchType" = 1  # type: ignore[name-defined]  # noqa: F821
+
+    class Broken(Undeclared):
+        name = "OddParams"
+        Params = Odd
+
+    with pytest.raises(PluginLoadError, match="cannot resolve a field type"):
+        Broken(PluginServices(name="OddParams"))

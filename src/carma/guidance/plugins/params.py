@@ -79,6 +79,8 @@ def validate_plugin_params(plugin_cls: type, name: str, data: Mapping[str, Any] 
         if isinstance(exc, PluginConfigError):
             raise
         raise PluginConfigError(str(exc)) from exc
+    except NameError as exc:  # an annotation that does not resolve: the plug-in is broken, not the config
+        raise PluginLoadError(f"{plugin_cls.__qualname__}.Params: cannot resolve a field type: {exc}") from exc
     _check_finite(schema, params, data, where, origins or {}, prefix)
     return params
 
