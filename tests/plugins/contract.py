@@ -19,11 +19,14 @@ changes and a required lane, neighbours, a conflict) adds maneuvers only in the
 dimensions the plug-in says it fills, only inside the free spans and the asked window,
 each tagged with the plug-in's name, without touching what was already planned;
 a fully planned trajectory is left alone; planning is deterministic; tactical plug-ins
-take a target lane; planning reads the route's spans rather than sampling it.
+take a target lane; planning reads the route's spans rather than sampling it; declared
+parameters are a dataclass whose every field has a default, validated into
+``self.params`` (an unknown key is refused).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -35,6 +38,7 @@ from carma.guidance.plugins import (
     LaneKeeping,
     PlanResponse,
     Plugin,
+    PluginError,
     PluginServices,
     RoadwayObject,
     SteadySpeed,
@@ -181,6 +185,19 @@ class PluginContract:
         assert isinstance(cls.plugin_name(), str) and cls.plugin_name()
         assert isinstance(cls.version, str) and cls.version
         assert case.fills and case.fills <= {Dimension.LONGITUDINAL, Dimension.LATERAL, Dimension.COMPLEX}
+
+    def test_params_are_declared_and_validated(self, case: PluginCase) -> None:
+        cls = case.plugin_class
+        if cls.Params is None:
+            pytest.skip(f"{cls.__name__} declares no Params")
+        assert dataclasses.is_dataclass(cls.Params)
+        for f in dataclasses.fields(cls.Params):
+            assert f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING, \
+                f"{cls.__name__}.Params.{f.name} has no default: the plug-in must load without configuration"
+        plugin = cls(PluginServices(name=cls.plugin_name(), params=dict(case.params)))
+        assert isinstance(plugin.params, cls.Params)
+        with pytest.raises(PluginError, match="no_such_parameter_x"):
+            cls(PluginServices(name=cls.plugin_name(), params={**case.params, "no_such_parameter_x": 1}))
 
     def test_lifecycle_hooks_in_empty_environment(self, case: PluginCase) -> None:
         plugin = case.plugin_class(PluginServices(name=case.plugin_class.plugin_name(), params=dict(case.params)))
