@@ -151,3 +151,21 @@ def test_params_with_an_unresolvable_annotation_is_a_broken_plugin() -> None:
 
     with pytest.raises(PluginLoadError, match="cannot resolve a field type"):
         Broken(PluginServices(name="OddParams"))
+
+
+def test_an_empty_section_gives_the_defaults_checked_like_any_other() -> None:
+    @dataclass(frozen=True)
+    class Checked:
+        gap_m: float = 1.0
+
+        def __post_init__(self) -> None:
+            if self.gap_m < 2.0:
+                raise ValueError("gap_m must be >= 2 m")
+
+    class WithCheck(Undeclared):
+        name = "WithCheck"
+        Params = Checked
+
+    with pytest.raises(PluginConfigError, match="gap_m must be >= 2 m"):
+        WithCheck(PluginServices(name="WithCheck"))
+    assert ThirdParty(PluginServices(name="ThirdParty")).params == ThirdParty.Params()

@@ -21,6 +21,7 @@ A plug-in without ``Params`` gets its section as a read-only mapping and checks 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -74,24 +75,49 @@ def validate_plugin_params(plugin_cls: type, name: str, data: Mapping[str, Any] 
     if isinstance(data, schema):
         return data
     try:
+        _float_fields(schema)  # resolves the annotations once per class
+    except NameError as exc:  # an annotation that does not resolve: the plug-in is broken, not the config
+        raise PluginLoadError(f"{plugin_cls.__qualname__}.Params: cannot resolve a field type: {exc}") from exc
+    if (data is None or (isinstance(data, Mapping) and not data)) and _all_defaulted(schema):
+        # the usual case (no section): exactly what validation of {} gives, without resolving
+        # every annotation again per plug-in and vehicle (string annotations are slow to evaluate)
+        try:
+            params = schema()
+        except (TypeError, ValueError):
+            pass  # a __post_init__ check: let validate_params word it
+        else:
+            _check_finite(schema, params, data, where, origins or {}, prefix)
+            return params
+    try:
         params = validate_params(schema, data if data is not None else {}, where, origins=origins, prefix=prefix)
     except ConfigError as exc:  # re-typed: a plug-in's configuration error is also a PluginError
         if isinstance(exc, PluginConfigError):
             raise
         raise PluginConfigError(str(exc)) from exc
-    except NameError as exc:  # an annotation that does not resolve: the plug-in is broken, not the config
-        raise PluginLoadError(f"{plugin_cls.__qualname__}.Params: cannot resolve a field type: {exc}") from exc
     _check_finite(schema, params, data, where, origins or {}, prefix)
     return params
 
 
+@functools.cache
+def _all_defaulted(schema: type) -> bool:
+    """Every init field of ``schema`` has a default (so ``schema()`` is what ``{}`` validates to)."""
+    return all(f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+               for f in dataclasses.fields(schema) if f.init)
+
+
+@functools.cache
+def _float_fields(schema: type) -> tuple[str, ...]:
+    """Names of the ``float`` fields of ``schema`` (resolving annotations is slow: once per class)."""
+    hints = typing.get_type_hints(schema)
+    return tuple(f.name for f in dataclasses.fields(schema) if hints.get(f.name) is float)
+
+
 def _check_finite(schema: type, params: Any, data: Any, where: str, origins: Mapping[str, str],
                   prefix: str) -> None:
-    hints = typing.get_type_hints(schema)
-    for f in dataclasses.fields(schema):
-        value = getattr(params, f.name)
-        if hints.get(f.name) is float and isinstance(value, float) and not math.isfinite(value):
-            key = f"{prefix}.{f.name}" if prefix else f.name
+    for name in _float_fields(schema):
+        value = getattr(params, name)
+        if isinstance(value, float) and not math.isfinite(value):
+            key = f"{prefix}.{name}" if prefix else name
             raise PluginConfigError(f"{_origin(key, origins, where)}: key '{key}': expected a finite number, "
                                     f"got {value}")
 
