@@ -8,7 +8,9 @@ import sys
 
 
 def test_msgs_does_not_import_core() -> None:
-    code = ("import sys, carma.msgs, carma.msgs.cdr, carma.msgs.units\n"
+    code = ("import importlib, pkgutil, sys, carma.msgs\n"
+            "for m in pkgutil.iter_modules(carma.msgs.__path__):\n"
+            "    importlib.import_module('carma.msgs.' + m.name)\n"
             "from carma.msgs import carma_msgs\n"
             "carma_msgs.DriverStatus\n"
             "print(sorted(m for m in sys.modules if m.startswith('carma.') and not m.startswith('carma.msgs')"
