@@ -67,7 +67,7 @@ class VehicleStack:
     vehicle_id: str
     characteristics: VehicleCharacteristics
     nodes: dict[str, Any]
-    route: Any = None  # the route the vehicle follows (carma.environment.route.Route)
+    route: Any = None  # the route the vehicle follows (carma.environment.route.Route; shared, frozen)
 
 
 def load_stack_config(data: dict[str, Any] | None, source: str) -> StackConfig:
@@ -138,15 +138,15 @@ def controller_limits(vehicle: VehicleCharacteristics, control: Any, source: str
 
 
 def _load_route(route_name: str, route_dir: str) -> Any:
-    """The named route from the route store the route node will use."""
-    from carma.environment.route import load_route_directory
-    from carma.environment.route.node import DEFAULT_ROUTE_DIRECTORY
+    """The named route, shared and frozen, from the process's route store of ``route_dir``
+    (the same store the route node uses: nothing is parsed twice)."""
+    from carma.environment.route.store import RouteStore, route_directory_path
 
-    directory = Path(route_dir) if route_dir else DEFAULT_ROUTE_DIRECTORY
-    routes, _errors = load_route_directory(directory)
-    route = routes.get(route_name)
+    directory = route_directory_path(route_dir)
+    store = RouteStore.shared(directory)
+    route = store.get(route_name)
     if route is None:
-        raise ConfigError(f"route {route_name!r}: not found in {directory} (known: {', '.join(sorted(routes))})")
+        raise ConfigError(f"route {route_name!r}: not found in {directory} (known: {', '.join(store.names())})")
     return route
 
 

@@ -139,8 +139,8 @@ class Fusion(Node):
 @pytest.fixture(params=["given", "recovered"])
 def stack(request, sim_ctx, tmp_path):
     (tmp_path / "ell.yaml").write_text(dump(document(l_route_points(200.0), name="ell")))
-    params = {"route_directory": str(tmp_path)}
-    sim_ctx.add_node(RouteNode, "route", NS, dict(params, route_name="ell"))
+    route_node = sim_ctx.add_node(RouteNode, "route", NS, {"route_directory": str(tmp_path), "route_name": "ell"})
+    params: dict = {}
     if request.param == "given":
         params.update(map_origin_latitude_deg=MAP.origin.latitude_deg,
                       map_origin_longitude_deg=MAP.origin.longitude_deg,
@@ -149,7 +149,30 @@ def stack(request, sim_ctx, tmp_path):
     sim_ctx.add_node(TransformServerNode, "transform_server", "/veh1")
     fusion = sim_ctx.add_node(Fusion, "fusion", "/test")
     sim_ctx.spin_for(0.01)
+    roadway.route_node = route_node
     return sim_ctx, roadway, fusion
+
+
+def test_node_uses_the_route_nodes_shared_route(stack):
+    ctx, roadway, _fusion = stack
+    assert roadway.active_route.route is roadway.route_node.worker.active_route
+    assert roadway.active_route.route.frozen
+
+
+def test_node_stops_publishing_when_the_route_is_aborted(stack):
+    ctx, roadway, fusion = stack
+    fusion.send_host(40.0, -1.85, ctx.now())
+    ctx.spin_for(0.05)
+    objects = carma_msgs.ExternalObjectList(header=msgs.header(ctx.now(), "map"),
+                                            objects=[obj(*map_xy(70.0, 1.85), oid=3)])
+    fusion.objects.publish(objects)
+    ctx.spin_for(0.05)
+    assert len(fusion.out) == 1
+    roadway.route_node.handle_abort(carma_msgs.AbortActiveRoute.Request())
+    ctx.spin_for(0.05)
+    fusion.objects.publish(objects)
+    ctx.spin_for(0.05)
+    assert len(fusion.out) == 1 and roadway.active_route.route is None and roadway.model is None
 
 
 def test_node_publishes_obstacles_with_host(stack):

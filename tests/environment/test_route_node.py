@@ -162,7 +162,8 @@ def test_override_message_lowers_limit_until_expiry(setup):
     probe.drive(route, 50.0)
     spin(ctx)
     assert probe.states[-1].speed_limit_mps == pytest.approx(50 * 0.44704)
-    assert len(route.overrides) == 0
+    assert node.override_book.held("main") == ()
+    assert node.active.overrides == ()
 
 
 def test_lane_closure_and_cancel_messages(setup):
@@ -188,7 +189,7 @@ def test_malformed_override_is_dropped(setup):
     probe.overrides.publish(O(id="bad", type=O.VARIABLE_SPEED_LIMIT, start_downtrack_m=50.0,
                               end_downtrack_m=10.0, speed_limit_mps=5.0, expiry_s=1e9))
     spin(ctx)
-    assert len(node.worker.active_route.overrides) == 0
+    assert node.override_book.held("main") == () and node.active.overrides == ()
     assert ctx.callback_errors == []
 
 

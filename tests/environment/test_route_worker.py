@@ -171,14 +171,12 @@ def test_update_without_route_gives_no_position():
     assert w.update(*at(10.0), 0.0) == [] and w.position is None
 
 
-def test_update_expires_overrides():
-    from carma.environment.route import OverrideType, RouteOverride
-    route = load_route_text(dump(document(name="r")))
+def test_worker_routes_may_be_the_shared_frozen_ones():
+    """The route node hands the worker the store's frozen routes: following one never
+    writes to it (overrides live in the node's OverrideBook)."""
+    route = load_route_text(dump(document(name="r"))).freeze()
     w = RouteWorker()
     w.load({"r": route}, 0.0)
     w.select("r", 0.0)
-    route.add_override(RouteOverride("v", OverrideType.VARIABLE_SPEED_LIMIT, 0.0, 100.0, 5.0, 10.0))
-    w.update(*at(10.0), 4.0)
-    assert len(route.overrides) == 1
-    w.update(*at(10.0), 5.0)
-    assert len(route.overrides) == 0
+    assert w.update(*at(10.0), 4.0) == []
+    assert w.position is not None and route.frozen and len(route.overrides) == 0

@@ -1,9 +1,10 @@
 """The roadway node: ``roadway`` in ``/<vehicle>/environment``.
 
 Subscribes ``tracked_objects`` (carma_msgs/ExternalObjectList), ``host_state``
-(carma_msgs/HostState) and ``route_state`` (carma_msgs/RouteState, for the active route's
-name); publishes ``roadway_obstacles`` (carma_msgs/RoadwayObstacleList) for every object
-list while a route is selected.  It also keeps the vehicle's frame tree up to date on
+(carma_msgs/HostState) and ``active_route`` (carma_msgs/ActiveRoute, from the route node:
+the selected route; in one process the route store's shared route, never a directory load
+of its own); publishes ``roadway_obstacles`` (carma_msgs/RoadwayObstacleList) for every
+object list while a route is selected.  It also keeps the vehicle's frame tree up to date on
 ``/<vehicle>/tf`` and ``/<vehicle>/tf_static`` (tf2_msgs/TFMessage)::
 
     earth (ECEF) -> map (ENU at the map origin)       static
@@ -20,15 +21,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from carma import msgs
 from carma.core.node import Node
 from carma.environment.geometry import GeoPoint, LocalFrame, heading_deg_to_enu_yaw_rad
 from carma.environment.roadway.errors import RoadwayError
 from carma.environment.roadway.space import HostInRoute, RoadwayModel
-from carma.environment.route import RouteError, load_route_directory
-from carma.environment.route.node import DEFAULT_ROUTE_DIRECTORY
+from carma.environment.route import RouteError
+from carma.environment.route.active import ActiveRouteFollower
 from carma.environment.transform import StampedTransform, Transform
 from carma.environment.transform.conversions import to_msg
 from carma.msgs import carma_msgs, tf2_msgs
@@ -59,14 +59,13 @@ class RoadwayNode(Node):
 
     @dataclass
     class Params:
-        route_directory: str = field(default="", metadata={"help": "same store as the route node; empty: shipped routes"})
         map_origin_latitude_deg: float | None = field(default=None, metadata={"min": -90.0, "max": 90.0})
         map_origin_longitude_deg: float | None = field(default=None, metadata={"min": -180.0, "max": 180.0})
         map_origin_altitude_m: float = 0.0
         host_length_m: float = field(default=4.8, metadata={"min": 0.5, "unit": "m"})
         tracked_objects_topic: str = "tracked_objects"
         host_state_topic: str = "host_state"
-        route_state_topic: str = "route_state"
+        active_route_topic: str = "active_route"
         publish_tf: bool = True
         tf_topic: str = field(default="", metadata={"help": "empty: /<vehicle>/tf"})
         tf_static_topic: str = field(default="", metadata={"help": "empty: /<vehicle>/tf_static"})
@@ -84,10 +83,7 @@ class RoadwayNode(Node):
 
     def on_configure(self) -> None:
         p = self.params
-        directory = Path(p.route_directory) if p.route_directory else DEFAULT_ROUTE_DIRECTORY
-        self.routes, errors = load_route_directory(directory)
-        for err in errors:
-            self.log.debug(f"route file rejected: {err}")  # the route node warns about these
+        self.active_route = ActiveRouteFollower()
         self.map_frame: LocalFrame | None = None
         if p.map_origin_latitude_deg is not None:
             self.map_frame = LocalFrame(GeoPoint(p.map_origin_latitude_deg, p.map_origin_longitude_deg,
@@ -95,12 +91,10 @@ class RoadwayNode(Node):
         self.model: RoadwayModel | None = None
         self.host: HostInRoute | None = None
         self.host_state = None
-        self._route_name = ""
-        self._missing_warned: set[str] = set()
         self.pub = self.create_publisher(carma_msgs.RoadwayObstacleList, "roadway_obstacles")
         self.create_subscription(carma_msgs.ExternalObjectList, p.tracked_objects_topic, self.on_objects)
         self.create_subscription(carma_msgs.HostState, p.host_state_topic, self.on_host_state)
-        self.create_subscription(carma_msgs.RouteState, p.route_state_topic, self.on_route_state)
+        self.create_subscription(carma_msgs.ActiveRoute, p.active_route_topic, self.on_active_route)
         if p.publish_tf:
             vehicle = self.namespace.strip("/").split("/")[0]
             prefix = f"/{vehicle}" if vehicle else ""
@@ -138,21 +132,20 @@ class RoadwayNode(Node):
         self.publish_static()
 
     # -- inputs --------------------------------------------------------------------
-    def on_route_state(self, msg) -> None:
-        if msg.route_name != self._route_name:
-            self._route_name = msg.route_name
+    def on_active_route(self, msg) -> None:
+        before = self.active_route.route
+        try:
+            self.active_route.update(msg)
+        except RouteError as exc:
+            self.log.warn(f"active route not usable: {exc}")
+        if self.active_route.route is not before:
             self.model = None
             self.host = None
 
     def _ensure_model(self) -> RoadwayModel | None:
-        if self.model is not None or not self._route_name or self.map_frame is None:
+        route = self.active_route.route
+        if self.model is not None or route is None or self.map_frame is None:
             return self.model
-        route = self.routes.get(self._route_name)
-        if route is None:
-            if self._route_name not in self._missing_warned:
-                self._missing_warned.add(self._route_name)
-                self.log.warn(f"route {self._route_name!r} is not in the roadway's route store")
-            return None
         self.model = RoadwayModel(route, self.map_frame)
         if self.host_state is not None:
             self._place_host(self.host_state)

@@ -1,6 +1,20 @@
 """Vehicle Environment.Route: route files, route space (downtrack/crosstrack), overrides
-and the route worker.  The node is in :mod:`carma.environment.route.node`."""
+and the route worker.  The node is in :mod:`carma.environment.route.node`.
 
+One owner: :class:`RouteStore` loads a directory once per process and shares its frozen
+routes; the route node holds the one :class:`OverrideBook` of its vehicle and publishes
+``active_route``, from which consumers build their view (:func:`route_from_active`,
+:class:`ActiveRouteFollower`)."""
+
+from carma.environment.route.active import (
+    ActiveRoute,
+    ActiveRouteFollower,
+    OverrideBook,
+    active_route_msg,
+    override_from_msg,
+    override_to_msg,
+    route_from_active,
+)
 from carma.environment.route.checks import GeometryLimits, geometry_problems, position_problem
 from carma.environment.route.errors import (
     OverrideError,
@@ -17,6 +31,7 @@ from carma.environment.route.files import (
     load_route_directory,
     load_route_file,
     load_route_text,
+    load_shared_route_file,
 )
 from carma.environment.route.overrides import OverrideSet, OverrideType, RouteOverride
 from carma.environment.route.route import (
@@ -27,6 +42,7 @@ from carma.environment.route.route import (
     SpeedLimitRange,
     Waypoint,
 )
+from carma.environment.route.store import DEFAULT_ROUTE_DIRECTORY, RouteStore
 from carma.environment.route.worker import (
     TRANSITIONS,
     RouteEventRecord,
@@ -37,6 +53,16 @@ from carma.environment.route.worker import (
 )
 
 __all__ = [
+    "ActiveRoute",
+    "ActiveRouteFollower",
+    "DEFAULT_ROUTE_DIRECTORY",
+    "OverrideBook",
+    "RouteStore",
+    "active_route_msg",
+    "load_shared_route_file",
+    "override_from_msg",
+    "override_to_msg",
+    "route_from_active",
     "GeometryLimits",
     "geometry_problems",
     "position_problem",

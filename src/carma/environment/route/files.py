@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 import re
+import threading
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -55,6 +56,10 @@ __all__ = [
     "load_route_file",
     "load_route_text",
     "load_route_directory",
+    "load_shared_route_file",
+    "scan_route_directory",
+    "route_files",
+    "clear_route_file_cache",
     "SPEED_UNITS_MPS",
     "MIN_WAYPOINT_SPACING_M",
     "MAX_SPEED_LIMIT_MPS",
@@ -429,36 +434,86 @@ def load_route_text(text: str, source: str = "<text>") -> Route:
     return _parse_document(doc, source)
 
 
-def load_route_file(path: str | Path) -> Route:
-    """Load and validate one route file; raises :class:`RouteFileError` (all problems in
-    its ``problems``)."""
-    path = Path(path)
+_FILE_CACHE: dict[str, tuple[str, Route | RouteFileError]] = {}
+_FILE_CACHE_LOCK = threading.Lock()
+
+
+def _read_text(path: Path) -> str:
     try:
-        text = path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8")
     except OSError as exc:
         raise RouteFileError(path, f"cannot read: {exc.strerror or exc}") from exc
     except UnicodeDecodeError as exc:
         raise RouteFileError(path, f"not UTF-8 text ({exc.reason})") from exc
-    return load_route_text(text, str(path))
 
 
-def load_route_directory(directory: str | Path) -> tuple[dict[str, Route], list[RouteFileError]]:
-    """Load every ``*.yaml`` / ``*.yml`` file of ``directory`` (sorted by file name).
+def _fresh(error: RouteFileError) -> RouteFileError:
+    """A new exception object equal to a cached one (raising one object twice would chain
+    the tracebacks of every earlier raise)."""
+    problems = [RouteFileError(p.file, p.reason, p.waypoint_index, p.key) for p in error.problems]
+    first = problems[0] if problems else RouteFileError(error.file, error.reason, error.waypoint_index, error.key)
+    first.problems = problems or [first]
+    return first
 
-    Returns the routes by name and the problems of the rejected files; a rejected file
-    does not stop the others.  A second file using a route name already loaded is
-    rejected.  A missing directory raises :class:`RouteError`.
-    """
+
+def load_shared_route_file(path: str | Path) -> Route:
+    """The one frozen :class:`Route` of this process for the file at ``path`` (see
+    :meth:`Route.freeze`); raises :class:`RouteFileError` like :func:`load_route_file`.
+
+    Route files are parsed once per process: the file is read on every call (cheap) and
+    parsed again only when its text differs from the text parsed before, so an edited file
+    is never served stale.  A rejected file's problems are cached the same way."""
+    path = Path(path)
+    text = _read_text(path)
+    key = str(path.resolve())
+    with _FILE_CACHE_LOCK:
+        cached = _FILE_CACHE.get(key)
+    if cached is None or cached[0] != text:
+        try:
+            result: Route | RouteFileError = load_route_text(text, str(path)).freeze()
+        except RouteFileError as exc:
+            result = exc
+        cached = (text, result)
+        with _FILE_CACHE_LOCK:
+            _FILE_CACHE[key] = cached
+    result = cached[1]
+    if isinstance(result, RouteFileError):
+        raise _fresh(result)
+    return result
+
+
+def clear_route_file_cache() -> None:
+    """Forget every parsed route file (tests; a long-lived process after bulk edits)."""
+    with _FILE_CACHE_LOCK:
+        _FILE_CACHE.clear()
+
+
+def load_route_file(path: str | Path) -> Route:
+    """Load and validate one route file; raises :class:`RouteFileError` (all problems in
+    its ``problems``).
+
+    Returns a private (mutable) route; its geometry is shared with the process's one
+    parse of the file (:func:`load_shared_route_file`)."""
+    return load_shared_route_file(path).private_copy()
+
+
+def route_files(directory: str | Path) -> list[Path]:
+    """The route files of ``directory`` in load order (``*.yaml`` / ``*.yml``, by file name);
+    a missing directory raises :class:`RouteError`."""
     directory = Path(directory)
     if not directory.is_dir():
         raise RouteError(f"route directory {directory} does not exist or is not a directory")
+    return sorted(p for p in directory.iterdir() if p.is_file() and p.suffix in (".yaml", ".yml"))
+
+
+def scan_route_directory(directory: str | Path) -> tuple[dict[str, Route], list[RouteFileError]]:
+    """The frozen, process-shared routes of ``directory`` by name, and the problems of the
+    rejected files (the rules of :func:`load_route_directory`)."""
     routes: dict[str, Route] = {}
     errors: list[RouteFileError] = []
-    files = sorted(p for p in directory.iterdir()
-                   if p.is_file() and p.suffix in (".yaml", ".yml"))
-    for path in files:
+    for path in route_files(directory):
         try:
-            route = load_route_file(path)
+            route = load_shared_route_file(path)
         except RouteFileError as exc:
             errors.extend(exc.problems)
             continue
@@ -469,3 +524,17 @@ def load_route_directory(directory: str | Path) -> tuple[dict[str, Route], list[
             continue
         routes[route.name] = route
     return routes, errors
+
+
+def load_route_directory(directory: str | Path) -> tuple[dict[str, Route], list[RouteFileError]]:
+    """Load every ``*.yaml`` / ``*.yml`` file of ``directory`` (sorted by file name).
+
+    Returns the routes by name and the problems of the rejected files; a rejected file
+    does not stop the others.  A second file using a route name already loaded is
+    rejected.  A missing directory raises :class:`RouteError`.
+
+    The routes are private (mutable) copies over the process's one parse of each file;
+    nodes use the shared :class:`~carma.environment.route.store.RouteStore` instead.
+    """
+    routes, errors = scan_route_directory(directory)
+    return {name: route.private_copy() for name, route in routes.items()}, errors

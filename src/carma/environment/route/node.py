@@ -1,11 +1,16 @@
 """The route node: ``route`` in ``/<vehicle>/environment``.
 
 Subscribes ``host_state`` (carma_msgs/HostState) and ``route_overrides``
-(carma_msgs/RouteOverride); publishes ``route_state`` (carma_msgs/RouteState) for every
-host state and ``route_event`` (carma_msgs/RouteEvent); serves ``get_available_routes``,
-``set_active_route``, ``start_active_route`` and ``abort_active_route``.  The route
-store is a directory of route files (:mod:`carma.environment.route.files`); files that
-fail to load are logged one line each and skipped.
+(carma_msgs/RouteOverride: the only subscriber; the one override policy is
+:class:`~carma.environment.route.active.OverrideBook`); publishes ``route_state``
+(carma_msgs/RouteState) for every host state, ``route_event`` (carma_msgs/RouteEvent) and
+``active_route`` (carma_msgs/ActiveRoute: the selected route's geometry and the overrides in
+force, whenever either changes, with ``revision`` + 1, and again every
+``active_route_period_s`` for late joiners, as topics are not latched); serves
+``get_available_routes``, ``set_active_route``, ``start_active_route`` and
+``abort_active_route``.  The routes come from the process's shared
+:class:`~carma.environment.route.store.RouteStore` of ``route_directory``; files that fail
+to load are logged one line each and skipped.
 """
 
 from __future__ import annotations
@@ -23,31 +28,19 @@ from carma.environment.route.errors import (
     RouteStateError,
     StartLocationError,
 )
-from carma.environment.route.files import load_route_directory
-from carma.environment.route.overrides import RouteOverride
+from carma.environment.route.active import (
+    ActiveRoute,
+    OverrideBook,
+    active_route_msg,
+    override_from_msg,
+    waypoint_msgs,
+)
+from carma.environment.route.route import Route
+from carma.environment.route.store import DEFAULT_ROUTE_DIRECTORY, RouteStore
 from carma.environment.route.worker import RouteEventRecord, RouteWorker, RouteWorkerState
 from carma.msgs import carma_msgs
 
 __all__ = ["RouteNode", "DEFAULT_ROUTE_DIRECTORY", "override_from_msg"]
-
-DEFAULT_ROUTE_DIRECTORY = Path(__file__).resolve().parents[2] / "data" / "routes"
-
-
-def override_from_msg(msg) -> RouteOverride:
-    """carma_msgs/RouteOverride (not CANCEL) to a :class:`RouteOverride`; raises OverrideError."""
-    speed = float(msg.speed_limit_mps)
-    return RouteOverride(
-        override_id=msg.id,
-        kind=int(msg.type),
-        start_downtrack_m=float(msg.start_downtrack_m),
-        end_downtrack_m=float(msg.end_downtrack_m),
-        expires_at_s=float(msg.expiry_s),
-        speed_limit_mps=speed if speed > 0 else None,
-        closed_lanes=frozenset(int(v) for v in msg.closed_lanes),
-        message=msg.message,
-        source=msg.source,
-        route_name=msg.route_name,
-    )
 
 
 class RouteNode(Node):
@@ -62,6 +55,8 @@ class RouteNode(Node):
         left_route_readings: int = field(default=3, metadata={"min": 1})
         start_tolerance_m: float = field(default=5.0, metadata={"min": 0.0, "unit": "m"})
         end_tolerance_m: float = field(default=1.0, metadata={"min": 0.0, "unit": "m"})
+        active_route_period_s: float = field(default=2.0, metadata={
+            "min": 0.1, "unit": "s", "help": "re-send active_route this often (late joiners)"})
 
     def on_configure(self) -> None:
         p = self.params
@@ -70,20 +65,27 @@ class RouteNode(Node):
                                   end_tolerance_m=p.end_tolerance_m)
         self._pending: list[RouteEventRecord] = []
         directory = Path(p.route_directory) if p.route_directory else DEFAULT_ROUTE_DIRECTORY
-        routes, errors = load_route_directory(directory)
-        for err in errors:
+        self.store = RouteStore.shared(directory)
+        for err in self.store.errors:
             self.log.warn(f"route file rejected: {err}")
-        self.load_errors = errors
-        self._pending += self.worker.load(routes, self.now())
-        self.log.info(f"loaded {len(routes)} routes from {directory}")
+        self.load_errors = list(self.store.errors)
+        self.override_book = OverrideBook(self.store.routes)
+        self.active: ActiveRoute | None = None
+        self.active_revision = 0
+        self._waypoint_msgs: dict[str, list] = {}
+        self._pending += self.worker.load(self.store.routes, self.now())
+        self.log.info(f"loaded {len(self.store.routes)} routes from {directory}")
         self.state_pub = self.create_publisher(carma_msgs.RouteState, "route_state")
         self.event_pub = self.create_publisher(carma_msgs.RouteEvent, "route_event")
+        self.active_pub = self.create_publisher(carma_msgs.ActiveRoute, "active_route")
+        self._active_ready = False  # publishers deliver once the node is active
         self.create_subscription(carma_msgs.HostState, p.host_state_topic, self.on_host_state)
         self.create_subscription(carma_msgs.RouteOverride, "route_overrides", self.on_override)
         self.create_service(carma_msgs.GetAvailableRoutes, "get_available_routes", self.handle_get_available)
         self.create_service(carma_msgs.SetActiveRoute, "set_active_route", self.handle_set_active)
         self.create_service(carma_msgs.StartActiveRoute, "start_active_route", self.handle_start)
         self.create_service(carma_msgs.AbortActiveRoute, "abort_active_route", self.handle_abort)
+        self.create_timer(p.active_route_period_s, self.publish_active)
 
     def on_activate(self) -> None:
         if self.params.route_name and self.worker.state is RouteWorkerState.ROUTE_SELECTION:
@@ -97,8 +99,10 @@ class RouteNode(Node):
     # -- events --------------------------------------------------------------------
     def _flush(self) -> None:
         pending, self._pending = self._pending, []
-        for record in pending:
-            self._publish_event(record)
+        self._active_ready = True
+        self._emit(pending)
+        if self.active is None:
+            self.publish_active()  # "no route selected", for whoever waits on it
 
     def _publish_event(self, record: RouteEventRecord) -> None:
         self.log.info(f"route event {record.event.name} on {record.route_name or '-'}"
@@ -111,12 +115,43 @@ class RouteNode(Node):
     def _emit(self, records: list[RouteEventRecord]) -> None:
         for record in records:
             self._publish_event(record)
+        if records:
+            self._sync_active(reselected=any(r.event.name == "ROUTE_SELECTED" for r in records))
+
+    # -- the active route ------------------------------------------------------------
+    def _sync_active(self, reselected: bool = False, overrides_changed: bool = False) -> None:
+        """Make :attr:`active` follow the worker's route and the book; publish a change."""
+        route: Route | None = self.worker.active_route
+        current = self.active.route if self.active is not None else None
+        if route is current and not reselected and not overrides_changed:
+            return
+        self.active_revision += 1
+        self.active = None if route is None else ActiveRoute(
+            route, self.override_book.held(route.name, self.now()), self.active_revision,
+            str(self.store.directory))
+        if self._active_ready:
+            self.publish_active()
+
+    def publish_active(self) -> None:
+        """Send ``active_route`` (on change and every ``active_route_period_s``)."""
+        active = self.active
+        waypoints = None
+        if active is not None:
+            waypoints = self._waypoint_msgs.get(active.route.name)
+            if waypoints is None:
+                waypoints = self._waypoint_msgs[active.route.name] = waypoint_msgs(active.route)
+        self.active_pub.publish(active_route_msg(active, self.now(), self.active_revision,
+                                                 waypoints=waypoints))
 
     # -- inputs --------------------------------------------------------------------
     def on_host_state(self, msg) -> None:
         now = self.now()
         if msg.position_valid and math.isfinite(msg.latitude_deg) and math.isfinite(msg.longitude_deg):
             self._emit(self.worker.update(msg.latitude_deg, msg.longitude_deg, now))
+            if self.worker.active_route is not None:
+                expired = self.override_book.expire(now)
+                if self.worker.active_route.name in expired:
+                    self._sync_active(overrides_changed=True)
             if (self.params.auto_start and self.worker.state is RouteWorkerState.WAITING_TO_START
                     and self.worker.position is not None):
                 try:
@@ -126,25 +161,22 @@ class RouteNode(Node):
         self.state_pub.publish(self.route_state(msg.header.stamp))
 
     def on_override(self, msg) -> None:
-        worker = self.worker
-        targets = ([worker.routes[msg.route_name]] if msg.route_name in worker.routes
-                   else [] if msg.route_name else
-                   [worker.active_route] if worker.active_route is not None else [])
+        active = self.worker.active_route
+        active_name = active.name if active is not None else None
         if int(msg.type) == carma_msgs.RouteOverride.CANCEL:
-            for route in (targets or worker.routes.values()):
-                route.remove_override(msg.id)
-            return
-        if not targets:
-            self.log.warn(f"override {msg.id!r} dropped: "
-                          + (f"no route {msg.route_name!r}" if msg.route_name else "no active route"))
-            return
-        try:
-            override = override_from_msg(msg)
-        except OverrideError as exc:
-            self.log.warn(f"override rejected: {exc}")
-            return
-        for route in targets:
-            route.add_override(override)
+            changed = self.override_book.cancel(msg.id, msg.route_name, active_name)
+        else:
+            if not self.override_book.targets(msg.route_name, active_name):
+                self.log.warn(f"override {msg.id!r} dropped: "
+                              + (f"no route {msg.route_name!r}" if msg.route_name else "no active route"))
+                return
+            try:
+                changed = self.override_book.add(override_from_msg(msg), active_name)
+            except OverrideError as exc:
+                self.log.warn(f"override rejected: {exc}")
+                return
+        if active_name is not None and active_name in changed:
+            self._sync_active(overrides_changed=True)
 
     # -- state ---------------------------------------------------------------------
     def route_state(self, stamp=None):
@@ -172,11 +204,12 @@ class RouteNode(Node):
         out.lane_width_m = seg.lane_width_m
         out.required_lane = -1 if seg.required_lane is None else seg.required_lane
         out.in_bounds = pos.in_bounds
-        out.speed_limit_mps = route.speed_limit_at(pos.downtrack_m, now)
+        active = self.active
+        out.speed_limit_mps = active.speed_limit_at(pos.downtrack_m, now)
         out.minimum_speed_mps = seg.minimum_speed_mps
         out.road_type = seg.road_type
         out.disabled_algorithms = sorted(seg.disabled_algorithms)
-        out.closed_lanes = sorted(route.closed_lanes_at(pos.downtrack_m, now))
+        out.closed_lanes = sorted(active.closed_lanes_at(pos.downtrack_m, now))
         return out
 
     # -- services ------------------------------------------------------------------

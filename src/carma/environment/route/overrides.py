@@ -89,10 +89,31 @@ class RouteOverride:
 
 
 class OverrideSet:
-    """The overrides a route currently holds, keyed by id."""
+    """The overrides a route currently holds, keyed by id (insertion order; a replacement
+    keeps its predecessor's place).
 
-    def __init__(self) -> None:
+    ``frozen=True`` makes a read-only set (what a shared route and an
+    :class:`~carma.environment.route.active.ActiveRoute` hold): adding, removing or
+    clearing raises :class:`OverrideError`, expiring drops nothing.
+    """
+
+    __slots__ = ("_by_id", "_frozen")
+
+    def __init__(self, overrides: Iterable[RouteOverride] = (), *, frozen: bool = False) -> None:
         self._by_id: dict[str, RouteOverride] = {}
+        self._frozen = False
+        for override in overrides:
+            self.add(override)
+        self._frozen = frozen
+
+    @property
+    def frozen(self) -> bool:
+        return self._frozen
+
+    def _check_writable(self, what: str) -> None:
+        if self._frozen:
+            raise OverrideError(f"cannot {what}: this override set is read-only (a shared route or an "
+                                "active-route snapshot); the route node's OverrideBook holds overrides")
 
     def __len__(self) -> int:
         return len(self._by_id)
@@ -102,17 +123,22 @@ class OverrideSet:
 
     def add(self, override: RouteOverride) -> None:
         """Add, or replace the override with the same id."""
+        self._check_writable(f"add override {override.override_id!r}")
         self._by_id[override.override_id] = override
 
     def remove(self, override_id: str) -> bool:
+        self._check_writable(f"remove override {override_id!r}")
         return self._by_id.pop(override_id, None) is not None
 
     def clear(self) -> None:
+        self._check_writable("clear overrides")
         self._by_id.clear()
 
     def expire(self, now: float) -> list[RouteOverride]:
         """Drop every override expired at ``now``; return those dropped."""
         gone = [o for o in self._by_id.values() if not o.in_force(now)]
+        if gone:
+            self._check_writable("expire overrides")
         for o in gone:
             del self._by_id[o.override_id]
         return gone

@@ -269,9 +269,16 @@ class Route:
     """A validated route.  Build it with :func:`carma.environment.route.load_route_file`
     or directly from :class:`Waypoint` objects.
 
-    Overrides (:meth:`add_override`) are the only mutable state; they are shared by
-    every user of this object.
+    Overrides (:meth:`add_override`) are the only mutable state, and only on a private
+    route.  The route store (:mod:`carma.environment.route.store`) shares one *frozen*
+    route per file between every vehicle of a process (:meth:`freeze`): it holds no
+    overrides and refuses any change; infrastructure overrides then live in the route
+    node's :class:`~carma.environment.route.active.OverrideBook` and reach consumers in an
+    :class:`~carma.environment.route.active.ActiveRoute`.  :meth:`private_copy` gives a
+    mutable route that shares the (immutable) geometry without rebuilding it.
     """
+
+    _frozen = False
 
     def __init__(self, name: str, waypoints: Sequence[Waypoint], *, description: str = "",
                  source: str | Path = "") -> None:
@@ -305,6 +312,38 @@ class Route:
             for i in range(self.polyline.segment_count)
         )
         self.overrides = OverrideSet()
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if self._frozen:
+            raise RouteError(f"route {self.name!r} is shared by the route store and read-only "
+                             f"(cannot set {name}); use private_copy() for a mutable one")
+        object.__setattr__(self, name, value)
+
+    def freeze(self) -> "Route":
+        """Make this route read-only (no attribute changes, no overrides) and return it.
+
+        Waypoints, segments and the frame are immutable values and the polyline's arrays
+        are read-only, so a frozen route is safe to share between vehicles and threads."""
+        if not self._frozen:
+            if len(self.overrides):
+                raise RouteError(f"route {self.name!r} holds overrides; a shared route cannot")
+            self.overrides = OverrideSet(frozen=True)
+            object.__setattr__(self, "_frozen", True)
+        return self
+
+    @property
+    def frozen(self) -> bool:
+        """True for a route shared by the route store (see :meth:`freeze`)."""
+        return self._frozen
+
+    def private_copy(self) -> "Route":
+        """A mutable route with the same geometry (shared, not rebuilt) and no overrides."""
+        copy = object.__new__(Route)
+        state = dict(self.__dict__)
+        state["overrides"] = OverrideSet()
+        state.pop("_frozen", None)
+        object.__setattr__(copy, "__dict__", state)
+        return copy
 
     def __repr__(self) -> str:
         return f"Route({self.name!r}, {len(self.waypoints)} waypoints, {self.length_m:.1f} m)"
@@ -438,7 +477,10 @@ class Route:
 
     # -- overrides -----------------------------------------------------------------
     def add_override(self, override: RouteOverride) -> None:
-        """Add (or replace, by id) an infrastructure override."""
+        """Add (or replace, by id) an infrastructure override (a private route only)."""
+        if self._frozen:
+            raise RouteError(f"route {self.name!r} is shared and read-only: override "
+                             f"{override.override_id!r} belongs in the route node's OverrideBook")
         if override.route_name and override.route_name != self.name:
             raise RouteError(
                 f"override {override.override_id!r} is for route {override.route_name!r}, not {self.name!r}"

@@ -188,7 +188,6 @@ class RouteWorker:
         hint = self.position.segment_index if self.position is not None else None
         pos = route.locate(latitude_deg, longitude_deg, hint_segment=hint)
         self.position = pos
-        route.expire_overrides(now)
         if self.state is not RouteWorkerState.FOLLOWING_ROUTE:
             return []
         if pos.downtrack_m >= route.length_m - self.end_tolerance_m:
