@@ -15,11 +15,12 @@ class Probe(Node):
     """Publishes host states and overrides; records route state and events; calls services."""
 
     def on_configure(self):
-        self.states, self.events = [], []
+        self.states, self.events, self.actives = [], [], []
         self.host = self.create_publisher(carma_msgs.HostState, f"{NS}/host_state")
         self.overrides = self.create_publisher(carma_msgs.RouteOverride, f"{NS}/route_overrides")
         self.create_subscription(carma_msgs.RouteState, f"{NS}/route_state", self.states.append)
         self.create_subscription(carma_msgs.RouteEvent, f"{NS}/route_event", self.events.append)
+        self.create_subscription(carma_msgs.ActiveRoute, f"{NS}/active_route", self.actives.append)
         self.get = self.create_client(carma_msgs.GetAvailableRoutes, f"{NS}/get_available_routes")
         self.set = self.create_client(carma_msgs.SetActiveRoute, f"{NS}/set_active_route")
         self.start = self.create_client(carma_msgs.StartActiveRoute, f"{NS}/start_active_route")
@@ -210,3 +211,57 @@ def test_invalid_position_is_not_located(setup):
     probe.drive(node.worker.routes["main"], 10.0, valid=False)
     spin(ctx)
     assert probe.states[-1].position_valid is False
+
+
+# -- active_route ---------------------------------------------------------------------------
+def test_active_route_on_selection_override_change_and_abort(setup):
+    ctx, node, probe = setup
+    assert [(m.route_name, m.revision) for m in probe.actives] == [("", 0)]  # nothing selected yet
+    probe.set.call(carma_msgs.SetActiveRoute.Request(route_name="main"))
+    spin(ctx)
+    msg = probe.actives[-1]
+    assert (msg.route_name, msg.revision) == ("main", 1)
+    assert msg.route_file.endswith("main.yaml") and len(msg.waypoints) == 3
+    assert msg.waypoints[1].speed_limit_mps == pytest.approx(30 * 0.44704)
+    O = carma_msgs.RouteOverride
+    probe.overrides.publish(O(id="vsl", type=O.VARIABLE_SPEED_LIMIT, start_downtrack_m=0.0,
+                              end_downtrack_m=100.0, speed_limit_mps=8.0, expiry_s=ctx.now() + 1.0))
+    spin(ctx)
+    msg = probe.actives[-1]
+    assert msg.revision == 2 and [o.id for o in msg.overrides] == ["vsl"]
+    probe.overrides.publish(O(id="other-route", type=O.LANE_CLOSURE, route_name="other",
+                              start_downtrack_m=0.0, end_downtrack_m=9.0, closed_lanes=[0], expiry_s=1e9))
+    spin(ctx)
+    assert probe.actives[-1].revision == 2          # held for "other", not the active route
+    ctx.spin_for(1.0)
+    probe.drive(node.worker.active_route, 50.0)     # host states expire overrides
+    spin(ctx)
+    assert probe.actives[-1].revision == 3 and list(probe.actives[-1].overrides) == []
+    probe.abort.call(carma_msgs.AbortActiveRoute.Request())
+    spin(ctx)
+    assert (probe.actives[-1].route_name, probe.actives[-1].revision) == ("", 4)
+    probe.set.call(carma_msgs.SetActiveRoute.Request(route_name="other"))
+    spin(ctx)
+    assert [o.id for o in probe.actives[-1].overrides] == ["other-route"]
+
+
+def test_active_route_is_resent_for_late_joiners(setup):
+    ctx, node, probe = setup
+    probe.set.call(carma_msgs.SetActiveRoute.Request(route_name="main"))
+    spin(ctx)
+    count = len(probe.actives)
+    ctx.spin_for(2.0 * node.params.active_route_period_s + 0.01)
+    resent = probe.actives[count:]
+    assert len(resent) == 2 and {(m.route_name, m.revision) for m in resent} == {("main", 1)}
+    assert resent[0].waypoints is probe.actives[count - 1].waypoints  # built once per route
+
+
+def test_active_route_view_gives_route_state_its_limits(setup):
+    ctx, node, probe = setup
+    probe.set.call(carma_msgs.SetActiveRoute.Request(route_name="main"))
+    O = carma_msgs.RouteOverride
+    probe.overrides.publish(O(id="lc", type=O.LANE_CLOSURE, start_downtrack_m=0.0, end_downtrack_m=100.0,
+                              closed_lanes=[1], expiry_s=1e9))
+    spin(ctx)
+    assert node.active.closed_lanes_at(50.0, ctx.now()) == frozenset({1})
+    assert node.active.route is node.store.route("main") and node.active.route.frozen

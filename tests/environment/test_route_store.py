@@ -220,6 +220,11 @@ def test_active_route_combines_file_properties_and_overrides(store_dir, parses):
     corner_m = route.segments[1].start_downtrack_m  # 200 m, to geodesy's rounding
     assert active.speed_change_points_m(0.0, 400.0, 0.0) == [100.0, 120.0, 180.0, 200.0, corner_m]
     assert active.speed_change_points_m(0.0, 400.0, 12.0) == [120.0, 180.0, corner_m]
+    # Geometry look-ups are the route's.
+    assert active.point_at(150.0, 1.0) == route.point_at(150.0, 1.0)
+    assert active.lane_end_m(10.0, 1) == route.lane_end_m(10.0, 1)
+    assert active.is_algorithm_disabled_at(250.0, "platooning")
+    assert active.lane_count_at(250.0) == 2 and active.required_lane_at(250.0) == 0
     # The same answers as the legacy per-route override set.
     legacy = route.private_copy()
     for o in active.overrides:

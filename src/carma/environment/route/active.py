@@ -176,8 +176,21 @@ class ActiveRoute:
     def locate(self, lat_deg: float, lon_deg: float, *, hint_segment: int | None = None) -> RoutePosition:
         return self.route.locate(lat_deg, lon_deg, hint_segment=hint_segment)
 
+    def point_at(self, downtrack_m: float, crosstrack_m: float = 0.0) -> tuple[float, float]:
+        """Latitude, longitude (deg) at a route-space position."""
+        return self.route.point_at(downtrack_m, crosstrack_m)
+
+    def heading_at(self, downtrack_m: float) -> float:
+        return self.route.heading_at(downtrack_m)
+
     def lane_count_at(self, downtrack_m: float) -> int:
         return self.route.lane_count_at(downtrack_m)
+
+    def lane_index_at(self, downtrack_m: float, crosstrack_m: float) -> int:
+        return self.route.lane_index_at(downtrack_m, crosstrack_m)
+
+    def is_algorithm_disabled_at(self, downtrack_m: float, algorithm: str) -> bool:
+        return self.route.is_algorithm_disabled_at(downtrack_m, algorithm)
 
     def required_lane_at(self, downtrack_m: float) -> int | None:
         return self.route.required_lane_at(downtrack_m)
