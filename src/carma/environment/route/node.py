@@ -37,7 +37,7 @@ from carma.environment.route.active import (
 )
 from carma.environment.route.route import Route
 from carma.environment.route.store import DEFAULT_ROUTE_DIRECTORY, RouteStore
-from carma.environment.route.worker import RouteEventRecord, RouteWorker, RouteWorkerState
+from carma.environment.route.worker import RouteEventRecord, RouteEventType, RouteWorker, RouteWorkerState
 from carma.msgs import carma_msgs
 
 __all__ = ["RouteNode", "DEFAULT_ROUTE_DIRECTORY", "override_from_msg"]
@@ -116,7 +116,7 @@ class RouteNode(Node):
         for record in records:
             self._publish_event(record)
         if records:
-            self._sync_active(reselected=any(r.event.name == "ROUTE_SELECTED" for r in records))
+            self._sync_active(reselected=any(r.event is RouteEventType.ROUTE_SELECTED for r in records))
 
     # -- the active route ------------------------------------------------------------
     def _sync_active(self, reselected: bool = False, overrides_changed: bool = False) -> None:
