@@ -182,3 +182,41 @@ def test_bad_frames_are_counted_logged_and_do_not_stop_traffic(setup: Any) -> No
     assert node.counts["decode_errors"] == 20
     assert len(harness.got["bsm_inbound"]) == 1
     assert node._suppressed == 19  # one warning logged, the rest rate-limited
+
+
+class OutboundWatcher(Node):
+    """A second subscriber of the outbound mobility topic (the metrics node is one in a session)."""
+
+    def on_configure(self) -> None:
+        self.seen: list[tuple[Any, tuple[str, str, str, int]]] = []
+        self.create_subscription(carma_msgs.MobilityRequest, "/veh1/environment/mobility_request_outbound",
+                                 self.on_request)
+
+    def on_request(self, msg: Any) -> None:
+        h = msg.m_header
+        self.seen.append((msg, (h.sender_id, h.sender_bsm_id, h.plan_id, h.timestamp_ms)))
+
+
+@pytest.mark.parametrize("watcher_first", [True, False])
+def test_outbound_mobility_is_never_mutated(codec: J2735Codec, watcher_first: bool) -> None:
+    """The Message node fills the sender, BSM id, time and plan id on its own copy: every
+    subscriber of the outbound topic, before or after it, sees the message as published."""
+    ctx = Context.simulated(seed=7, start_s=START_S)
+    before = ctx.add_node(OutboundWatcher, "before", namespace="/test") if watcher_first else None
+    ctx.add_node(MessageNode, "message", namespace="/veh1/environment")
+    harness = ctx.add_node(Harness, "harness", namespace="/test")
+    after = ctx.add_node(OutboundWatcher, "after", namespace="/test")
+    ctx.spin_for(0.5)  # a BSM id exists
+    request = carma_msgs.MobilityRequest(strategy="Carma/Platooning", urgency=10, strategy_params="a=1")
+    request.location = carma_msgs.MobilityLocation(ecef_x_m=1.0e6, ecef_y_m=-4.8e6, ecef_z_m=4.0e6, known=True)
+    assert request.m_header.sender_id == "" and request.m_header.plan_id == "" and request.m_header.timestamp_ms == 0
+    harness.request_out.publish(request)
+    ctx.spin_for(0.05)
+    sent = [codec.decode(bytes(f.payload)) for f in harness.sent if f.psid == tables.PSID_MOBILITY]
+    header = sent[-1]["value"]["header"]
+    assert header["hostStaticId"] == "veh1" and len(header["planId"]) == 36 and header["hostBSMId"] != "00000000"
+    for watcher in [w for w in (before, after) if w is not None]:
+        [(msg, fields)] = watcher.seen
+        assert msg is request and fields == ("", "", "", 0)
+    h = request.m_header
+    assert (h.sender_id, h.sender_bsm_id, h.plan_id, h.timestamp_ms) == ("", "", "", 0)

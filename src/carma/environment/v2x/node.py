@@ -18,6 +18,7 @@ Topics (``<v>`` = the vehicle id, the first namespace component)::
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import uuid
 from collections import deque
@@ -293,16 +294,21 @@ class MessageNode(Node):
 
     def _outgoing(self, message_id: int, to_raw: Callable[[Any], dict[str, Any]]) -> Callable[[Any], None]:
         def send(msg: Any) -> None:
+            # The header is completed on a copy: in-process delivery hands every subscriber
+            # of the outbound topic the same object, so editing it in place would let the
+            # others see either version depending on subscription order.
             now = self.now()
-            header = msg.m_header
-            header.sender_id = header.sender_id or self.static_id
-            header.sender_bsm_id = header.sender_bsm_id or self.generator.temporary_id or "00000000"
-            if header.timestamp_ms == 0:
-                header.timestamp_ms = int(round(now * 1000.0))
-            if not header.plan_id:
-                header.plan_id = str(uuid.UUID(bytes=self.rng.bytes(16), version=4))
+            received = msg.m_header
+            header = dataclasses.replace(
+                received,
+                sender_id=received.sender_id or self.static_id,
+                sender_bsm_id=received.sender_bsm_id or self.generator.temporary_id or "00000000",
+                timestamp_ms=received.timestamp_ms if received.timestamp_ms != 0 else int(round(now * 1000.0)),
+                plan_id=received.plan_id or str(uuid.UUID(bytes=self.rng.bytes(16), version=4)),
+            )
             try:
-                payload = self.codec.encode({"messageId": message_id, "value": to_raw(msg)})
+                payload = self.codec.encode({"messageId": message_id,
+                                             "value": to_raw(dataclasses.replace(msg, m_header=header))})
             except (CodecError, ConversionError) as exc:
                 self._rate_limited_error(now, f"cannot encode an outgoing mobility message: {exc}")
                 return
