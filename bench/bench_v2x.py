@@ -8,6 +8,11 @@ second step that decodes open types (frame value, part II values).  asn1tools ge
 same work: its values are prepared once in asn1tools' own Python form, and its round
 encodes the inner types and the frame, then decodes the frame and the inner types.
 Both codecs must produce the original bytes; the script checks that first.
+
+``--geodesy`` also times the conversions the consumers of V2X messages make, with
+``carma.environment.geometry`` beside pymap3d (the same formulas, checked bit-identical
+first): a received BSM's latitude/longitude to map ENU (sensor fusion), and a mobility
+path's 60 ECEF points to geodetic (the mobility router, per point and vectorised).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import asn1tools
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
+from carma.environment.geometry import GeoPoint, LocalFrame, ecef_to_geodetic  # noqa: E402
 from carma.environment.v2x import J2735Codec, bundled_schema_path  # noqa: E402
 from carma.environment.v2x.uper import TypeNode  # noqa: E402
 
@@ -167,10 +173,42 @@ def rate(fn: Callable[[], None], seconds: float) -> float:
     return best
 
 
+def geodesy_rows(seconds: float) -> list[dict[str, Any]]:
+    """Conversions per second: ours beside pymap3d, after checking they agree bit for bit."""
+    import numpy as np
+    import pymap3d
+
+    ell = pymap3d.Ellipsoid.from_name("wgs84")
+    origin = GeoPoint(38.9558, -77.1497, 85.0)
+    o = (origin.latitude_deg, origin.longitude_deg, origin.altitude_m)
+    frame = LocalFrame(origin)
+    lat, lon, alt = frame.to_geodetic(1234.5, -2345.6, 3.0)
+    steps = np.arange(60.0)
+    x, y, z = (np.asarray(v) for v in frame.enu_to_ecef(1000.0 + 2.5 * steps, -400.0 + 0.1 * steps, 2.0 + 0 * steps))
+    xs, ys, zs = x.tolist(), y.tolist(), z.tolist()
+    if tuple(frame.to_enu(lat, lon, alt)) != tuple(pymap3d.geodetic2enu(lat, lon, alt, *o, ell=ell)):
+        raise SystemExit("geodesy: LocalFrame.to_enu differs from pymap3d")
+    if any(not np.array_equal(a, b) for a, b in zip(ecef_to_geodetic(x, y, z), pymap3d.ecef2geodetic(x, y, z, ell=ell))):
+        raise SystemExit("geodesy: ecef_to_geodetic differs from pymap3d")
+    cases: list[tuple[str, Callable[[], Any], Callable[[], Any]]] = [
+        ("BSM lat/lon->ENU", lambda: frame.to_enu(lat, lon, alt), lambda: pymap3d.geodetic2enu(lat, lon, alt, *o, ell=ell)),
+        ("path 60 pts, per point", lambda: [ecef_to_geodetic(a, b, c) for a, b, c in zip(xs, ys, zs)],
+         lambda: [pymap3d.ecef2geodetic(a, b, c, ell=ell) for a, b, c in zip(xs, ys, zs)]),
+        ("path 60 pts, vectorised", lambda: ecef_to_geodetic(x, y, z), lambda: pymap3d.ecef2geodetic(x, y, z, ell=ell)),
+    ]
+    rows = []
+    for name, ours, theirs in cases:
+        ours_rate, theirs_rate = rate(ours, seconds), rate(theirs, seconds)
+        rows.append({"conversion": name, "carma_per_s": round(ours_rate), "pymap3d_per_s": round(theirs_rate),
+                     "ratio": round(ours_rate / theirs_rate, 1)})
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=1.5, help="measuring time per codec and message")
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
+    parser.add_argument("--geodesy", action="store_true", help="also time the consumers' geodesy conversions")
     args = parser.parse_args(argv)
     codec = J2735Codec()
     spec = asn1tools.compile_files(bundled_schema_path(), "uper")
@@ -195,13 +233,21 @@ def main(argv: list[str] | None = None) -> int:
             "asn1tools_per_s": round(plain_rate),
             "ratio": round(ours_rate / plain_rate, 2),
         })
+    geo = geodesy_rows(args.seconds) if args.geodesy else []
     if args.json:
-        print(json.dumps({"python": platform.python_version(), "asn1tools": asn1tools.__version__, "rows": rows}, indent=2))
+        out: dict[str, Any] = {"python": platform.python_version(), "asn1tools": asn1tools.__version__, "rows": rows}
+        if geo:
+            out["geodesy"] = geo
+        print(json.dumps(out, indent=2))
         return 0
     print(f"Python {platform.python_version()}, asn1tools {asn1tools.__version__}; one round = encode + decode")
     print(f"{'message':<16}{'bytes':>6}{'carma/s':>10}{'asn1tools/s':>13}{'ratio':>7}")
     for row in rows:
         print(f"{row['message']:<16}{row['bytes']:>6}{row['carma_per_s']:>10}{row['asn1tools_per_s']:>13}{row['ratio']:>7}")
+    if geo:
+        print(f"\n{'conversion':<26}{'carma/s':>10}{'pymap3d/s':>11}{'ratio':>7}")
+        for row in geo:
+            print(f"{row['conversion']:<26}{row['carma_per_s']:>10}{row['pymap3d_per_s']:>11}{row['ratio']:>7}")
     return 0
 
 
