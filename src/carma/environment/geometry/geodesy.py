@@ -31,8 +31,8 @@ import ctypes.util
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
-from numbers import Real
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pymap3d
@@ -96,10 +96,13 @@ def _libm_hypot() -> Callable[[float, float], float]:
 _hypot = _libm_hypot()
 
 
+_SCALAR_TYPES = (float, int, np.floating, np.integer)  # np.float64 is a float; bool an int
+
+
 def _is_scalar(*values: Any) -> bool:
     """True when every value is a real number (not an array): the pure-``math`` path applies."""
     for v in values:
-        if type(v) is not float and not isinstance(v, (Real, np.floating, np.integer)):
+        if type(v) is not float and not isinstance(v, _SCALAR_TYPES):
             return False
     return True
 
@@ -199,7 +202,7 @@ def ecef_to_geodetic(x_m, y_m, z_m):
 
 
 @lru_cache(maxsize=64)
-def _frame_for(origin: GeoPoint) -> "LocalFrame":
+def _frame_for(origin: GeoPoint) -> LocalFrame:
     return LocalFrame(origin)
 
 
@@ -245,7 +248,7 @@ class LocalFrame:
         o = self.origin
         for name in ("latitude_deg", "longitude_deg", "altitude_m"):
             value = getattr(o, name)
-            if not isinstance(value, (Real, np.floating, np.integer)) or not math.isfinite(value):
+            if not isinstance(value, _SCALAR_TYPES) or not math.isfinite(value):
                 raise ValueError(f"LocalFrame: origin {name} must be a finite number, got {value!r}")
         if abs(o.latitude_deg) > 90.0:
             raise ValueError(f"LocalFrame: origin latitude_deg {o.latitude_deg} is outside [-90, 90]")
