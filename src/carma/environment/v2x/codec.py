@@ -26,6 +26,7 @@ from typing import Any
 import asn1tools
 
 from carma.environment.v2x.errors import CodecError, DecodeError, EncodeError, SchemaError
+from carma.environment.v2x.schema_cache import cached_parse
 from carma.environment.v2x.tables import MESSAGE_TYPES, open_tables
 from carma.environment.v2x.uper import BitReader, BitWriter, CompiledSchema
 
@@ -41,6 +42,8 @@ def bundled_schema_path() -> str:
 @functools.lru_cache(maxsize=4)
 def _parse(paths: tuple[str, ...]) -> dict[str, Any]:
     try:
+        if paths == (bundled_schema_path(),):  # the user's SAE files are never cached
+            return cached_parse(paths[0], lambda path: asn1tools.parse_files([path]))
         return asn1tools.parse_files(list(paths))
     except (asn1tools.ParseError, OSError) as exc:
         raise SchemaError(f"cannot parse ASN.1 schema {', '.join(paths)}: {exc}") from exc
