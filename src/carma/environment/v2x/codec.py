@@ -25,7 +25,12 @@ from typing import Any
 
 import asn1tools
 
-from carma.environment.v2x.errors import CodecError, DecodeError, EncodeError, SchemaError
+from carma.environment.v2x.errors import (
+    CodecError,
+    DecodeError,
+    EncodeError,
+    SchemaError,
+)
 from carma.environment.v2x.schema_cache import cached_parse
 from carma.environment.v2x.tables import MESSAGE_TYPES, open_tables
 from carma.environment.v2x.uper import BitReader, BitWriter, CompiledSchema
