@@ -116,7 +116,7 @@ def test_yaw_to_heading_round_trip(heading_deg):
 
 import pymap3d  # noqa: E402
 
-from carma.environment.geometry import geodesy  # noqa: E402
+from carma.environment.geometry import GeometryError, geodesy  # noqa: E402
 
 _WGS84 = pymap3d.Ellipsoid.from_name("wgs84")
 ORIGINS = [
@@ -246,7 +246,7 @@ def test_geodetic_to_enu_functions_use_the_frame():
     (GeoPoint(91.0, 0.0, 0.0), "outside"),
 ])
 def test_local_frame_rejects_a_bad_origin(origin, needle):
-    with pytest.raises(ValueError, match=needle):
+    with pytest.raises(GeometryError, match=needle):
         LocalFrame(origin)
 
 

@@ -37,6 +37,8 @@ from typing import Any
 import numpy as np
 import pymap3d
 
+from carma.environment.geometry.errors import GeometryError
+
 __all__ = [
     "GeoPoint",
     "LocalFrame",
@@ -249,9 +251,9 @@ class LocalFrame:
         for name in ("latitude_deg", "longitude_deg", "altitude_m"):
             value = getattr(o, name)
             if not isinstance(value, _SCALAR_TYPES) or not math.isfinite(value):
-                raise ValueError(f"LocalFrame: origin {name} must be a finite number, got {value!r}")
+                raise GeometryError(f"LocalFrame: origin {name} must be a finite number, got {value!r}")
         if abs(o.latitude_deg) > 90.0:
-            raise ValueError(f"LocalFrame: origin latitude_deg {o.latitude_deg} is outside [-90, 90]")
+            raise GeometryError(f"LocalFrame: origin latitude_deg {o.latitude_deg} is outside [-90, 90]")
         lat0, lon0 = _radians(o.latitude_deg), _radians(o.longitude_deg)
         object.__setattr__(self, "_ecef0_m", _geodetic_to_ecef_scalar(o.latitude_deg, o.longitude_deg, o.altitude_m))
         object.__setattr__(self, "_trig", (_sin(lat0), _cos(lat0), _sin(lon0), _cos(lon0)))
