@@ -191,14 +191,14 @@ def _ecef_to_geodetic_array(x_m: Any, y_m: Any, z_m: Any) -> tuple[np.ndarray, n
 
 def geodetic_to_ecef(lat_deg, lon_deg, alt_m):
     """Geodetic (deg, deg, m) to ECEF (m, m, m).  Accepts scalars (floats out) or numpy arrays."""
-    if _is_scalar(lat_deg, lon_deg, alt_m):
+    if (type(lat_deg) is float and type(lon_deg) is float and type(alt_m) is float) or _is_scalar(lat_deg, lon_deg, alt_m):
         return _geodetic_to_ecef_scalar(lat_deg, lon_deg, alt_m)
     return _geodetic_to_ecef_array(lat_deg, lon_deg, alt_m)
 
 
 def ecef_to_geodetic(x_m, y_m, z_m):
     """ECEF (m) to geodetic (deg, deg, m).  Accepts scalars (floats out) or numpy arrays."""
-    if _is_scalar(x_m, y_m, z_m):
+    if (type(x_m) is float and type(y_m) is float and type(z_m) is float) or _is_scalar(x_m, y_m, z_m):
         return _ecef_to_geodetic_scalar(x_m, y_m, z_m)
     return _ecef_to_geodetic_array(x_m, y_m, z_m)
 
@@ -272,18 +272,23 @@ class LocalFrame:
     def to_enu(self, lat_deg, lon_deg, alt_m=0.0):
         """Geodetic (deg, deg, m) -> (east, north, up) [m] in this frame."""
         x0, y0, z0 = self._ecef0_m
-        if _is_scalar(lat_deg, lon_deg, alt_m):
+        if (type(lat_deg) is float and type(lon_deg) is float and type(alt_m) is float) \
+                or _is_scalar(lat_deg, lon_deg, alt_m):
             x, y, z = _geodetic_to_ecef_scalar(lat_deg, lon_deg, alt_m)
         else:
             x, y, z = _geodetic_to_ecef_array(lat_deg, lon_deg, alt_m)
-        return self._uvw_to_enu(x - x0, y - y0, z - z0)
+        slat, clat, slon, clon = self._trig  # _uvw_to_enu, inlined: this is the hot path
+        du, dv, dw = x - x0, y - y0, z - z0
+        t = clon * du + slon * dv
+        return -slon * du + clon * dv, -slat * t + clat * dw, clat * t + slat * dw
 
     def to_geodetic(self, e_m, n_m, u_m=0.0):
         """(east, north, up) [m] in this frame -> geodetic (deg, deg, m)."""
-        x, y, z = self.enu_to_ecef(e_m, n_m, u_m)
-        if _is_scalar(x, y, z):
-            return _ecef_to_geodetic_scalar(x, y, z)
-        return _ecef_to_geodetic_array(x, y, z)
+        if (type(e_m) is float and type(n_m) is float and type(u_m) is float) or _is_scalar(e_m, n_m, u_m):
+            x0, y0, z0 = self._ecef0_m
+            du, dv, dw = self._enu_to_uvw(e_m, n_m, u_m)
+            return _ecef_to_geodetic_scalar(x0 + du, y0 + dv, z0 + dw)
+        return _ecef_to_geodetic_array(*self.enu_to_ecef(e_m, n_m, u_m))
 
     def ecef_to_enu(self, x_m, y_m, z_m):
         """ECEF [m] -> (east, north, up) [m] in this frame (a translation and a rotation)."""
