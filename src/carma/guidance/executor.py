@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from carma.guidance.acc import AccController
 from carma.guidance.maneuvers import (
-    AccController,
     ComplexManeuver,
     LateralAction,
     LateralCommand,

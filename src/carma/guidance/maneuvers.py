@@ -12,10 +12,11 @@ for real-time control (platooning, speed harmonization); its commands are comput
 it executes and it always ends the trajectory.
 
 Every longitudinal maneuver, simple or complex, applies the car-following (ACC)
-override of :class:`AccController` when the executor passes one in: the planned speed
-is reduced as needed to keep ``min_gap_m + time_gap_s * speed`` behind a slower
-leader.  :class:`ManeuverPlanner` builds maneuvers from an entry speed and the
-vehicle's acceleration limits; plug-ins get one from their service locator.
+override of :class:`~carma.guidance.acc.AccController` when the executor passes one
+in: the planned speed is reduced as needed to keep ``min_gap_m + time_gap_s * speed``
+behind a slower leader.  This module is the plan vocabulary only: the ACC law lives in
+:mod:`carma.guidance.acc`, the :class:`~carma.guidance.planner.ManeuverPlanner` that
+builds maneuvers within the vehicle's limits in :mod:`carma.guidance.planner`.
 
 Conventions: distances in metres downtrack, speeds in m/s, accelerations in m/s^2,
 acceleration *limits* are positive magnitudes, lane index 0 is the rightmost lane and
@@ -28,10 +29,13 @@ import enum
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 from carma.core.vehicle import VehicleCharacteristics
 from carma.guidance.errors import ManeuverError
+
+if TYPE_CHECKING:
+    from carma.guidance.acc import AccController
 
 #: The reference vehicle (the shipped default car): where component defaults come from when no
 #: vehicle is given.  Guidance itself always builds its components from the real vehicle.
@@ -118,7 +122,8 @@ class LateralCommand:
     end_downtrack_m: float
 
 
-def _check_finite(owner: str, **values: float) -> None:
+def check_finite(owner: str, **values: float) -> None:
+    """Raise ManeuverError naming ``owner.field`` for the first value that is not a finite number."""
     for name, value in values.items():
         if not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ManeuverError(f"{owner}.{name} must be a finite number, got {value!r}")
@@ -137,7 +142,7 @@ class Maneuver(ABC):
     planner: str = field(default="", kw_only=True)
 
     def __post_init__(self) -> None:
-        _check_finite(type(self).__name__, start_dist_m=self.start_dist_m, end_dist_m=self.end_dist_m)
+        check_finite(type(self).__name__, start_dist_m=self.start_dist_m, end_dist_m=self.end_dist_m)
         if self.end_dist_m <= self.start_dist_m + DISTANCE_EPSILON_M:
             raise ManeuverError(
                 f"{type(self).__name__}: end_dist_m {self.end_dist_m:.3f} must be after "
@@ -159,135 +164,6 @@ class Maneuver(ABC):
         return type(self).__name__
 
 
-# --------------------------------------------------------------------------- ACC
-
-
-@dataclass(frozen=True)
-class AccParams:
-    """Car-following override settings (PID -2.0/0/0.1 as CARMA v2; time gap 1.2 s, not v2's 0.5 s).
-
-    The default time gap is 1.2 s (CARMA's ROS 2 platooning and the string-stable ACC
-    setting of REFERENCE.md; v2's 0.5 s rear-ends a leader that brakes to a stop).  The
-    acceleration limits default to the reference car's (``max_accel_mps2`` and its
-    *comfort* deceleration): guidance passes the real vehicle's.  The forward-collision
-    guard, not ACC, has the vehicle's full braking.
-
-    The PID acts on the time-gap error ``e = time_gap_s - (gap - min_gap_m) / speed``
-    [s] (v2 sign convention: positive when too close), so a negative ``kp`` lowers
-    the speed when too close.  Its output [m/s] is added to the leader's speed.
-    ``max_decel_mps2`` is used to start following early enough to match the leader's
-    speed before the gap is reached; ``exit_factor`` is the hysteresis for release.
-    """
-
-    time_gap_s: float = 1.2
-    min_gap_m: float = 5.0
-    kp: float = -2.0
-    ki: float = 0.0
-    kd: float = 0.1
-    max_accel_mps2: float = _REFERENCE_VEHICLE.max_accel_mps2
-    max_decel_mps2: float = _REFERENCE_VEHICLE.comfort_decel_mps2
-    exit_factor: float = 1.5
-    min_speed_for_gap_mps: float = 1.0
-
-    def __post_init__(self) -> None:
-        _check_finite(
-            "AccParams",
-            time_gap_s=self.time_gap_s,
-            min_gap_m=self.min_gap_m,
-            kp=self.kp,
-            ki=self.ki,
-            kd=self.kd,
-            max_accel_mps2=self.max_accel_mps2,
-            max_decel_mps2=self.max_decel_mps2,
-            exit_factor=self.exit_factor,
-            min_speed_for_gap_mps=self.min_speed_for_gap_mps,
-        )
-        if self.time_gap_s <= 0 or self.min_gap_m < 0:
-            raise ManeuverError("AccParams: time_gap_s must be > 0 and min_gap_m >= 0")
-        if self.kp > 0:
-            raise ManeuverError(
-                f"AccParams.kp must be <= 0 (error is positive when too close), got {self.kp}"
-            )
-        if self.max_accel_mps2 <= 0 or self.max_decel_mps2 <= 0:
-            raise ManeuverError("AccParams: max_accel_mps2 and max_decel_mps2 must be > 0")
-        if self.exit_factor < 1.0:
-            raise ManeuverError(f"AccParams.exit_factor must be >= 1, got {self.exit_factor}")
-        if self.min_speed_for_gap_mps <= 0:
-            raise ManeuverError("AccParams.min_speed_for_gap_mps must be > 0")
-
-
-class AccController:
-    """Stateful ACC override shared by all longitudinal maneuvers of one vehicle.
-
-    The trajectory executor owns one and passes it to ``command_at``; it keeps the PID
-    state across maneuvers so a maneuver boundary does not cause a jump.
-    """
-
-    def __init__(self, params: AccParams | None = None) -> None:
-        self.params = params or AccParams()
-        self._active = False
-        self._integral = 0.0
-        self._last_error: float | None = None
-        self._last_time_s: float | None = None
-
-    @property
-    def active(self) -> bool:
-        """True while the override is following a leader."""
-        return self._active
-
-    def reset(self) -> None:
-        """Forget the PID state and release the override."""
-        self._active = False
-        self._integral = 0.0
-        self._last_error = None
-        self._last_time_s = None
-
-    def desired_gap_m(self, speed_mps: float) -> float:
-        """Gap the override keeps at ``speed_mps`` [m]."""
-        return self.params.min_gap_m + self.params.time_gap_s * max(speed_mps, 0.0)
-
-    def _trigger_gap_m(self, speed_mps: float, leader_speed_mps: float) -> float:
-        closing = max(0.0, speed_mps - leader_speed_mps)
-        return self.desired_gap_m(speed_mps) + closing * closing / (2.0 * self.params.max_decel_mps2)
-
-    def apply(self, command: LongitudinalCommand, inputs: ManeuverInputs) -> LongitudinalCommand:
-        """Return ``command``, or a lower speed when a slower leader is too close."""
-        p = self.params
-        if inputs.leader_gap_m is None or inputs.leader_speed_mps is None:
-            if self._active:
-                self.reset()
-            return command
-        gap = inputs.leader_gap_m
-        leader = max(inputs.leader_speed_mps, 0.0)
-        speed = max(inputs.speed_mps, 0.0)
-        trigger = self._trigger_gap_m(speed, leader)
-        if not self._active:
-            slower = leader < command.speed_mps - SPEED_EPSILON_MPS
-            if gap < self.desired_gap_m(speed) or (slower and gap < trigger):
-                self._active = True
-                self._integral = 0.0
-                self._last_error = None
-                self._last_time_s = None
-        elif gap > p.exit_factor * trigger:
-            self.reset()
-        if not self._active:
-            return command
-        error_s = p.time_gap_s - (gap - p.min_gap_m) / max(speed, p.min_speed_for_gap_mps)
-        derivative = 0.0
-        if self._last_time_s is not None and self._last_error is not None:
-            dt = inputs.now_s - self._last_time_s
-            if dt > 0:
-                derivative = (error_s - self._last_error) / dt
-                self._integral += error_s * dt
-        self._last_error = error_s
-        self._last_time_s = inputs.now_s
-        output = p.kp * error_s + p.ki * self._integral + p.kd * derivative
-        speed_cmd = min(max(leader + output, 0.0), command.speed_mps)
-        if speed_cmd >= command.speed_mps - SPEED_EPSILON_MPS:
-            return command
-        return LongitudinalCommand(speed_cmd, p.max_accel_mps2, acc_active=True, max_decel_mps2=p.max_decel_mps2)
-
-
 # ------------------------------------------------------------------ longitudinal
 
 
@@ -307,7 +183,7 @@ class LongitudinalManeuver(Maneuver):
     def __post_init__(self) -> None:
         super().__post_init__()
         name = type(self).__name__
-        _check_finite(
+        check_finite(
             name,
             start_speed_mps=self.start_speed_mps,
             end_speed_mps=self.end_speed_mps,
@@ -518,7 +394,7 @@ class ComplexManeuver(ABC):
         max_accel_mps2: float = _REFERENCE_VEHICLE.max_accel_mps2,
     ) -> None:
         name = type(self).__name__
-        _check_finite(
+        check_finite(
             name,
             start_dist_m=start_dist_m,
             end_dist_m=end_dist_m,
@@ -590,152 +466,6 @@ class ComplexManeuver(ABC):
         )
 
 
-# ----------------------------------------------------------------------- planner
-
-
-@dataclass(frozen=True)
-class VehicleLimits:
-    """Limits maneuvers are planned within (acceleration limits are magnitudes).
-
-    Defaults: the reference car's acceleration and comfort deceleration; guidance builds
-    them from the real vehicle (see GuidanceParams.vehicle_limits)."""
-
-    max_accel_mps2: float = _REFERENCE_VEHICLE.max_accel_mps2
-    max_decel_mps2: float = _REFERENCE_VEHICLE.comfort_decel_mps2
-    speed_cap_mps: float = 34.0
-    lane_change_duration_s: float = 5.0
-    min_lane_change_length_m: float = 30.0
-    #: The vehicle's actuator lag [s]: how long a new command takes to show in the motion
-    #: (plug-ins that time a reaction, such as Yield, add it).
-    actuator_lag_s: float = _REFERENCE_VEHICLE.actuator_lag_s
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.actuator_lag_s) and self.actuator_lag_s >= 0.0):
-            raise ManeuverError(f"VehicleLimits.actuator_lag_s must be >= 0, got {self.actuator_lag_s!r}")
-        _check_finite(
-            "VehicleLimits",
-            max_accel_mps2=self.max_accel_mps2,
-            max_decel_mps2=self.max_decel_mps2,
-            speed_cap_mps=self.speed_cap_mps,
-            lane_change_duration_s=self.lane_change_duration_s,
-            min_lane_change_length_m=self.min_lane_change_length_m,
-        )
-        if min(self.max_accel_mps2, self.max_decel_mps2, self.speed_cap_mps, self.lane_change_duration_s) <= 0:
-            raise ManeuverError("VehicleLimits: accelerations, speed cap and lane-change duration must be > 0")
-        if self.min_lane_change_length_m < 0:
-            raise ManeuverError("VehicleLimits.min_lane_change_length_m must be >= 0")
-
-
-class ManeuverPlanner:
-    """Builds maneuvers from an entry speed and the vehicle's limits.
-
-    Given to plug-ins through the service locator as ``services.maneuver_planner``.
-    """
-
-    def __init__(self, limits: VehicleLimits | None = None) -> None:
-        self.limits = limits or VehicleLimits()
-
-    def _limit_for(self, entry_speed_mps: float, target_speed_mps: float) -> float:
-        return self.limits.max_accel_mps2 if target_speed_mps > entry_speed_mps else self.limits.max_decel_mps2
-
-    def _check_speeds(self, where: str, *speeds: float) -> None:
-        for speed in speeds:
-            if not math.isfinite(speed) or speed < 0:
-                raise ManeuverError(f"{where}: speed {speed!r} must be finite and >= 0")
-            if speed > self.limits.speed_cap_mps + SPEED_EPSILON_MPS:
-                raise ManeuverError(f"{where}: speed {speed:.2f} m/s exceeds the cap {self.limits.speed_cap_mps:.2f}")
-
-    def _check_change(self, where: str, entry_speed_mps: float, target_speed_mps: float) -> None:
-        """Like _check_speeds, but a slow-down may start above the cap."""
-        if target_speed_mps < entry_speed_mps and math.isfinite(entry_speed_mps):
-            self._check_speeds(where, target_speed_mps)
-        else:
-            self._check_speeds(where, entry_speed_mps, target_speed_mps)
-
-    def distance_to_change_speed(self, entry_speed_mps: float, target_speed_mps: float,
-                                 accel_mps2: float | None = None) -> float:
-        """Distance to go from entry to target speed at ``accel_mps2`` (default: the limit) [m]."""
-        self._check_change("distance_to_change_speed", entry_speed_mps, target_speed_mps)
-        accel = accel_mps2 if accel_mps2 is not None else self._limit_for(entry_speed_mps, target_speed_mps)
-        if accel <= 0:
-            raise ManeuverError(f"distance_to_change_speed: accel_mps2 must be > 0, got {accel}")
-        return abs(target_speed_mps**2 - entry_speed_mps**2) / (2.0 * accel)
-
-    def speed_change(self, start_dist_m: float, entry_speed_mps: float, target_speed_mps: float,
-                     accel_mps2: float | None = None, planner: str = "") -> SpeedUp | SlowDown:
-        """A SpeedUp or SlowDown from the entry to the target speed at ``accel_mps2``.
-
-        The acceleration defaults to the vehicle limit; a larger one is refused.
-        """
-        self._check_change("speed_change", entry_speed_mps, target_speed_mps)
-        if abs(target_speed_mps - entry_speed_mps) <= SPEED_EPSILON_MPS:
-            raise ManeuverError(f"speed_change: entry and target speed are both {entry_speed_mps:.2f} m/s")
-        limit = self._limit_for(entry_speed_mps, target_speed_mps)
-        accel = limit if accel_mps2 is None else accel_mps2
-        if not 0 < accel <= limit + 1e-9:
-            raise ManeuverError(f"speed_change: accel_mps2 {accel} must be in (0, {limit}]")
-        length = self.distance_to_change_speed(entry_speed_mps, target_speed_mps, accel)
-        cls = SpeedUp if target_speed_mps > entry_speed_mps else SlowDown
-        return cls(start_dist_m, start_dist_m + length, start_speed_mps=entry_speed_mps,
-                   end_speed_mps=target_speed_mps, max_accel_mps2=limit, planner=planner)
-
-    def speed_change_over(self, start_dist_m: float, end_dist_m: float, entry_speed_mps: float,
-                          target_speed_mps: float, planner: str = "") -> SpeedUp | SlowDown:
-        """A speed change that spans exactly ``[start, end]``; refused if it needs more than the limit."""
-        self._check_change("speed_change_over", entry_speed_mps, target_speed_mps)
-        if end_dist_m <= start_dist_m:
-            raise ManeuverError(f"speed_change_over: end {end_dist_m:.2f} must be after start {start_dist_m:.2f}")
-        limit = self._limit_for(entry_speed_mps, target_speed_mps)
-        cls = SpeedUp if target_speed_mps > entry_speed_mps else SlowDown
-        return cls(start_dist_m, end_dist_m, start_speed_mps=entry_speed_mps,
-                   end_speed_mps=target_speed_mps, max_accel_mps2=limit, planner=planner)
-
-    def speed_change_within(self, start_dist_m: float, max_end_dist_m: float, entry_speed_mps: float,
-                            target_speed_mps: float, planner: str = "") -> SpeedUp | SlowDown:
-        """Change toward the target at the limit, stopping at ``max_end_dist_m`` if it does not fit.
-
-        When the full change does not fit, the maneuver ends at ``max_end_dist_m`` with
-        the speed reachable there.
-        """
-        self._check_change("speed_change_within", entry_speed_mps, target_speed_mps)
-        full = self.speed_change(start_dist_m, entry_speed_mps, target_speed_mps, planner=planner)
-        if full.end_dist_m <= max_end_dist_m + DISTANCE_EPSILON_M:
-            return full
-        limit = self._limit_for(entry_speed_mps, target_speed_mps)
-        length = max_end_dist_m - start_dist_m
-        if length <= DISTANCE_EPSILON_M:
-            raise ManeuverError(f"speed_change_within: no room between {start_dist_m:.2f} and {max_end_dist_m:.2f}")
-        sign = 1.0 if target_speed_mps > entry_speed_mps else -1.0
-        reachable = math.sqrt(max(entry_speed_mps**2 + sign * 2.0 * limit * length, 0.0))
-        cls = SpeedUp if sign > 0 else SlowDown
-        return cls(start_dist_m, max_end_dist_m, start_speed_mps=entry_speed_mps,
-                   end_speed_mps=reachable, max_accel_mps2=limit, planner=planner)
-
-    def steady_speed(self, start_dist_m: float, end_dist_m: float, speed_mps: float,
-                     planner: str = "") -> SteadySpeed:
-        """Hold ``speed_mps`` over ``[start, end]``."""
-        self._check_speeds("steady_speed", speed_mps)
-        return SteadySpeed(start_dist_m, end_dist_m, start_speed_mps=speed_mps,
-                           max_accel_mps2=self.limits.max_accel_mps2, planner=planner)
-
-    def lane_keeping(self, start_dist_m: float, end_dist_m: float, lane_index: int,
-                     planner: str = "") -> LaneKeeping:
-        """Stay in ``lane_index`` over ``[start, end]``."""
-        return LaneKeeping(start_dist_m, end_dist_m, lane_index=lane_index, planner=planner)
-
-    def lane_change_length_m(self, entry_speed_mps: float) -> float:
-        """Distance a lane change needs at ``entry_speed_mps`` [m]."""
-        return max(entry_speed_mps * self.limits.lane_change_duration_s, self.limits.min_lane_change_length_m)
-
-    def lane_change(self, start_dist_m: float, entry_speed_mps: float, from_lane: int, to_lane: int,
-                    planner: str = "") -> LaneChange:
-        """A lane change lasting ``lane_change_duration_s`` at the entry speed."""
-        self._check_speeds("lane_change", entry_speed_mps)
-        length = self.lane_change_length_m(entry_speed_mps)
-        return LaneChange(start_dist_m, start_dist_m + length, from_lane=from_lane, to_lane=to_lane,
-                          planner=planner)
-
-
 __all__ = [
     "DISTANCE_EPSILON_M",
     "SPEED_EPSILON_MPS",
@@ -744,9 +474,8 @@ __all__ = [
     "ManeuverInputs",
     "LongitudinalCommand",
     "LateralCommand",
+    "check_finite",
     "Maneuver",
-    "AccParams",
-    "AccController",
     "LongitudinalManeuver",
     "SpeedUp",
     "SlowDown",
@@ -755,6 +484,21 @@ __all__ = [
     "LaneKeeping",
     "LaneChange",
     "ComplexManeuver",
-    "VehicleLimits",
-    "ManeuverPlanner",
 ]
+
+
+# moved: re-exported for carma.guidance.plugins.api until it imports from acc/planner
+# (AccParams, AccController -> carma.guidance.acc; VehicleLimits, ManeuverPlanner ->
+# carma.guidance.planner).  Resolved lazily (PEP 562) because acc and planner import this
+# module; remove this block once no caller imports these names from here.
+_MOVED = {"AccParams": "carma.guidance.acc", "AccController": "carma.guidance.acc",
+          "VehicleLimits": "carma.guidance.planner", "ManeuverPlanner": "carma.guidance.planner"}
+
+
+def __getattr__(name: str) -> object:
+    module = _MOVED.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(module), name)
