@@ -222,7 +222,7 @@ def test_unanswered_broadcast_lets_the_lane_change_proceed(shipped_route) -> Non
         changes = [m for m in plan.lateral if isinstance(m, LaneChange)]
         assert [(m.from_lane, m.to_lane, m.planner) for m in changes] == [(0, 1, "LaneChange")]
         # Replanned on the plug-in's request right after the wait, not at the next 75 % mark.
-        assert guidance["veh1"].last_plan_time_s == pytest.approx(asked_at + 1.5, abs=0.15)
+        assert guidance["veh1"].cycle.last_plan_time_s == pytest.approx(asked_at + 1.5, abs=0.15)
         # The host path announced after the change moves from lane 0's centre to lane 1's.
         path = radio.sent[("veh1", "path")][-1]
         geometry = CarmaMobilityMessages().geometry(path)

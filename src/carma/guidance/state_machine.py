@@ -75,6 +75,12 @@ GUIDANCE_TRANSITIONS: dict[tuple[GuidanceState, GuidanceEvent], tuple[GuidanceSt
 }
 del S, E, A
 
+#: States an engage request has already reached: ACTIVE (waiting for robotic control) and
+#: ENGAGED -- the targets of the table's ACTIVATE and START_ROUTE transitions.
+ENGAGE_REQUESTED_STATES: frozenset[GuidanceState] = frozenset(
+    target for (_, event), (target, _) in GUIDANCE_TRANSITIONS.items()
+    if event in (GuidanceEvent.ACTIVATE, GuidanceEvent.START_ROUTE))
+
 
 @dataclass(frozen=True)
 class GuidanceTransition:
@@ -114,6 +120,15 @@ class GuidanceStateMachine:
         """True when ``event`` would cause a transition now."""
         return (self._state, event) in GUIDANCE_TRANSITIONS
 
+    @property
+    def engage_requested(self) -> bool:
+        """True when an engage request has already been acted on (ACTIVE or ENGAGED)."""
+        return self._state in ENGAGE_REQUESTED_STATES
+
+    def can_engage(self) -> bool:
+        """True when an engage request can move guidance toward ENGAGED now (or already has)."""
+        return self.engage_requested or self.can(GuidanceEvent.ACTIVATE) or self.can(GuidanceEvent.START_ROUTE)
+
     def handle(self, event: GuidanceEvent) -> GuidanceTransition:
         """Apply ``event``; ignored events return a transition with ``action`` None."""
         previous = self._state
@@ -132,6 +147,7 @@ __all__ = [
     "GuidanceEvent",
     "GuidanceAction",
     "GUIDANCE_TRANSITIONS",
+    "ENGAGE_REQUESTED_STATES",
     "GuidanceTransition",
     "GuidanceStateMachine",
 ]

@@ -1,0 +1,82 @@
+"""What guidance knows of its host now, kept from its input topics.
+
+:class:`HostView` holds the last HostState (speed and acceleration, kept while the speed
+is invalid), the last RouteState and the route it names (from the routes guidance was
+given; None when guidance has no geometry for it), the route overrides guidance applies
+to that route, and the roadway objects; from these it derives the host's
+:class:`VehicleState` in route space.  No clock of its own: ``now`` is passed in.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from carma.environment.route.node import override_from_msg
+from carma.guidance.host_path import WarnLog
+from carma.guidance.messages import roadway_objects, vehicle_state
+from carma.guidance.plugins.route import RouteView
+from carma.guidance.plugins.services import RoadwayObject, VehicleState
+from carma.guidance.route_view import RouteAdapter
+from carma.msgs import carma_msgs
+
+__all__ = ["HostView"]
+
+
+class HostView:
+    """The host, its route and its surroundings as guidance last heard of them.
+
+    ``routes``: name -> route guidance can follow; ``log`` gets one warning per problem
+    (a route not in ``routes``, an override that cannot be applied).
+    """
+
+    def __init__(self, routes: dict[str, RouteView], log: WarnLog) -> None:
+        self.routes = routes
+        self._log = log
+        self.route: RouteView | None = None
+        self.route_name = ""
+        self.route_state: Any = None
+        self.speed_mps = 0.0
+        self.accel_mps2 = 0.0
+        self.speed_valid = False
+        self.vehicle = VehicleState()
+        self.objects: tuple[RoadwayObject, ...] = ()
+
+    def update(self, now: float, capabilities: Any) -> None:
+        """Derive :attr:`vehicle` again (``capabilities``: the last SystemCapability, or None)."""
+        self.vehicle = vehicle_state(now, self.route_state, self.speed_mps, self.accel_mps2, self.speed_valid,
+                                     capabilities)
+
+    def on_host_state(self, msg: Any, now: float, capabilities: Any) -> None:
+        """A HostState: the speed (never negative) and acceleration when the speed is valid."""
+        self.speed_valid = bool(msg.speed_valid)
+        if msg.speed_valid:
+            self.speed_mps = max(float(msg.speed_mps), 0.0)
+            self.accel_mps2 = float(msg.accel_mps2)
+        self.update(now, capabilities)
+
+    def on_route_state(self, msg: Any, now: float, capabilities: Any) -> None:
+        """A RouteState: where the host is on which route."""
+        self.route_state = msg
+        if msg.route_name != self.route_name:
+            self.route_name = msg.route_name
+            self.route = self.routes.get(msg.route_name) if msg.route_name else None
+            if msg.route_name and self.route is None:
+                self._log.warn(f"route {msg.route_name!r} is not in guidance's route store; plug-ins see no route")
+        self.update(now, capabilities)
+
+    def on_obstacles(self, msg: Any) -> None:
+        """A RoadwayObstacleList: the objects around the host in route space."""
+        self.objects = roadway_objects(msg)
+
+    def on_route_override(self, msg: Any) -> None:
+        """A RouteOverride for the followed route (others, and routes without geometry, are ignored)."""
+        route = self.route
+        if not isinstance(route, RouteAdapter) or (msg.route_name and msg.route_name != self.route_name):
+            return
+        try:
+            if msg.type == carma_msgs.RouteOverride.CANCEL:
+                route.remove_override(msg.id)
+            else:
+                route.add_override(override_from_msg(msg))
+        except Exception as exc:
+            self._log.warn(f"route override {msg.id!r} ignored: {exc}")
