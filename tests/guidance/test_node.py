@@ -153,7 +153,7 @@ def test_engage_cruise_tracks_plan_within_limits(world) -> None:
     assert len(plans) >= 3  # initial plan plus replans at 75 %
     assert plans[0].reason == "INITIAL_PLANNING" and not plans[0].queued
     assert any(p.reason == "NORMAL_REPLANNING" and p.queued for p in plans)
-    assert guidance.tracker.rms_speed_error_mps < 0.5
+    assert guidance.cycle.tracker.rms_speed_error_mps < 0.5
     assert vehicle.max_abs_accel <= 2.0 + 1e-9
     assert set(vehicle.lateral) == {carma_msgs.LateralControl.KEEP_LANE}
     assert states[-1].state_name == "ENGAGED" and states[-1].usable_plugins == ["FillSpeed", "KeepLane"]
@@ -264,6 +264,6 @@ def test_builtin_plugins_cruise(world) -> None:
     ctx.spin_for(60.0)
     assert guidance.state_machine.state is GuidanceState.ENGAGED
     assert vehicle.v == pytest.approx(20.0, abs=0.3)
-    assert guidance.tracker.rms_speed_error_mps < 0.5
+    assert guidance.cycle.tracker.rms_speed_error_mps < 0.5
     assert vehicle.max_abs_accel <= 2.0 + 1e-9
     assert {m.planner for p in plans for m in p.maneuvers} >= {"Cruising", "RouteFollowing"}

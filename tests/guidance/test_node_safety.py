@@ -153,7 +153,8 @@ def test_the_guard_acts_when_the_executor_has_no_command(rig) -> None:
     ctx.spin_for(10.0)
     recorder.obstacle_at_m = vehicle.x + 30.0
     ctx.spin_for(0.3)
-    decision = guidance.safety.guarded(guidance.now(), ExecutorOutput(None, None), guidance.vehicle, guidance.objects)
+    decision = guidance.safety.guarded(guidance.now(), ExecutorOutput(None, None), guidance.vehicle,
+                                      guidance.host.objects)
     assert decision.command is not None and decision.command.speed_mps < vehicle.v
     assert decision.level >= InterventionLevel.BRAKE
 

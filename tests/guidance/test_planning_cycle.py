@@ -5,20 +5,29 @@ from __future__ import annotations
 
 import math
 
+import guidance_fakes as fakes
 import pytest
 
-import guidance_fakes as fakes
+from carma.guidance.acc import AccController
 from carma.guidance.arbitrator import Arbitrator, ArbitratorParams, ArbitratorState
 from carma.guidance.conflict_detector import RoutePath
 from carma.guidance.cycle import PlanningCycle, choose_leader, lateral_within_capability
-from carma.guidance.acc import AccController
 from carma.guidance.errors import GuidanceConfigError
 from carma.guidance.executor import TrajectoryExecutor
 from carma.guidance.host_path import HOST_PATH_MIN_REFRESH_S, HostPathSharer
 from carma.guidance.maneuvers import LateralAction, LateralCommand
-from carma.guidance.plugins import PlanResponse, PluginServices, StrategicPlugin, Trajectory
+from carma.guidance.plugins import (
+    PlanResponse,
+    PluginServices,
+    StrategicPlugin,
+    Trajectory,
+)
 from carma.guidance.plugins.manager import PluginManager
-from carma.guidance.plugins.services import InstructionAction, RoadwayObject, VehicleState
+from carma.guidance.plugins.services import (
+    InstructionAction,
+    RoadwayObject,
+    VehicleState,
+)
 from carma.guidance.tracking import TrajectoryTracker
 
 SPEED = 20.0  # the FillSpeed target and the FlatRoute limit [m/s]
@@ -108,7 +117,7 @@ def host(downtrack_m: float = 0.0, speed_mps: float = SPEED, lane: int = 0, **kw
 def drive(cycle: PlanningCycle, t0: float, t1: float, dt: float = 0.1, start_m: float = 0.0):
     """Step the engaged cycle from t0 to t1 with the host exactly on a constant-speed plan."""
     outputs = []
-    n = int(round((t1 - t0) / dt))
+    n = round((t1 - t0) / dt)
     for i in range(n + 1):
         now = t0 + i * dt
         vehicle = host(start_m + SPEED * (now - t0))
@@ -168,7 +177,7 @@ def test_a_delayed_replan_request_replans_from_the_host_when_it_falls_due() -> N
     cycle, _, _ = make()
     cycle.engage()
     outputs = drive(cycle, 0.0, 1.6)
-    (t0, first), (t1, again) = plans(outputs)
+    (t0, _), (t1, again) = plans(outputs)
     assert t0 == 0.0 and t1 == pytest.approx(1.5)
     assert not again.queued and again.reason == "REPLAN_DUE_TO_FAILED_TRAJECTORY"
     assert again.trajectory.start_dist_m == pytest.approx(SPEED * 1.5)

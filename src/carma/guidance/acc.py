@@ -12,7 +12,12 @@ from dataclasses import dataclass
 
 from carma.core.vehicle import VehicleCharacteristics
 from carma.guidance.errors import ManeuverError
-from carma.guidance.maneuvers import SPEED_EPSILON_MPS, LongitudinalCommand, ManeuverInputs, check_finite
+from carma.guidance.maneuvers import (
+    SPEED_EPSILON_MPS,
+    LongitudinalCommand,
+    ManeuverInputs,
+    check_finite,
+)
 
 #: The reference vehicle (the shipped default car): where the defaults come from when no
 #: vehicle is given.  Guidance itself always builds its ACC from the real vehicle.

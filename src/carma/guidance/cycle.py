@@ -33,7 +33,12 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from carma.guidance.acc import AccController
-from carma.guidance.arbitrator import Arbitrator, ArbitratorEvent, ArbitratorState, PlanResult
+from carma.guidance.arbitrator import (
+    Arbitrator,
+    ArbitratorEvent,
+    ArbitratorState,
+    PlanResult,
+)
 from carma.guidance.errors import GuidanceConfigError, PlanningError
 from carma.guidance.executor import ExecutorOutput, TrajectoryExecutor
 from carma.guidance.host_path import HostPathSharer, HostPlanSink
@@ -210,7 +215,8 @@ class PlanningCycle:
         """The cycle of guidance configured by ``params`` (already resolved against the vehicle),
         planning with the loaded ``plugins`` and sharing the host path with ``host_plan_sink``."""
         p = params
-        executor = TrajectoryExecutor(AccController(p.acc_params()), command_limits=(p.accel_limit_mps2, p.decel_limit_mps2))
+        executor = TrajectoryExecutor(AccController(p.acc_params()),
+                                      command_limits=(p.accel_limit_mps2, p.decel_limit_mps2))
         return cls(Arbitrator(plugins, p.arbitrator_params(), timer), executor, TrajectoryTracker(p.tracking_params()),
                    HostPathSharer(host_plan_sink, p.host_path_tolerance_m, p.host_path_period_s, log), timer=timer,
                    log=log, replan_min_interval_s=p.plugin_replan_min_interval_s,
@@ -367,9 +373,9 @@ class PlanningCycle:
 
     def _share_host_path(self, now: float, vehicle: VehicleState, same_plan: bool = False) -> None:
         cap = math.inf
-        out = self.last_output
-        if out is not None and out.longitudinal is not None and out.longitudinal.acc_active and self._leader is not None:
-            cap = max(self._leader[1], 0.0)
+        out, leader = self.last_output, self._leader
+        if out is not None and out.longitudinal is not None and out.longitudinal.acc_active and leader is not None:
+            cap = max(leader[1], 0.0)
         self.host_path.share(now, self.executor.current, self.executor.queued, vehicle.downtrack_m,
                              vehicle.crosstrack_m, vehicle.speed_mps, cap, self.route, same_plan=same_plan)
 

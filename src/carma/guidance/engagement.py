@@ -19,8 +19,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from carma.guidance.state_machine import (
+    GuidanceEvent,
+    GuidanceState,
+    GuidanceStateMachine,
+)
 from carma.msgs import carma_msgs
-from carma.guidance.state_machine import GuidanceEvent, GuidanceState, GuidanceStateMachine
 
 __all__ = [
     "ROUTE_EVENTS",

@@ -13,6 +13,7 @@ from typing import Any
 
 from carma import msgs
 from carma.guidance.arbitrator import PlanResult
+from carma.guidance.cycle import PublishedPlan
 from carma.guidance.maneuvers import ComplexManeuver, Dimension
 from carma.guidance.plugins.services import RoadwayObject, VehicleState
 from carma.guidance.safety import GuardDecision
@@ -24,6 +25,7 @@ __all__ = [
     "MOBILITY_KINDS",
     "STATE_CODES",
     "trajectory_plan_msg",
+    "plan_msg",
     "intervention_msg",
     "roadway_objects",
     "vehicle_state",
@@ -116,3 +118,9 @@ def vehicle_state(now: float, route_state: Any, speed_mps: float, accel_mps2: fl
         speed_mps=speed_mps, accel_mps2=accel_mps2, lane_index=int(rs.lane_index),
         segment_index=int(rs.segment_index), valid=bool(rs.position_valid) and speed_valid,
         forward_sensing_ok=forward_ok, lateral_control_ok=lateral_ok)
+
+
+def plan_msg(plan: PublishedPlan, now: float, route_name: str) -> Any:
+    """The ``carma_msgs/TrajectoryPlan`` of a plan the planning cycle made at ``now``."""
+    return trajectory_plan_msg(plan.trajectory, plan.result, now, route_name, plan.entry_speed_mps, plan.reason,
+                               plan.planning_time_s, plan.queued)

@@ -15,7 +15,12 @@ import numpy as np
 
 from carma.guidance.conflict_detector import ConflictDetector
 from carma.guidance.messages import MOBILITY_KINDS
-from carma.guidance.mobility_router import CarmaMobilityMessages, MobilityOutbox, MobilityRouter, MobilityRouterConfig
+from carma.guidance.mobility_router import (
+    CarmaMobilityMessages,
+    MobilityOutbox,
+    MobilityRouter,
+    MobilityRouterConfig,
+)
 from carma.guidance.plugins.route import RouteView
 from carma.guidance.route_view import RouteAdapter, RouteConversionError
 
@@ -30,7 +35,8 @@ def make_mobility_router(node: Any, env: str, static_id: str, request_timeout_s:
     ``route()`` is the route being followed now; a malformed inbound message is logged
     and dropped, a handler that raises is logged.
     """
-    pubs = {kind: node.create_publisher(msg_type, f"{env}/mobility_{kind}_outbound") for kind, msg_type in MOBILITY_KINDS}
+    pubs = {kind: node.create_publisher(msg_type, f"{env}/mobility_{kind}_outbound")
+            for kind, msg_type in MOBILITY_KINDS}
     outbox = MobilityOutbox(pubs["request"].publish, pubs["response"].publish, pubs["path"].publish,
                             pubs["operation"].publish)
     config = MobilityRouterConfig(host_static_id=static_id, host_bsm_id="", request_timeout_s=request_timeout_s,

@@ -38,7 +38,6 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from carma.guidance.errors import GuidanceError
 from carma.guidance.conflict_detector import (
     PATH_POINT_PERIOD_S,
     ConflictDetector,
@@ -47,6 +46,7 @@ from carma.guidance.conflict_detector import (
     ToRouteSpace,
     route_path_from_ecef,
 )
+from carma.guidance.errors import GuidanceError
 from carma.guidance.mobility_messages import (
     DEFAULT_REQUEST_EXPIRATION_S,
     CarmaMobilityMessages,

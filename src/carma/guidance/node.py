@@ -45,25 +45,23 @@ from carma.core.vehicle import VehicleCharacteristics
 from carma.environment.route.errors import RouteError
 from carma.environment.route.files import load_route_directory
 from carma.environment.route.node import DEFAULT_ROUTE_DIRECTORY
+from carma.guidance import messages, plugin_host, state_machine
 from carma.guidance.conflict_detector import ConflictDetector
 from carma.guidance.controller_link import ControllerLink
 from carma.guidance.cycle import PlanningCycle, lateral_within_capability
 from carma.guidance.engagement import Engagement, engage_blocker
 from carma.guidance.host_path import MobilityRouterSeam, planned_crosstrack_m
 from carma.guidance.host_view import HostView
-from carma.guidance.messages import (MOBILITY_KINDS, STATE_CODES, intervention_msg, trajectory_plan_msg)
+from carma.guidance.messages import MOBILITY_KINDS, trajectory_plan_msg
 from carma.guidance.mobility_link import make_mobility_router
 from carma.guidance.params import GuidanceParams
 from carma.guidance.planner import ManeuverPlanner
-from carma.guidance.plugin_host import (PluginWorld, activation_response, plugin_alert, plugin_services,
-                                        plugins_response)
 from carma.guidance.plugins.manager import PluginManager
 from carma.guidance.plugins.registry import discover_plugins
 from carma.guidance.plugins.route import RouteView
 from carma.guidance.plugins.services import InstructionAction, InstructionType
 from carma.guidance.route_view import as_route_view
-from carma.guidance.state_machine import (GuidanceAction, GuidanceEvent, GuidanceState, GuidanceStateMachine,
-                                          GuidanceTransition)
+from carma.guidance.state_machine import GuidanceAction, GuidanceEvent, GuidanceState
 from carma.guidance.supervisor import SafetyCallbacks, SafetySupervisor
 from carma.msgs import carma_msgs
 
@@ -103,11 +101,11 @@ class GuidanceNode(Node):
         parts = [s for s in self.namespace.split("/") if s]
         self.vehicle_id = parts[0] if parts else "vehicle"
         self.base = base = f"/{self.vehicle_id}"
-        self.state_machine = GuidanceStateMachine()
+        self.state_machine = state_machine.GuidanceStateMachine()
         self.state_machine.add_listener(self._on_transition)
         self.maneuver_planner = ManeuverPlanner(p.vehicle_limits(self.characteristics))
         self.safety = SafetySupervisor(p, self.characteristics, SafetyCallbacks(
-            intervention=lambda d, v: self.intervention_pub.publish(intervention_msg(d, self.now(), v)),
+            intervention=lambda d, v: self.intervention_pub.publish(messages.intervention_msg(d, self.now(), v)),
             alert=lambda level, text: self.raise_alert(int(level), text), warn=self.log.warn, note=self._note,
             takeover=self._takeover, disengage=lambda: self.state_machine.handle(GuidanceEvent.DISENGAGE)))
         self.static_id = p.static_id or self.vehicle_id
@@ -126,13 +124,14 @@ class GuidanceNode(Node):
         self.alert_pub = self.create_publisher(carma_msgs.SystemAlert, f"{base}/system_alert")
         self.ui_pub = self.create_publisher(carma_msgs.UiInstruction, f"{base}/ui/instructions")
         self.intervention_pub = self.create_publisher(carma_msgs.SafetyIntervention, "safety_intervention")
-        world = PluginWorld(p.plugin_params, lambda: self.host.route, lambda: self.host.vehicle, lambda: self.host.objects,
+        host = self.host
+        world = plugin_host.PluginWorld(p.plugin_params, lambda: host.route, lambda: host.vehicle, lambda: host.objects,
                             self.maneuver_planner, self.mobility_router, self.conflict_detector,
                             lambda other: self.plugin_manager.tactical(other),
                             lambda plugin, reason: self.cycle.request_replan(plugin, reason))
         # wall-time budgets, sim_budget_scale times longer on a simulated clock (load must not change a run)
-        self.plugin_manager = PluginManager(lambda name: plugin_services(self, world, name),
-                                            lambda level, text: plugin_alert(self, level, text),
+        self.plugin_manager = PluginManager(lambda name: plugin_host.plugin_services(self, world, name),
+                                            lambda level, text: plugin_host.plugin_alert(self, level, text),
                                             required=p.required_plugins, default_active=p.default_plugin_active,
                                             budget_scale=p.sim_budget_scale if self.context.simulated_time else 1.0)
         self.plugin_manager.load(p.plugins or None, {**discover_plugins(), **p.extra_plugins})
@@ -161,8 +160,9 @@ class GuidanceNode(Node):
         self.create_service(carma_msgs.SetGuidanceEngaged, "engage", lambda r: carma_msgs.SetGuidanceEngaged.Response(
             **dataclasses.asdict(self.engagement.request(bool(r.engage)))))
         self.create_service(carma_msgs.SetPluginActivation, "set_plugin_activation",
-                            lambda r: activation_response(self.plugin_manager, r.name, bool(r.activated)))
-        self.create_service(carma_msgs.GetPlugins, "get_plugins", lambda r: plugins_response(self.plugin_manager))
+                            lambda r: plugin_host.activation_response(self.plugin_manager, r.name, bool(r.activated)))
+        self.create_service(carma_msgs.GetPlugins, "get_plugins",
+                            lambda r: plugin_host.plugins_response(self.plugin_manager))
         self.create_timer(1.0 / p.executor_rate_hz, self.tick)
         self.create_timer(p.state_period_s, self.publish_state)
 
@@ -189,10 +189,8 @@ class GuidanceNode(Node):
 
     # the parts, for tests and tools
     executor = property(lambda self: self.cycle.executor, doc="The trajectory executor.")
-    tracker = property(lambda self: self.cycle.tracker, doc="Trajectory tracking.")
     plan_count = property(lambda self: self.cycle.plan_count, doc="Trajectories planned so far.")
     vehicle = property(lambda self: self.host.vehicle, doc="The host in route space, as guidance knows it.")
-    objects = property(lambda self: self.host.objects, doc="The roadway objects around the host.")
     guard = property(lambda self: self.safety.guard, doc="The forward-collision guard.")
     takeover_requested = property(lambda self: self.safety.takeover_requested, doc="A take-over request is out.")
 
@@ -212,8 +210,9 @@ class GuidanceNode(Node):
         """Publish GuidanceState now."""
         state, out, cycle, safety = self.state_machine.state, self.cycle.last_output, self.cycle, self.safety
         self.state_pub.publish(carma_msgs.GuidanceState(
-            header=msgs.header(self.now()), state=STATE_CODES[state], state_name=state.value,
-            arbitrator_state=cycle.arbitrator_state.value, horizon_m=self.arbitrator.horizon.length_m(self.host.speed_mps),
+            header=msgs.header(self.now()), state=messages.STATE_CODES[state], state_name=state.value,
+            arbitrator_state=cycle.arbitrator_state.value,
+            horizon_m=self.arbitrator.horizon.length_m(self.host.speed_mps),
             usable_plugins=self.arbitrator.planning_order(),
             unavailable_plugins=self.plugin_manager.unavailable_plugins(),
             longitudinal_maneuver=out.longitudinal_maneuver if out else "",
@@ -245,7 +244,7 @@ class GuidanceNode(Node):
         self.publish_state()
 
     # ------------------------------------------------------------------ state changes and the loop
-    def _on_transition(self, transition: GuidanceTransition) -> None:
+    def _on_transition(self, transition: state_machine.GuidanceTransition) -> None:
         action = transition.action
         self.log.info(f"guidance {transition.previous.value} --{transition.event.value}--> {transition.state.value}")
         if action is GuidanceAction.INITIALIZE:
@@ -276,12 +275,11 @@ class GuidanceNode(Node):
             self.mobility_router.tick(now)
         if self.state_machine.state is not GuidanceState.ENGAGED:
             return
-        out = self.cycle.step(now, self.vehicle, self.objects)
+        out = self.cycle.step(now, self.vehicle, self.host.objects)
         if out.message is not None:
             self.message = out.message
-        if (plan := out.plan) is not None:
-            self.plan_pub.publish(trajectory_plan_msg(plan.trajectory, plan.result, now, self.cycle.route_name,
-                                                      plan.entry_speed_mps, plan.reason, plan.planning_time_s, plan.queued))
+        if out.plan is not None:
+            self.plan_pub.publish(messages.plan_msg(out.plan, now, self.cycle.route_name))
         for alert in out.alerts:
             self.raise_alert(int(alert.level), alert.text)
         for instruction in out.instructions:
@@ -289,7 +287,7 @@ class GuidanceNode(Node):
         if out.disengage:
             self.state_machine.handle(GuidanceEvent.DISENGAGE)
             return
-        decision = self.safety.guarded(now, out.commands, self.vehicle, self.objects)
+        decision = self.safety.guarded(now, out.commands, self.vehicle, self.host.objects)
         if decision is not None and self.state_machine.state is not GuidanceState.ENGAGED:
             return  # the guard's reaction disengaged guidance
         commands = out.commands

@@ -15,8 +15,8 @@ from typing import Any
 
 from carma.core.errors import ConfigError
 from carma.core.vehicle import VehicleCharacteristics
-from carma.guidance.arbitrator import DEFAULT_PRIORITY, ArbitratorParams, HorizonParams
 from carma.guidance.acc import AccParams
+from carma.guidance.arbitrator import DEFAULT_PRIORITY, ArbitratorParams, HorizonParams
 from carma.guidance.planner import VehicleLimits
 from carma.guidance.safety import GuardParams
 from carma.guidance.tracking import TrackingParams

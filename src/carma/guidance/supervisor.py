@@ -27,7 +27,13 @@ from carma.guidance.executor import ExecutorOutput
 from carma.guidance.maneuvers import LongitudinalCommand
 from carma.guidance.params import GuidanceParams
 from carma.guidance.plugins.services import AlertLevel, RoadwayObject, VehicleState
-from carma.guidance.safety import ForwardCollisionGuard, GuardDecision, GuardInput, GuardObject, InterventionLevel
+from carma.guidance.safety import (
+    ForwardCollisionGuard,
+    GuardDecision,
+    GuardInput,
+    GuardObject,
+    InterventionLevel,
+)
 
 __all__ = ["SafetyActions", "SafetyCallbacks", "SafetySupervisor", "guard_objects"]
 
