@@ -126,9 +126,9 @@ class GuidanceNode(Node):
         self.intervention_pub = self.create_publisher(carma_msgs.SafetyIntervention, "safety_intervention")
         host = self.host
         world = plugin_host.PluginWorld(p.plugin_params, lambda: host.route, lambda: host.vehicle, lambda: host.objects,
-                            self.maneuver_planner, self.mobility_router, self.conflict_detector,
-                            lambda other: self.plugin_manager.tactical(other),
-                            lambda plugin, reason: self.cycle.request_replan(plugin, reason))
+                                        self.maneuver_planner, self.mobility_router, self.conflict_detector,
+                                        lambda other: self.plugin_manager.tactical(other),
+                                        lambda plugin, reason: self.cycle.request_replan(plugin, reason))
         # wall-time budgets, sim_budget_scale times longer on a simulated clock (load must not change a run)
         self.plugin_manager = PluginManager(lambda name: plugin_host.plugin_services(self, world, name),
                                             lambda level, text: plugin_host.plugin_alert(self, level, text),
