@@ -28,7 +28,7 @@ from carma.environment.route.files import load_route_directory
 from carma.environment.route.node import DEFAULT_ROUTE_DIRECTORY
 from carma.guidance.arbitrator import Arbitrator
 from carma.guidance.conflict_detector import ConflictDetector, RoutePath
-from carma.guidance.maneuvers import ManeuverPlanner
+from carma.guidance.planner import ManeuverPlanner
 from carma.guidance.params import GuidanceParams
 from carma.guidance.plugins.manager import PluginManager
 from carma.guidance.plugins.registry import BUILTIN_PLUGINS

@@ -213,14 +213,3 @@ def test_one_limit_command_brakes_with_its_acceleration_limit() -> None:
 def test_acc_closed_loop_releases_behind_faster_leader() -> None:
     gap, speed, _ = _close_on_leader(lead_speed=30.0, start_gap=20.0, steps=300)
     assert speed == pytest.approx(25.0, abs=0.1)
-
-
-def test_moved_names_are_still_importable_from_maneuvers_and_unknown_names_fail() -> None:
-    import carma.guidance.maneuvers as maneuvers
-    from carma.guidance import acc, planner
-
-    assert maneuvers.AccController is acc.AccController and maneuvers.AccParams is acc.AccParams
-    assert maneuvers.ManeuverPlanner is planner.ManeuverPlanner
-    assert maneuvers.VehicleLimits is planner.VehicleLimits
-    with pytest.raises(AttributeError, match="no attribute 'Nope'"):
-        maneuvers.Nope  # noqa: B018

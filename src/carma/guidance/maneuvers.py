@@ -485,20 +485,3 @@ __all__ = [
     "LaneChange",
     "ComplexManeuver",
 ]
-
-
-# moved: re-exported for carma.guidance.plugins.api until it imports from acc/planner
-# (AccParams, AccController -> carma.guidance.acc; VehicleLimits, ManeuverPlanner ->
-# carma.guidance.planner).  Resolved lazily (PEP 562) because acc and planner import this
-# module; remove this block once no caller imports these names from here.
-_MOVED = {"AccParams": "carma.guidance.acc", "AccController": "carma.guidance.acc",
-          "VehicleLimits": "carma.guidance.planner", "ManeuverPlanner": "carma.guidance.planner"}
-
-
-def __getattr__(name: str) -> object:
-    module = _MOVED.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
-
-    return getattr(importlib.import_module(module), name)

@@ -57,12 +57,11 @@ from carma.guidance.maneuvers import (
     LongitudinalCommand,
     LongitudinalManeuver,
     ManeuverInputs,
-    ManeuverPlanner,
     SlowDown,
     SpeedUp,
     SteadySpeed,
-    VehicleLimits,
 )
+from carma.guidance.planner import ManeuverPlanner, VehicleLimits
 from carma.guidance.conflict_detector import ConflictSpace
 from carma.guidance.mobility_router import (
     MobilityAnswer,

@@ -14,7 +14,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
-from carma.guidance.maneuvers import ManeuverPlanner
+from carma.guidance.planner import ManeuverPlanner
 from carma.guidance.plugins.route import RouteView
 
 if TYPE_CHECKING:
