@@ -84,9 +84,10 @@ def test_route_file_path_is_honoured_by_every_node(tmp_path):
     assert stack.route.name == "my_route"
     assert stack.nodes["route"].params.route_name == "my_route"
     assert stack.nodes["route"].params.route_directory == str(tmp_path)
-    assert stack.nodes["guidance"].params.route_directory == str(tmp_path)
     ctx.spin_for(3.0)
     assert stack.nodes["route"].worker.state.name == "FOLLOWING_ROUTE"
+    # guidance follows the route node's active route: the same shared route object
+    assert stack.nodes["guidance"].host.route.route is stack.route
     ctx.shutdown()
 
 

@@ -244,9 +244,7 @@ def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
         params_source=f"{source}: message",
         params_origins=origins, params_prefix="message")
     # Every unset guidance limit comes from the vehicle; one above the vehicle's is refused.
-    guidance_params = section("guidance", {})
-    if route_params.get("route_directory"):
-        guidance_params.setdefault("route_directory", route_params["route_directory"])
+    guidance_params = section("guidance", {})  # its route comes from the route node (active_route)
     nodes["guidance"] = ctx.add_node(GuidanceNode, "guidance", f"{base}/guidance", guidance_params,
                                      params_source=f"{source}: guidance",
         params_origins=origins, params_prefix="guidance", vehicle=vehicle)

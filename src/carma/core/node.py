@@ -20,7 +20,7 @@ import logging
 from typing import Any, Callable, Generic, TypeVar
 
 from carma.core import names
-from carma.core.errors import CarmaError, LifecycleError, ServiceError
+from carma.core.errors import CarmaError, ConfigError, LifecycleError, ServiceError
 from carma.core.params import validate_params
 
 __all__ = ["Node", "Publisher", "Subscription", "Service", "Client", "Timer", "Future", "NodeLogger"]
@@ -238,6 +238,7 @@ class Node:
         self.name = names.validate_node_name(name)
         self.namespace = names.validate_namespace(namespace)
         self.fqn = names.join(self.namespace, self.name)
+        self._vehicle_id = names.vehicle_of(self.namespace)
         self.state = UNCONFIGURED
         self._active = False
         self._publishers: list[Publisher] = []
@@ -251,6 +252,24 @@ class Node:
         rosout = context.rosout_publisher()
         if rosout is not None:
             self.log._bind(*rosout)
+
+    @property
+    def vehicle_id(self) -> str:
+        """The vehicle this node belongs to: the first token of its namespace
+        (``/veh1/environment`` -> ``veh1``), derived once here for every node; ``""`` for a
+        node outside any vehicle (the world, tools)."""
+        return self._vehicle_id
+
+    @property
+    def vehicle_ns(self) -> str:
+        """The vehicle's namespace, ``/veh1`` (``/`` outside any vehicle)."""
+        return f"/{self._vehicle_id}" if self._vehicle_id else "/"
+
+    def require_vehicle(self) -> str:
+        """The vehicle id; a ConfigError naming the node when it runs outside a vehicle namespace."""
+        if not self._vehicle_id:
+            raise ConfigError(f"{self.fqn}: must run in a vehicle namespace (/<vehicle>/...)")
+        return self._vehicle_id
 
     def _make_params(self, params: Any, source: str, origins: Any, prefix: str) -> Any:
         """Validate into ``Params``.  ``origins`` (dotted key -> file or argument, as kept by

@@ -93,10 +93,6 @@ class Driver(Node):
 
     # ---------------------------------------------------- helpers for drivers
     @property
-    def vehicle_id(self) -> str:
-        return self._vehicle_id
-
-    @property
     def noise_rng(self) -> np.random.Generator:
         """The driver's random generator, seeded from the ``seed`` parameter."""
         return self._rng
@@ -189,7 +185,7 @@ class Driver(Node):
     # ------------------------------------------------------------- lifecycle
     def on_configure(self) -> None:
         params = self.params
-        self._vehicle_id = params.vehicle_id or _vehicle_from_namespace(self.namespace)
+        self._vehicle_id = params.vehicle_id or self._vehicle_id  # configured, or from the namespace (core)
         if not self._vehicle_id:
             raise ConfigError(f"driver {self.fqn}: vehicle_id is empty and the namespace has no vehicle segment")
         self._rng = (np.random.default_rng(params.seed) if params.seed is not None
@@ -291,8 +287,3 @@ class Driver(Node):
 
     def _handle_get_api(self, request: Any) -> Any:
         return carma_msgs.GetDriverApi.Response(api=list(self._api))
-
-
-def _vehicle_from_namespace(namespace: str) -> str:
-    parts = [p for p in namespace.split("/") if p]
-    return parts[0] if parts else ""

@@ -1,9 +1,9 @@
 """What guidance knows of its host now, kept from its input topics.
 
 :class:`HostView` holds the last HostState (speed and acceleration, kept while the speed
-is invalid), the last RouteState and the route it names (from the routes guidance was
-given; None when guidance has no geometry for it), the route overrides guidance applies
-to that route, and the roadway objects; from these it derives the host's
+is invalid), the last RouteState, the route (the route node's ``active_route``: geometry and
+the overrides in force -- the route node is the one owner of overrides -- or, in tests, a
+route guidance was given by name) and the roadway objects; from these it derives the host's
 :class:`VehicleState` in route space.  No clock of its own: ``now`` is passed in.
 """
 
@@ -11,13 +11,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from carma.environment.route.node import override_from_msg
+from carma.environment.route.active import ActiveRouteFollower
+from carma.environment.route.errors import RouteError
 from carma.guidance.host_path import WarnLog
 from carma.guidance.messages import roadway_objects, vehicle_state
 from carma.guidance.plugins.route import RouteView
 from carma.guidance.plugins.services import RoadwayObject, VehicleState
 from carma.guidance.route_view import RouteAdapter
-from carma.msgs import carma_msgs
 
 __all__ = ["HostView"]
 
@@ -25,13 +25,16 @@ __all__ = ["HostView"]
 class HostView:
     """The host, its route and its surroundings as guidance last heard of them.
 
-    ``routes``: name -> route guidance can follow; ``log`` gets one warning per problem
-    (a route not in ``routes``, an override that cannot be applied).
+    ``routes``: name -> route guidance can follow, given instead of the ``active_route``
+    topic (tests, tools); None: the route is the active route the route node publishes.
+    ``log`` gets one warning per problem (a route not in ``routes``, an active-route message
+    that cannot be read).
     """
 
-    def __init__(self, routes: dict[str, RouteView], log: WarnLog) -> None:
+    def __init__(self, routes: dict[str, RouteView] | None, log: WarnLog) -> None:
         self.routes = routes
         self._log = log
+        self._active = ActiveRouteFollower()
         self.route: RouteView | None = None
         self.route_name = ""
         self.route_state: Any = None
@@ -57,7 +60,9 @@ class HostView:
     def on_route_state(self, msg: Any, now: float, capabilities: Any) -> None:
         """A RouteState: where the host is on which route."""
         self.route_state = msg
-        if msg.route_name != self.route_name:
+        if self.routes is None:
+            self.route_name = msg.route_name
+        elif msg.route_name != self.route_name:
             self.route_name = msg.route_name
             self.route = self.routes.get(msg.route_name) if msg.route_name else None
             if msg.route_name and self.route is None:
@@ -68,15 +73,17 @@ class HostView:
         """A RoadwayObstacleList: the objects around the host in route space."""
         self.objects = roadway_objects(msg)
 
-    def on_route_override(self, msg: Any) -> None:
-        """A RouteOverride for the followed route (others, and routes without geometry, are ignored)."""
-        route = self.route
-        if not isinstance(route, RouteAdapter) or (msg.route_name and msg.route_name != self.route_name):
-            return
+    def on_active_route(self, msg: Any) -> None:
+        """An ActiveRoute: a new revision (route selected, overrides changed) gives a new view;
+        the periodic re-send of the same revision changes nothing."""
+        if self.routes is not None:
+            return  # given routes (tests): the active-route topic is not the source
         try:
-            if msg.type == carma_msgs.RouteOverride.CANCEL:
-                route.remove_override(msg.id)
-            else:
-                route.add_override(override_from_msg(msg))
-        except Exception as exc:
-            self._log.warn(f"route override {msg.id!r} ignored: {exc}")
+            changed = self._active.update(msg)
+        except RouteError as exc:
+            self.route = None
+            self._log.warn(f"active route {msg.route_name!r} (revision {msg.revision}) not usable: {exc}")
+            return
+        if changed:
+            active = self._active.active
+            self.route = RouteAdapter(active) if active is not None else None

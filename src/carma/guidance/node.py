@@ -3,7 +3,7 @@
 Subscribes
     ``/<veh>/environment/host_state`` (HostState), ``.../route_state`` (RouteState),
     ``.../route_event`` (RouteEvent), ``.../roadway_obstacles`` (RoadwayObstacleList),
-    ``.../route_overrides`` (RouteOverride), ``/<veh>/system_alert`` (SystemAlert),
+    ``.../active_route`` (ActiveRoute: the route and the overrides in force), ``/<veh>/system_alert`` (SystemAlert),
     ``/<veh>/drivers/controller/robot_status`` (RobotStatus),
     ``/<veh>/interface_manager/capabilities`` (SystemCapability), and the Message node's
     ``.../mobility_{request,response,path,operation}_inbound`` (Mobility*), routed by the
@@ -36,15 +36,11 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 from carma import msgs
 from carma.core.node import Node
 from carma.core.vehicle import VehicleCharacteristics
-from carma.environment.route.errors import RouteError
-from carma.environment.route.files import load_route_directory
-from carma.environment.route.node import DEFAULT_ROUTE_DIRECTORY
 from carma.guidance import messages, plugin_host, state_machine
 from carma.guidance.conflict_detector import ConflictDetector
 from carma.guidance.controller_link import ControllerLink
@@ -101,9 +97,8 @@ class GuidanceNode(Node):
     def on_configure(self) -> None:
         p: GuidanceParams = self.params
         router, detector, timer, given_routes = self._given
-        parts = [s for s in self.namespace.split("/") if s]
-        self.vehicle_id = parts[0] if parts else "vehicle"
-        self.base = base = f"/{self.vehicle_id}"
+        self.require_vehicle()
+        self.base = base = self.vehicle_ns
         self.state_machine = state_machine.GuidanceStateMachine()
         self.state_machine.add_listener(self._on_transition)
         self.maneuver_planner = ManeuverPlanner(p.vehicle_limits(self.characteristics))
@@ -114,8 +109,8 @@ class GuidanceNode(Node):
         self.static_id = p.static_id or self.vehicle_id
         self.conflict_detector = detector or ConflictDetector()
         self.message = ""
-        raw = dict(given_routes) if given_routes is not None else self._load_routes(p.route_directory)
-        self.host = HostView({name: as_route_view(r) for name, r in raw.items()}, self.log)
+        given = None if given_routes is None else {name: as_route_view(r) for name, r in given_routes.items()}
+        self.host = HostView(given, self.log)
         self.mobility_router: MobilityRouterSeam | None = router
         if router is None and p.mobility_enabled:
             self.mobility_router = make_mobility_router(
@@ -154,7 +149,7 @@ class GuidanceNode(Node):
                 (carma_msgs.RouteEvent, f"{env}/route_event",
                  lambda m: self.engagement.route_event(m.event, m.route_name)),
                 (carma_msgs.RoadwayObstacleList, f"{env}/roadway_obstacles", self.host.on_obstacles),
-                (carma_msgs.RouteOverride, f"{env}/route_overrides", self.host.on_route_override),
+                (carma_msgs.ActiveRoute, f"{env}/active_route", self.host.on_active_route),
                 (carma_msgs.SystemAlert, f"{base}/system_alert",
                  lambda m: self.engagement.system_alert(m.type, m.source, m.description)),
                 (carma_msgs.RobotStatus, f"{base}/drivers/controller/robot_status",
@@ -181,25 +176,6 @@ class GuidanceNode(Node):
             self.state_machine.handle(GuidanceEvent.SHUTDOWN)
         self.plugin_manager.terminate_all()
 
-    def _load_routes(self, directory: str) -> dict[str, Any]:
-        path = Path(directory) if directory else DEFAULT_ROUTE_DIRECTORY
-        try:
-            routes, errors = load_route_directory(path)
-        except RouteError as exc:  # a missing store leaves guidance without route geometry
-            self.log.warn(f"route store {path} not loaded: {exc}")
-            return {}
-        for err in errors:
-            self.log.warn(f"route file rejected: {err}")
-        return dict(routes)
-
-    # the parts, for tests and tools
-    executor = property(lambda self: self.cycle.executor, doc="The trajectory executor.")
-    plan_count = property(lambda self: self.cycle.plan_count, doc="Trajectories planned so far.")
-    vehicle = property(lambda self: self.host.vehicle, doc="The host in route space, as guidance knows it.")
-    guard = property(lambda self: self.safety.guard, doc="The forward-collision guard.")
-    takeover_requested = property(lambda self: self.safety.takeover_requested, doc="A take-over request is out.")
-
-    # ------------------------------------------------------------------ outputs
     def raise_alert(self, alert_type: int, description: str) -> None:
         """Publish a SystemAlert from guidance."""
         self.alert_pub.publish(carma_msgs.SystemAlert(header=msgs.header(self.now()), type=alert_type,

@@ -122,7 +122,6 @@ class GuidanceParams:
     capability_fault_disengage_s: float = field(default=3.0, metadata=_pos(
         "s", "after losing forward sensing or position while engaged, slow down this long, then disengage", 0.0))
     # wiring
-    route_directory: str = field(default="", metadata={"help": "route store; empty: the shipped routes"})
     drivers_ready_at_start: bool = field(
         default=False, metadata={"help": "skip waiting for the DRIVERS_READY alert (no interface manager)"}
     )

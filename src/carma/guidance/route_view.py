@@ -1,10 +1,12 @@
-"""The plug-ins' view of a route-package :class:`~carma.environment.route.Route`.
+"""The plug-ins' view of the active route.
 
-:class:`RouteAdapter` implements :class:`carma.guidance.plugins.RouteView` over a
-``Route``: the point look-ups delegate to it, the span queries walk its segments (and
-the boundaries of the overrides in force), and it converts between route space and
-ECEF for the mobility router.  Overrides are read live from the route, so an override
-received by guidance shows in the next plan.
+:class:`RouteAdapter` implements :class:`carma.guidance.plugins.RouteView` over an
+:class:`~carma.environment.route.active.ActiveRoute` (the route node's active route: the
+shared, frozen ``Route`` and the overrides in force at one revision, as the
+``active_route`` topic carries it): the point look-ups delegate to it, the span queries walk
+its segments and the boundaries of the overrides in force, and it converts between route
+space and ECEF for the mobility router.  Guidance builds a new adapter for every revision,
+so an override the route node accepted shows in the next plan.
 """
 
 from __future__ import annotations
@@ -15,13 +17,12 @@ from typing import Any
 
 from carma.environment.geometry import ecef_to_geodetic, geodetic_to_ecef
 from carma.environment.route import Route, RouteError
-from carma.environment.route.overrides import OverrideType
+from carma.environment.route.active import ActiveRoute
 from carma.guidance.errors import GuidanceConfigError, GuidanceError
 from carma.guidance.plugins.route import LaneSpan, RouteView, SpeedLimitSpan, merge_equal, split_at
 
 __all__ = ["RouteAdapter", "as_route_view", "RouteConversionError"]
 
-_SPEED_OVERRIDES = (OverrideType.VARIABLE_SPEED_LIMIT, OverrideType.ADVISORY)
 _VIEW_METHODS = ("speed_limit_at", "lane_count_at", "required_lane_at", "speed_limit_spans", "lane_spans",
                  "lane_center_crosstrack_m")
 
@@ -31,17 +32,22 @@ class RouteConversionError(GuidanceError):
 
 
 class RouteAdapter:
-    """A :class:`RouteView` (plus ECEF conversions) over a route-package ``Route``."""
+    """A :class:`RouteView` (plus ECEF conversions) over an :class:`ActiveRoute` (a bare
+    ``Route`` is taken as active with no overrides)."""
 
-    def __init__(self, route: Route) -> None:
-        if not isinstance(route, Route):
-            raise GuidanceConfigError(f"RouteAdapter needs a carma.environment.route.Route, got {type(route).__name__}")
-        self.route = route
+    def __init__(self, route: ActiveRoute | Route) -> None:
+        if isinstance(route, Route):
+            route = ActiveRoute(route)
+        if not isinstance(route, ActiveRoute):
+            raise GuidanceConfigError(
+                f"RouteAdapter needs an ActiveRoute or a carma.environment.route.Route, got {type(route).__name__}")
+        self.active = route
+        self.route = route.route
         self.name = route.name
         self._starts = [seg.start_downtrack_m for seg in route.segments]
 
     def __repr__(self) -> str:
-        return f"RouteAdapter({self.route!r})"
+        return f"RouteAdapter({self.active!r})"
 
     # -- point look-ups --------------------------------------------------------------
     @property
@@ -51,7 +57,7 @@ class RouteAdapter:
 
     def speed_limit_at(self, downtrack_m: float, now: float | None = None) -> float:
         """Speed limit at ``downtrack_m`` with the overrides in force at ``now`` [m/s]."""
-        return self.route.speed_limit_at(downtrack_m, now)
+        return self.active.speed_limit_at(downtrack_m, now)
 
     def lane_count_at(self, downtrack_m: float) -> int:
         """Number of lanes at ``downtrack_m``."""
@@ -78,12 +84,10 @@ class RouteAdapter:
     def speed_limit_spans(self, start_m: float, end_m: float, now: float | None = None) -> list[SpeedLimitSpan]:
         """Where the limit changes in ``[start_m, end_m]``: segment limits lowered by overrides at ``now``."""
         edges = self._segment_edges(start_m, end_m)
-        for override in self.route.overrides:
-            if override.kind in _SPEED_OVERRIDES and override.speed_limit_mps is not None and override.in_force(now):
-                edges.extend((override.start_downtrack_m, override.end_downtrack_m))
+        edges.extend(self.active.speed_change_points_m(start_m, end_m, now))
 
         def limit(a: float, b: float) -> float:
-            return self.route.speed_limit_at(0.5 * (a + b), now)
+            return self.active.speed_limit_at(0.5 * (a + b), now)
 
         return [SpeedLimitSpan(a, b, limit(a, b)) for a, b in merge_equal(split_at(start_m, end_m, edges), limit)]
 
@@ -118,24 +122,15 @@ class RouteAdapter:
         x, y, z = geodetic_to_ecef(lat, lon, alt)
         return float(x), float(y), float(z)
 
-    # -- what the guidance node also needs -----------------------------------------------
-    def add_override(self, override: Any) -> None:
-        """Add an infrastructure override to the route."""
-        self.route.add_override(override)
-
-    def remove_override(self, override_id: str) -> bool:
-        """Remove an override by id."""
-        return self.route.remove_override(override_id)
-
 
 def as_route_view(route: Any) -> RouteView:
     """The :class:`RouteView` guidance hands plug-ins for ``route``.
 
-    A route-package ``Route`` is wrapped in a :class:`RouteAdapter`; an object that
+    A route-package ``Route`` or an ``ActiveRoute`` is wrapped in a :class:`RouteAdapter`; an object that
     already implements every RouteView method (a test route) is used as is; anything
     else is refused with :class:`GuidanceConfigError`.
     """
-    if isinstance(route, Route):
+    if isinstance(route, (Route, ActiveRoute)):
         return RouteAdapter(route)
     missing = [name for name in _VIEW_METHODS if not callable(getattr(route, name, None))]
     if missing or not hasattr(route, "length_m"):

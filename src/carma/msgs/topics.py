@@ -68,6 +68,8 @@ TRACKED_OBJECTS = _t("environment/tracked_objects", "ExternalObjectList", 10.0, 
 ROUTE_STATE = _t("environment/route_state", "RouteState", 10.0, "environment/route",
                  "host position on the active route, at the host-state rate")
 ROUTE_EVENT = _t("environment/route_event", "RouteEvent", 0.0, "environment/route")
+ACTIVE_ROUTE = _t("environment/active_route", "ActiveRoute", 0.5, "environment/route",
+                  "the active route (geometry, overrides in force, revision): on change and every 2 s")
 ROUTE_OVERRIDES = _t("environment/route_overrides", "RouteOverride", 0.0, "environment/message",
                      "infrastructure instructions (TIMs, speed harmonization)")
 ROADWAY_OBSTACLES = _t("environment/roadway_obstacles", "RoadwayObstacleList", 10.0, "environment/roadway",

@@ -96,8 +96,7 @@ class RoadwayNode(Node):
         self.create_subscription(carma_msgs.HostState, p.host_state_topic, self.on_host_state)
         self.create_subscription(carma_msgs.ActiveRoute, p.active_route_topic, self.on_active_route)
         if p.publish_tf:
-            vehicle = self.namespace.strip("/").split("/")[0]
-            prefix = f"/{vehicle}" if vehicle else ""
+            prefix = f"/{self.vehicle_id}" if self.vehicle_id else ""
             self.tf_pub = self.create_publisher(tf2_msgs.TFMessage, p.tf_topic or f"{prefix}/tf")
             self.tf_static_pub = self.create_publisher(tf2_msgs.TFMessage, p.tf_static_topic or f"{prefix}/tf_static")
             self.create_timer(p.static_period_s, self.publish_static)

@@ -220,10 +220,8 @@ class MessageNode(Node):
 
     def on_configure(self) -> None:
         p = self.params
-        parts = [s for s in self.namespace.split("/") if s]
-        self.vehicle_id = parts[0] if parts else "vehicle"
-        self.static_id = p.static_id or self.vehicle_id
-        comms = f"/{self.vehicle_id}/drivers/comms"
+        self.static_id = p.static_id or self.require_vehicle()
+        comms = f"{self.vehicle_ns}/drivers/comms"
         self.codec = default_codec()
         self.generator = BsmGenerator(
             BsmConfig(p.vehicle_width_m, p.vehicle_length_m, p.bsm_id_rotation_s, p.include_part_ii),
