@@ -247,5 +247,6 @@ def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
     guidance_params = section("guidance", {})  # its route comes from the route node (active_route)
     nodes["guidance"] = ctx.add_node(GuidanceNode, "guidance", f"{base}/guidance", guidance_params,
                                      params_source=f"{source}: guidance",
-        params_origins=origins, params_prefix="guidance", vehicle=vehicle)
+        params_origins=origins, params_prefix="guidance", vehicle=vehicle,
+        static_id=nodes["message"].params.static_id)  # one V2X identity: the Message node's
     return VehicleStack(vehicle_id, vehicle, nodes, route)

@@ -73,8 +73,10 @@ class GuidanceNode(Node):
     :class:`MobilityRouterSeam`; default a MobilityRouter on the Message node's topics unless
     ``mobility_enabled`` is false) and ``conflict_detector`` for plug-ins; ``timer``, the
     monotonic timer that measures planning; ``routes`` (name -> route-package ``Route`` or
-    whole ``RouteView``) instead of loading the route store; ``vehicle``
-    (VehicleCharacteristics, default the shipped car), where every unset limit comes from.
+    whole ``RouteView``, picked by the RouteState's name) instead of the route node's
+    ``active_route``; ``vehicle`` (VehicleCharacteristics, default the shipped car), where
+    every unset limit comes from; ``static_id``, the vehicle's V2X identity (the Message
+    node's ``static_id``; default the vehicle id).
     """
 
     Params = GuidanceParams
@@ -82,13 +84,15 @@ class GuidanceNode(Node):
     def __init__(self, context: Any, name: str = "guidance", namespace: str = "/", params: Any = None, *,
                  mobility_router: MobilityRouterSeam | None = None, conflict_detector: Any = None,
                  timer: Callable[[], float] = time.perf_counter, routes: dict[str, RouteView] | None = None,
-                 vehicle: VehicleCharacteristics | None = None, **kwargs: Any) -> None:
+                 vehicle: VehicleCharacteristics | None = None, static_id: str | None = None,
+                 **kwargs: Any) -> None:
         super().__init__(context, name, namespace, params, **kwargs)
         self.characteristics = vehicle if vehicle is not None else VehicleCharacteristics()
         # every unset limit from the vehicle; one above it is refused here, at load time
         self.params = self.params.with_vehicle(self.characteristics, kwargs.get("params_source") or self.fqn,
                                                kwargs.get("params_origins"), kwargs.get("params_prefix") or "")
         self._given = (mobility_router, conflict_detector, timer, routes)
+        self._static_id = static_id
         # where plugin_params sits in the configuration: plug-in parameter errors name the layer
         self._plugin_params_at = (kwargs.get("params_origins"),
                                   ".".join(filter(None, (kwargs.get("params_prefix"), "plugin_params"))))
@@ -106,7 +110,8 @@ class GuidanceNode(Node):
             intervention=lambda d, v: self.intervention_pub.publish(messages.intervention_msg(d, self.now(), v)),
             alert=lambda level, text: self.raise_alert(int(level), text), warn=self.log.warn, note=self._note,
             takeover=self._takeover, disengage=lambda: self.state_machine.handle(GuidanceEvent.DISENGAGE)))
-        self.static_id = p.static_id or self.vehicle_id
+        # the V2X identity is the Message node's (platform passes it); alone: the vehicle id
+        self.static_id = self._static_id or self.vehicle_id
         self.conflict_detector = detector or ConflictDetector()
         self.message = ""
         given = None if given_routes is None else {name: as_route_view(r) for name, r in given_routes.items()}

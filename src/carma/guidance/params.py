@@ -132,9 +132,6 @@ class GuidanceParams:
     # mobility
     mobility_enabled: bool = field(
         default=True, metadata={"help": "run the mobility router on the Message node's mobility topics"})
-    static_id: str = field(
-        default="", metadata={"help": "hostStaticId on mobility messages; empty: the vehicle id (must match "
-                                      "the Message node's static_id)"})
     mobility_request_timeout_s: float = field(
         default=1.5, metadata=_pos("s", "default wait for answers to an outgoing mobility request"))
     host_path_period_s: float = field(default=3.0, metadata=_pos("s", "MobilityPath re-broadcast period"))
@@ -151,8 +148,6 @@ class GuidanceParams:
         for key in ("acc_ki", "acc_kd"):
             if not math.isfinite(getattr(self, key)):
                 raise ValueError(f"{key} must be finite")
-        if self.static_id and not 2 <= len(self.static_id) <= 16:
-            raise ValueError(f"static_id must have 2..16 characters, got {self.static_id!r}")
         for name, target in self.extra_plugins.items():
             if ":" not in target:
                 raise ValueError(f"extra_plugins.{name}: {target!r} is not 'module:Class'")

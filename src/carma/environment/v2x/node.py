@@ -204,6 +204,11 @@ class MessageParams:
     error_log_interval_s: float = field(default=5.0, metadata={"min": 0.0, "unit": "s"})
     mobility_channel: str = field(default="dsrc", metadata={"help": "dsrc or cellular"})
 
+    def __post_init__(self) -> None:
+        # the vehicle's one V2X identity (guidance is given the same one by the platform)
+        if self.static_id and not 2 <= len(self.static_id) <= 16:
+            raise ValueError(f"static_id must have 2..16 characters (J2735 hostStaticId), got {self.static_id!r}")
+
 
 _MOBILITY = {
     "request": (carma_msgs.MobilityRequest, tables.MOBILITY_REQUEST, convert.request_to_raw),
