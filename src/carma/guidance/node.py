@@ -181,6 +181,14 @@ class GuidanceNode(Node):
             self.state_machine.handle(GuidanceEvent.SHUTDOWN)
         self.plugin_manager.terminate_all()
 
+    # the parts, for tests and tools
+    executor = property(lambda self: self.cycle.executor, doc="The trajectory executor.")
+    plan_count = property(lambda self: self.cycle.plan_count, doc="Trajectories planned so far.")
+    vehicle = property(lambda self: self.host.vehicle, doc="The host in route space, as guidance knows it.")
+    guard = property(lambda self: self.safety.guard, doc="The forward-collision guard.")
+    takeover_requested = property(lambda self: self.safety.takeover_requested, doc="A take-over request is out.")
+
+    # ------------------------------------------------------------------ outputs
     def raise_alert(self, alert_type: int, description: str) -> None:
         """Publish a SystemAlert from guidance."""
         self.alert_pub.publish(carma_msgs.SystemAlert(header=msgs.header(self.now()), type=alert_type,
