@@ -177,9 +177,12 @@ class GuidanceNode(Node):
         self.publish_state()
 
     def on_shutdown(self) -> None:
-        if self.state_machine.state is not GuidanceState.SHUTDOWN:
-            self.state_machine.handle(GuidanceEvent.SHUTDOWN)
-        self.plugin_manager.terminate_all()
+        # after a failed configure some parts were never built: shut down what exists
+        machine, manager = getattr(self, "state_machine", None), getattr(self, "plugin_manager", None)
+        if machine is not None and machine.state is not GuidanceState.SHUTDOWN:
+            machine.handle(GuidanceEvent.SHUTDOWN)
+        if manager is not None:
+            manager.terminate_all()
 
     # the parts, for tests and tools
     executor = property(lambda self: self.cycle.executor, doc="The trajectory executor.")
