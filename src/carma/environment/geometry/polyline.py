@@ -35,6 +35,9 @@ __all__ = ["Polyline", "PolylineProjection", "project_onto_polyline", "MIN_SEGME
 MIN_SEGMENT_LENGTH_M = 0.01
 """Segments shorter than this are rejected: their direction is undefined."""
 
+_SCALAR_SEARCH_MAX = 24
+"""Searches over at most this many segments run on Python floats, longer ones on arrays."""
+
 
 @dataclass(frozen=True, slots=True)
 class PolylineProjection:
@@ -53,7 +56,8 @@ class Polyline:
     shorter than :data:`MIN_SEGMENT_LENGTH_M`.
     """
 
-    __slots__ = ("_points", "_starts", "_deltas", "_lengths", "_cumulative", "_units", "_length_sq")
+    __slots__ = ("_points", "_starts", "_deltas", "_lengths", "_cumulative", "_units", "_length_sq",
+                 "_rows")
 
     def __init__(self, points) -> None:
         pts = np.asarray(points, dtype=float)
@@ -83,6 +87,11 @@ class Polyline:
         self._cumulative = np.concatenate(([0.0], np.cumsum(lengths)))
         for arr in (self._deltas, self._lengths, self._units, self._cumulative, self._length_sq):
             arr.setflags(write=False)
+        # The same per-segment numbers as Python floats, for searches over a few segments
+        # (a hinted projection), where array operations cost more than they save.
+        self._rows: list[tuple[float, float, float, float, float]] = list(zip(
+            self._starts[:, 0].tolist(), self._starts[:, 1].tolist(), deltas[:, 0].tolist(),
+            deltas[:, 1].tolist(), self._length_sq.tolist()))
 
     # -- properties ------------------------------------------------------------------
     @property
@@ -125,6 +134,54 @@ class Polyline:
             if not 0 <= hint_segment < n:
                 raise GeometryError(f"hint_segment {hint_segment} is outside 0..{n - 1}")
             lo, hi = max(0, hint_segment - window), min(n, hint_segment + window + 1)
+        if hi - lo <= _SCALAR_SEARCH_MAX:
+            k, frac, rel_e_k, rel_n_k, dist_sq_k = self._nearest_scalar(east_m, north_m, lo, hi)
+        else:
+            k, frac, rel_e_k, rel_n_k, dist_sq_k = self._nearest_array(east_m, north_m, lo, hi)
+        i = lo + k
+        if hint_segment is not None and ((i == lo and lo > 0) or (i == hi - 1 and hi < n)):
+            # The nearest segment is at the edge of the window: the point may have moved
+            # further than the window; search everything.
+            return self.project(east_m, north_m)
+        # Clamp to the chosen segment, except that the first segment extends backwards
+        # and the last one forwards (positions before the start and past the end).
+        lower = -math.inf if i == 0 else 0.0
+        upper = math.inf if i == n - 1 else 1.0
+        frac_used = min(max(frac, lower), upper)
+        along = float(self._cumulative[i] + frac_used * self._lengths[i])
+        ux, uy = self._units[i].tolist()
+        if frac_used == frac:
+            offset = ux * rel_n_k - uy * rel_e_k
+        else:
+            # Beyond a joint on the outside of a bend: offset is the distance to the joint,
+            # signed by the side of the segment.
+            side = ux * rel_n_k - uy * rel_e_k
+            offset = math.copysign(math.sqrt(dist_sq_k), side)
+        return PolylineProjection(along, offset, i, frac)
+
+    # Both searches return ``(k, t, rel_e, rel_n, dist_sq)`` of the nearest segment ``lo + k``
+    # (the first of equals): ``t`` its unclamped fraction, ``rel_*`` the point relative to
+    # its start.  They evaluate the same expressions in the same order, so they agree to
+    # the last bit and either may serve any window.
+    def _nearest_scalar(self, east_m: float, north_m: float, lo: int, hi: int
+                        ) -> tuple[int, float, float, float, float]:
+        best = (0, 0.0, 0.0, 0.0, math.inf)
+        best_d = math.inf
+        for k, (sx, sy, dx, dy, lsq) in enumerate(self._rows[lo:hi]):
+            rel_e = east_m - sx
+            rel_n = north_m - sy
+            t = (rel_e * dx + rel_n * dy) / lsq
+            tc = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            de = rel_e - tc * dx
+            dn = rel_n - tc * dy
+            d = de * de + dn * dn
+            if d < best_d:
+                best_d = d
+                best = (k, t, rel_e, rel_n, d)
+        return best
+
+    def _nearest_array(self, east_m: float, north_m: float, lo: int, hi: int
+                       ) -> tuple[int, float, float, float, float]:
         starts = self._starts[lo:hi]
         deltas = self._deltas[lo:hi]
         rel_e = east_m - starts[:, 0]
@@ -137,27 +194,7 @@ class Polyline:
         # Ties (the outside of a bend, where the joint is nearest to both segments) go to
         # the earlier segment: that joint is its end, so the distance along is the same.
         k = int(np.argmin(dist_sq))
-        i = lo + k
-        if hint_segment is not None and ((i == lo and lo > 0) or (i == hi - 1 and hi < n)):
-            # The nearest segment is at the edge of the window: the point may have moved
-            # further than the window; search everything.
-            return self.project(east_m, north_m)
-        frac = float(t[k])
-        # Clamp to the chosen segment, except that the first segment extends backwards
-        # and the last one forwards (positions before the start and past the end).
-        lower = -math.inf if i == 0 else 0.0
-        upper = math.inf if i == n - 1 else 1.0
-        frac_used = min(max(frac, lower), upper)
-        along = float(self._cumulative[i] + frac_used * self._lengths[i])
-        ux, uy = self._units[i]
-        if frac_used == frac:
-            offset = float(ux * rel_n[k] - uy * rel_e[k])
-        else:
-            # Beyond a joint on the outside of a bend: offset is the distance to the joint,
-            # signed by the side of the segment.
-            side = ux * rel_n[k] - uy * rel_e[k]
-            offset = float(math.copysign(math.sqrt(float(dist_sq[k])), side))
-        return PolylineProjection(along, offset, i, frac)
+        return k, float(t[k]), float(rel_e[k]), float(rel_n[k]), float(dist_sq[k])
 
     def segment_at(self, distance_along_m: float) -> int:
         """Index of the segment containing ``distance_along_m`` (clamped to the ends).

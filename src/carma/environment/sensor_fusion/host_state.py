@@ -220,6 +220,11 @@ class HostStateEstimator:
         ``now_s`` may lie a little in the past (up to ``max_lateness_s`` before the
         latest reading): the estimate then comes from the filter's history.
         """
+        return self._estimate(now_s, geodetic=True)
+
+    def _estimate(self, now_s: float, *, geodetic: bool) -> HostEstimate:
+        """:meth:`estimate`; without ``geodetic`` latitude, longitude and altitude stay 0
+        (the tracker's pose needs only the map frame, and the conversion is not free)."""
         cfg = self.config
         s: FilterState = self.filter.state_at(now_s)
         speed_valid = s.last_speed_s is not None and now_s - s.last_speed_s <= cfg.speed_timeout_s
@@ -247,7 +252,8 @@ class HostStateEstimator:
             cov = np.zeros((3, 3))
             cov[:2, :2] = s.p[:2, :2]
             cov[2, 2] = s.up_variance
-            lat, lon, alt = (float(v) for v in self._frame.to_geodetic(x, y, s.up_m))
+            if geodetic:
+                lat, lon, alt = (float(v) for v in self._frame.to_geodetic(x, y, s.up_m))
         return HostEstimate(
             stamp_s=float(now_s), latitude_deg=lat, longitude_deg=lon, altitude_m=alt,
             position_covariance=cov, x_m=x, y_m=y, heading_deg=float(heading),
@@ -261,7 +267,7 @@ class HostStateEstimator:
     def pose(self, now_s: float) -> HostPose | None:
         """The host pose for the tracker at ``now_s``, or ``None`` while position, speed
         or heading is not valid."""
-        est = self.estimate(now_s)
+        est = self._estimate(now_s, geodetic=False)
         if not (est.position_valid and est.speed_valid and est.heading_valid):
             return None
         return est.to_pose()

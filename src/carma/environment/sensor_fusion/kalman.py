@@ -10,6 +10,7 @@ single isotropic value follow).  Functions are pure: they return new arrays.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,7 @@ __all__ = [
     "transition_matrix",
     "process_noise",
     "predict",
+    "mahalanobis",
     "innovation",
     "update",
 ]
@@ -43,9 +45,13 @@ class Innovation:
     log_det_s: float
 
 
+_EYE4 = np.eye(STATE_DIM)
+_EYE4.setflags(write=False)
+
+
 def transition_matrix(dt_s: float) -> np.ndarray:
     """State transition over ``dt_s`` seconds (negative values retrodict)."""
-    f = np.eye(STATE_DIM)
+    f = _EYE4.copy()
     f[0, 2] = dt_s
     f[1, 3] = dt_s
     return f
@@ -54,19 +60,30 @@ def transition_matrix(dt_s: float) -> np.ndarray:
 def process_noise(dt_s: float, accel_psd: float, cross_psd: float | None = None,
                   yaw_rad: float = 0.0) -> np.ndarray:
     """Discretised white-acceleration noise over ``|dt_s|`` seconds: ``accel_psd`` on both
-    axes, or ``accel_psd`` along ``yaw_rad`` and ``cross_psd`` across it."""
+    axes, or ``accel_psd`` along ``yaw_rad`` and ``cross_psd`` across it.
+
+    Built from scalars (this runs once per track and prediction): the per-axis block is
+    ``accel_psd u u^T + cross_psd n n^T`` (``u`` along the heading, ``n`` across it), each
+    entry evaluated in the same order as the outer-product form, so the result does not
+    depend on which form computed it.
+    """
     dt = abs(dt_s)
     if cross_psd is None:
-        axis = accel_psd * np.eye(2)
+        a00 = a11 = accel_psd * 1.0
+        a01 = accel_psd * 0.0
     else:
-        c, s = np.cos(yaw_rad), np.sin(yaw_rad)
-        along, across = np.array([c, s]), np.array([-s, c])
-        axis = accel_psd * np.outer(along, along) + cross_psd * np.outer(across, across)
-    q = np.zeros((4, 4))
-    q[:2, :2] = axis * dt ** 3 / 3.0
-    q[:2, 2:] = q[2:, :2] = axis * dt ** 2 / 2.0
-    q[2:, 2:] = axis * dt
-    return q
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+        a00 = accel_psd * (c * c) + cross_psd * (s * s)
+        a01 = accel_psd * (c * s) + cross_psd * (-s * c)
+        a11 = accel_psd * (s * s) + cross_psd * (c * c)
+    dt3, dt2 = dt ** 3, dt ** 2
+    p00, p01, p11 = a00 * dt3 / 3.0, a01 * dt3 / 3.0, a11 * dt3 / 3.0
+    c00, c01, c11 = a00 * dt2 / 2.0, a01 * dt2 / 2.0, a11 * dt2 / 2.0
+    v00, v01, v11 = a00 * dt, a01 * dt, a11 * dt
+    return np.array([[p00, p01, c00, c01],
+                     [p01, p11, c01, c11],
+                     [c00, c01, v00, v01],
+                     [c01, c11, v01, v11]])
 
 
 def predict(x: np.ndarray, p: np.ndarray, dt_s: float, accel_psd: float,
@@ -77,17 +94,58 @@ def predict(x: np.ndarray, p: np.ndarray, dt_s: float, accel_psd: float,
     return f @ x, 0.5 * (p_new + p_new.T)
 
 
+def mahalanobis(s: list[list[float]], y: list[float]) -> tuple[float, float]:
+    """``(y^T S^-1 y, log det S)`` of a small symmetric positive definite ``S`` (rows as
+    lists), by a Cholesky factorisation in scalars: for the 2x2 to 4x4 innovations of this
+    module that is several times cheaper than a LAPACK solve plus a log-determinant, and a
+    non-positive pivot is exactly the test that ``S`` is positive definite.
+
+    Raises :class:`numpy.linalg.LinAlgError` when it is not.
+    """
+    n = len(y)
+    low: list[list[float]] = []
+    w: list[float] = []          # L^-1 y, built row by row
+    nis = 0.0
+    log_det = 0.0
+    for i in range(n):
+        row = s[i]
+        li: list[float] = []
+        for j in range(i):
+            lj = low[j]
+            acc = row[j]
+            for k in range(j):
+                acc -= li[k] * lj[k]
+            li.append(acc / lj[j])
+        d = row[i]
+        for k in range(i):
+            d -= li[k] * li[k]
+        if not d > 0.0:
+            raise np.linalg.LinAlgError("innovation covariance is not positive definite")
+        lii = math.sqrt(d)
+        li.append(lii)
+        low.append(li)
+        acc = y[i]
+        for k in range(i):
+            acc -= li[k] * w[k]
+        wi = acc / lii
+        w.append(wi)
+        nis += wi * wi
+        log_det += math.log(d)
+    return nis, log_det
+
+
 def innovation(x: np.ndarray, p: np.ndarray, z: np.ndarray, h: np.ndarray, r: np.ndarray
                ) -> Innovation:
-    """Residual of measurement ``z = h x + noise(r)`` against the state ``(x, p)``."""
+    """Residual of measurement ``z = h x + noise(r)`` against the state ``(x, p)``.
+
+    Raises :class:`numpy.linalg.LinAlgError` when the innovation covariance is not
+    positive definite.
+    """
     y = z - h @ x
     s = h @ p @ h.T + r
     s = 0.5 * (s + s.T)
-    sign, log_det = np.linalg.slogdet(s)
-    if sign <= 0:
-        raise np.linalg.LinAlgError("innovation covariance is not positive definite")
-    nis = float(y @ np.linalg.solve(s, y))
-    return Innovation(residual=y, covariance=s, nis=nis, log_det_s=float(log_det))
+    nis, log_det = mahalanobis(s.tolist(), y.tolist())
+    return Innovation(residual=y, covariance=s, nis=nis, log_det_s=log_det)
 
 
 def update(x: np.ndarray, p: np.ndarray, z: np.ndarray, h: np.ndarray, r: np.ndarray,
@@ -97,6 +155,6 @@ def update(x: np.ndarray, p: np.ndarray, z: np.ndarray, h: np.ndarray, r: np.nda
         innov = innovation(x, p, z, h, r)
     gain = np.linalg.solve(innov.covariance, h @ p).T  # P H^T S^-1 (S symmetric)
     x_new = x + gain @ innov.residual
-    i_kh = np.eye(len(x)) - gain @ h
+    i_kh = (_EYE4 if len(x) == STATE_DIM else np.eye(len(x))) - gain @ h
     p_new = i_kh @ p @ i_kh.T + gain @ r @ gain.T
     return x_new, 0.5 * (p_new + p_new.T)

@@ -191,16 +191,11 @@ def _centre_and_range_rate(geom: RadarGeometry, centre: np.ndarray, r_pos: np.nd
                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(z, H, R)`` of a centre position (covariance ``r_pos``) plus the range rate along
     the line of sight, for the state (x, y, vx, vy)."""
-    los = geom.los_unit
+    u0, u1 = geom.los_unit.tolist()
+    (r00, r01), (r10, r11) = r_pos.tolist()
     z = np.array([centre[0], centre[1], geom.los_speed_mps])
-    h = np.zeros((3, 4))
-    h[0, 0] = 1.0
-    h[1, 1] = 1.0
-    h[2, 2] = los[0]
-    h[2, 3] = los[1]
-    r = np.zeros((3, 3))
-    r[:2, :2] = r_pos
-    r[2, 2] = geom.los_speed_variance
+    h = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, u0, u1]])
+    r = np.array([[r00, r01, 0.0], [r10, r11, 0.0], [0.0, 0.0, geom.los_speed_variance]])
     return z, h, r
 
 
@@ -221,9 +216,9 @@ def box_radar_measurement(geom: RadarGeometry, sensor_rel_centre_xy: np.ndarray,
     """
     c, s = math.cos(object_yaw_rad), math.sin(object_yaw_rad)
     axes = np.array([[c, s], [-s, c]])          # rows: along, across (map -> box axes)
-    q = axes @ np.asarray(sensor_rel_centre_xy, dtype=float)
-    offset = np.zeros(2)
-    var = np.zeros(2)
+    q = (axes @ np.asarray(sensor_rel_centre_xy, dtype=float)).tolist()
+    offset = [0.0, 0.0]
+    var = [0.0, 0.0]
     for k, half in enumerate((0.5 * length_m, 0.5 * width_m)):
         if half <= 0.0:
             continue
@@ -232,8 +227,12 @@ def box_radar_measurement(geom: RadarGeometry, sensor_rel_centre_xy: np.ndarray,
             var[k] = size_std_m ** 2
         else:
             var[k] = half ** 2 / 3.0
-    centre = geom.reflection_xy + axes.T @ offset
-    r_pos = geom.position_covariance + axes.T @ np.diag(var) @ axes
+    # axes^T offset and axes^T diag(var) axes, written out: the diagonal product is
+    # exact either way, the last product stays a matrix product.
+    o0, o1 = offset
+    rx, ry = geom.reflection_xy.tolist()
+    centre = (rx + (c * o0 + -s * o1), ry + (s * o0 + c * o1))
+    r_pos = geom.position_covariance + (axes.T * np.array(var)) @ axes
     return _centre_and_range_rate(geom, centre, 0.5 * (r_pos + r_pos.T))
 
 
@@ -280,6 +279,14 @@ class V2xObservation:
         return z, np.eye(4), r
 
 
+def _two_axis_covariance(var_u: float, u0: float, u1: float, var_n: float) -> np.ndarray:
+    """``var_u u u^T + var_n n n^T`` for the unit vector ``u = (u0, u1)`` and ``n = (u1, -u0)``,
+    entry by entry in the order of the outer-product form."""
+    off = var_u * (u0 * u1) + var_n * (u1 * -u0)
+    return np.array([[var_u * (u0 * u0) + var_n * (u1 * u1), off],
+                     [var_u * (u1 * u0) + var_n * (-u0 * u1), var_u * (u1 * u1) + var_n * (-u0 * -u0)]])
+
+
 def v2x_observation(bsm: BsmReport, frame: LocalFrame, noise: V2xNoise) -> V2xObservation:
     """Convert a validated BSM into a map-frame observation."""
     bsm.validate()
@@ -289,22 +296,21 @@ def v2x_observation(bsm: BsmReport, frame: LocalFrame, noise: V2xNoise) -> V2xOb
     position = np.array([float(east), float(north)])
     if bsm.position_semi_major_m is not None and bsm.position_semi_minor_m is not None:
         theta = math.radians(bsm.position_orientation_deg or 0.0)
-        major = np.array([math.sin(theta), math.cos(theta)])   # heading -> ENU unit vector
-        minor = np.array([major[1], -major[0]])
-        pos_cov = (bsm.position_semi_major_m ** 2 * np.outer(major, major)
-                   + bsm.position_semi_minor_m ** 2 * np.outer(minor, minor))
+        m0, m1 = math.sin(theta), math.cos(theta)    # heading -> ENU unit vector; minor (m1, -m0)
+        pos_cov = _two_axis_covariance(bsm.position_semi_major_m ** 2, m0, m1,
+                                       bsm.position_semi_minor_m ** 2)
     else:
-        pos_cov = noise.position_std_m ** 2 * np.eye(2)
+        var = noise.position_std_m ** 2
+        pos_cov = np.array([[var, 0.0], [0.0, var]])
 
     velocity = vel_cov = None
     if bsm.speed_mps is not None and bsm.heading_deg is not None:
         h = math.radians(bsm.heading_deg)
-        along = np.array([math.sin(h), math.cos(h)])
-        across = np.array([along[1], -along[0]])
-        velocity = bsm.speed_mps * along
+        a0, a1 = math.sin(h), math.cos(h)            # along; across is (a1, -a0)
+        velocity = np.array([bsm.speed_mps * a0, bsm.speed_mps * a1])
         var_speed = noise.speed_std_mps ** 2
         var_across = (bsm.speed_mps * math.radians(noise.heading_std_deg)) ** 2 + var_speed
-        vel_cov = var_speed * np.outer(along, along) + var_across * np.outer(across, across)
+        vel_cov = _two_axis_covariance(var_speed, a0, a1, var_across)
     return V2xObservation(
         bsm_id=bsm.bsm_id.lower(), stamp_s=float(bsm.stamp_s), position_xy=position,
         position_covariance=pos_cov, velocity_xy=velocity, velocity_covariance=vel_cov,

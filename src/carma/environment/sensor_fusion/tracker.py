@@ -522,21 +522,27 @@ class MultiObjectTracker:
         With ``only_id`` only pairs involving that track are checked.
         """
         cfg = self.config
-        ids = [tid for tid in sorted(self._tracks)
-               if self._tracks[tid].time_s - t <= cfg.max_lateness_s]
+        tracks = self._tracks
+        ids = [tid for tid in sorted(tracks) if tracks[tid].time_s - t <= cfg.max_lateness_s]
         if len(ids) < 2 or (only_id is not None and only_id not in ids):
             return
-        states = {tid: self._tracks[tid].predicted(t, cfg) for tid in ids}
+        # Candidates first, predictions only for them: usually every bound track is live
+        # and nothing needs predicting.
+        bound = [tid for tid in ids if tracks[tid].bsm_id is not None]
+        if len(bound) < 2:
+            return
+        live = {tid: self._binding_live(tracks[tid], t) for tid in bound}
         if only_id is None:
-            pairs = [(a, b) for i, a in enumerate(ids) for b in ids[i + 1:]]
+            pairs = [(a, b) for i, a in enumerate(bound) for b in bound[i + 1:]
+                     if not (live[a] and live[b])]
+        elif only_id in live:
+            pairs = [(min(only_id, o), max(only_id, o)) for o in bound
+                     if o != only_id and not (live[only_id] and live[o])]
         else:
-            pairs = [(min(only_id, o), max(only_id, o)) for o in ids if o != only_id]
-        pairs = [(a, b) for a, b in pairs
-                 if self._tracks[a].bsm_id is not None and self._tracks[b].bsm_id is not None
-                 and not (self._binding_live(self._tracks[a], t)
-                          and self._binding_live(self._tracks[b], t))]
+            return
         if not pairs:
             return
+        states = {tid: tracks[tid].predicted(t, cfg) for tid in sorted({i for ab in pairs for i in ab})}
         diff = np.array([states[a][0] - states[b][0] for a, b in pairs])
         cov = np.array([states[a][1] + states[b][1] for a, b in pairs])
         d2 = np.einsum("ni,ni->n", diff, np.linalg.solve(cov, diff[:, :, None])[:, :, 0])
