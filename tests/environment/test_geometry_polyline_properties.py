@@ -74,3 +74,30 @@ def _same_point(pl, s1, s2):
     """Where the polyline passes through the same place twice, either distance is right."""
     a, b = pl.point_at(s1), pl.point_at(s2)
     return math.hypot(a[0] - b[0], a[1] - b[1]) < 1e-6
+
+
+@settings(max_examples=300, deadline=None)
+@given(polylines(), coords, coords, st.integers(min_value=0, max_value=7),
+       st.integers(min_value=1, max_value=8))
+def test_scalar_and_array_searches_agree_to_the_last_bit(pts, x, y, lo, width):
+    """The small-window search on floats and the array search return the same segment and
+    the same numbers, so the window size never changes a projection."""
+    line = Polyline(pts)
+    n = line.segment_count
+    lo = min(lo, n - 1)
+    hi = min(n, lo + width)
+    assert line._nearest_scalar(x, y, lo, hi) == line._nearest_array(x, y, lo, hi)
+
+
+def test_a_long_polyline_gives_the_same_projection_with_and_without_a_hint():
+    # 60 segments: the unhinted search runs on arrays, the hinted one on floats
+    rng = np.random.default_rng(4)
+    heading = np.cumsum(rng.normal(scale=0.05, size=61))
+    pts = np.column_stack([np.cumsum(20.0 * np.cos(heading)), np.cumsum(20.0 * np.sin(heading))])
+    line = Polyline(pts)
+    for _ in range(300):
+        k = int(rng.integers(0, 60))
+        e, n = pts[k] + rng.normal(scale=3.0, size=2)
+        full = line.project(float(e), float(n))
+        hinted = line.project(float(e), float(n), hint_segment=min(59, max(0, k + int(rng.integers(-3, 4)))))
+        assert hinted == full

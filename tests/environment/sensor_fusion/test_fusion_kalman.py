@@ -51,3 +51,54 @@ def test_process_noise_across_the_heading_can_differ_from_along_it():
     assert q[0, 0] == pytest.approx(12.0 / 3.0) and q[1, 1] == pytest.approx(3.0 / 3.0)   # east is across
     assert q[2, 2] == pytest.approx(12.0) and q[3, 3] == pytest.approx(3.0)
     assert np.allclose(kalman.process_noise(0.5, 2.0), kalman.process_noise(0.5, 2.0, 2.0, 0.7))
+
+
+def _spd(rng, n):
+    a = rng.normal(size=(n, n))
+    return a @ a.T + 0.05 * np.eye(n)
+
+
+@pytest.mark.parametrize("dim", [2, 3, 4])
+def test_mahalanobis_matches_a_linear_solve_and_the_log_determinant(dim):
+    rng = np.random.default_rng(dim)
+    for _ in range(200):
+        s = _spd(rng, dim) * rng.uniform(0.01, 100.0)
+        y = rng.normal(size=dim) * 10.0
+        nis, log_det = kalman.mahalanobis(s.tolist(), y.tolist())
+        assert nis == pytest.approx(float(y @ np.linalg.solve(s, y)), rel=1e-9)
+        assert log_det == pytest.approx(float(np.linalg.slogdet(s)[1]), rel=1e-9, abs=1e-9)
+
+
+def test_mahalanobis_rejects_a_covariance_that_is_not_positive_definite():
+    with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
+        kalman.mahalanobis([[1.0, 2.0], [2.0, 1.0]], [1.0, 0.0])
+    with pytest.raises(np.linalg.LinAlgError):
+        kalman.innovation(np.zeros(4), np.zeros((4, 4)), np.zeros(2),
+                          np.eye(4)[:2], np.zeros((2, 2)))
+
+
+def test_process_noise_equals_the_outer_product_form_exactly():
+    """The scalar construction evaluates every entry as the outer-product form does."""
+    import math
+    rng = np.random.default_rng(11)
+    for _ in range(500):
+        dt = float(rng.uniform(-1.0, 1.0))
+        yaw = float(rng.uniform(-4.0, 4.0))
+        accel, cross = float(rng.uniform(0.1, 5.0)), float(rng.uniform(0.1, 20.0))
+        along = np.array([math.cos(yaw), math.sin(yaw)])
+        across = np.array([-along[1], along[0]])
+        d = abs(dt)
+        for axis, args in ((accel * np.outer(along, along) + cross * np.outer(across, across),
+                            (cross, yaw)), (accel * np.eye(2), (None, 0.0))):
+            ref = np.zeros((4, 4))
+            ref[:2, :2] = axis * d ** 3 / 3.0
+            ref[:2, 2:] = ref[2:, :2] = axis * d ** 2 / 2.0
+            ref[2:, 2:] = axis * d
+            np.testing.assert_array_equal(kalman.process_noise(dt, accel, *args), ref)
+
+
+def test_predict_keeps_the_covariance_symmetric():
+    rng = np.random.default_rng(3)
+    p = _spd(rng, 4)
+    _, p1 = kalman.predict(np.zeros(4), p, 0.37, 3.0, 12.0, 0.4)
+    np.testing.assert_array_equal(p1, p1.T)

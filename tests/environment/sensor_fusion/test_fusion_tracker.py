@@ -503,3 +503,41 @@ def test_a_scan_covers_the_wide_near_range_beam_too():
     assert not one_scan(0.0).covers(10.0, math.radians(30.0))   # no near mode reported
     with pytest.raises(FusionInputError, match="near_range_m"):
         RadarScan(0.0, (), 150.0, 0.3, near_range_m=-1.0).validate()
+
+
+def test_the_cheap_gate_bound_never_skips_a_pair_the_gate_would_pass():
+    """``_surely_outside_gate`` is a lower bound on the NIS: whenever it skips a pair, the
+    full measurement model puts that pair outside the gate, so skipping changes nothing."""
+    from carma.environment.sensor_fusion import kalman
+    from carma.environment.sensor_fusion.inputs import HostPose, RadarMount
+    from carma.environment.sensor_fusion.measurement import radar_geometry
+    from carma.environment.sensor_fusion.tracker import _surely_outside_gate
+    from carma.environment.sensor_fusion.tracks import Track
+
+    rng = np.random.default_rng(21)
+    tracker = MultiObjectTracker()
+    gate = tracker.gate_threshold(3)
+    skipped = 0
+    for _ in range(3000):
+        host = HostPose(0.0, 0.0, 0.0, float(rng.uniform(-math.pi, math.pi)), float(rng.uniform(0, 30)),
+                        position_covariance=np.diag(rng.uniform(0.0, 0.5, size=2)),
+                        yaw_variance_rad2=float(rng.uniform(0, 1e-3)))
+        known = rng.uniform() < 0.5
+        d = det(float(rng.uniform(2.0, 120.0)), float(rng.uniform(-0.6, 0.6)),
+                float(rng.normal() * 5.0), length_m=4.5 if known else 0.0,
+                width_m=1.8 if known else 0.0)
+        geom = radar_geometry(d, host, RadarMount())
+        a = rng.normal(size=(4, 4))
+        p = a @ a.T * float(rng.uniform(0.01, 4.0)) + 0.01 * np.eye(4)
+        x = np.concatenate([geom.reflection_xy + rng.normal(scale=float(rng.uniform(0.5, 15.0)), size=2),
+                            rng.normal(scale=10.0, size=2)])
+        track = Track(id=1, x=x, p=p, time_s=0.0, last_update_s=0.0, object_class=0)
+        size, std = tracker._radar_size(track, geom.detection)
+        reach = (*geom.reflection_xy.tolist(),
+                 float(geom.position_covariance[0, 0] + geom.position_covariance[1, 1]))
+        if _surely_outside_gate(float(x[0]), float(x[1]), float(p[0, 0] + p[1, 1]), reach, size,
+                                std, gate):
+            skipped += 1
+            z, h, r = tracker._radar_model(track, geom, x, host.yaw_rad)
+            assert kalman.innovation(x, p, z, h, r).nis > gate
+    assert skipped > 300      # the bound does skip most far pairs

@@ -130,6 +130,17 @@ class RoadwayModel:
         self.route = route
         self.map_frame = map_frame
         self.map_to_route = MapToRoute(map_frame, route.frame)
+        # per route segment: its unit direction and the rotation into (along, across)
+        self._segment_axes: dict[int, tuple[float, float, np.ndarray]] = {}
+
+    def _axes(self, segment_index: int) -> tuple[float, float, np.ndarray]:
+        axes = self._segment_axes.get(segment_index)
+        if axes is None:
+            yaw = self.route.segments[segment_index].yaw_rad
+            ux, uy = math.cos(yaw), math.sin(yaw)
+            axes = (ux, uy, np.array([[ux, uy], [-uy, ux]]))
+            self._segment_axes[segment_index] = axes
+        return axes
 
     def locate_map(self, x_m: float, y_m: float, hint_segment: int | None = None) -> RoutePosition:
         e, n = self.map_to_route.point(x_m, y_m)
@@ -154,7 +165,7 @@ class RoadwayModel:
         hint = host.segment_index if host is not None else None
         pos = self.locate_map(x, y, hint)
         seg = self.route.segments[pos.segment_index]
-        ux, uy = math.cos(seg.yaw_rad), math.sin(seg.yaw_rad)
+        ux, uy, axes = self._axes(pos.segment_index)
         ve, vn = self.map_to_route.vector(vx, vy)
         along_speed = ve * ux + vn * uy
         across_speed = -ve * uy + vn * ux
@@ -164,10 +175,9 @@ class RoadwayModel:
         extent_along = length * c + width * s
         extent_across = length * s + width * c
         cov = np.asarray(obj.covariance, dtype=float).reshape(-1)
-        if cov.size >= 16 and np.all(np.isfinite(cov[:16])):
+        if cov.size >= 16 and np.isfinite(cov[:16]).all():
             c4 = cov[:16].reshape(4, 4)
             c2 = self.map_to_route.covariance(c4[:2, :2])
-            axes = np.array([[ux, uy], [-uy, ux]])
             cr = axes @ c2 @ axes.T
             var_dt, var_ct = float(cr[0, 0]), float(cr[1, 1])
         else:

@@ -29,7 +29,6 @@ ids do not depend on the order detections arrive in.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -40,14 +39,11 @@ from carma.environment.geometry.geodesy import (
     heading_deg_to_enu_yaw_rad,
 )
 from carma.environment.sensor_fusion import kalman
-from carma.environment.sensor_fusion.errors import FusionConfigError
 from carma.environment.sensor_fusion.inputs import (
-    CLASS_CYCLIST,
-    CLASS_PEDESTRIAN,
-    CLASS_STATIC,
     CLASS_UNKNOWN,
     CLASS_VEHICLE,
     HostPose,
+    RadarDetection,
     RadarMount,
     RadarScan,
 )
@@ -60,6 +56,15 @@ from carma.environment.sensor_fusion.measurement import (
     radar_geometry,
     radar_measurement,
 )
+from carma.environment.sensor_fusion.tracks import (
+    DEFAULT_SIZES_M,
+    SOURCE_RADAR,
+    SOURCE_V2X,
+    Track,
+    TrackedObject,
+    TrackerConfig,
+    TrackerStats,
+)
 
 __all__ = [
     "SOURCE_RADAR",
@@ -70,169 +75,42 @@ __all__ = [
     "MultiObjectTracker",
 ]
 
-SOURCE_RADAR = 1   # equal to carma_msgs/ExternalObject.SOURCE_RADAR
-SOURCE_V2X = 2     # equal to carma_msgs/ExternalObject.SOURCE_V2X
 
 _INFEASIBLE = 1.0e9
-
-_DEFAULT_SIZES_M: dict[int, tuple[float, float]] = {
-    CLASS_UNKNOWN: (4.5, 1.8),      # a forward radar on a road mostly sees cars
-    CLASS_VEHICLE: (4.5, 1.8),
-    CLASS_PEDESTRIAN: (0.5, 0.5),
-    CLASS_CYCLIST: (1.8, 0.6),
-    CLASS_STATIC: (0.5, 0.5),
-}
-
-
-def _positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-        raise FusionConfigError(f"TrackerConfig.{name}: must be a number > 0, got {value!r}")
-
-
-@dataclass(frozen=True, slots=True)
-class TrackerConfig:
-    """Tracker parameters (SI).  Invalid values raise :class:`FusionConfigError`."""
-
-    accel_psd_m2ps3: float = 3.0             # white-acceleration spectral density along the track
-    lateral_accel_psd_m2ps3: float = 3.0     # ... across it (see the module docstring)
-    gate_probability: float = 0.999          # chi-square gate for association
-    confirm_hits: int = 3                    # M of M-of-N confirmation
-    confirm_window: int = 5                  # N of M-of-N confirmation
-    tentative_timeout_s: float = 0.5         # a tentative track silent this long is deleted
-    delete_after_s: float = 1.5              # a confirmed track silent this long is deleted ...
-    coast_miss_probability: float = 1.0e-6   # ... unless its misses are this likely at its hit rate
-    max_coast_s: float = 4.0                 # ... and never later than this
-    v2x_binding_timeout_s: float = 1.0       # a BSM binding is live this long after its last BSM
-    source_recent_s: float = 0.5             # a source counts in ``sources`` this long
-    max_lateness_s: float = 0.5              # measurements older than a track by more are dropped
-    init_tangential_speed_std_mps: float = 3.0   # radar birth: speed across the line of sight
-    init_speed_std_mps: float = 10.0         # V2X birth without speed/heading
-    radar_range_reference: str = "nearest_face"  # or "center": what radar range_m measures to
-    offset_std_fraction: float = 0.25        # centre-offset sigma when the size is a class default
-    known_size_offset_std_m: float = 0.2     # centre-offset sigma when the size is reported
-    min_heading_speed_mps: float = 1.0       # below this, heading is not taken from velocity
-    confidence_reference_m: float = 1.0      # position sigma at which confidence is 0.5
-    default_sizes_m: dict[int, tuple[float, float]] = field(
-        default_factory=lambda: dict(_DEFAULT_SIZES_M))
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.coast_miss_probability < 1.0:
-            raise FusionConfigError("TrackerConfig.coast_miss_probability: must be in (0, 1), "
-                                    f"got {self.coast_miss_probability!r}")
-        if not (isinstance(self.max_coast_s, (int, float)) and self.max_coast_s >= self.delete_after_s):
-            raise FusionConfigError(f"TrackerConfig.max_coast_s ({self.max_coast_s!r}) must be >= "
-                                    f"delete_after_s ({self.delete_after_s!r})")
-        for name in ("accel_psd_m2ps3", "lateral_accel_psd_m2ps3", "tentative_timeout_s", "delete_after_s",
-                     "v2x_binding_timeout_s", "source_recent_s", "max_lateness_s",
-                     "init_tangential_speed_std_mps", "init_speed_std_mps",
-                     "offset_std_fraction", "known_size_offset_std_m", "min_heading_speed_mps",
-                     "confidence_reference_m"):
-            _positive(name, getattr(self, name))
-        if not 0.0 < self.gate_probability < 1.0:
-            raise FusionConfigError(
-                f"TrackerConfig.gate_probability: must be in (0, 1), got {self.gate_probability}")
-        for name in ("confirm_hits", "confirm_window"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise FusionConfigError(f"TrackerConfig.{name}: must be an integer >= 1, got {value!r}")
-        if self.confirm_hits > self.confirm_window:
-            raise FusionConfigError(
-                f"TrackerConfig.confirm_hits ({self.confirm_hits}) exceeds confirm_window "
-                f"({self.confirm_window})")
-        if self.radar_range_reference not in ("nearest_face", "center"):
-            raise FusionConfigError(
-                "TrackerConfig.radar_range_reference: must be 'nearest_face' or 'center', "
-                f"got {self.radar_range_reference!r}")
-        for cls, size in self.default_sizes_m.items():
-            if len(size) != 2 or min(size) <= 0.0:
-                raise FusionConfigError(f"TrackerConfig.default_sizes_m[{cls}]: need (length, width) > 0")
-
-
-@dataclass(slots=True)
-class TrackerStats:
-    """Counters for diagnostics and benchmarks."""
-
-    radar_scans: int = 0
-    radar_detections: int = 0
-    radar_associations: int = 0
-    v2x_reports: int = 0
-    v2x_gate_bindings: int = 0
-    v2x_resets: int = 0
-    late_dropped: int = 0
-    births: int = 0
-    confirmations: int = 0
-    deletions: int = 0
-    merges: int = 0
-
-
-@dataclass(frozen=True, slots=True)
-class TrackedObject:
-    """A snapshot of one track, predicted to ``stamp_s`` (map frame, SI).
-
-    ``covariance`` is the 4x4 state covariance (``[x, y, vx, vy]``); ``confidence`` maps
-    the position uncertainty to 0..1 (0.5 when the position sigma equals
-    ``TrackerConfig.confidence_reference_m``).  ``sources`` is a bit set of
-    :data:`SOURCE_RADAR` and :data:`SOURCE_V2X` that updated it recently.
-    """
-
-    id: int
-    stamp_s: float
-    bsm_id: str
-    sources: int
-    object_class: int
-    x_m: float
-    y_m: float
-    vx_mps: float
-    vy_mps: float
-    covariance: np.ndarray
-    length_m: float
-    width_m: float
-    heading_deg: float
-    speed_mps: float
-    confidence: float
-    last_update_s: float
-    confirmed: bool
-
-
-@dataclass(slots=True)
-class _Track:
-    id: int
-    x: np.ndarray
-    p: np.ndarray
-    time_s: float
-    last_update_s: float
-    object_class: int
-    confirmed: bool = False
-    hits: int = 1
-    chances: int = 1
-    radar_hits: int = 0              # scans that detected it (after its birth)
-    radar_chances: int = 0           # scans that should have detected it
-    radar_misses_since_hit: int = 0  # consecutive scans that should have, and did not
-    last_radar_s: float | None = None
-    last_v2x_s: float | None = None
-    bsm_id: str | None = None
-    radar_size_m: tuple[float, float] | None = None
-    v2x_size_m: tuple[float, float] | None = None
-    heading_yaw_rad: float | None = None
-
-    def predicted(self, t_s: float, cfg: TrackerConfig) -> tuple[np.ndarray, np.ndarray]:
-        """State at ``t_s``: process noise along the track's heading (from its velocity, or
-        its last known heading) at ``accel_psd_m2ps3`` and across it at
-        ``lateral_accel_psd_m2ps3``; with no heading known (never moved), ``accel_psd_m2ps3`` on both."""
-        if math.hypot(self.x[2], self.x[3]) >= cfg.min_heading_speed_mps:
-            yaw: float | None = math.atan2(self.x[3], self.x[2])
-        else:
-            yaw = self.heading_yaw_rad
-        if yaw is None:
-            return kalman.predict(self.x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3)
-        return kalman.predict(self.x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3,
-                              cfg.lateral_accel_psd_m2ps3, yaw)
-
 
 def _canonical_key(geom: RadarGeometry) -> tuple[float, ...]:
     d = geom.detection
     return (round(d.range_m, 9), round(d.azimuth_rad, 12), round(d.range_rate_mps, 9),
             d.length_m, d.width_m, float(d.object_class), float(d.device_id))
+
+
+_GATE_SLACK = 1.01
+"""Pairs are skipped only when the bound exceeds the gate by this factor (rounding room)."""
+
+
+def _surely_outside_gate(x_m: float, y_m: float, p_trace_m2: float,
+                         reach: tuple[float, float, float], size_m: tuple[float, float],
+                         std_m: float, gate: float) -> bool:
+    """True when a radar detection cannot pass the gate of a track predicted at
+    ``(x_m, y_m)`` with position-covariance trace ``p_trace_m2``, so that the exact
+    measurement model and innovation need not be built.
+
+    ``reach`` is the detection's reflecting point and the trace of its position
+    covariance.  The box measurement moves the reflection to a centre at most half the
+    footprint's diagonal away and adds at most ``max(std^2, extent^2 / 12)`` of variance
+    per box axis, so the innovation's position block ``S`` has trace at most
+    ``p_trace + r_trace + those``; its largest eigenvalue is below that trace, and the
+    3-dof NIS is at least its position part, so ``NIS >= miss^2 / trace``.
+    """
+    rx, ry, r_trace = reach
+    length, width = size_m
+    miss = math.hypot(rx - x_m, ry - y_m) - 0.5 * math.hypot(length, width)
+    if miss <= 0.0:
+        return False
+    var_bound = std_m * std_m
+    s_trace = (p_trace_m2 + r_trace + max(var_bound, length * length / 12.0)
+               + max(var_bound, width * width / 12.0))
+    return miss * miss > _GATE_SLACK * gate * s_trace
 
 
 class MultiObjectTracker:
@@ -246,7 +124,7 @@ class MultiObjectTracker:
     def __init__(self, config: TrackerConfig | None = None) -> None:
         self.config = config if config is not None else TrackerConfig()
         self.stats = TrackerStats()
-        self._tracks: dict[int, _Track] = {}
+        self._tracks: dict[int, Track] = {}
         self._bindings: dict[str, int] = {}
         self._next_id = 1
         self._gate = {dof: float(chi2.ppf(self.config.gate_probability, dof)) for dof in (2, 3, 4)}
@@ -300,10 +178,22 @@ class MultiObjectTracker:
         cost = np.full((len(tracks), len(geoms)), _INFEASIBLE)
         candidates: dict[tuple[int, int], tuple] = {}
         predictions = []
+        boxes = cfg.radar_range_reference != "center"
+        # per detection: the reflection and the trace of its position covariance, for the
+        # cheap lower bound that skips pairs far outside the gate
+        reach = [(*geom.reflection_xy.tolist(),
+                  float(geom.position_covariance[0, 0] + geom.position_covariance[1, 1]))
+                 for geom in geoms]
         for i, track in enumerate(tracks):
             xp, pp = track.predicted(t, cfg)
             predictions.append((xp, pp))
+            x0, y0 = float(xp[0]), float(xp[1])
+            p_trace = float(pp[0, 0] + pp[1, 1])
             for j, geom in enumerate(geoms):
+                if boxes:
+                    size, std = self._radar_size(track, geom.detection)
+                    if _surely_outside_gate(x0, y0, p_trace, reach[j], size, std, gate):
+                        continue
                 z, h, r = self._radar_model(track, geom, xp, host.yaw_rad)
                 innov = kalman.innovation(xp, pp, z, h, r)
                 if innov.nis <= gate:
@@ -350,13 +240,27 @@ class MultiObjectTracker:
                 self._birth_from_radar(geom, t, host)
         self._merge_duplicates(t, None)
 
-    def _radar_model(self, track: _Track, geom: RadarGeometry, xp: np.ndarray,
+    def _radar_model(self, track: Track, geom: RadarGeometry, xp: np.ndarray,
                      host_yaw_rad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(z, H, R)`` of ``geom`` as a measurement of this track's centre."""
         cfg = self.config
         if cfg.radar_range_reference == "center":
             return radar_measurement(geom, FootprintOffset(0.0, 0.0), 0.0)
-        det = geom.detection
+        size, std = self._radar_size(track, geom.detection)
+        speed = math.hypot(xp[2], xp[3])
+        if speed >= cfg.min_heading_speed_mps:
+            yaw = math.atan2(xp[3], xp[2])
+        elif track.heading_yaw_rad is not None:
+            yaw = track.heading_yaw_rad
+        else:
+            yaw = host_yaw_rad
+        return box_radar_measurement(geom, geom.sensor_xy - xp[:2], yaw, size[0], size[1], std)
+
+    def _radar_size(self, track: Track, det: RadarDetection) -> tuple[tuple[float, float], float]:
+        """The footprint ``(length, width)`` assumed for ``det`` as a return from ``track``
+        (reported, else the track's, else a class default) and the sigma of the centre
+        offset that goes with it."""
+        cfg = self.config
         if det.length_m > 0.0 and det.width_m > 0.0:
             size, known = (det.length_m, det.width_m), True
         elif track.v2x_size_m is not None:
@@ -365,21 +269,14 @@ class MultiObjectTracker:
             size, known = track.radar_size_m, True
         else:
             size, known = self._default_size(track.object_class, det.object_class), False
-        speed = math.hypot(xp[2], xp[3])
-        if speed >= cfg.min_heading_speed_mps:
-            yaw = math.atan2(xp[3], xp[2])
-        elif track.heading_yaw_rad is not None:
-            yaw = track.heading_yaw_rad
-        else:
-            yaw = host_yaw_rad
         std = cfg.known_size_offset_std_m if known else cfg.offset_std_fraction * 0.5 * max(size)
-        return box_radar_measurement(geom, geom.sensor_xy - xp[:2], yaw, size[0], size[1], std)
+        return size, std
 
     def _default_size(self, *classes: int) -> tuple[float, float]:
         for cls in classes:
             if cls != CLASS_UNKNOWN and cls in self.config.default_sizes_m:
                 return self.config.default_sizes_m[cls]
-        return self.config.default_sizes_m.get(CLASS_UNKNOWN, _DEFAULT_SIZES_M[CLASS_UNKNOWN])
+        return self.config.default_sizes_m.get(CLASS_UNKNOWN, DEFAULT_SIZES_M[CLASS_UNKNOWN])
 
     @staticmethod
     def _radar_should_see(x: np.ndarray, scan: RadarScan, host: HostPose,
@@ -485,7 +382,7 @@ class MultiObjectTracker:
         self._apply_v2x(track, obs, t)
         self._merge_duplicates(t, track.id)
 
-    def _binding_live(self, track: _Track, t: float) -> bool:
+    def _binding_live(self, track: Track, t: float) -> bool:
         return (track.last_v2x_s is not None
                 and t - track.last_v2x_s <= self.config.v2x_binding_timeout_s)
 
@@ -500,7 +397,7 @@ class MultiObjectTracker:
             p[2:, 2:] = self.config.init_speed_std_mps ** 2 * np.eye(2)
         return np.concatenate([obs.position_xy, velocity]), p
 
-    def _apply_v2x(self, track: _Track, obs: V2xObservation, t: float) -> None:
+    def _apply_v2x(self, track: Track, obs: V2xObservation, t: float) -> None:
         track.last_v2x_s = t if track.last_v2x_s is None else max(track.last_v2x_s, t)
         track.object_class = obs.object_class
         if obs.length_m > 0.0 and obs.width_m > 0.0:
@@ -554,7 +451,7 @@ class MultiObjectTracker:
             self._merge(self._tracks[a], self._tracks[b], states[a], states[b], t)
             merged.add(b)
 
-    def _merge(self, keep: _Track, drop: _Track, keep_state: tuple[np.ndarray, np.ndarray],
+    def _merge(self, keep: Track, drop: Track, keep_state: tuple[np.ndarray, np.ndarray],
                drop_state: tuple[np.ndarray, np.ndarray], t: float) -> None:
         x, p = kalman.update(keep_state[0], keep_state[1], drop_state[0], np.eye(4), drop_state[1])
         keep.x, keep.p, keep.time_s = x, p, t
@@ -581,8 +478,8 @@ class MultiObjectTracker:
 
     # ----------------------------------------------------------------- lifecycle
     def _new_track(self, x: np.ndarray, p: np.ndarray, t: float, object_class: int,
-                   hits: int) -> _Track:
-        track = _Track(id=self._next_id, x=x, p=0.5 * (p + p.T), time_s=t, last_update_s=t,
+                   hits: int) -> Track:
+        track = Track(id=self._next_id, x=x, p=0.5 * (p + p.T), time_s=t, last_update_s=t,
                        object_class=object_class, hits=hits, chances=hits)
         self._next_id += 1
         self._tracks[track.id] = track
@@ -591,7 +488,7 @@ class MultiObjectTracker:
             self._check_confirmation(track)
         return track
 
-    def _record_hit(self, track: _Track, t: float) -> None:
+    def _record_hit(self, track: Track, t: float) -> None:
         track.last_update_s = max(track.last_update_s, t)
         speed = math.hypot(track.x[2], track.x[3])
         if speed >= self.config.min_heading_speed_mps:
@@ -601,11 +498,11 @@ class MultiObjectTracker:
             track.chances += 1
             self._check_confirmation(track)
 
-    def _record_miss(self, track: _Track) -> None:
+    def _record_miss(self, track: Track) -> None:
         track.chances += 1
         self._check_confirmation(track)
 
-    def _check_confirmation(self, track: _Track) -> None:
+    def _check_confirmation(self, track: Track) -> None:
         cfg = self.config
         if track.confirmed:
             return
@@ -632,7 +529,7 @@ class MultiObjectTracker:
             self._delete(tid)
         return stale
 
-    def _misses_explained(self, track: _Track) -> bool:
+    def _misses_explained(self, track: Track) -> bool:
         """True while the radar missing ``track`` this often in a row is still likely
         (above ``coast_miss_probability``) at its own hit rate before this run of misses
         (Laplace estimate), so an object that was seen every scan and then vanished is
@@ -652,7 +549,7 @@ class MultiObjectTracker:
         self.stats.deletions += 1
 
     # ----------------------------------------------------------------- output
-    def _snapshot(self, track: _Track, now_s: float) -> TrackedObject:
+    def _snapshot(self, track: Track, now_s: float) -> TrackedObject:
         cfg = self.config
         if now_s > track.time_s:
             x, p = track.predicted(now_s, cfg)

@@ -1,0 +1,194 @@
+"""Track records of the object tracker: its parameters, counters, snapshots and the
+filter state of one track.
+
+:class:`Track` is the tracker's working state of one object (a constant-velocity Kalman
+filter in the map frame plus the bookkeeping for confirmation, coasting and BSM
+binding); :class:`TrackedObject` is the immutable snapshot the tracker hands out.
+The association and lifecycle logic is :mod:`.tracker`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from carma.environment.sensor_fusion import kalman
+from carma.environment.sensor_fusion.errors import FusionConfigError
+from carma.environment.sensor_fusion.inputs import (
+    CLASS_CYCLIST,
+    CLASS_PEDESTRIAN,
+    CLASS_STATIC,
+    CLASS_UNKNOWN,
+    CLASS_VEHICLE,
+)
+
+__all__ = [
+    "SOURCE_RADAR",
+    "SOURCE_V2X",
+    "DEFAULT_SIZES_M",
+    "TrackerConfig",
+    "TrackerStats",
+    "TrackedObject",
+    "Track",
+]
+
+SOURCE_RADAR = 1   # equal to carma_msgs/ExternalObject.SOURCE_RADAR
+SOURCE_V2X = 2     # equal to carma_msgs/ExternalObject.SOURCE_V2X
+
+DEFAULT_SIZES_M: dict[int, tuple[float, float]] = {   # class -> (length, width), m
+    CLASS_UNKNOWN: (4.5, 1.8),      # a forward radar on a road mostly sees cars
+    CLASS_VEHICLE: (4.5, 1.8),
+    CLASS_PEDESTRIAN: (0.5, 0.5),
+    CLASS_CYCLIST: (1.8, 0.6),
+    CLASS_STATIC: (0.5, 0.5),
+}
+
+
+def _positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+        raise FusionConfigError(f"TrackerConfig.{name}: must be a number > 0, got {value!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class TrackerConfig:
+    """Tracker parameters (SI).  Invalid values raise :class:`FusionConfigError`."""
+
+    accel_psd_m2ps3: float = 3.0             # white-acceleration spectral density along the track
+    lateral_accel_psd_m2ps3: float = 3.0     # ... across it (see the module docstring)
+    gate_probability: float = 0.999          # chi-square gate for association
+    confirm_hits: int = 3                    # M of M-of-N confirmation
+    confirm_window: int = 5                  # N of M-of-N confirmation
+    tentative_timeout_s: float = 0.5         # a tentative track silent this long is deleted
+    delete_after_s: float = 1.5              # a confirmed track silent this long is deleted ...
+    coast_miss_probability: float = 1.0e-6   # ... unless its misses are this likely at its hit rate
+    max_coast_s: float = 4.0                 # ... and never later than this
+    v2x_binding_timeout_s: float = 1.0       # a BSM binding is live this long after its last BSM
+    source_recent_s: float = 0.5             # a source counts in ``sources`` this long
+    max_lateness_s: float = 0.5              # measurements older than a track by more are dropped
+    init_tangential_speed_std_mps: float = 3.0   # radar birth: speed across the line of sight
+    init_speed_std_mps: float = 10.0         # V2X birth without speed/heading
+    radar_range_reference: str = "nearest_face"  # or "center": what radar range_m measures to
+    offset_std_fraction: float = 0.25        # centre-offset sigma when the size is a class default
+    known_size_offset_std_m: float = 0.2     # centre-offset sigma when the size is reported
+    min_heading_speed_mps: float = 1.0       # below this, heading is not taken from velocity
+    confidence_reference_m: float = 1.0      # position sigma at which confidence is 0.5
+    default_sizes_m: dict[int, tuple[float, float]] = field(
+        default_factory=lambda: dict(DEFAULT_SIZES_M))
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.coast_miss_probability < 1.0:
+            raise FusionConfigError("TrackerConfig.coast_miss_probability: must be in (0, 1), "
+                                    f"got {self.coast_miss_probability!r}")
+        if not (isinstance(self.max_coast_s, (int, float)) and self.max_coast_s >= self.delete_after_s):
+            raise FusionConfigError(f"TrackerConfig.max_coast_s ({self.max_coast_s!r}) must be >= "
+                                    f"delete_after_s ({self.delete_after_s!r})")
+        for name in ("accel_psd_m2ps3", "lateral_accel_psd_m2ps3", "tentative_timeout_s", "delete_after_s",
+                     "v2x_binding_timeout_s", "source_recent_s", "max_lateness_s",
+                     "init_tangential_speed_std_mps", "init_speed_std_mps",
+                     "offset_std_fraction", "known_size_offset_std_m", "min_heading_speed_mps",
+                     "confidence_reference_m"):
+            _positive(name, getattr(self, name))
+        if not 0.0 < self.gate_probability < 1.0:
+            raise FusionConfigError(
+                f"TrackerConfig.gate_probability: must be in (0, 1), got {self.gate_probability}")
+        for name in ("confirm_hits", "confirm_window"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise FusionConfigError(f"TrackerConfig.{name}: must be an integer >= 1, got {value!r}")
+        if self.confirm_hits > self.confirm_window:
+            raise FusionConfigError(
+                f"TrackerConfig.confirm_hits ({self.confirm_hits}) exceeds confirm_window "
+                f"({self.confirm_window})")
+        if self.radar_range_reference not in ("nearest_face", "center"):
+            raise FusionConfigError(
+                "TrackerConfig.radar_range_reference: must be 'nearest_face' or 'center', "
+                f"got {self.radar_range_reference!r}")
+        for cls, size in self.default_sizes_m.items():
+            if len(size) != 2 or min(size) <= 0.0:
+                raise FusionConfigError(f"TrackerConfig.default_sizes_m[{cls}]: need (length, width) > 0")
+
+
+@dataclass(slots=True)
+class TrackerStats:
+    """Counters for diagnostics and benchmarks."""
+
+    radar_scans: int = 0
+    radar_detections: int = 0
+    radar_associations: int = 0
+    v2x_reports: int = 0
+    v2x_gate_bindings: int = 0
+    v2x_resets: int = 0
+    late_dropped: int = 0
+    births: int = 0
+    confirmations: int = 0
+    deletions: int = 0
+    merges: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class TrackedObject:
+    """A snapshot of one track, predicted to ``stamp_s`` (map frame, SI).
+
+    ``covariance`` is the 4x4 state covariance (``[x, y, vx, vy]``); ``confidence`` maps
+    the position uncertainty to 0..1 (0.5 when the position sigma equals
+    ``TrackerConfig.confidence_reference_m``).  ``sources`` is a bit set of
+    :data:`SOURCE_RADAR` and :data:`SOURCE_V2X` that updated it recently.
+    """
+
+    id: int
+    stamp_s: float
+    bsm_id: str
+    sources: int
+    object_class: int
+    x_m: float
+    y_m: float
+    vx_mps: float
+    vy_mps: float
+    covariance: np.ndarray
+    length_m: float
+    width_m: float
+    heading_deg: float
+    speed_mps: float
+    confidence: float
+    last_update_s: float
+    confirmed: bool
+
+
+@dataclass(slots=True)
+class Track:
+    """One track's working state: its filter (``x``, ``p`` at ``time_s``), the counts that
+    decide confirmation and coasting, its sources and its BSM binding."""
+
+    id: int
+    x: np.ndarray
+    p: np.ndarray
+    time_s: float
+    last_update_s: float
+    object_class: int
+    confirmed: bool = False
+    hits: int = 1
+    chances: int = 1
+    radar_hits: int = 0              # scans that detected it (after its birth)
+    radar_chances: int = 0           # scans that should have detected it
+    radar_misses_since_hit: int = 0  # consecutive scans that should have, and did not
+    last_radar_s: float | None = None
+    last_v2x_s: float | None = None
+    bsm_id: str | None = None
+    radar_size_m: tuple[float, float] | None = None
+    v2x_size_m: tuple[float, float] | None = None
+    heading_yaw_rad: float | None = None
+
+    def predicted(self, t_s: float, cfg: TrackerConfig) -> tuple[np.ndarray, np.ndarray]:
+        """State at ``t_s``: process noise along the track's heading (from its velocity, or
+        its last known heading) at ``accel_psd_m2ps3`` and across it at
+        ``lateral_accel_psd_m2ps3``; with no heading known (never moved), ``accel_psd_m2ps3`` on both."""
+        if math.hypot(self.x[2], self.x[3]) >= cfg.min_heading_speed_mps:
+            yaw: float | None = math.atan2(self.x[3], self.x[2])
+        else:
+            yaw = self.heading_yaw_rad
+        if yaw is None:
+            return kalman.predict(self.x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3)
+        return kalman.predict(self.x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3,
+                              cfg.lateral_accel_psd_m2ps3, yaw)
