@@ -39,6 +39,11 @@ _SCALAR_SEARCH_MAX = 24
 """Searches over at most this many segments run on Python floats, longer ones on arrays."""
 
 
+def _frozen(arr: np.ndarray) -> np.ndarray:
+    arr.setflags(write=False)
+    return arr
+
+
 @dataclass(frozen=True, slots=True)
 class PolylineProjection:
     """Where a point lies relative to a polyline."""
@@ -57,7 +62,7 @@ class Polyline:
     """
 
     __slots__ = ("_points", "_starts", "_deltas", "_lengths", "_cumulative", "_units", "_length_sq",
-                 "_rows")
+                 "_rows", "_columns")
 
     def __init__(self, points) -> None:
         pts = np.asarray(points, dtype=float)
@@ -87,6 +92,11 @@ class Polyline:
         self._cumulative = np.concatenate(([0.0], np.cumsum(lengths)))
         for arr in (self._deltas, self._lengths, self._units, self._cumulative, self._length_sq):
             arr.setflags(write=False)
+        # Contiguous per-segment columns (start east, start north, delta east, delta north,
+        # squared length) for the array search.
+        self._columns: tuple[np.ndarray, ...] = tuple(
+            _frozen(np.ascontiguousarray(col)) for col in (self._starts[:, 0], self._starts[:, 1],
+                                                  deltas[:, 0], deltas[:, 1], self._length_sq))
         # The same per-segment numbers as Python floats, for searches over a few segments
         # (a hinted projection), where array operations cost more than they save.
         self._rows: list[tuple[float, float, float, float, float]] = list(zip(
@@ -182,18 +192,19 @@ class Polyline:
 
     def _nearest_array(self, east_m: float, north_m: float, lo: int, hi: int
                        ) -> tuple[int, float, float, float, float]:
-        starts = self._starts[lo:hi]
-        deltas = self._deltas[lo:hi]
-        rel_e = east_m - starts[:, 0]
-        rel_n = north_m - starts[:, 1]
-        t = (rel_e * deltas[:, 0] + rel_n * deltas[:, 1]) / self._length_sq[lo:hi]
-        tc = np.clip(t, 0.0, 1.0)
-        de = rel_e - tc * deltas[:, 0]
-        dn = rel_n - tc * deltas[:, 1]
-        dist_sq = de * de + dn * dn
+        se, sn, de, dn, lsq = self._columns
+        if lo > 0 or hi < lsq.size:
+            se, sn, de, dn, lsq = se[lo:hi], sn[lo:hi], de[lo:hi], dn[lo:hi], lsq[lo:hi]
+        rel_e = east_m - se
+        rel_n = north_m - sn
+        t = (rel_e * de + rel_n * dn) / lsq
+        tc = np.minimum(np.maximum(t, 0.0), 1.0)     # np.clip, without its wrapper
+        oe = rel_e - tc * de
+        on = rel_n - tc * dn
+        dist_sq = oe * oe + on * on
         # Ties (the outside of a bend, where the joint is nearest to both segments) go to
         # the earlier segment: that joint is its end, so the distance along is the same.
-        k = int(np.argmin(dist_sq))
+        k = int(dist_sq.argmin())
         return k, float(t[k]), float(rel_e[k]), float(rel_n[k]), float(dist_sq[k])
 
     def segment_at(self, distance_along_m: float) -> int:

@@ -2,13 +2,16 @@
 
 The pure core has no runtime dependency:
 
-* :class:`MultiObjectTracker` fuses radar scans and BSMs into tracks with static ids
-  (constant-velocity Kalman filters in the map frame, chi-square gating, Hungarian
-  assignment, M-of-N confirmation, BSM-id binding);
+* :class:`MultiObjectTracker` (:mod:`.tracker`) fuses radar scans and BSMs into tracks
+  with static ids (constant-velocity Kalman filters in the map frame, :mod:`.kalman`;
+  chi-square gating, Hungarian assignment, M-of-N confirmation, BSM-id binding); its
+  parameters, counters and track records are :mod:`.tracks`, its measurement models
+  :mod:`.measurement`;
 * :class:`HostStateEstimator` fuses CAN and GNSS into the host state through
-  :class:`HostFilter`, an extended Kalman filter over map-frame position, speed,
-  acceleration, wheel-speed scale, heading and heading rate (dead reckoning between
-  fixes, innovation gating, coasting through dropouts, out-of-order replay);
+  :class:`HostFilter` (:mod:`.host_filter`), an extended Kalman filter over map-frame
+  position, speed, acceleration, wheel-speed scale, heading and heading rate (dead
+  reckoning between fixes, innovation gating, coasting through dropouts, out-of-order
+  replay); its parameters and observation records are :mod:`.host_observations`;
 * :mod:`.units` normalises device units to SI.
 
 The node is :class:`carma.environment.sensor_fusion.node.SensorFusionNode` (imported from
