@@ -161,8 +161,9 @@ class FilterState:
         if not self.heading_init:
             return self.horizontal_std_m()
         h = float(self.x[HEADING])
-        across = np.array([math.cos(h), -math.sin(h)])
-        return math.sqrt(max(0.0, float(across @ self.p[:2, :2] @ across)))
+        c, s = math.cos(h), -math.sin(h)              # across = (cos h, -sin h)
+        (a, b), (b2, d) = self.p[:2, :2].tolist()
+        return math.sqrt(max(0.0, c * c * a + c * s * (b + b2) + s * s * d))
 
 
 @dataclass(slots=True)

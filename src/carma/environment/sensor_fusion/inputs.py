@@ -185,6 +185,16 @@ class RadarScan:
         )
 
 
+_BSM_OPTIONAL_FIELDS = ("elevation_m", "speed_mps", "heading_deg", "accel_mps2", "length_m",
+                        "width_m", "position_semi_major_m", "position_semi_minor_m",
+                        "position_orientation_deg")
+
+
+def _finite_float(value: object) -> bool:
+    """The common case of a check, without building its error message: a finite float."""
+    return type(value) is float and math.isfinite(value)
+
+
 @dataclass(frozen=True, slots=True)
 class BsmReport:
     """A neighbour's Basic Safety Message, decoded to SI; ``None`` means "not known".
@@ -217,18 +227,18 @@ class BsmReport:
         except ValueError as exc:
             raise FusionInputError(f"BSM.bsm_id: not hex ({self.bsm_id!r})") from exc
         where = f"BSM[{self.bsm_id}]"
-        require_finite(self.stamp_s, f"{where}.stamp_s")
-        lat = require_finite(self.latitude_deg, f"{where}.latitude_deg")
-        lon = require_finite(self.longitude_deg, f"{where}.longitude_deg")
+        for name in ("stamp_s", "latitude_deg", "longitude_deg"):
+            value = getattr(self, name)
+            if not _finite_float(value):
+                require_finite(value, f"{where}.{name}")     # raises, naming the field
+        lat, lon = float(self.latitude_deg), float(self.longitude_deg)
         if not -90.0 <= lat <= 90.0:
             raise FusionInputError(f"{where}.latitude_deg: out of range ({lat})")
         if not -180.0 <= lon <= 180.0:
             raise FusionInputError(f"{where}.longitude_deg: out of range ({lon})")
-        for name in ("elevation_m", "speed_mps", "heading_deg", "accel_mps2", "length_m",
-                     "width_m", "position_semi_major_m", "position_semi_minor_m",
-                     "position_orientation_deg"):
+        for name in _BSM_OPTIONAL_FIELDS:
             value = getattr(self, name)
-            if value is not None:
+            if value is not None and not _finite_float(value):
                 require_finite(value, f"{where}.{name}")
         for name in ("speed_mps", "length_m", "width_m"):
             value = getattr(self, name)
