@@ -5,7 +5,8 @@ the ``lat_controller`` driver (LateralControl), both asked of the interface mana
 (``get_drivers_with_capability``) when the drivers are ready; until it answers, the
 defaults ``/<veh>/drivers/controller/cmd`` and ``/<veh>/drivers/steering/cmd``.  Robotic
 control is enabled and released through the longitudinal controller's ``enable_robotic``
-(SetEnableRobotic).
+(SetEnableRobotic), and its ``robot_status`` (RobotStatus) is followed: every controller
+topic and service is bound from the capability answer, the defaults only until it comes.
 """
 
 from __future__ import annotations
@@ -25,10 +26,12 @@ class ControllerLink:
     """Publishers and clients for the controller drivers of vehicle namespace ``base``.
 
     ``node`` creates the publishers and clients; ``note(text)`` sets guidance's status
-    message when the controller does not enable robotic control.
+    message when the controller does not enable robotic control; ``on_robot_status(msg)``
+    gets the longitudinal controller's RobotStatus.
     """
 
-    def __init__(self, node: Any, base: str, service_timeout_s: float, note: Callable[[str], None]) -> None:
+    def __init__(self, node: Any, base: str, service_timeout_s: float, note: Callable[[str], None],
+                 on_robot_status: Callable[[Any], None] | None = None) -> None:
         self._node = node
         self._log: NodeLog = node.log
         self._timeout_s = service_timeout_s
@@ -41,6 +44,10 @@ class ControllerLink:
         self.capability_client = node.create_client(
             carma_msgs.GetDriversWithCapability, f"{base}/interface_manager/get_drivers_with_capability")
         self.enable_client = node.create_client(carma_msgs.SetEnableRobotic, self.enable_service)
+        self._on_robot_status = on_robot_status
+        self.robot_status_topic = f"{base}/drivers/controller/robot_status"
+        self._status_sub = (node.create_subscription(carma_msgs.RobotStatus, self.robot_status_topic, on_robot_status)
+                            if on_robot_status is not None else None)
 
     def send(self, now: float, lon: LongitudinalCommand | None, lateral: LateralCommand | None,
              safety_override: bool) -> None:
@@ -91,9 +98,20 @@ class ControllerLink:
                     if enable is not None and enable != self.enable_service:
                         self.enable_service = enable
                         self.enable_client = self._node.create_client(carma_msgs.SetEnableRobotic, enable)
+                    status = next((a for a in api if a.endswith("/robot_status")), None)
+                    if status is not None:
+                        self._follow_status(status)
 
             request = carma_msgs.GetDriversWithCapability.Request(capability=capability)
             self.capability_client.call_async(request, timeout_s=self._timeout_s).add_done_callback(done)
+
+    def _follow_status(self, topic: str) -> None:
+        if topic == self.robot_status_topic or self._on_robot_status is None:
+            return
+        if self._status_sub is not None:
+            self._node.destroy_subscription(self._status_sub)
+        self.robot_status_topic = topic
+        self._status_sub = self._node.create_subscription(carma_msgs.RobotStatus, topic, self._on_robot_status)
 
     def _use_topic(self, which: str, topic: str) -> None:
         if which == "lon" and topic != self.lon_topic:

@@ -157,11 +157,11 @@ class GuidanceNode(Node):
                 (carma_msgs.ActiveRoute, f"{env}/active_route", self.host.on_active_route),
                 (carma_msgs.SystemAlert, f"{base}/system_alert",
                  lambda m: self.engagement.system_alert(m.type, m.source, m.description)),
-                (carma_msgs.RobotStatus, f"{base}/drivers/controller/robot_status",
-                 lambda m: self.engagement.robot_status(bool(m.robot_enabled), bool(m.driver_override))),
                 (carma_msgs.SystemCapability, f"{base}/interface_manager/capabilities", self._on_capabilities)):
             self.create_subscription(msg_type, topic, callback)
-        self.controllers = ControllerLink(self, base, p.service_timeout_s, self._note)
+        self.controllers = ControllerLink(  # binds the controller topics from the capability answer
+            self, base, p.service_timeout_s, self._note,
+            lambda m: self.engagement.robot_status(bool(m.robot_enabled), bool(m.driver_override)))
         self.create_service(carma_msgs.SetGuidanceEngaged, "engage", lambda r: carma_msgs.SetGuidanceEngaged.Response(
             **dataclasses.asdict(self.engagement.request(bool(r.engage)))))
         self.create_service(carma_msgs.SetPluginActivation, "set_plugin_activation",
