@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from carma.core.node import Node
-from carma.msgs import carma_msgs
+from carma.msgs import carma_msgs, topics
 
 __all__ = ["SimOperatorNode", "OperatorParams"]
 
@@ -37,8 +37,7 @@ class SimOperatorNode(Node):
     Params = OperatorParams
 
     def on_configure(self) -> None:
-        vehicle = self.namespace.strip("/").split("/")[0]
-        self.vehicle_id = vehicle
+        vehicle = self.require_vehicle()
         self.guidance_state = ""
         self.engaged_at_s: float | None = None
         self.requests = 0
@@ -52,7 +51,7 @@ class SimOperatorNode(Node):
         self.engage_client = self.create_client(carma_msgs.SetGuidanceEngaged, f"/{vehicle}/guidance/engage")
         self.plugin_client = self.create_client(carma_msgs.SetPluginActivation,
                                                 f"/{vehicle}/guidance/set_plugin_activation")
-        self.create_subscription(carma_msgs.GuidanceState, f"/{vehicle}/guidance/state", self._on_state)
+        self.create_subscription(carma_msgs.GuidanceState, topics.GUIDANCE_STATE.under(vehicle), self._on_state)
         self.create_timer(self.params.retry_period_s, self._tick)
 
     def _on_state(self, msg) -> None:
