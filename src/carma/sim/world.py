@@ -297,6 +297,12 @@ class World:
 
     def truth(self, vehicle_ids: list[str] | None = None) -> list[VehicleTruth]:
         """Ground truth of the named vehicles (default: all), geodetic conversion vectorised."""
+        return [VehicleTruth(*row) for row in self.truth_rows(vehicle_ids)]
+
+    def truth_rows(self, vehicle_ids: list[str] | None = None) -> list[tuple]:
+        """The values :meth:`truth` gives, each vehicle's as a plain tuple in
+        :class:`VehicleTruth` field order (no object per vehicle: for publishing every
+        vehicle's truth every step)."""
         f = self._fleet
         if vehicle_ids is None:
             idx = np.arange(len(f))
@@ -310,25 +316,23 @@ class World:
         lat, lon, alt = np.atleast_1d(lat), np.atleast_1d(lon), np.atleast_1d(alt)
         rank = np.atleast_1d(self.road.lane_rank(f.lane[idx], sc))
         heading = (90.0 - np.degrees(f.yaw_rad[idx])) % 360.0
-        cols = [a.tolist() for a in (
-            lat, lon, alt, heading, f.v_mps[idx], f.a_mps2[idx], f.yaw_rate_rps[idx], rank,
-            f.lane[idx], f.length_m[idx], f.width_m[idx], f.brake[idx], f.throttle[idx],
-            f.robotic[idx], f.s_m[idx], f.d_m[idx], np.atleast_1d(e), np.atleast_1d(n),
-            f.yaw_rad[idx], f.crashed[idx], f.uid[idx], f.kind[idx])]
         names = f.names
         humans = self._humans
         now = self.time_s
-        out = []
-        for i, row in zip(idx.tolist(), zip(*cols)):
-            name = names[i]
-            st = humans.get(name)
-            (la, lo, al, hd, v, a, yr, rk, ln, le, wi, br, th, rob, s, d, ee, nn, yw, cr, uid,
-             kind) = row
-            out.append(VehicleTruth(
-                name, uid, kind, now, la, lo, al, hd, v, a, yr, rk, ln, le, wi, br, th,
-                bool(st.acc_switch_on) if st else False,
-                bool(st and now < st.tap_until_s), rob, s, d, ee, nn, yw, cr))
-        return out
+        acc_on, overriding = [], []
+        for i in idx.tolist():
+            st = humans.get(names[i])
+            acc_on.append(bool(st.acc_switch_on) if st else False)
+            overriding.append(bool(st and now < st.tap_until_s))
+        return list(zip(
+            [names[i] for i in idx.tolist()], f.uid[idx].tolist(), f.kind[idx].tolist(),
+            [now] * len(idx), lat.tolist(), lon.tolist(), alt.tolist(), heading.tolist(),
+            f.v_mps[idx].tolist(), f.a_mps2[idx].tolist(), f.yaw_rate_rps[idx].tolist(),
+            rank.tolist(), f.lane[idx].tolist(), f.length_m[idx].tolist(), f.width_m[idx].tolist(),
+            f.brake[idx].tolist(), f.throttle[idx].tolist(), acc_on, overriding,
+            f.robotic[idx].tolist(), f.s_m[idx].tolist(), f.d_m[idx].tolist(),
+            np.atleast_1d(e).tolist(), np.atleast_1d(n).tolist(), f.yaw_rad[idx].tolist(),
+            f.crashed[idx].tolist()))
 
     def surroundings(self, vehicle_id: str) -> list[ObjectTruth]:
         """Every other road user within the surroundings range, in the host body frame."""

@@ -48,15 +48,22 @@ __all__ = ["WorldNode", "truth_message"]
 
 def truth_message(t: VehicleTruth, stamp_s: float, header=None):
     """A SimVehicleTruth message from a :class:`VehicleTruth` (``header`` may be shared)."""
+    return _truth_message_row(tuple(getattr(t, name) for name in _TRUTH_FIELDS), stamp_s, header)
+
+
+_TRUTH_FIELDS = tuple(VehicleTruth.__dataclass_fields__)
+
+
+def _truth_message_row(r: tuple, stamp_s: float, header=None):
+    """A SimVehicleTruth message from one row of :meth:`World.truth_rows` (fields in
+    :class:`VehicleTruth` order; building no VehicleTruth on the way)."""
     return carma_msgs.SimVehicleTruth(
         header=header if header is not None else msgs.header(stamp_s, "earth"),
-        vehicle_id=t.vehicle_id,
-        latitude_deg=t.latitude_deg, longitude_deg=t.longitude_deg, altitude_m=t.altitude_m,
-        heading_deg=t.heading_deg, speed_mps=t.speed_mps, accel_mps2=t.accel_mps2,
-        yaw_rate_rps=t.yaw_rate_rps, lane_index=t.lane_index, length_m=t.length_m,
-        width_m=t.width_m, brake_pedal=t.brake_pedal, throttle_pedal=t.throttle_pedal,
-        acc_switch_on=t.acc_switch_on, driver_override=t.driver_override,
-        actuators_enabled=t.actuators_enabled)
+        vehicle_id=r[0], latitude_deg=r[4], longitude_deg=r[5], altitude_m=r[6],
+        heading_deg=r[7], speed_mps=r[8], accel_mps2=r[9], yaw_rate_rps=r[10],
+        lane_index=r[11], length_m=r[13], width_m=r[14], brake_pedal=r[15],
+        throttle_pedal=r[16], acc_switch_on=r[17], driver_override=r[18],
+        actuators_enabled=r[19])
 
 
 def _every(rate_hz: float, step_s: float) -> int:
@@ -210,8 +217,8 @@ class WorldNode(Node):
             self._publish_event(ev)
         carma_ids = world.carma_ids
         if carma_ids:
-            for truth in world.truth(carma_ids):
-                self._truth_pub[truth.vehicle_id].publish(truth_message(truth, stamp))
+            for row in world.truth_rows(carma_ids):
+                self._truth_pub[row[0]].publish(_truth_message_row(row, stamp))
             if self.params.publish_surroundings:
                 for vid in carma_ids:
                     self._publish_surroundings(vid, stamp)
@@ -327,14 +334,14 @@ class WorldNode(Node):
             objects=objects))
 
     def _publish_world_state(self, now: float) -> None:
-        truths = self.world.truth()
+        rows = self.world.truth_rows()
         head = msgs.header(now, "earth")
         self._state_pub.publish(carma_msgs.SimWorldState(
             header=head, road=self.world.road.name, step=self.world.steps,
             collisions=self.world.collision_count,
-            vehicles=[truth_message(t, now, head) for t in truths],
-            kinds=np.array([t.kind for t in truths], dtype=np.uint8),
-            downtrack_m=np.array([t.s_m for t in truths], dtype=float)))
+            vehicles=[_truth_message_row(r, now, head) for r in rows],
+            kinds=np.array([r[2] for r in rows], dtype=np.uint8),
+            downtrack_m=np.array([r[20] for r in rows], dtype=float)))
 
     def _publish_signals(self, now: float) -> None:
         road = self.world.road
