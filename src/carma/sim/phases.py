@@ -235,28 +235,37 @@ def mobil_lane_changes(f: Fleet, lanes: LaneTable, signals: list[SignalGroupStat
     best_gain = np.full(n, -np.inf)
     best_lane = np.full(n, -1)
     if len(cand):
-        own_lane_ends = lanes.ends_early(f.lane[cand])
-        for direction in (+1, -1):
-            target = f.lane[cand] + direction
-            ok, a_c_new, a_n_new, foll_new, _ = target_lane_check(f, lanes, signals, index,
-                                                                  cand, target)
+        m = len(cand)
+        lane_c = f.lane[cand]
+        own_lane_ends = lanes.ends_early(lane_c)
+        # both directions in one (elementwise) check: left for the first m, right for the rest
+        targets = np.concatenate([lane_c + 1, lane_c - 1])
+        ok2, a_c_new2, a_n_new2, foll2, _ = target_lane_check(
+            f, lanes, signals, index, np.concatenate([cand, cand]), targets)
+        a_c = human_acc[cand]
+        p = f.politeness[cand]
+        old_terms = None  # the old follower's side of the gain: the same for both directions
+        for half, direction in enumerate((+1, -1)):
+            part = slice(half * m, (half + 1) * m)
+            ok = ok2[part]
             if not np.any(ok):
                 continue
-            a_c = human_acc[cand]
+            target, a_c_new, a_n_new, foll_new = targets[part], a_c_new2[part], a_n_new2[part], foll2[part]
+            if old_terms is None:
+                _, old_f = index.neighbours(lane_c, f.s_m[cand] - 1e-6)
+                lead_i = leaders[0, cand]
+                has_o = old_f != NO_VEHICLE
+                o = np.maximum(old_f, 0)
+                li = np.maximum(lead_i, 0)
+                gap_o = np.where(lead_i != NO_VEHICLE, f.s_m[li] - f.length_m[li] - f.s_m[o], FREE_GAP_M)
+                v_lo = np.where(lead_i != NO_VEHICLE, f.v_mps[li], 0.0)
+                old_terms = (np.where(has_o, pair_accel(f, lanes, o, lead_i, gap=gap_o, v_leader=v_lo), 0.0),
+                             np.where(has_o, human_acc[o], 0.0))
+            a_o_new, a_o = old_terms
             a_n = np.where(foll_new != NO_VEHICLE, human_acc[np.maximum(foll_new, 0)], 0.0)
-            _, old_f = index.neighbours(f.lane[cand], f.s_m[cand] - 1e-6)
-            lead_i = leaders[0, cand]
-            has_o = old_f != NO_VEHICLE
-            o = np.maximum(old_f, 0)
-            li = np.maximum(lead_i, 0)
-            gap_o = np.where(lead_i != NO_VEHICLE, f.s_m[li] - f.length_m[li] - f.s_m[o], FREE_GAP_M)
-            v_lo = np.where(lead_i != NO_VEHICLE, f.v_mps[li], 0.0)
-            a_o_new = np.where(has_o, pair_accel(f, lanes, o, lead_i, gap=gap_o, v_leader=v_lo), 0.0)
-            a_o = np.where(has_o, human_acc[o], 0.0)
-            p = f.politeness[cand]
             gain = (a_c_new - a_c) + p * ((a_n_new - a_n) + (a_o_new - a_o)) - f.threshold_mps2[cand]
             gain += f.keep_right_mps2[cand] * (-direction)  # keep right
-            gain += np.where(own_lane_ends & (f.s_m[cand] >= lanes.change_from_m[f.lane[cand]]),
+            gain += np.where(own_lane_ends & (f.s_m[cand] >= lanes.change_from_m[lane_c]),
                              MERGE_URGENCY_MPS2, 0.0)
             gain = np.where(ok, gain, -np.inf)
             better = gain > np.maximum(best_gain[cand], 0.0)
