@@ -21,19 +21,20 @@ def rectangles_overlap(c1: np.ndarray, yaw1: np.ndarray, len1: np.ndarray, wid1:
     """
     c1 = np.atleast_2d(np.asarray(c1, dtype=float))
     c2 = np.atleast_2d(np.asarray(c2, dtype=float))
-    u1 = np.stack([np.cos(yaw1), np.sin(yaw1)], axis=-1).reshape(-1, 2)
-    v1 = np.stack([-np.sin(yaw1), np.cos(yaw1)], axis=-1).reshape(-1, 2)
-    u2 = np.stack([np.cos(yaw2), np.sin(yaw2)], axis=-1).reshape(-1, 2)
-    v2 = np.stack([-np.sin(yaw2), np.cos(yaw2)], axis=-1).reshape(-1, 2)
+    yaw1 = np.atleast_1d(np.asarray(yaw1, dtype=float))
+    yaw2 = np.atleast_1d(np.asarray(yaw2, dtype=float))
+    # unit vectors along (u) and across (v) each rectangle, as x / y columns
+    cos1, sin1, cos2, sin2 = np.cos(yaw1), np.sin(yaw1), np.cos(yaw2), np.sin(yaw2)
+    u1, v1 = (cos1, sin1), (-sin1, cos1)
+    u2, v2 = (cos2, sin2), (-sin2, cos2)
     hl1, hw1 = np.asarray(len1) / 2.0, np.asarray(wid1) / 2.0
     hl2, hw2 = np.asarray(len2) / 2.0, np.asarray(wid2) / 2.0
-    delta = c2 - c1
-    overlap = np.ones(len(delta), dtype=bool)
-    for axis in (u1, v1, u2, v2):
-        r1 = hl1 * np.abs(np.sum(u1 * axis, axis=1)) + hw1 * np.abs(np.sum(v1 * axis, axis=1))
-        r2 = hl2 * np.abs(np.sum(u2 * axis, axis=1)) + hw2 * np.abs(np.sum(v2 * axis, axis=1))
-        dist = np.abs(np.sum(delta * axis, axis=1))
-        overlap &= dist <= r1 + r2
+    dx, dy = c2[:, 0] - c1[:, 0], c2[:, 1] - c1[:, 1]
+    overlap = np.ones(len(dx), dtype=bool)
+    for ax, ay in (u1, v1, u2, v2):  # separating axes: both rectangles' sides
+        r1 = hl1 * np.abs(u1[0] * ax + u1[1] * ay) + hw1 * np.abs(v1[0] * ax + v1[1] * ay)
+        r2 = hl2 * np.abs(u2[0] * ax + u2[1] * ay) + hw2 * np.abs(v2[0] * ax + v2[1] * ay)
+        overlap &= np.abs(dx * ax + dy * ay) <= r1 + r2
     return overlap
 
 

@@ -277,8 +277,11 @@ class Road:
         return lat, lon, alt
 
     def heading_yaw_rad(self, s_m) -> np.ndarray:
-        """ENU yaw of the reference line at ``s_m``."""
-        return self.to_enu(s_m, 0.0)[3]
+        """ENU yaw of the reference line at ``s_m`` (the yaw :meth:`to_enu` gives, without
+        computing the position)."""
+        s = np.asarray(s_m, dtype=float)
+        k = np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._yaw) - 1)
+        return self._yaw[k]
 
     def stop_line_point(self, group: SignalGroup) -> GeoPoint:
         """WGS-84 point of a signal group's stop line, mid-way across the road."""
