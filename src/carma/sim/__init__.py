@@ -1,9 +1,13 @@
 """The simulated world: roads, vehicle dynamics, IDM/MOBIL traffic, radio channel,
 collisions, scenarios and the runner.
 
-Pure models (no runtime dependency): :class:`World` (``World.step(dt)``), roads
-(:data:`ROADS`), :class:`RadioChannel`, IDM/MOBIL (:mod:`carma.sim.traffic`), collision
-checks (:mod:`carma.sim.collision`).  On the node runtime: :class:`WorldNode` (the
+Pure models (no runtime dependency): :class:`World` (``World.step(dt)``; its vehicles are
+the typed struct of arrays :mod:`carma.sim.fleet`, its step phases the functions of
+:mod:`carma.sim.phases`, the simulated humans of CARMA vehicles :mod:`carma.sim.human`),
+roads (:data:`ROADS`), :class:`RadioChannel`, IDM/MOBIL (:mod:`carma.sim.traffic`),
+collision checks (:mod:`carma.sim.collision`).  Scenarios: the file format in
+:mod:`carma.sim.scenario`, its checks against road and routes in
+:mod:`carma.sim.scenario_checks`, the world it builds in :mod:`carma.sim.scenario_build`.  On the node runtime: :class:`WorldNode` (the
 simulated device bus) and :class:`ScenarioRunner`, imported lazily.
 """
 
