@@ -134,3 +134,30 @@ def test_mobil_lets_only_the_larger_gain_into_one_gap():
     assert _mobil_starts(road, _blocked_pairs(road, left)) == [(0, 1)]
     both = _mobil_starts(road, _blocked_pairs(road, right + left))
     assert both == [(2, 1)]  # side by side, the larger gain (the more blocked one) goes
+
+
+def test_human_drivers_answer_a_takeover_request_after_their_reaction_time():
+    from carma.sim.human import ACTION_TAKE_CONTROL, MODE_SPEED, HumanDrivers
+    from carma.sim.rng import RngStreams
+    from carma.sim.vehicles import HumanDriverParams, VehicleDynamics
+
+    events = []
+    humans = HumanDrivers(RngStreams(1), lambda *e: events.append(e))
+    f = Fleet()
+    f.append("veh1", **_row(s_m=500.0, v_mps=20.0, uid=1, lane=1, lc_from=1))
+    humans.add("veh1", HumanDriverParams(takeover_reaction_s=1.2), VehicleDynamics(), True)
+    humans.set_command("veh1", f, MODE_SPEED, 25.0, 0.0, time_s=0.0)
+    acc = humans.apply_controls(f, np.array([[-1], [-1]]), np.array([0.0]), time_s=0.0)
+    assert f.robotic[0] and acc[0] == pytest.approx(2.5)  # 1/s x 5 m/s, within the plant's limit
+    humans.instruct("veh1", f, ACTION_TAKE_CONTROL, time_s=0.0)
+    humans.instruct("veh1", f, ACTION_TAKE_CONTROL, time_s=1.0)  # a repeat does not delay it
+    humans.run_takeovers(f, time_s=1.1)
+    assert events == []
+    humans.run_takeovers(f, time_s=1.2)
+    assert events == [("driver_override", ("veh1",), "operator asked to take control",
+                       {"was_engaged": True})]
+    humans.set_command("veh1", f, MODE_SPEED, 25.0, 0.0, time_s=1.2)
+    humans.apply_controls(f, np.array([[-1], [-1]]), np.array([0.0]), time_s=1.3)
+    assert not f.robotic[0] and humans.overriding("veh1", 1.3)  # latched until disabled
+    with pytest.raises(SimError, match="unknown mode 7"):
+        humans.set_command("veh1", f, 7, 0.0, 0.0, time_s=1.3)

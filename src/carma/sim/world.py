@@ -102,6 +102,9 @@ class WorldConfig:
 
 @dataclass
 class _FlowState:
+    """An entry flow: the next Poisson arrival, vehicles waiting for room, and the desired
+    speed factor drawn for the first of them (kept until it enters)."""
+
     spec: FlowSpec
     next_arrival_s: float
     pending: int = 0
@@ -263,6 +266,12 @@ class World:
     @property
     def vehicle_ids(self) -> list[str]:
         return list(self._fleet.names)
+
+    @property
+    def fleet(self) -> Fleet:
+        """Every vehicle as named columns (:class:`carma.sim.fleet.Fleet`): read them; only
+        the world writes them."""
+        return self._fleet
 
     @property
     def carma_ids(self) -> list[str]:
