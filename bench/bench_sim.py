@@ -131,9 +131,9 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {name}: {case_name(kind, step_s)}: {r['cpu_s']:.2f} s CPU, {r['wall_s']:.2f} s wall",
                       file=sys.stderr, flush=True)
     first = trees[0][0]
-    rows = ["| tree | case | simulated s | CPU s | wall s | real-time factor (wall) | CPU ms / step | "
-            f"CPU vs {first} | vehicles (mean, min..max) | collisions |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
+    header = ("| tree | case | simulated s | CPU s | wall s | real-time factor (wall) | CPU ms / step | "
+              f"CPU vs {first} | vehicles (mean, min..max) | collisions |")
+    rows = [header, "|---|---|---|---|---|---|---|---|---|---|"]
     for kind, step_s in CASES:
         for name, _ in trees:
             r = results[(name, kind, step_s)]
