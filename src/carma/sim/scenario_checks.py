@@ -141,13 +141,16 @@ ROUTE_ON_ROAD_TOLERANCE_M = 1.0
 """How far a route may stray off the paved lanes (rounding in route files)."""
 
 
-def check_route_on_road(road: Road, latlon: list[tuple[float, float, float]], source: str, key: str,
-                        route_name: str, tolerance_m: float = ROUTE_ON_ROAD_TOLERANCE_M) -> None:
-    """``latlon``: the route's waypoints (latitude, longitude, altitude).
+_MISS_CACHE: dict[tuple[int, tuple[tuple[float, float, float], ...]], tuple[Road, tuple[float, int, float]]] = {}
 
-    Raise a :class:`ScenarioError` when a route's waypoints, or points every 10 m along
-    its segments, lie off ``road`` (outside its lanes, or beyond its ends) by more than
-    ``tolerance_m``; the message names the waypoint and the distance."""
+
+def _worst_miss(road: Road, latlon: tuple[tuple[float, float, float], ...]) -> tuple[float, int, float]:
+    """(miss_m, segment, fraction) of the point of ``latlon`` farthest off ``road``; cached
+    per road and route (every vehicle of a scenario on the same route is checked once)."""
+    key = (id(road), latlon)  # the cached entry holds the road, so its id is not reused
+    hit = _MISS_CACHE.get(key)
+    if hit is not None and hit[0] is road:
+        return hit[1]
     import numpy as np
 
     from carma.environment.geometry import Polyline
@@ -166,7 +169,18 @@ def check_route_on_road(road: Road, latlon: list[tuple[float, float, float]], so
             miss = _off_road_m(road, reference.project(e, n))
             if miss > worst[0]:
                 worst = (miss, i, float(f))
-    miss, i, f = worst
+    _MISS_CACHE[key] = (road, worst)
+    return worst
+
+
+def check_route_on_road(road: Road, latlon: list[tuple[float, float, float]], source: str, key: str,
+                        route_name: str, tolerance_m: float = ROUTE_ON_ROAD_TOLERANCE_M) -> None:
+    """``latlon``: the route's waypoints (latitude, longitude, altitude).
+
+    Raise a :class:`ScenarioError` when a route's waypoints, or points every 10 m along
+    its segments, lie off ``road`` (outside its lanes, or beyond its ends) by more than
+    ``tolerance_m``; the message names the waypoint and the distance."""
+    miss, i, f = _worst_miss(road, tuple(latlon))
     if miss > tolerance_m:
         if f in (0.0, 1.0):
             where = f"waypoint {i + int(f)}"

@@ -31,8 +31,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
-from scipy.stats import chi2
 
 from carma.environment.geometry.geodesy import (
     enu_yaw_rad_to_heading_deg,
@@ -113,6 +111,15 @@ def _surely_outside_gate(x_m: float, y_m: float, p_trace_m2: float,
     return miss * miss > _GATE_SLACK * gate * s_trace
 
 
+
+def chi2_quantile(probability: float, dof: int) -> float:
+    """The chi-square gate for ``probability`` and ``dof`` degrees of freedom: exactly
+    ``scipy.stats.chi2.ppf`` (which is ``scipy.special.chdtri(dof, 1 - p)``), without
+    importing scipy.stats (about 0.6 s of start-up)."""
+    from scipy.special import chdtri
+
+    return float(chdtri(dof, 1.0 - probability))
+
 class MultiObjectTracker:
     """Fuses radar scans and V2X observations into tracks with static ids.
 
@@ -127,7 +134,7 @@ class MultiObjectTracker:
         self._tracks: dict[int, Track] = {}
         self._bindings: dict[str, int] = {}
         self._next_id = 1
-        self._gate = {dof: float(chi2.ppf(self.config.gate_probability, dof)) for dof in (2, 3, 4)}
+        self._gate = {dof: chi2_quantile(self.config.gate_probability, dof) for dof in (2, 3, 4)}
 
     # ----------------------------------------------------------------- queries
     @property
@@ -203,6 +210,8 @@ class MultiObjectTracker:
         assigned_tracks: set[int] = set()
         assigned_dets: set[int] = set()
         if tracks and geoms:
+            from scipy.optimize import linear_sum_assignment  # on first use: scipy.optimize costs ~0.3 s to import
+
             rows, cols = linear_sum_assignment(cost)
             for i, j in zip(rows.tolist(), cols.tolist()):
                 if (i, j) not in candidates:
