@@ -148,8 +148,10 @@ def test_realtime_session_keeps_driving_past_a_plugin_that_sleeps_2_s():
     guidance_tests = str(Path(__file__).resolve().parents[1] / "guidance")
     if guidance_tests not in sys.path:
         sys.path.insert(0, guidance_tests)
+    # a 0.5 s budget: on a loaded machine the built-ins stay within it, the 2 s sleeper never
     runner = build_session("cruise", seed=1, realtime=True,
-                           overrides=["veh1.guidance.extra_plugins.Sleepy=slow_plugins:SleepyPlugin"])
+                           overrides=["veh1.guidance.extra_plugins.Sleepy=slow_plugins:SleepyPlugin",
+                                      "veh1.guidance.plugin_budget_s=0.5"])
     try:
         report = runner.run(5.0)
         stack = runner.stacks["veh1"]
@@ -158,7 +160,7 @@ def test_realtime_session_keeps_driving_past_a_plugin_that_sleeps_2_s():
         sleepy = manager.handle("Sleepy")
         assert guidance.state_machine.state.name == "ENGAGED"
         assert sleepy.plugin.calls >= 1 and sleepy.plugin.max_active_calls == 1
-        assert any(r.startswith("Sleepy: planning call exceeded 0.10 s budget") for r in manager.unavailable_plugins())
+        assert any(r.startswith("Sleepy: planning call exceeded 0.50 s budget") for r in manager.unavailable_plugins())
         assert guidance.plan_count >= 1
         assert all(m.planner != "Sleepy" for m in guidance.executor.current.maneuvers())
         drivers = stack.nodes["interface_manager"].monitor.drivers()
