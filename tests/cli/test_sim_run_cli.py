@@ -115,13 +115,14 @@ class _FakeSession:
 
 def test_ctrl_c_asks_the_session_to_stop_and_a_second_aborts():
     session = _FakeSession()
+    before = signal.getsignal(signal.SIGINT)  # default_int_handler, or SIG_IGN when started in the background
     with _StopOnSignals() as stopper:
         stopper.attach(session)
         signal.raise_signal(signal.SIGINT)
         assert stopper.received == "SIGINT" and session.stops == 1
         with pytest.raises(KeyboardInterrupt):
             signal.raise_signal(signal.SIGINT)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before  # restored as it was
 
 
 def test_a_signal_during_the_build_stops_the_session_once_attached():

@@ -51,6 +51,12 @@ def wait_for(predicate, timeout_s: float = 60.0, period_s: float = 0.2) -> bool:
     return predicate()
 
 
+
+def _sigint_default() -> None:
+    """In a child: SIGINT at its default, also when the tests run in the background (where the
+    shell starts them with SIGINT ignored, and Python then installs no KeyboardInterrupt)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):
     """A two-process launch on a free endpoint, up (both nodes in the graph) before use."""
@@ -58,7 +64,7 @@ def system(tmp_path_factory):
     path = tmp_path_factory.mktemp("launch") / "demo.yaml"
     path.write_text(LAUNCH.format(hub=hub))
     proc = subprocess.Popen([sys.executable, "-m", "carma", "launch", str(path)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_default)
 
     def up() -> bool:
         out = run_cli("node", "list", "--connect", hub)
@@ -110,7 +116,9 @@ def test_topic_echo_that_gets_fewer_messages_than_asked_fails(system):
 
 
 def test_topic_echo_without_timeout_says_it_is_waiting_for_nobody(system):
+    # SIGINT at its default in the child even when the tests run in the background (ignored there)
     proc = subprocess.Popen([sys.executable, "-m", "carma", "topic", "echo", "/demo/nobody", "--connect", system],
+                            preexec_fn=_sigint_default,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         first = proc.stderr.readline()  # blocks until the note (bounded by the timeout below)
