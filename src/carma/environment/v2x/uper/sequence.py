@@ -37,14 +37,10 @@ from carma.environment.v2x.uper.schema import TypeNode
 class _SequenceCompiler:
     """The SEQUENCE part of :class:`~carma.environment.v2x.uper.compiler._Compiler` (a mixin)."""
 
-    def compile(self, node: TypeNode) -> TypeNode:  # pragma: no cover - provided by _Compiler
-        raise NotImplementedError
-
-    def _open_encoder(self, node: TypeNode) -> Callable[[BitWriter, Any, dict[str, Any]], None]:  # pragma: no cover
-        raise NotImplementedError
-
-    def _open_decoder(self, node: TypeNode) -> Callable[[BitReader, dict[str, Any]], Any]:  # pragma: no cover
-        raise NotImplementedError
+    # provided by _Compiler, which this mixin is combined with (declared for type checkers)
+    compile: Callable[[TypeNode], TypeNode]
+    _open_encoder: Callable[[TypeNode], Callable[[BitWriter, Any, dict[str, Any]], None]]
+    _open_decoder: Callable[[TypeNode], Callable[[BitReader, dict[str, Any]], Any]]
 
     def _c_sequence(self, node: TypeNode) -> None:
         # Compile children first; a recursive reference is reached through a thunk so
