@@ -34,6 +34,48 @@ def inputs(now: float, speed: float, objects=(), command=CRUISE, accel: float = 
 
 
 # --------------------------------------------------------------------- the model
+def _sampled_min_gap(gap, v_h, a, v_o, b_o, rho, d, dt=1e-3, horizon=60.0):
+    """The same future by time stepping (an independent check of the closed form)."""
+    x_h = x_o = 0.0
+    best = gap
+    t = 0.0
+    while t < horizon:
+        acc_h = a if t < rho else -d
+        if v_h <= 0.0 and acc_h <= 0.0:
+            acc_h = 0.0
+        acc_o = -b_o if v_o > 0.0 else 0.0
+        x_h += max(v_h * dt + 0.5 * acc_h * dt * dt, 0.0) if acc_h < 0.0 else v_h * dt + 0.5 * acc_h * dt * dt
+        x_o += max(v_o * dt + 0.5 * acc_o * dt * dt, 0.0)
+        v_h = max(v_h + acc_h * dt, 0.0)
+        v_o = max(v_o + acc_o * dt, 0.0)
+        t += dt
+        best = min(best, gap + x_o - x_h)
+        if v_h == 0.0 and v_o == 0.0:
+            break
+    return best
+
+
+@pytest.mark.parametrize("case", [
+    (40.0, 25.0, 0.0, 20.0, 0.0, 0.8, 3.0),    # slower leader at constant speed
+    (40.0, 25.0, 1.0, 25.0, 6.0, 0.8, 4.0),    # leader braking hard, host accelerating
+    (15.0, 10.0, -1.0, 12.0, 2.0, 0.5, 0.0),   # host not braking after the response time
+    (60.0, 30.0, 0.0, 5.0, 0.0, 1.2, 8.0),     # closing fast on a crawling vehicle
+    (30.0, 20.0, 0.5, 30.0, 9.0, 0.0, 2.0),    # no response time
+])
+def test_min_future_gap_matches_time_stepping(case) -> None:
+    assert min_future_gap_m(*case) == pytest.approx(_sampled_min_gap(*case), abs=0.05)
+
+
+def test_only_the_worst_object_sets_the_need() -> None:
+    # three objects in lane: the guard reports the largest need, as if each had been solved
+    objects = [ahead(70.0, 20.0, id_=1), ahead(30.0, 18.0, id_=2), ahead(50.0, 10.0, id_=3)]
+    decision = ForwardCollisionGuard(P).step(inputs(0.0, 25.0, objects))
+    needs = {o.id: required_decel_mps2(o.gap_m, 25.0, 0.0, o.speed_mps, 0.0, P.response_time_s,
+                                       P.standstill_m, P.max_decel_mps2) for o in objects}
+    worst = max(needs, key=needs.get)
+    assert decision.object_id == worst and decision.needed_decel_mps2 == needs[worst]
+
+
 def test_rss_safe_distance_to_a_stationary_object() -> None:
     # v*rho + v^2 / (2 b) + standstill: 30 * 0.8 + 900 / 16 + 2
     assert safe_gap_m(30.0, 0.0, 0.0, 0.0, 0.8, 2.0, 8.0) == pytest.approx(82.25)

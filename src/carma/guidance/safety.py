@@ -168,47 +168,70 @@ def min_future_gap_m(gap_m: float, host_speed_mps: float, host_accel_mps2: float
     """Smallest future gap [m] when the host keeps ``host_accel_mps2`` for ``response_time_s``
     and then brakes at ``decel_mps2`` to a stop, while the object brakes at
     ``object_decel_mps2`` (0: constant speed) to a stop."""
-    v_h = max(host_speed_mps, 0.0)
-    v_o = max(object_speed_mps, 0.0)
-    b_o = max(object_decel_mps2, 0.0)
-    rho = max(response_time_s, 0.0)
-    a = host_accel_mps2
-    if a < 0.0 and v_h + a * rho < 0.0:  # already braking to a stop within the response time
-        rho = v_h / -a
-    v1 = v_h + a * rho
-    t_hs = rho + (v1 / decel_mps2 if decel_mps2 > 0.0 else _HORIZON_S)
-    t_os = v_o / b_o if b_o > 0.0 else _HORIZON_S
-    end = min(max(t_hs, t_os), _HORIZON_S)
+    return _Future(host_speed_mps, host_accel_mps2, object_speed_mps, object_decel_mps2,
+                   response_time_s).min_gap_m(gap_m, decel_mps2)
 
-    def host_x(t: float) -> float:
-        if t <= rho:
-            return v_h * t + 0.5 * a * t * t
-        tau = min(t, t_hs) - rho
-        return v_h * rho + 0.5 * a * rho * rho + v1 * tau - 0.5 * decel_mps2 * tau * tau
 
-    def host_v(t: float) -> float:
-        if t <= rho:
-            return v_h + a * t
-        return max(v1 - decel_mps2 * (t - rho), 0.0) if t < t_hs else 0.0
+class _Future:
+    """The host's and the object's motion for one set of inputs; :meth:`min_gap_m` evaluates
+    one host deceleration.  The pieces that do not depend on the deceleration are computed
+    once, so the bisection in :func:`required_decel_mps2` pays only for what changes.  Every
+    expression keeps the operation order of the closed forms, so the result is the same
+    float whichever entry point computed it."""
 
-    def obj_x(t: float) -> float:
-        tt = min(t, t_os)
-        return v_o * tt - 0.5 * b_o * tt * tt
+    __slots__ = ("v_h", "v_o", "b_o", "rho", "a", "v1", "x_rho", "t_os")
 
-    def obj_v(t: float) -> float:
-        return max(v_o - b_o * t, 0.0) if t < t_os else 0.0
+    def __init__(self, host_speed_mps: float, host_accel_mps2: float, object_speed_mps: float,
+                 object_decel_mps2: float, response_time_s: float) -> None:
+        v_h = max(host_speed_mps, 0.0)
+        b_o = max(object_decel_mps2, 0.0)
+        rho = max(response_time_s, 0.0)
+        a = host_accel_mps2
+        if a < 0.0 and v_h + a * rho < 0.0:  # already braking to a stop within the response time
+            rho = v_h / -a
+        self.v_h, self.a, self.rho, self.b_o = v_h, a, rho, b_o
+        self.v_o = v_o = max(object_speed_mps, 0.0)
+        self.v1 = v_h + a * rho
+        self.x_rho = v_h * rho + 0.5 * a * rho * rho
+        self.t_os = v_o / b_o if b_o > 0.0 else _HORIZON_S
 
-    breaks = sorted({0.0, min(rho, end), min(t_hs, end), min(t_os, end), end})
-    candidates = list(breaks)
-    for ta, tb in zip(breaks, breaks[1:]):
-        if tb - ta <= 1e-12:
-            continue
-        eps = 1e-9 * (tb - ta)
-        ra = obj_v(ta + eps) - host_v(ta + eps)
-        rb = obj_v(tb - eps) - host_v(tb - eps)
-        if ra < 0.0 < rb or rb < 0.0 < ra:  # relative speed changes sign: a closest approach
-            candidates.append(ta + (tb - ta) * ra / (ra - rb))
-    return min(gap_m + obj_x(t) - host_x(t) for t in candidates)
+    def min_gap_m(self, gap_m: float, decel_mps2: float) -> float:
+        """Smallest future gap [m] from ``gap_m`` when the host brakes at ``decel_mps2``."""
+        v_h, a, rho, v_o, b_o, v1, t_os = self.v_h, self.a, self.rho, self.v_o, self.b_o, self.v1, self.t_os
+        d = decel_mps2
+        t_hs = rho + (v1 / d if d > 0.0 else _HORIZON_S)
+        end = min(max(t_hs, t_os), _HORIZON_S)
+        breaks = sorted({0.0, min(rho, end), min(t_hs, end), min(t_os, end), end})
+        candidates = list(breaks)
+        previous = breaks[0]
+        for tb in breaks[1:]:
+            ta, previous = previous, tb
+            if tb - ta <= 1e-12:
+                continue
+            eps = 1e-9 * (tb - ta)
+            t = ta + eps  # relative speed (object - host) just after ta and just before tb
+            ra = ((v_o - b_o * t if v_o - b_o * t > 0.0 else 0.0) if t < t_os else 0.0) - (
+                v_h + a * t if t <= rho else ((v1 - d * (t - rho) if v1 - d * (t - rho) > 0.0 else 0.0)
+                                              if t < t_hs else 0.0))
+            t = tb - eps
+            rb = ((v_o - b_o * t if v_o - b_o * t > 0.0 else 0.0) if t < t_os else 0.0) - (
+                v_h + a * t if t <= rho else ((v1 - d * (t - rho) if v1 - d * (t - rho) > 0.0 else 0.0)
+                                              if t < t_hs else 0.0))
+            if ra < 0.0 < rb or rb < 0.0 < ra:  # relative speed changes sign: a closest approach
+                candidates.append(ta + (tb - ta) * ra / (ra - rb))
+        x_rho = self.x_rho
+        best = math.inf
+        for t in candidates:
+            tt = t if t < t_os else t_os
+            if t <= rho:
+                host = v_h * t + 0.5 * a * t * t
+            else:
+                tau = (t if t < t_hs else t_hs) - rho
+                host = x_rho + v1 * tau - 0.5 * d * tau * tau
+            g = gap_m + (v_o * tt - 0.5 * b_o * tt * tt) - host
+            if g < best:
+                best = g
+        return best
 
 
 def required_decel_mps2(gap_m: float, host_speed_mps: float, host_accel_mps2: float, object_speed_mps: float,
@@ -216,15 +239,21 @@ def required_decel_mps2(gap_m: float, host_speed_mps: float, host_accel_mps2: fl
                         max_decel_mps2: float) -> float:
     """Smallest deceleration [m/s^2] after the response time that keeps the gap >= ``standstill_m``;
     ``inf`` when even ``max_decel_mps2`` does not."""
-    args = (host_speed_mps, host_accel_mps2, object_speed_mps, object_decel_mps2, response_time_s)
-    if min_future_gap_m(gap_m, *args, max_decel_mps2) < standstill_m:
+    future = _Future(host_speed_mps, host_accel_mps2, object_speed_mps, object_decel_mps2, response_time_s)
+    return _required_decel(future, gap_m, standstill_m, max_decel_mps2)
+
+
+def _required_decel(future: _Future, gap_m: float, standstill_m: float, max_decel_mps2: float) -> float:
+    # the gap's minimum does not fall as the host brakes harder, so: no braking needed, not
+    # enough braking, or a bisection between (30 halvings: below 1e-8 m/s^2)
+    if future.min_gap_m(gap_m, 0.0) >= standstill_m:
+        return 0.0
+    if future.min_gap_m(gap_m, max_decel_mps2) < standstill_m:
         return math.inf
     low, high = 0.0, max_decel_mps2
-    if min_future_gap_m(gap_m, *args, 0.0) >= standstill_m:
-        return 0.0
     for _ in range(30):
         mid = 0.5 * (low + high)
-        if min_future_gap_m(gap_m, *args, mid) >= standstill_m:
+        if future.min_gap_m(gap_m, mid) >= standstill_m:
             high = mid
         else:
             low = mid
@@ -330,8 +359,10 @@ class ForwardCollisionGuard:
                 continue  # beside the host in the next lane: not a contact in our path
             # already closer than standstill_m (stopped close behind): keep at least half of it
             margin = min(p.standstill_m, max(0.5 * obj.gap_m, p.contact_gap_m))
-            need = required_decel_mps2(obj.gap_m, inputs.host_speed_mps, accel, obj.speed_mps, b_obj,
-                                       p.response_time_s, margin, p.max_decel_mps2)
+            future = _Future(inputs.host_speed_mps, accel, obj.speed_mps, b_obj, p.response_time_s)
+            if worst is not None and (worst.need == math.inf or future.min_gap_m(obj.gap_m, worst.need) >= margin):
+                continue  # braking as hard as for the worst so far is enough: it stays the worst
+            need = _required_decel(future, obj.gap_m, margin, p.max_decel_mps2)
             if worst is None or need > worst.need:
                 worst = _Assessment(need, obj, b_obj, how)
         for stale in [k for k, t in self._tracks.items() if now - t.time_s > p.object_timeout_s]:
