@@ -188,3 +188,17 @@ def test_stop_response_is_a_validated_parameter() -> None:
     with pytest.raises(Exception, match="stop_response_s"):
         RouteFollowingPlugin(services("RouteFollowing", route=ending_route(), state=host,
                                       params={"stop_response_s": -1.0}))
+
+
+def test_a_queued_trajectory_is_planned_from_the_lane_the_current_one_ends_in() -> None:
+    # the host is still in lane 0, but the trajectory being executed ends with a change to
+    # lane 1: the next one (queued after it) starts in lane 1, so its lane keeping is in lane 1
+    host = VehicleState(downtrack_m=600.0, speed_mps=20.0, lane_index=0, valid=True)
+    rf, _lc, _alerts, _ui = setup(host, route=PiecewiseRoute(2000.0, ((0.0, 25.0),), ((0.0, 2, None),)))
+    queued = Trajectory(700.0, 900.0, entry_lane=1)
+    rf.plan_trajectory(queued, 20.0)
+    assert [(m.kind, m.start_lane) for m in queued.lateral] == [("LaneKeeping", 1)]
+    assert queued.lane_before(800.0, host.lane_index) == 1
+    here = Trajectory(600.0, 800.0)  # starting where the host is: its own lane
+    rf.plan_trajectory(here, 20.0)
+    assert [(m.kind, m.start_lane) for m in here.lateral] == [("LaneKeeping", 0)]

@@ -338,7 +338,7 @@ class Arbitrator:
             if requested_end is not None:
                 end = max(end, requested_end)
             end = min(end, route_end)
-            trajectory = Trajectory(start_dist_m, end)
+            trajectory = Trajectory(start_dist_m, end, entry_lane=entry_lane)
             replan_at: float | None = None
             wants_longer: float | None = None
             planners: list[str] = []

@@ -47,6 +47,7 @@ class Trajectory:
         longitudinal: Iterable[LongitudinalManeuver] = (),
         lateral: Iterable[LateralManeuver] = (),
         complex_maneuver: ComplexManeuver | None = None,
+        entry_lane: int | None = None,
     ) -> None:
         if not (math.isfinite(start_dist_m) and math.isfinite(end_dist_m)):
             raise TrajectoryError(f"Trajectory bounds must be finite, got [{start_dist_m}, {end_dist_m}]")
@@ -59,6 +60,7 @@ class Trajectory:
         self._longitudinal: list[LongitudinalManeuver] = sorted(longitudinal, key=lambda m: m.start_dist_m)
         self._lateral: list[LateralManeuver] = sorted(lateral, key=lambda m: m.start_dist_m)
         self._complex = complex_maneuver
+        self._entry_lane = entry_lane
 
     # -- bounds ---------------------------------------------------------------
     @property
@@ -70,6 +72,23 @@ class Trajectory:
     def end_dist_m(self) -> float:
         """Downtrack where the trajectory ends [m] (the complex maneuver's end, if any)."""
         return self._end_dist_m
+
+    @property
+    def entry_lane(self) -> int | None:
+        """The lane the host is expected to be in at :attr:`start_dist_m`: the end lane of the
+        trajectory this one is queued after, or ``None`` when it starts where the host is
+        (then the host's own lane applies)."""
+        return self._entry_lane
+
+    def lane_before(self, downtrack_m: float, host_lane_index: int) -> int:
+        """The lane the host is planned to be in at ``downtrack_m``: :attr:`entry_lane` (or
+        ``host_lane_index`` when that is unknown), moved by every lateral maneuver that ends
+        there or before.  Plug-ins plan their first lateral maneuver from this lane."""
+        lane = host_lane_index if self._entry_lane is None else self._entry_lane
+        for maneuver in self._lateral:
+            if maneuver.end_dist_m <= downtrack_m + 1e-6:
+                lane = maneuver.end_lane
+        return lane
 
     @property
     def length_m(self) -> float:
@@ -245,7 +264,8 @@ class Trajectory:
 
     def copy(self) -> Trajectory:
         """A shallow copy (maneuvers are shared, sequences are not)."""
-        return Trajectory(self._start_dist_m, self._end_dist_m, self._longitudinal, self._lateral, self._complex)
+        return Trajectory(self._start_dist_m, self._end_dist_m, self._longitudinal, self._lateral, self._complex,
+                          self._entry_lane)
 
     def __repr__(self) -> str:
         return (

@@ -216,7 +216,7 @@ class LaneChangePlugin(TacticalPlugin):
         vehicle = self.services.vehicle
         if not getattr(vehicle, "lateral_control_ok", True):
             return False  # nothing could execute it (see loop: the plug-in is unavailable)
-        from_lane = self._lane_at(trajectory, start_dist_m, vehicle.lane_index)
+        from_lane = trajectory.lane_before(start_dist_m, vehicle.lane_index)
         target = target_lane
         if target is None and route is not None:
             target = route.required_lane_at(max(end_dist_m - 1e-3, start_dist_m))
@@ -259,14 +259,6 @@ class LaneChangePlugin(TacticalPlugin):
                                            to_lane=to_lane, planner=self.name))
         self._reset()
         return True
-
-    @staticmethod
-    def _lane_at(trajectory: Trajectory, downtrack_m: float, default: int) -> int:
-        lane = default
-        for maneuver in trajectory.lateral:
-            if maneuver.end_dist_m <= downtrack_m + 1e-6:
-                lane = maneuver.end_lane
-        return lane
 
     # -- negotiation ----------------------------------------------------------------
     def _negotiate(self, from_lane: int, to_lane: int, start_dist_m: float, length_m: float, now: float) -> None:

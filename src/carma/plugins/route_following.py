@@ -253,12 +253,13 @@ class RouteFollowingPlugin(StrategicPlugin):
     def _ending_lane(self, trajectory: Trajectory, route: RouteView | None) -> tuple[int, float] | None:
         """``(lane, end downtrack)`` when the lane the host is in ends ahead of the trajectory start."""
         vehicle = self.services.vehicle
-        if route is None or not vehicle.valid or vehicle.lane_index < 0:
+        lane = trajectory.lane_before(trajectory.start_dist_m, vehicle.lane_index)
+        if route is None or not vehicle.valid or lane < 0:
             return None
-        end = lane_end_ahead(route, trajectory.start_dist_m, vehicle.lane_index)
+        end = lane_end_ahead(route, trajectory.start_dist_m, lane)
         if end is None or end < trajectory.start_dist_m:
             return None
-        return vehicle.lane_index, end
+        return lane, end
 
     def _needed_change(self, route: RouteView, lane: int, cursor: float, span_end: float,
                        ending: tuple[int, float] | None) -> tuple[float, int] | None:
@@ -384,11 +385,7 @@ class RouteFollowingPlugin(StrategicPlugin):
         return value if current is None else min(current, value)
 
     def _lane_before(self, trajectory: Trajectory, downtrack_m: float) -> int:
-        lane = self.services.vehicle.lane_index
-        for maneuver in trajectory.lateral:
-            if maneuver.end_dist_m <= downtrack_m + 1e-6:
-                lane = maneuver.end_lane
-        return max(lane, 0)
+        return max(trajectory.lane_before(downtrack_m, self.services.vehicle.lane_index), 0)
 
     def _keep(self, trajectory: Trajectory, start: float, end: float, lane: int) -> None:
         if end - start > 0.01:
