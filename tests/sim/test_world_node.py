@@ -136,6 +136,22 @@ def test_dsrc_frame_delivered_to_others_at_latency(bus):
     assert probe.got["/veh1/sim/radio/rx"] == []
 
 
+def test_a_receiver_cannot_change_what_another_hears(bus):
+    """Receptions share the frame's bytes read-only; each has its own message and stamp."""
+    runner, ctx, probe = bus
+    ctx.spin_for(0.55)
+    probe.tx.publish(carma_msgs.SimRadioFrame(
+        channel=carma_msgs.SimRadioFrame.CHANNEL_DSRC, sender_id="veh1", psid=0x20,
+        payload=np.frombuffer(b"\x01\x02\x03", dtype=np.uint8).copy()))
+    ctx.spin_for(0.1)
+    (_, at_rsu), = probe.got["/rsu1/sim/radio/rx"]
+    (_, at_veh2), = probe.got["/veh2/sim/radio/rx"]
+    assert at_rsu is not at_veh2 and at_rsu.header is not at_veh2.header
+    with pytest.raises(ValueError, match="read-only"):
+        at_rsu.payload[0] = 0xFF
+    assert bytes(at_veh2.payload) == b"\x01\x02\x03"
+
+
 def test_cellular_frame_waits_for_connection_setup(bus):
     runner, ctx, probe = bus
     ctx.spin_for(1.0)

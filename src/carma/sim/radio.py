@@ -29,6 +29,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from carma.sim.errors import RadioError
 from carma.sim.rng import RngStreams
 
@@ -187,7 +189,10 @@ class RadioChannel:
         self.dsrc = dsrc or DsrcConfig()
         self.cellular = cellular or CellularConfig()
         self._streams = streams
-        self._queue: list[Delivery] = []
+        # (time_s, seq, delivery): tuples compare in C, in the order Delivery defines
+        # (time, then send order; seq is unique so the delivery itself is never compared)
+        self._queue: list[tuple[float, int, Delivery]] = []
+        self._link_streams: dict[tuple[str, str], np.random.Generator] = {}
         self._seq = 0
         self._degradations: list[Degradation] = []
         self._cell_ready_s: dict[frozenset[str], float] = {}
@@ -217,8 +222,15 @@ class RadioChannel:
     def _push(self, time_s: float, receiver: str, frame: Frame) -> Delivery:
         self._seq += 1
         delivery = Delivery(time_s, self._seq, receiver, frame)
-        heapq.heappush(self._queue, delivery)
+        heapq.heappush(self._queue, (time_s, self._seq, delivery))
         return delivery
+
+    def _dsrc_stream(self, sender: str, receiver: str) -> np.random.Generator:
+        """The random stream of one DSRC link (the same object as ``radio/dsrc/<s>-><r>``)."""
+        rng = self._link_streams.get((sender, receiver))
+        if rng is None:
+            rng = self._link_streams[(sender, receiver)] = self._streams.stream(f"radio/dsrc/{sender}->{receiver}")
+        return rng
 
     def transmit(self, frame: Frame, now_s: float,
                  positions: Mapping[str, tuple[float, float]]) -> list[Delivery]:
@@ -246,7 +258,7 @@ class RadioChannel:
                 now_s, CHANNEL_DSRC, frame.sender_id, receiver)
             if dist > self.dsrc.range_m * scale:
                 continue  # out of range: not a reception attempt
-            rng = self._streams.stream(f"radio/dsrc/{frame.sender_id}->{receiver}")
+            rng = self._dsrc_stream(frame.sender_id, receiver)
             u_loss, u_jitter = rng.random(2)
             if u_loss < self.dsrc.loss_probability(dist, extra_loss, scale):
                 self.stats.lost[CHANNEL_DSRC] += 1
@@ -288,6 +300,7 @@ class RadioChannel:
     def due(self, now_s: float) -> list[Delivery]:
         """Pop every reception with ``time_s <= now_s`` (time order, then send order)."""
         out = []
-        while self._queue and self._queue[0].time_s <= now_s + 1e-9:
-            out.append(heapq.heappop(self._queue))
+        queue, limit = self._queue, now_s + 1e-9
+        while queue and queue[0][0] <= limit:
+            out.append(heapq.heappop(queue)[2])
         return out

@@ -190,10 +190,12 @@ class WorldNode(Node):
             if pub is None:
                 continue
             f = d.frame
+            # Each receiver's message has its own reception stamp; the payload is a
+            # read-only view of the frame's immutable bytes (no copy per receiver, and no
+            # receiver can change what another hears).
             pub.publish(carma_msgs.SimRadioFrame(
                 header=msgs.header(d.time_s + self._offset_s), channel=f.channel, sender_id=f.sender_id,
-                target_id=f.target_id, psid=f.psid,
-                payload=np.frombuffer(f.payload, dtype=np.uint8).copy()))
+                target_id=f.target_id, psid=f.psid, payload=np.frombuffer(f.payload, dtype=np.uint8)))
             self.stats["frames_rx"] += 1
 
     # ------------------------------------------------------------------ the step

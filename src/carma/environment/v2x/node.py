@@ -1,7 +1,8 @@
 """The Message node (seed: Vehicle Environment.Message) and its runtime-free logic.
 
 * :class:`BsmGenerator` builds the host's BSM (J2945/1 conventions) from fused host state.
-* :class:`InboundParser` decodes received frames into internal messages.
+* :class:`~carma.environment.v2x.inbound.InboundParser` decodes received frames into internal
+  messages, once per distinct payload in the process (re-exported here).
 * :class:`MessageNode` wires both to topics: name ``message`` in ``/<vehicle>/environment``.
 
 Topics (``<v>`` = the vehicle id, the first namespace component)::
@@ -31,6 +32,7 @@ from carma.core import Node
 from carma.environment.v2x import convert, tables
 from carma.environment.v2x.codec import J2735Codec, default_codec
 from carma.environment.v2x.errors import CodecError, ConversionError
+from carma.environment.v2x.inbound import InboundParser, Parsed
 from carma.msgs import carma_msgs, stamp
 
 MSG_COUNT_MODULO = 128
@@ -153,42 +155,6 @@ class BsmGenerator:
 
 
 @dataclass
-class Parsed:
-    """One decoded inbound frame: ``kind`` is bsm, spat, map, tim, request, response, path, operation."""
-
-    kind: str
-    messages: list[Any]
-
-
-class InboundParser:
-    """Decodes received frames into internal SI messages; failures raise ``V2xError``."""
-
-    def __init__(self, codec: J2735Codec | None = None) -> None:
-        self.codec = codec or default_codec()
-        self._converters: dict[int, tuple[str, Callable[[dict[str, Any], float], Any]]] = {
-            tables.BASIC_SAFETY_MESSAGE: ("bsm", convert.bsm_from_raw),
-            tables.SPAT: ("spat", convert.spat_from_raw),
-            tables.MAP_DATA: ("map", convert.map_from_raw),
-            tables.MOBILITY_REQUEST: ("request", convert.request_from_raw),
-            tables.MOBILITY_RESPONSE: ("response", convert.response_from_raw),
-            tables.MOBILITY_PATH: ("path", convert.path_from_raw),
-            tables.MOBILITY_OPERATION: ("operation", convert.operation_from_raw),
-        }
-
-    def parse(self, payload: bytes, now_s: float) -> Parsed | None:
-        """Decode one payload; None for message types the platform does not consume."""
-        frame = self.codec.decode(payload)
-        message_id = frame["messageId"]
-        if message_id == tables.TRAVELER_INFORMATION:
-            return Parsed("tim", convert.tim_to_overrides(frame["value"], now_s))
-        entry = self._converters.get(message_id)
-        if entry is None or not isinstance(frame["value"], dict):
-            return None
-        kind, fn = entry
-        return Parsed(kind, [fn(frame["value"], now_s)])
-
-
-@dataclass
 class MessageParams:
     """Parameters of the Message node."""
 
@@ -274,26 +240,33 @@ class MessageNode(Node):
         self.counts["sent_bsm"] += 1
 
     def on_frame(self, frame: Any) -> None:
-        """Parse one received frame; a bad frame is counted and logged, never raised."""
+        """Parse one received frame; a bad frame is counted and logged, never raised.
+
+        The payload is decoded once per process (:class:`InboundParser` shares what each
+        payload became between receivers); mobility messages addressed to someone else
+        are dropped before this node builds its copy of them.
+        """
         now = self.now()
         self.counts["received"] += 1
         try:
-            parsed = self.parser.parse(bytes(frame.payload), now)
+            decoded = self.parser.decode(bytes(frame.payload))
+            if decoded.recipient is not None and not self._recipient_is_us(decoded.recipient):
+                self.counts["ignored"] += 1
+                return
+            messages = decoded.messages(now)
         except (CodecError, ConversionError) as exc:
             self.counts["decode_errors"] += 1
             self._rate_limited_error(now, f"dropped a frame from {frame.peer_id or 'unknown'}: {exc}")
             return
-        if parsed is None:
+        if decoded.kind is None:
             self.counts["ignored"] += 1
             return
-        for msg in parsed.messages:
-            if parsed.kind in _MOBILITY and not self._addressed_to_us(msg.m_header):
-                self.counts["ignored"] += 1
-                continue
-            self.outputs[parsed.kind].publish(msg)
+        publish = self.outputs[decoded.kind].publish
+        for msg in messages:
+            publish(msg)
 
-    def _addressed_to_us(self, header: Any) -> bool:
-        return header.recipient_id in (self.static_id, carma_msgs.MobilityHeader.BROADCAST, "")
+    def _recipient_is_us(self, recipient_id: str) -> bool:
+        return recipient_id in (self.static_id, carma_msgs.MobilityHeader.BROADCAST, "")
 
     def _outgoing(self, message_id: int, to_raw: Callable[[Any], dict[str, Any]]) -> Callable[[Any], None]:
         def send(msg: Any) -> None:
