@@ -153,22 +153,21 @@ def test_a_payload_is_decoded_once_for_all_receivers_of_one_codec() -> None:
     assert codec.decodes == 1
 
 
-def test_the_cache_is_bounded_least_recently_used_first_out(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_cache_is_bounded_oldest_entry_out_first(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(inbound, "CACHE_ENTRIES", 3)
     codec = CountingCodec()
     parser = InboundParser(codec)
     gen = BsmGenerator(BsmConfig(), np.random.default_rng(2))
     payloads = [gen.encode(_host(0.1 * k), START_S + 0.1 * k) for k in range(5)]
-    for p in payloads[:3]:
+    for p in payloads[:4]:  # the fourth evicts the first
         parser.parse(p, START_S)
-    parser.parse(payloads[0], START_S)  # now the most recently used
-    parser.parse(payloads[3], START_S)  # evicts payloads[1]
-    assert inbound.cache_stats(codec)["entries"] == 3
-    decodes = codec.decodes
-    parser.parse(payloads[0], START_S)
-    assert codec.decodes == decodes
+    assert inbound.cache_stats(codec)["entries"] == 3 and codec.decodes == 4
+    for p in payloads[1:4]:
+        parser.parse(p, START_S)
+    assert codec.decodes == 4
+    parser.parse(payloads[0], START_S)  # decoded again, evicting payloads[1]
     parser.parse(payloads[1], START_S)
-    assert codec.decodes == decodes + 1
+    assert codec.decodes == 6 and inbound.cache_stats(codec)["entries"] == 3
 
 
 def test_a_bad_payload_fails_the_same_way_for_every_receiver() -> None:

@@ -17,7 +17,7 @@ became:
 * TIMs are converted per receiver from the cached decode (their expiry counts from the
   reception time).
 
-The cache is bounded (least recently used first out), so a long run or a real radio
+The cache is bounded (oldest entry out first), so a long run or a real radio
 with a stream of distinct payloads does not grow memory.
 """
 
@@ -25,9 +25,9 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import operator
 import threading
 import weakref
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -36,7 +36,7 @@ import numpy as np
 from carma.environment.v2x import convert, tables
 from carma.environment.v2x.codec import J2735Codec, default_codec
 from carma.environment.v2x.errors import CodecError, ConversionError
-from carma.msgs import get_type, header as make_header, is_message
+from carma.msgs import get_type, is_message, stamp
 
 __all__ = ["CONVERTERS", "Decoded", "InboundParser", "Parsed", "Recipe", "cache_stats"]
 
@@ -58,9 +58,16 @@ CONVERTERS: dict[int, tuple[str, Callable[[dict[str, Any], float], Any]]] = {
 MOBILITY_KINDS = frozenset(("request", "response", "path", "operation"))
 
 _Header = get_type("std_msgs/msg/Header")
+if tuple(_Header.__dataclass_fields__) != ("stamp", "frame_id"):  # built positionally below
+    raise ImportError("std_msgs/Header is expected to hold (stamp, frame_id)")
 
-# how a field of a recipe is rebuilt per copy
-_HEADER, _MESSAGE, _MESSAGES, _LEAVES, _LIST, _ARRAY = range(6)
+#: the types of the values copies share: immutable (a bool is an int)
+_SHARED_TYPES = frozenset((int, float, bool, str, bytes))
+
+# what a field holds, from the class's defaults (how copies rebuild it)
+_SCALAR, _HEADER, _MESSAGE, _LIST, _ARRAY = range(5)
+# how a recipe rebuilds a field
+_R_HEADER, _R_MESSAGE, _R_ROWS, _R_MESSAGES, _R_LIST, _R_ARRAY = range(6)
 
 
 @dataclass
@@ -71,66 +78,148 @@ class Parsed:
     messages: list[Any]
 
 
+class _Plan:
+    """One message class: its field names, a getter of all field values at once (in
+    declaration order, the order of the positional constructor), and what each field
+    holds (from the class's defaults: scalar, header, nested message, list, array)."""
+
+    __slots__ = ("cls", "names", "values_of", "holds", "special", "flat", "scalars_of")
+
+    def __init__(self, cls: type) -> None:
+        names = tuple(f.name for f in dataclasses.fields(cls))
+        default = cls()
+        holds = []
+        for name in names:
+            value = getattr(default, name)
+            if isinstance(value, _Header):
+                holds.append(_HEADER)
+            elif is_message(value):
+                holds.append(_MESSAGE)
+            elif isinstance(value, list):
+                holds.append(_LIST)
+            elif isinstance(value, np.ndarray):
+                holds.append(_ARRAY)
+            else:
+                holds.append(_SCALAR)
+        getter = operator.attrgetter(*names)
+        self.cls = cls
+        self.names = names
+        self.values_of: Callable[[Any], tuple[Any, ...]] = getter if len(names) > 1 else (lambda m: (getter(m),))
+        self.holds = tuple(holds)
+        self.special = tuple(i for i, h in enumerate(holds) if h != _SCALAR)
+        #: only scalars: a copy is the class called on the values
+        self.flat = not self.special
+        scalar = [i for i, h in enumerate(holds) if h == _SCALAR]
+        self.scalars_of: Callable[[tuple[Any, ...]], Any] = (
+            (lambda row: row) if self.flat else (lambda row, _i=tuple(scalar): [row[j] for j in _i]))
+
+
+_PLANS: dict[type, _Plan] = {}
+
+
+def _plan(cls: type) -> _Plan:
+    plan = _PLANS.get(cls)
+    if plan is None:
+        plan = _PLANS[cls] = _Plan(cls)
+    return plan
+
+
+def _check_shared(plan: _Plan, rows: list[tuple[Any, ...]]) -> None:
+    """Raise TypeError unless every scalar field of ``rows`` (value tuples of ``plan``'s
+    class) holds an immutable value."""
+    scalars_of = plan.scalars_of
+    if all(_SHARED_TYPES.issuperset(map(type, scalars_of(row))) for row in rows):
+        return
+    for row in rows:
+        for i, value in enumerate(row):
+            if plan.holds[i] == _SCALAR and not isinstance(value, (int, float, str, bytes, np.generic)):
+                raise TypeError(f"{plan.cls.__qualname__}.{plan.names[i]}: cannot share a {type(value).__name__}")
+
+
 class Recipe:
     """How to build a fresh copy of one message: its class, its field values in
     declaration order, and the fields that each copy rebuilds (``std_msgs/Header``
     re-stamped, nested messages, lists, arrays); the other values are immutable scalars
-    (numbers, booleans, strings) and are shared."""
+    (numbers, booleans, strings) and are shared.  A value a copy could not share safely
+    (anything mutable where the message definition has a scalar) raises TypeError."""
 
-    __slots__ = ("cls", "values", "rebuild")
+    __slots__ = ("cls", "values", "rebuild", "_header_then")
 
     def __init__(self, msg: Any) -> None:
-        cls = type(msg)
-        names = [f.name for f in dataclasses.fields(cls)]
-        values = [getattr(msg, name) for name in names]
+        plan = _plan(type(msg))
+        values = plan.values_of(msg)
         rebuild: list[tuple[int, int, Any]] = []
-        for i, value in enumerate(values):
-            if isinstance(value, _Header):
-                rebuild.append((i, _HEADER, value.frame_id))
-            elif is_message(value):
-                rebuild.append((i, _MESSAGE, Recipe(value)))
-            elif isinstance(value, list):
-                if value and all(is_message(v) for v in value):
-                    items = [Recipe(v) for v in value]
-                    if all(not r.rebuild and r.cls is items[0].cls for r in items):
-                        # flat messages of one type (e.g. trajectory points): values only
-                        rebuild.append((i, _LEAVES, (items[0].cls, [r.values for r in items])))
-                    else:
-                        rebuild.append((i, _MESSAGES, items))
-                elif any(is_message(v) for v in value):
-                    raise TypeError(f"{cls.__qualname__}.{names[i]} mixes messages and values")
-                else:
-                    rebuild.append((i, _LIST, tuple(value)))
-            elif isinstance(value, np.ndarray):
-                frozen = value.copy()
+        for i in plan.special:
+            value, holds = values[i], plan.holds[i]
+            if holds == _HEADER:
+                if type(value) is not _Header:
+                    raise TypeError(f"{plan.cls.__qualname__}.{plan.names[i]}: expected a Header")
+                rebuild.append((i, _R_HEADER, value.frame_id))
+            elif holds == _MESSAGE:
+                if not is_message(value):
+                    raise TypeError(f"{plan.cls.__qualname__}.{plan.names[i]}: expected a message")
+                rebuild.append((i, _R_MESSAGE, Recipe(value)))
+            elif holds == _LIST:
+                rebuild.append((i, *_list_recipe(plan, i, value)))
+            else:
+                frozen = np.array(value, copy=True)
                 frozen.flags.writeable = False
-                rebuild.append((i, _ARRAY, frozen))
-            elif not isinstance(value, (int, float, str, bytes, np.generic)):  # bool is an int
-                raise TypeError(f"{cls.__qualname__}.{names[i]}: cannot share a {type(value).__name__}")
-        self.cls = cls
-        self.values = tuple(values)
+                rebuild.append((i, _R_ARRAY, frozen))
+        _check_shared(plan, [values])
+        self.cls = plan.cls
+        self.values = values
         self.rebuild = tuple(rebuild)
+        # the common case (a BSM): only the header in front is rebuilt
+        only_header = len(rebuild) == 1 and rebuild[0][0] == 0 and rebuild[0][1] == _R_HEADER
+        self._header_then = (rebuild[0][2], values[1:]) if only_header else None
 
     def build(self, stamp_s: float) -> Any:
         """A new message equal to the recorded one, every header stamped ``stamp_s``."""
+        if self._header_then is not None:
+            frame_id, rest = self._header_then
+            return self.cls(_Header(stamp(stamp_s), frame_id), *rest)
         if not self.rebuild:
             return self.cls(*self.values)
         values = list(self.values)
         for i, how, item in self.rebuild:
-            if how == _HEADER:
-                values[i] = make_header(stamp_s, item)
-            elif how == _MESSAGE:
+            if how == _R_HEADER:
+                values[i] = _Header(stamp(stamp_s), item)
+            elif how == _R_MESSAGE:
                 values[i] = item.build(stamp_s)
-            elif how == _LEAVES:
+            elif how == _R_ROWS:
                 cls, rows = item
                 values[i] = [cls(*row) for row in rows]
-            elif how == _MESSAGES:
+            elif how == _R_MESSAGES:
                 values[i] = [r.build(stamp_s) for r in item]
-            elif how == _LIST:
+            elif how == _R_LIST:
                 values[i] = list(item)
             else:
                 values[i] = item.copy()
         return self.cls(*values)
+
+
+def _list_recipe(plan: _Plan, i: int, value: Any) -> tuple[int, Any]:
+    """How copies rebuild list field ``i``: rows of one flat message class (e.g. trajectory
+    points), messages, or immutable values (strings)."""
+    where = f"{plan.cls.__qualname__}.{plan.names[i]}"
+    if not isinstance(value, list):
+        raise TypeError(f"{where}: expected a list, got a {type(value).__name__}")
+    if not value:
+        return _R_LIST, ()
+    first = type(value[0])
+    if all(type(v) is first for v in value) and is_message(value[0]):
+        item_plan = _plan(first)
+        if item_plan.flat:
+            rows = list(map(item_plan.values_of, value))
+            _check_shared(item_plan, rows)
+            return _R_ROWS, (first, rows)
+    if all(is_message(v) for v in value):
+        return _R_MESSAGES, [Recipe(v) for v in value]
+    if any(is_message(v) for v in value):
+        raise TypeError(f"{where} mixes messages and values")
+    if not _SHARED_TYPES.issuperset(map(type, value)):
+        raise TypeError(f"{where}: cannot share its items")
+    return _R_LIST, tuple(value)
 
 
 class Decoded:
@@ -142,52 +231,55 @@ class Decoded:
     that a receiver can drop what is not addressed to it before building its copy.
     """
 
-    __slots__ = ("kind", "recipes", "recipient", "_tim_value", "_error")
+    __slots__ = ("kind", "recipe", "recipient", "_tim_value", "_error")
 
-    def __init__(self, kind: str | None, recipes: tuple[Recipe, ...] = (), recipient: str | None = None,
+    def __init__(self, kind: str | None, recipe: Recipe | None = None, recipient: str | None = None,
                  tim_value: dict[str, Any] | None = None, error: Exception | None = None) -> None:
         self.kind = kind
-        self.recipes = recipes
+        self.recipe = recipe
         self.recipient = recipient
         self._tim_value = tim_value
         self._error = error
 
     def messages(self, now_s: float) -> list[Any]:
         """This receiver's own messages, stamped ``now_s`` (raises the payload's error, if any)."""
+        if self.recipe is not None:
+            return [self.recipe.build(now_s)]
         if self._error is not None:
             raise copy.copy(self._error)
         if self._tim_value is not None:
             return convert.tim_to_overrides(self._tim_value, now_s)
-        return [r.build(now_s) for r in self.recipes]
+        return []
 
 
 class _Cache:
-    """A bounded, thread-safe, least-recently-used map payload -> :class:`Decoded`."""
+    """A bounded map payload -> :class:`Decoded`, oldest entry out first.
+
+    Oldest first rather than least recently used, on purpose: every receiver of a
+    broadcast asks within the radio latency of the first, so an entry is only useful
+    while it is young, and a lookup stays one dictionary read without a lock (an
+    insertion takes the lock).  ``hits`` and ``misses`` are statistics.
+    """
+
+    __slots__ = ("entries", "map", "lock", "hits", "misses")
 
     def __init__(self, entries: int) -> None:
         self.entries = entries
-        self._map: OrderedDict[bytes, Decoded] = OrderedDict()
-        self._lock = threading.Lock()
+        self.map: dict[bytes, Decoded] = {}
+        self.lock = threading.Lock()
         self.hits = 0
         self.misses = 0
 
-    def get(self, payload: bytes) -> Decoded | None:
-        with self._lock:
-            found = self._map.get(payload)
-            if found is not None:
-                self._map.move_to_end(payload)
-                self.hits += 1
-            return found
-
     def put(self, payload: bytes, decoded: Decoded) -> None:
-        with self._lock:
+        with self.lock:
             self.misses += 1
-            self._map[payload] = decoded
-            if len(self._map) > self.entries:
-                self._map.popitem(last=False)
+            entries = self.map
+            entries[payload] = decoded
+            while len(entries) > self.entries:
+                del entries[next(iter(entries))]
 
     def __len__(self) -> int:
-        return len(self._map)
+        return len(self.map)
 
 
 _CACHES: "weakref.WeakKeyDictionary[J2735Codec, _Cache]" = weakref.WeakKeyDictionary()
@@ -221,10 +313,13 @@ class InboundParser:
 
     def decode(self, payload: bytes) -> Decoded:
         """What ``payload`` decodes to (from the shared cache when another receiver had it)."""
-        found = self._cache.get(payload)
+        cache = self._cache
+        found = cache.map.get(payload)
         if found is None:
             found = self._decode(payload)
-            self._cache.put(payload, found)
+            cache.put(payload, found)
+        else:
+            cache.hits += 1
         return found
 
     def parse(self, payload: bytes, now_s: float) -> Parsed | None:
@@ -251,4 +346,4 @@ class InboundParser:
             # kept without its traceback (and so without the frames it holds)
             return Decoded(None, error=copy.copy(exc))
         recipient = msg.m_header.recipient_id if kind in MOBILITY_KINDS else None
-        return Decoded(kind, (Recipe(msg),), recipient)
+        return Decoded(kind, Recipe(msg), recipient)
