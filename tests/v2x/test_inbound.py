@@ -148,7 +148,7 @@ def test_a_payload_is_decoded_once_for_all_receivers_of_one_codec() -> None:
         InboundParser(codec).parse(payload, START_S + 0.001 * k)
     assert codec.decodes == 1
     stats = inbound.cache_stats(codec)
-    assert (stats["hits"], stats["misses"], stats["entries"]) == (18, 1, 1)
+    assert (stats["misses"], stats["entries"]) == (1, 1)
     InboundParser(CountingCodec()).parse(payload, START_S)  # another codec: its own cache
     assert codec.decodes == 1
 

@@ -258,16 +258,15 @@ class _Cache:
     Oldest first rather than least recently used, on purpose: every receiver of a
     broadcast asks within the radio latency of the first, so an entry is only useful
     while it is young, and a lookup stays one dictionary read without a lock (an
-    insertion takes the lock).  ``hits`` and ``misses`` are statistics.
+    insertion takes the lock).  ``misses`` counts the payloads decoded.
     """
 
-    __slots__ = ("entries", "map", "lock", "hits", "misses")
+    __slots__ = ("entries", "map", "lock", "misses")
 
     def __init__(self, entries: int) -> None:
         self.entries = entries
         self.map: dict[bytes, Decoded] = {}
         self.lock = threading.Lock()
-        self.hits = 0
         self.misses = 0
 
     def put(self, payload: bytes, decoded: Decoded) -> None:
@@ -295,9 +294,10 @@ def _cache_for(codec: J2735Codec) -> _Cache:
 
 
 def cache_stats(codec: J2735Codec | None = None) -> dict[str, int]:
-    """Hits, misses and entries of the shared inbound cache of ``codec`` (default: the shared codec)."""
+    """Payloads decoded (``misses``) and held (``entries``) by the shared inbound cache of
+    ``codec`` (default: the shared codec)."""
     cache = _cache_for(codec or default_codec())
-    return {"hits": cache.hits, "misses": cache.misses, "entries": len(cache)}
+    return {"misses": cache.misses, "entries": len(cache)}
 
 
 class InboundParser:
@@ -310,16 +310,16 @@ class InboundParser:
     def __init__(self, codec: J2735Codec | None = None) -> None:
         self.codec = codec or default_codec()
         self._cache = _cache_for(self.codec)
+        #: ``cached(payload)``: what another receiver's parse left for these bytes, or None
+        #: (a plain dictionary read, for the receive path; :meth:`decode` fills the cache)
+        self.cached: Callable[[bytes], Decoded | None] = self._cache.map.get
 
     def decode(self, payload: bytes) -> Decoded:
         """What ``payload`` decodes to (from the shared cache when another receiver had it)."""
-        cache = self._cache
-        found = cache.map.get(payload)
+        found = self.cached(payload)
         if found is None:
             found = self._decode(payload)
-            cache.put(payload, found)
-        else:
-            cache.hits += 1
+            self._cache.put(payload, found)
         return found
 
     def parse(self, payload: bytes, now_s: float) -> Parsed | None:

@@ -200,6 +200,7 @@ class MessageNode(Node):
             self.codec,
         )
         self.parser = InboundParser(self.codec)
+        self._cached = self.parser.cached
         self.host: Any = None
         self.host_time_s = -math.inf
         self.counts = {"sent_bsm": 0, "sent_mobility": 0, "received": 0, "decode_errors": 0, "ignored": 0}
@@ -248,11 +249,16 @@ class MessageNode(Node):
         """
         now = self.now()
         self.counts["received"] += 1
+        payload = bytes(frame.payload)
+        decoded = self._cached(payload) or self.parser.decode(payload)
+        if decoded.recipient is not None and not self._recipient_is_us(decoded.recipient):
+            self.counts["ignored"] += 1
+            return
+        recipe = decoded.recipe
+        if recipe is not None:  # one message (all but TIMs and failures): build it here
+            self.outputs[decoded.kind].publish(recipe.build(now))
+            return
         try:
-            decoded = self.parser.decode(bytes(frame.payload))
-            if decoded.recipient is not None and not self._recipient_is_us(decoded.recipient):
-                self.counts["ignored"] += 1
-                return
             messages = decoded.messages(now)
         except (CodecError, ConversionError) as exc:
             self.counts["decode_errors"] += 1
