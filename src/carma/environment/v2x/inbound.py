@@ -28,8 +28,9 @@ import dataclasses
 import operator
 import threading
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -83,7 +84,7 @@ class _Plan:
     declaration order, the order of the positional constructor), and what each field
     holds (from the class's defaults: scalar, header, nested message, list, array)."""
 
-    __slots__ = ("cls", "names", "values_of", "holds", "special", "flat", "scalars_of")
+    __slots__ = ("cls", "flat", "holds", "names", "scalars_of", "special", "values_of")
 
     def __init__(self, cls: type) -> None:
         names = tuple(f.name for f in dataclasses.fields(cls))
@@ -143,7 +144,7 @@ class Recipe:
     (numbers, booleans, strings) and are shared.  A value a copy could not share safely
     (anything mutable where the message definition has a scalar) raises TypeError."""
 
-    __slots__ = ("cls", "values", "rebuild", "_header_then")
+    __slots__ = ("_header_then", "cls", "rebuild", "values")
 
     def __init__(self, msg: Any) -> None:
         plan = _plan(type(msg))
@@ -231,7 +232,7 @@ class Decoded:
     that a receiver can drop what is not addressed to it before building its copy.
     """
 
-    __slots__ = ("kind", "recipe", "recipient", "_tim_value", "_error")
+    __slots__ = ("_error", "_tim_value", "kind", "recipe", "recipient")
 
     def __init__(self, kind: str | None, recipe: Recipe | None = None, recipient: str | None = None,
                  tim_value: dict[str, Any] | None = None, error: Exception | None = None) -> None:
@@ -261,7 +262,7 @@ class _Cache:
     insertion takes the lock).  ``misses`` counts the payloads decoded.
     """
 
-    __slots__ = ("entries", "map", "lock", "misses")
+    __slots__ = ("entries", "lock", "map", "misses")
 
     def __init__(self, entries: int) -> None:
         self.entries = entries
@@ -281,7 +282,7 @@ class _Cache:
         return len(self.map)
 
 
-_CACHES: "weakref.WeakKeyDictionary[J2735Codec, _Cache]" = weakref.WeakKeyDictionary()
+_CACHES: weakref.WeakKeyDictionary[J2735Codec, _Cache] = weakref.WeakKeyDictionary()
 _CACHES_LOCK = threading.Lock()
 
 

@@ -32,7 +32,7 @@ from carma.core import Node
 from carma.environment.v2x import convert, tables
 from carma.environment.v2x.codec import J2735Codec, default_codec
 from carma.environment.v2x.errors import CodecError, ConversionError
-from carma.environment.v2x.inbound import InboundParser, Parsed
+from carma.environment.v2x.inbound import InboundParser, Parsed  # noqa: F401 (Parsed: re-exported, it lived here)
 from carma.msgs import carma_msgs, stamp
 
 MSG_COUNT_MODULO = 128
