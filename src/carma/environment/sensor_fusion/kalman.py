@@ -24,6 +24,8 @@ __all__ = [
     "mahalanobis",
     "innovation",
     "update",
+    "direct_innovation",
+    "direct_update",
 ]
 
 STATE_DIM = 4
@@ -47,6 +49,28 @@ class Innovation:
 
 _EYE4 = np.eye(STATE_DIM)
 _EYE4.setflags(write=False)
+
+try:   # the LAPACK gesv kernel behind np.linalg.solve, without its ~10 us of argument checks
+    from numpy.linalg import _umath_linalg as _lapack
+
+    _GESV = _lapack.solve
+except (ImportError, AttributeError):      # another numpy layout: the public function
+    _GESV = None
+
+
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` for a square float64 ``a`` -- the same kernel, so the same
+    floats.  A non-finite result (a singular ``a``; the callers' ``a`` passed a Cholesky
+    test, so this does not happen in practice) is redone by ``np.linalg.solve`` so that it
+    raises :class:`numpy.linalg.LinAlgError` as before."""
+    if _GESV is not None:
+        try:
+            x = _GESV(a, b, signature="dd->d")
+        except RuntimeWarning:          # warnings raised as errors: a singular ``a``
+            x = None
+        if x is not None and math.isfinite(float(x.sum())):
+            return x
+    return np.linalg.solve(a, b)
 
 
 def transition_matrix(dt_s: float) -> np.ndarray:
@@ -153,8 +177,42 @@ def update(x: np.ndarray, p: np.ndarray, z: np.ndarray, h: np.ndarray, r: np.nda
     """Kalman measurement update (Joseph form, so ``p`` stays symmetric positive definite)."""
     if innov is None:
         innov = innovation(x, p, z, h, r)
-    gain = np.linalg.solve(innov.covariance, h @ p).T  # P H^T S^-1 (S symmetric)
+    gain = _solve(innov.covariance, h @ p).T  # P H^T S^-1 (S symmetric)
     x_new = x + gain @ innov.residual
     i_kh = (_EYE4 if len(x) == STATE_DIM else np.eye(len(x))) - gain @ h
+    p_new = i_kh @ p @ i_kh.T + gain @ r @ gain.T
+    return x_new, 0.5 * (p_new + p_new.T)
+
+
+def direct_innovation(x: np.ndarray, p: np.ndarray, z: np.ndarray, r: np.ndarray) -> Innovation:
+    """:func:`innovation` of a measurement of the first ``len(z)`` state components
+    (``H = [I 0]``: a BSM's position, or position and velocity), in scalars.
+
+    Entry by entry the same floats as the matrix form: the products with ``H``'s ones and
+    zeros are exact, so ``y_i = z_i - x_i`` and ``S_ij = ((P_ij + R_ij) + (P_ji + R_ji)) / 2``.
+    """
+    n = len(z)
+    xl, zl = x.tolist(), z.tolist()
+    pl, rl = p.tolist(), r.tolist()
+    y = [zl[i] - xl[i] for i in range(n)]
+    s = [[0.5 * ((pl[i][j] + rl[i][j]) + (pl[j][i] + rl[j][i])) for j in range(n)]
+         for i in range(n)]
+    nis, log_det = mahalanobis(s, y)
+    return Innovation(residual=np.array(y), covariance=np.array(s), nis=nis, log_det_s=log_det)
+
+
+def direct_update(x: np.ndarray, p: np.ndarray, r: np.ndarray, innov: Innovation
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`update` for ``H = [I 0]`` with the innovation of :func:`direct_innovation`:
+    the same operations without the products by ``H`` (exact, so the result is the same)."""
+    n = len(innov.residual)
+    gain = _solve(innov.covariance, p[:n]).T
+    x_new = x + gain @ innov.residual
+    if n == len(x):
+        i_kh = _EYE4 - gain if n == STATE_DIM else np.eye(n) - gain
+    else:
+        kh = np.zeros((len(x), len(x)))
+        kh[:, :n] = gain
+        i_kh = (_EYE4 if len(x) == STATE_DIM else np.eye(len(x))) - kh
     p_new = i_kh @ p @ i_kh.T + gain @ r @ gain.T
     return x_new, 0.5 * (p_new + p_new.T)

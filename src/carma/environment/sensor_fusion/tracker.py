@@ -134,6 +134,7 @@ class MultiObjectTracker:
         self._tracks: dict[int, Track] = {}
         self._bindings: dict[str, int] = {}
         self._next_id = 1
+        self._no_stale_before_s = math.inf     # see prune()
         self._gate = {dof: chi2_quantile(self.config.gate_probability, dof) for dof in (2, 3, 4)}
 
     # ----------------------------------------------------------------- queries
@@ -184,7 +185,10 @@ class MultiObjectTracker:
         gate = self._gate[3]
         cost = np.full((len(tracks), len(geoms)), _INFEASIBLE)
         candidates: dict[tuple[int, int], tuple] = {}
-        predictions = []
+        # per track: the predicted position (exactly the filter's: F x is exact in
+        # scalars) and the full prediction, made only for tracks with a pair to gate
+        positions: list[tuple[float, float]] = []
+        predictions: list[tuple[np.ndarray, np.ndarray] | None] = []
         boxes = cfg.radar_range_reference != "center"
         # per detection: the reflection and the trace of its position covariance, for the
         # cheap lower bound that skips pairs far outside the gate
@@ -192,13 +196,23 @@ class MultiObjectTracker:
                   float(geom.position_covariance[0, 0] + geom.position_covariance[1, 1]))
                  for geom in geoms]
         for i, track in enumerate(tracks):
+            if boxes:
+                sizes = [self._radar_size(track, geom.detection) for geom in geoms]
+                x0, y0, p_bound = self._position_bound(track, t)
+                positions.append((x0, y0))
+                if all(_surely_outside_gate(x0, y0, p_bound, reach[j], size, std, gate)
+                       for j, (size, std) in enumerate(sizes)):
+                    predictions.append(None)     # nothing to gate: no prediction needed
+                    continue
             xp, pp = track.predicted(t, cfg)
             predictions.append((xp, pp))
             x0, y0 = float(xp[0]), float(xp[1])
+            if not boxes:
+                positions.append((x0, y0))
             p_trace = float(pp[0, 0] + pp[1, 1])
             for j, geom in enumerate(geoms):
                 if boxes:
-                    size, std = self._radar_size(track, geom.detection)
+                    size, std = sizes[j]
                     if _surely_outside_gate(x0, y0, p_trace, reach[j], size, std, gate):
                         continue
                 z, h, r = self._radar_model(track, geom, xp, host.yaw_rad)
@@ -218,7 +232,9 @@ class MultiObjectTracker:
                     continue
                 z, h, r, innov = candidates[(i, j)]
                 track = tracks[i]
-                xp, pp = predictions[i]
+                prediction = predictions[i]
+                assert prediction is not None       # a candidate pair was predicted
+                xp, pp = prediction
                 track.x, track.p = kalman.update(xp, pp, z, h, r, innov)
                 track.time_s = t
                 det = geoms[j].detection
@@ -238,7 +254,7 @@ class MultiObjectTracker:
         for i, track in enumerate(tracks):
             if i in assigned_tracks:
                 continue
-            if self._radar_should_see(predictions[i][0], scan, host, mount):
+            if self._radar_should_see(positions[i], scan, host, mount):
                 track.radar_chances += 1
                 track.radar_misses_since_hit += 1
                 if not track.confirmed:
@@ -287,8 +303,27 @@ class MultiObjectTracker:
                 return self.config.default_sizes_m[cls]
         return self.config.default_sizes_m.get(CLASS_UNKNOWN, DEFAULT_SIZES_M[CLASS_UNKNOWN])
 
+    def _position_bound(self, track: Track, t: float) -> tuple[float, float, float]:
+        """``(x, y, trace bound)`` of ``track`` predicted to ``t``: the position exactly as
+        :func:`kalman.predict` computes it (``x + dt vx``: the products with the transition
+        matrix's zeros and ones are exact), and an upper bound on the trace of the predicted
+        position covariance (the propagated trace plus the largest process noise, padded for
+        rounding), without building any matrix."""
+        cfg = self.config
+        dt = t - track.time_s
+        x0, x1, v0, v1 = track.x.tolist()
+        p = track.p
+        p00, p11, p02, p13, p22, p33 = (float(p[0, 0]), float(p[1, 1]), float(p[0, 2]),
+                                        float(p[1, 3]), float(p[2, 2]), float(p[3, 3]))
+        dt2 = dt * dt
+        terms = (p00, p11, 2.0 * dt * p02, 2.0 * dt * p13, dt2 * p22, dt2 * p33)
+        q_trace = 2.0 * max(cfg.accel_psd_m2ps3, cfg.lateral_accel_psd_m2ps3) * abs(dt) ** 3 / 3.0
+        trace = sum(terms) + q_trace
+        pad = 1.0e-9 * (sum(abs(v) for v in terms) + q_trace)
+        return x0 + dt * v0, x1 + dt * v1, trace + pad
+
     @staticmethod
-    def _radar_should_see(x: np.ndarray, scan: RadarScan, host: HostPose,
+    def _radar_should_see(x: tuple[float, float] | np.ndarray, scan: RadarScan, host: HostPose,
                           mount: RadarMount) -> bool:
         c, s = math.cos(host.yaw_rad), math.sin(host.yaw_rad)
         sensor_x = host.x_m + c * mount.x_m - s * mount.y_m
@@ -338,8 +373,9 @@ class MultiObjectTracker:
         bsm_id = obs.bsm_id.lower()
         self.prune(t)
         self.stats.v2x_reports += 1
-        z, h, r = obs.linear()
+        z, _, r = obs.linear()       # H = [I 0]: the direct_* forms below
         dof = len(z)
+        gate = self._gate[dof]
 
         track = self._tracks.get(self._bindings.get(bsm_id, -1))
         if track is not None:
@@ -347,13 +383,13 @@ class MultiObjectTracker:
                 self.stats.late_dropped += 1
                 return
             xp, pp = track.predicted(t, cfg)
-            innov = kalman.innovation(xp, pp, z, h, r)
-            if innov.nis > self._gate[dof]:
+            innov = kalman.direct_innovation(xp, pp, z, r)
+            if innov.nis > gate:
                 # The id names the vehicle: trust the report over a state that drifted away.
                 track.x, track.p = self._state_from_v2x(obs)
                 self.stats.v2x_resets += 1
             else:
-                track.x, track.p = kalman.update(xp, pp, z, h, r, innov)
+                track.x, track.p = kalman.direct_update(xp, pp, r, innov)
             track.time_s = t
             self._apply_v2x(track, obs, t)
             self._merge_duplicates(t, track.id)
@@ -361,15 +397,23 @@ class MultiObjectTracker:
 
         best: tuple[float, int] | None = None
         best_update = None
+        zx, zy = z[0], z[1]
+        r_trace = float(r[0, 0] + r[1, 1])
         for tid in sorted(self._tracks):
             candidate = self._tracks[tid]
             if candidate.bsm_id is not None and self._binding_live(candidate, t):
                 continue
             if candidate.time_s - t > cfg.max_lateness_s:
                 continue
+            # The NIS is at least its position part, which is at least the squared miss
+            # over the trace of the position block of S: skip the far tracks unpredicted.
+            x0, y0, p_bound = self._position_bound(candidate, t)
+            miss2 = (zx - x0) ** 2 + (zy - y0) ** 2
+            if miss2 > _GATE_SLACK * gate * (p_bound + r_trace):
+                continue
             xp, pp = candidate.predicted(t, cfg)
-            innov = kalman.innovation(xp, pp, z, h, r)
-            if innov.nis > self._gate[dof]:
+            innov = kalman.direct_innovation(xp, pp, z, r)
+            if innov.nis > gate:
                 continue
             cost = innov.nis + innov.log_det_s
             if best is None or (cost, tid) < best:
@@ -378,7 +422,7 @@ class MultiObjectTracker:
         if best is not None and best_update is not None:
             track = self._tracks[best[1]]
             xp, pp, innov = best_update
-            track.x, track.p = kalman.update(xp, pp, z, h, r, innov)
+            track.x, track.p = kalman.direct_update(xp, pp, r, innov)
             track.time_s = t
             if track.bsm_id is not None:
                 self._bindings.pop(track.bsm_id, None)
@@ -429,23 +473,26 @@ class MultiObjectTracker:
         """
         cfg = self.config
         tracks = self._tracks
-        ids = [tid for tid in sorted(tracks) if tracks[tid].time_s - t <= cfg.max_lateness_s]
-        if len(ids) < 2 or (only_id is not None and only_id not in ids):
-            return
+        lateness = cfg.max_lateness_s
         # Candidates first, predictions only for them: usually every bound track is live
         # and nothing needs predicting.
-        bound = [tid for tid in ids if tracks[tid].bsm_id is not None]
-        if len(bound) < 2:
-            return
-        live = {tid: self._binding_live(tracks[tid], t) for tid in bound}
-        if only_id is None:
+        if only_id is not None:
+            # one track against the others (after each BSM): one pass, no sorting
+            me = tracks.get(only_id)
+            if me is None or me.bsm_id is None or me.time_s - t > lateness:
+                return
+            me_live = self._binding_live(me, t)
+            others = sorted(tid for tid, other in tracks.items()
+                            if tid != only_id and other.bsm_id is not None
+                            and other.time_s - t <= lateness
+                            and not (me_live and self._binding_live(other, t)))
+            pairs = [(min(only_id, o), max(only_id, o)) for o in others]
+        else:
+            bound = [tid for tid in sorted(tracks) if tracks[tid].time_s - t <= lateness
+                     and tracks[tid].bsm_id is not None]
+            live = {tid: self._binding_live(tracks[tid], t) for tid in bound}
             pairs = [(a, b) for i, a in enumerate(bound) for b in bound[i + 1:]
                      if not (live[a] and live[b])]
-        elif only_id in live:
-            pairs = [(min(only_id, o), max(only_id, o)) for o in bound
-                     if o != only_id and not (live[only_id] and live[o])]
-        else:
-            return
         if not pairs:
             return
         states = {tid: tracks[tid].predicted(t, cfg) for tid in sorted({i for ab in pairs for i in ab})}
@@ -492,6 +539,7 @@ class MultiObjectTracker:
                        object_class=object_class, hits=hits, chances=hits)
         self._next_id += 1
         self._tracks[track.id] = track
+        self._no_stale_before_s = min(self._no_stale_before_s, self._stale_deadline_s(track))
         self.stats.births += 1
         if hits:
             self._check_confirmation(track)
@@ -522,7 +570,14 @@ class MultiObjectTracker:
             self._delete(track.id)
 
     def prune(self, now_s: float) -> list[int]:
-        """Delete tracks without updates for too long at ``now_s``; return their ids."""
+        """Delete tracks without updates for too long at ``now_s``; return their ids.
+
+        Skipped (returning no ids) while ``now_s`` is safely before the earliest time any
+        track can become stale; that bound is recomputed by each full pass and lowered by
+        each birth (updates only move tracks' deadlines later, a confirmation too).
+        """
+        if now_s < self._no_stale_before_s:
+            return []
         cfg = self.config
         stale = []
         for tid, track in self._tracks.items():
@@ -536,7 +591,16 @@ class MultiObjectTracker:
                 stale.append(tid)
         for tid in stale:
             self._delete(tid)
+        self._no_stale_before_s = min((self._stale_deadline_s(track) for track in self._tracks.values()),
+                                      default=math.inf)
         return stale
+
+    def _stale_deadline_s(self, track: Track) -> float:
+        """A time before which ``track`` cannot be stale, with a margin for the rounding of
+        ``now - last_update`` against the timeout."""
+        cfg = self.config
+        timeout = cfg.delete_after_s if track.confirmed else cfg.tentative_timeout_s
+        return track.last_update_s + timeout - 1.0e-6 * (1.0 + abs(track.last_update_s))
 
     def _misses_explained(self, track: Track) -> bool:
         """True while the radar missing ``track`` this often in a row is still likely

@@ -179,16 +179,34 @@ class Track:
     radar_size_m: tuple[float, float] | None = None
     v2x_size_m: tuple[float, float] | None = None
     heading_yaw_rad: float | None = None
+    # the last prediction: (t_s, x, p, time_s, heading_yaw_rad, cfg, (x_pred, p_pred))
+    _prediction: tuple | None = field(default=None, repr=False, compare=False)
 
     def predicted(self, t_s: float, cfg: TrackerConfig) -> tuple[np.ndarray, np.ndarray]:
         """State at ``t_s``: process noise along the track's heading (from its velocity, or
         its last known heading) at ``accel_psd_m2ps3`` and across it at
-        ``lateral_accel_psd_m2ps3``; with no heading known (never moved), ``accel_psd_m2ps3`` on both."""
+        ``lateral_accel_psd_m2ps3``; with no heading known (never moved), ``accel_psd_m2ps3`` on both.
+
+        The last result is kept (read-only arrays) and returned again while the inputs are
+        the same objects and values -- a radar scan, a BSM and the published snapshot often
+        ask for the same track at the same time.  ``x`` and ``p`` are replaced, never
+        written in place, so their identity names the filter state.
+        """
+        cached = self._prediction
+        if (cached is not None and cached[0] == t_s and cached[1] is self.x and cached[2] is self.p
+                and cached[3] == self.time_s and cached[4] == self.heading_yaw_rad
+                and cached[5] is cfg):
+            return cached[6]
         if math.hypot(self.x[2], self.x[3]) >= cfg.min_heading_speed_mps:
             yaw: float | None = math.atan2(self.x[3], self.x[2])
         else:
             yaw = self.heading_yaw_rad
         if yaw is None:
-            return kalman.predict(self.x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3)
-        return kalman.predict(self.x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3,
-                              cfg.lateral_accel_psd_m2ps3, yaw)
+            result = kalman.predict(self.x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3)
+        else:
+            result = kalman.predict(self.x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3,
+                                    cfg.lateral_accel_psd_m2ps3, yaw)
+        result[0].setflags(write=False)
+        result[1].setflags(write=False)
+        self._prediction = (t_s, self.x, self.p, self.time_s, self.heading_yaw_rad, cfg, result)
+        return result
