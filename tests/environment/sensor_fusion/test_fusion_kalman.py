@@ -102,3 +102,62 @@ def test_predict_keeps_the_covariance_symmetric():
     p = _spd(rng, 4)
     _, p1 = kalman.predict(np.zeros(4), p, 0.37, 3.0, 12.0, 0.4)
     np.testing.assert_array_equal(p1, p1.T)
+
+
+def _random_spd(rng, n, scale=1.0):
+    a = rng.normal(size=(n, n))
+    return a @ a.T * scale + 0.01 * np.eye(n)
+
+
+@pytest.mark.parametrize("dof", [2, 4])
+def test_direct_innovation_and_update_give_the_same_floats_as_the_matrix_forms(dof):
+    # The BSM path skips the products with H = [I 0]; they are exact, so nothing changes.
+    rng = np.random.default_rng(dof)
+    h = np.eye(4)[:dof]
+    for _ in range(300):
+        x = rng.normal(size=4) * 50.0
+        p = _random_spd(rng, 4, float(rng.uniform(0.01, 10.0)))
+        z = x[:dof] + rng.normal(size=dof)
+        r = _random_spd(rng, dof, 0.5)
+        r = 0.5 * (r + r.T)
+        ref = kalman.innovation(x, p, z, h, r)
+        got = kalman.direct_innovation(x, p, z, r)
+        assert got.residual.tolist() == ref.residual.tolist()
+        assert got.covariance.tolist() == ref.covariance.tolist()
+        assert (got.nis, got.log_det_s) == (ref.nis, ref.log_det_s)
+        x_ref, p_ref = kalman.update(x, p, z, h, r, ref)
+        x_got, p_got = kalman.direct_update(x, p, r, got)
+        assert x_got.tolist() == x_ref.tolist()
+        assert p_got.tolist() == p_ref.tolist()
+
+
+def test_solve_matches_numpy_and_still_raises_on_a_singular_matrix():
+    rng = np.random.default_rng(3)
+    for n in (2, 3, 4):
+        a = _random_spd(rng, n)
+        b = rng.normal(size=(n, 5))
+        assert kalman.solve(a, b).tolist() == np.linalg.solve(a, b).tolist()
+        assert kalman.solve(a, b[:, 0]).tolist() == np.linalg.solve(a, b[:, 0]).tolist()
+    with pytest.raises(np.linalg.LinAlgError), np.errstate(all="ignore"):
+        kalman.solve(np.zeros((2, 2)), np.ones(2))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
+def test_written_out_mahalanobis_matches_the_general_loop_bit_for_bit(n):
+    rng = np.random.default_rng(10 + n)
+    for _ in range(500):
+        s = _random_spd(rng, n, float(rng.uniform(1e-3, 1e3)))
+        s = 0.5 * (s + s.T)
+        y = (rng.normal(size=n) * rng.uniform(0.01, 100.0)).tolist()
+        assert kalman.mahalanobis(s.tolist(), y) == kalman._mahalanobis_loop(s.tolist(), y)
+        nis, log_det = kalman.mahalanobis(s.tolist(), y)
+        assert nis == pytest.approx(float(np.array(y) @ np.linalg.solve(s, np.array(y))), rel=1e-6)
+        assert log_det == pytest.approx(float(np.linalg.slogdet(s)[1]), rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_written_out_mahalanobis_rejects_a_matrix_that_is_not_positive_definite(n):
+    s = np.eye(n)
+    s[n - 1, n - 1] = -1.0
+    with pytest.raises(np.linalg.LinAlgError):
+        kalman.mahalanobis(s.tolist(), [1.0] * n)

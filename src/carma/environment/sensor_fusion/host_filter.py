@@ -56,6 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from carma.environment.sensor_fusion import kalman
 from carma.environment.sensor_fusion.errors import FusionInputError
 from carma.environment.sensor_fusion.host_observations import (
     OBSERVATION_TYPES,
@@ -505,7 +506,7 @@ class HostFilter:
         residual = obs.enu_m[:2] - s.x[:2]
         r = obs.covariance[:2, :2]
         innovation_cov = s.p[:2, :2] + r
-        nis = float(residual @ np.linalg.solve(innovation_cov, residual))   # S is PD
+        nis = float(residual @ kalman.solve(innovation_cov, residual))   # S is PD
         s.last_nis = nis
         if not nis <= self.config.position_gate_nis:
             s.fixes_rejected += 1
@@ -514,7 +515,7 @@ class HostFilter:
                 s.position_resets += 1
                 self._reset_position(s, t_s, obs)
             return
-        gain = np.linalg.solve(innovation_cov, s.p[:2, :]).T      # P H^T S^-1
+        gain = kalman.solve(innovation_cov, s.p[:2, :]).T      # P H^T S^-1
         s.x += gain @ residual
         i_kh = _EYE.copy()
         i_kh[:, :2] -= gain

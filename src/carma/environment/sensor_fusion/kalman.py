@@ -24,6 +24,7 @@ __all__ = [
     "mahalanobis",
     "innovation",
     "update",
+    "solve",
     "direct_innovation",
     "direct_update",
 ]
@@ -53,19 +54,20 @@ _EYE4.setflags(write=False)
 try:   # the LAPACK gesv kernel behind np.linalg.solve, without its ~10 us of argument checks
     from numpy.linalg import _umath_linalg as _lapack
 
-    _GESV = _lapack.solve
+    _GESV, _GESV1 = _lapack.solve, _lapack.solve1
 except (ImportError, AttributeError):      # another numpy layout: the public function
-    _GESV = None
+    _GESV = _GESV1 = None
 
 
-def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.linalg.solve(a, b)`` for a square float64 ``a`` -- the same kernel, so the same
-    floats.  A non-finite result (a singular ``a``; the callers' ``a`` passed a Cholesky
+def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` for a square float64 ``a`` and a float64 matrix or vector
+    ``b`` -- the same kernel, so the same floats.  A non-finite result (a singular ``a``; the callers' ``a`` passed a Cholesky
     test, so this does not happen in practice) is redone by ``np.linalg.solve`` so that it
     raises :class:`numpy.linalg.LinAlgError` as before."""
-    if _GESV is not None:
+    kernel = _GESV1 if b.ndim == 1 else _GESV
+    if kernel is not None:
         try:
-            x = _GESV(a, b, signature="dd->d")
+            x = kernel(a, b, signature="dd->d")
         except RuntimeWarning:          # warnings raised as errors: a singular ``a``
             x = None
         if x is not None and math.isfinite(float(x.sum())):
@@ -125,7 +127,95 @@ def mahalanobis(s: list[list[float]], y: list[float]) -> tuple[float, float]:
     non-positive pivot is exactly the test that ``S`` is positive definite.
 
     Raises :class:`numpy.linalg.LinAlgError` when it is not.
+
+    The 2-, 3- and 4-dimensional cases (every radar and BSM innovation) are written out:
+    the same operations in the same order as the general loop, so the same floats, at
+    about a third of the cost.
     """
+    n = len(y)
+    if n == 3:
+        return _mahalanobis3(s, y)
+    if n == 4:
+        return _mahalanobis4(s, y)
+    if n == 2:
+        return _mahalanobis2(s, y)
+    return _mahalanobis_loop(s, y)
+
+
+def _not_positive_definite() -> np.linalg.LinAlgError:
+    return np.linalg.LinAlgError("innovation covariance is not positive definite")
+
+
+def _mahalanobis2(s: list[list[float]], y: list[float]) -> tuple[float, float]:
+    d0 = s[0][0]
+    if not d0 > 0.0:
+        raise _not_positive_definite()
+    l00 = math.sqrt(d0)
+    w0 = y[0] / l00
+    l10 = s[1][0] / l00
+    d1 = s[1][1] - l10 * l10
+    if not d1 > 0.0:
+        raise _not_positive_definite()
+    w1 = (y[1] - l10 * w0) / math.sqrt(d1)
+    return w0 * w0 + w1 * w1, math.log(d0) + math.log(d1)
+
+
+def _mahalanobis3(s: list[list[float]], y: list[float]) -> tuple[float, float]:
+    d0 = s[0][0]
+    if not d0 > 0.0:
+        raise _not_positive_definite()
+    l00 = math.sqrt(d0)
+    w0 = y[0] / l00
+    s1, s2 = s[1], s[2]
+    l10 = s1[0] / l00
+    d1 = s1[1] - l10 * l10
+    if not d1 > 0.0:
+        raise _not_positive_definite()
+    l11 = math.sqrt(d1)
+    w1 = (y[1] - l10 * w0) / l11
+    l20 = s2[0] / l00
+    l21 = (s2[1] - l20 * l10) / l11
+    d2 = s2[2] - l20 * l20 - l21 * l21
+    if not d2 > 0.0:
+        raise _not_positive_definite()
+    w2 = (y[2] - l20 * w0 - l21 * w1) / math.sqrt(d2)
+    return (w0 * w0 + w1 * w1 + w2 * w2,
+            math.log(d0) + math.log(d1) + math.log(d2))
+
+
+def _mahalanobis4(s: list[list[float]], y: list[float]) -> tuple[float, float]:
+    d0 = s[0][0]
+    if not d0 > 0.0:
+        raise _not_positive_definite()
+    l00 = math.sqrt(d0)
+    w0 = y[0] / l00
+    s1, s2, s3 = s[1], s[2], s[3]
+    l10 = s1[0] / l00
+    d1 = s1[1] - l10 * l10
+    if not d1 > 0.0:
+        raise _not_positive_definite()
+    l11 = math.sqrt(d1)
+    w1 = (y[1] - l10 * w0) / l11
+    l20 = s2[0] / l00
+    l21 = (s2[1] - l20 * l10) / l11
+    d2 = s2[2] - l20 * l20 - l21 * l21
+    if not d2 > 0.0:
+        raise _not_positive_definite()
+    l22 = math.sqrt(d2)
+    w2 = (y[2] - l20 * w0 - l21 * w1) / l22
+    l30 = s3[0] / l00
+    l31 = (s3[1] - l30 * l10) / l11
+    l32 = (s3[2] - l30 * l20 - l31 * l21) / l22
+    d3 = s3[3] - l30 * l30 - l31 * l31 - l32 * l32
+    if not d3 > 0.0:
+        raise _not_positive_definite()
+    w3 = (y[3] - l30 * w0 - l31 * w1 - l32 * w2) / math.sqrt(d3)
+    return (w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3,
+            math.log(d0) + math.log(d1) + math.log(d2) + math.log(d3))
+
+
+def _mahalanobis_loop(s: list[list[float]], y: list[float]) -> tuple[float, float]:
+    """:func:`mahalanobis` for any size (the general Cholesky loop)."""
     n = len(y)
     low: list[list[float]] = []
     w: list[float] = []          # L^-1 y, built row by row
@@ -177,7 +267,7 @@ def update(x: np.ndarray, p: np.ndarray, z: np.ndarray, h: np.ndarray, r: np.nda
     """Kalman measurement update (Joseph form, so ``p`` stays symmetric positive definite)."""
     if innov is None:
         innov = innovation(x, p, z, h, r)
-    gain = _solve(innov.covariance, h @ p).T  # P H^T S^-1 (S symmetric)
+    gain = solve(innov.covariance, h @ p).T  # P H^T S^-1 (S symmetric)
     x_new = x + gain @ innov.residual
     i_kh = (_EYE4 if len(x) == STATE_DIM else np.eye(len(x))) - gain @ h
     p_new = i_kh @ p @ i_kh.T + gain @ r @ gain.T
@@ -206,7 +296,7 @@ def direct_update(x: np.ndarray, p: np.ndarray, r: np.ndarray, innov: Innovation
     """:func:`update` for ``H = [I 0]`` with the innovation of :func:`direct_innovation`:
     the same operations without the products by ``H`` (exact, so the result is the same)."""
     n = len(innov.residual)
-    gain = _solve(innov.covariance, p[:n]).T
+    gain = solve(innov.covariance, p[:n]).T
     x_new = x + gain @ innov.residual
     if n == len(x):
         i_kh = _EYE4 - gain if n == STATE_DIM else np.eye(n) - gain

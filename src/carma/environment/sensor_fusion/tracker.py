@@ -200,8 +200,10 @@ class MultiObjectTracker:
                 sizes = [self._radar_size(track, geom.detection) for geom in geoms]
                 x0, y0, p_bound = self._position_bound(track, t)
                 positions.append((x0, y0))
-                if all(_surely_outside_gate(x0, y0, p_bound, reach[j], size, std, gate)
-                       for j, (size, std) in enumerate(sizes)):
+                for j, (size, std) in enumerate(sizes):
+                    if not _surely_outside_gate(x0, y0, p_bound, reach[j], size, std, gate):
+                        break
+                else:
                     predictions.append(None)     # nothing to gate: no prediction needed
                     continue
             xp, pp = track.predicted(t, cfg)
@@ -312,14 +314,12 @@ class MultiObjectTracker:
         cfg = self.config
         dt = t - track.time_s
         x0, x1, v0, v1 = track.x.tolist()
-        p = track.p
-        p00, p11, p02, p13, p22, p33 = (float(p[0, 0]), float(p[1, 1]), float(p[0, 2]),
-                                        float(p[1, 3]), float(p[2, 2]), float(p[3, 3]))
+        (p00, _, p02, _), (_, p11, _, p13), (_, _, p22, _), (_, _, _, p33) = track.p.tolist()
         dt2 = dt * dt
-        terms = (p00, p11, 2.0 * dt * p02, 2.0 * dt * p13, dt2 * p22, dt2 * p33)
+        cross = 2.0 * dt * (p02 + p13)
         q_trace = 2.0 * max(cfg.accel_psd_m2ps3, cfg.lateral_accel_psd_m2ps3) * abs(dt) ** 3 / 3.0
-        trace = sum(terms) + q_trace
-        pad = 1.0e-9 * (sum(abs(v) for v in terms) + q_trace)
+        trace = p00 + p11 + cross + dt2 * (p22 + p33) + q_trace
+        pad = 1.0e-9 * (p00 + p11 + abs(cross) + dt2 * (p22 + p33) + q_trace)
         return x0 + dt * v0, x1 + dt * v1, trace + pad
 
     @staticmethod
@@ -481,12 +481,16 @@ class MultiObjectTracker:
             me = tracks.get(only_id)
             if me is None or me.bsm_id is None or me.time_s - t > lateness:
                 return
-            me_live = self._binding_live(me, t)
-            others = sorted(tid for tid, other in tracks.items()
-                            if tid != only_id and other.bsm_id is not None
-                            and other.time_s - t <= lateness
-                            and not (me_live and self._binding_live(other, t)))
-            pairs = [(min(only_id, o), max(only_id, o)) for o in others]
+            if self._binding_live(me, t):
+                timeout = cfg.v2x_binding_timeout_s     # _binding_live, inlined
+                others = [tid for tid, other in tracks.items()
+                          if other.bsm_id is not None and other.time_s - t <= lateness
+                          and (other.last_v2x_s is None or t - other.last_v2x_s > timeout)]
+            else:
+                others = [tid for tid, other in tracks.items()
+                          if other.bsm_id is not None and other.time_s - t <= lateness]
+            others.sort()
+            pairs = [(min(only_id, o), max(only_id, o)) for o in others if o != only_id]
         else:
             bound = [tid for tid in sorted(tracks) if tracks[tid].time_s - t <= lateness
                      and tracks[tid].bsm_id is not None]
