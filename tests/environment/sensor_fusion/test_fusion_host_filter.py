@@ -414,3 +414,22 @@ def test_invalid_yaw_rate_is_ignored_and_a_bad_unit_named():
     with pytest.raises(UnitError, match="CanVehicleData.yaw_rate: unit 'm/s' measures speed"):
         est.update_can(CanReading(**{**base, "stamp_s": 0.1}, yaw_rate=1.0, yaw_rate_unit="m/s",
                                   yaw_rate_valid=True))
+
+
+def test_one_component_update_gives_the_same_floats_as_the_general_update():
+    from carma.environment.sensor_fusion.host_filter import FilterState, HostFilter
+
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        a = rng.normal(size=(7, 7))
+        p = a @ a.T + 0.01 * np.eye(7)
+        x = rng.normal(size=7)
+        k = int(rng.integers(7))
+        residual, variance = float(rng.normal()), float(rng.uniform(0.01, 2.0))
+        general, direct = FilterState(x=x.copy(), p=p.copy()), FilterState(x=x.copy(), p=p.copy())
+        h = np.zeros(7)
+        h[k] = 1.0
+        HostFilter._update(general, h, residual, variance)
+        HostFilter._update_component(direct, k, residual, variance)
+        assert direct.x.tolist() == general.x.tolist()
+        assert direct.p.tolist() == general.p.tolist()

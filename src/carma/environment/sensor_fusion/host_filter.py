@@ -428,6 +428,18 @@ class HostFilter:
         s.p = 0.5 * (p + p.T)
 
     @staticmethod
+    def _update_component(s: FilterState, k: int, residual: float, variance: float) -> None:
+        """:meth:`_update` for a measurement of state component ``k`` alone (``h = e_k``):
+        the products with the one-hot row are exact, so this skips them (same floats)."""
+        ph = s.p[:, k].copy()
+        gain = ph / (float(ph[k]) + variance)
+        s.x += gain * residual
+        i_kh = _EYE.copy()
+        i_kh[:, k] = _EYE[:, k] - gain
+        p = i_kh @ s.p @ i_kh.T + np.outer(gain, gain) * variance
+        s.p = 0.5 * (p + p.T)
+
+    @staticmethod
     def _init_block(s: FilterState, index: np.ndarray, values: Sequence[float],
                     covariance: np.ndarray) -> None:
         s.x[index] = values
@@ -460,17 +472,13 @@ class HostFilter:
         if not s.speed_init:
             self._init_speed(s, obs.speed_mps, obs.variance)
         else:
-            h = np.zeros(_DIM)
-            h[SPEED] = 1.0
-            self._update(s, h, obs.speed_mps - float(s.x[SPEED]), obs.variance)
+            self._update_component(s, SPEED, obs.speed_mps - float(s.x[SPEED]), obs.variance)
         s.last_speed_s = t_s if s.last_speed_s is None else max(s.last_speed_s, t_s)
 
     def _accel(self, s: FilterState, obs: AccelObservation) -> None:
         if not s.speed_init:
             return                  # acceleration alone does not start the speed block
-        h = np.zeros(_DIM)
-        h[ACCEL] = 1.0
-        self._update(s, h, obs.accel_mps2 - float(s.x[ACCEL]), obs.variance)
+        self._update_component(s, ACCEL, obs.accel_mps2 - float(s.x[ACCEL]), obs.variance)
 
     def _heading(self, s: FilterState, t_s: float, obs: HeadingObservation) -> None:
         if not s.heading_init:
@@ -479,18 +487,15 @@ class HostFilter:
                              np.diag([obs.variance, rate_var]))
             s.heading_init = True
         else:
-            h = np.zeros(_DIM)
-            h[HEADING] = 1.0
-            self._update(s, h, _wrap_pi(obs.heading_rad - float(s.x[HEADING])), obs.variance)
+            self._update_component(s, HEADING, _wrap_pi(obs.heading_rad - float(s.x[HEADING])),
+                                   obs.variance)
             s.x[HEADING] %= _TWO_PI
         s.last_heading_s = t_s if s.last_heading_s is None else max(s.last_heading_s, t_s)
 
     def _yaw_rate(self, s: FilterState, obs: YawRateObservation) -> None:
         if not s.heading_init:
             return                  # a rate alone does not start the heading block
-        h = np.zeros(_DIM)
-        h[RATE] = 1.0
-        self._update(s, h, -obs.yaw_rate_rps - float(s.x[RATE]), obs.variance)
+        self._update_component(s, RATE, -obs.yaw_rate_rps - float(s.x[RATE]), obs.variance)
 
     def _reset_position(self, s: FilterState, t_s: float, obs: PositionObservation) -> None:
         self._init_block(s, _POSITION, obs.enu_m[:2], obs.covariance[:2, :2])

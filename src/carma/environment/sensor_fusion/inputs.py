@@ -227,8 +227,8 @@ class BsmReport:
         except ValueError as exc:
             raise FusionInputError(f"BSM.bsm_id: not hex ({self.bsm_id!r})") from exc
         where = f"BSM[{self.bsm_id}]"
-        for name in ("stamp_s", "latitude_deg", "longitude_deg"):
-            value = getattr(self, name)
+        for name, value in (("stamp_s", self.stamp_s), ("latitude_deg", self.latitude_deg),
+                            ("longitude_deg", self.longitude_deg)):
             if not _finite_float(value):
                 require_finite(value, f"{where}.{name}")     # raises, naming the field
         lat, lon = float(self.latitude_deg), float(self.longitude_deg)
@@ -236,12 +236,14 @@ class BsmReport:
             raise FusionInputError(f"{where}.latitude_deg: out of range ({lat})")
         if not -180.0 <= lon <= 180.0:
             raise FusionInputError(f"{where}.longitude_deg: out of range ({lon})")
-        for name in _BSM_OPTIONAL_FIELDS:
-            value = getattr(self, name)
+        optional = (self.elevation_m, self.speed_mps, self.heading_deg, self.accel_mps2,
+                    self.length_m, self.width_m, self.position_semi_major_m,
+                    self.position_semi_minor_m, self.position_orientation_deg)
+        for name, value in zip(_BSM_OPTIONAL_FIELDS, optional):
             if value is not None and not _finite_float(value):
                 require_finite(value, f"{where}.{name}")
-        for name in ("speed_mps", "length_m", "width_m"):
-            value = getattr(self, name)
+        for name, value in (("speed_mps", self.speed_mps), ("length_m", self.length_m),
+                            ("width_m", self.width_m)):
             if value is not None and value < 0.0:
                 raise FusionInputError(f"{where}.{name}: negative ({value})")
         axes = (self.position_semi_major_m, self.position_semi_minor_m)
