@@ -511,7 +511,7 @@ def test_the_cheap_gate_bound_never_skips_a_pair_the_gate_would_pass():
     from carma.environment.sensor_fusion import kalman
     from carma.environment.sensor_fusion.inputs import HostPose, RadarMount
     from carma.environment.sensor_fusion.measurement import radar_geometry
-    from carma.environment.sensor_fusion.tracker import _surely_outside_gate
+    from carma.environment.sensor_fusion.gating import surely_outside_gate as _surely_outside_gate
     from carma.environment.sensor_fusion.tracks import Track
 
     rng = np.random.default_rng(21)

@@ -37,6 +37,13 @@ from carma.environment.geometry.geodesy import (
     heading_deg_to_enu_yaw_rad,
 )
 from carma.environment.sensor_fusion import kalman
+from carma.environment.sensor_fusion.gating import (
+    chi2_quantile,
+    position_bound,
+    position_surely_outside_gate,
+    radar_should_see,
+    surely_outside_gate,
+)
 from carma.environment.sensor_fusion.inputs import (
     CLASS_UNKNOWN,
     CLASS_VEHICLE,
@@ -81,44 +88,6 @@ def _canonical_key(geom: RadarGeometry) -> tuple[float, ...]:
     return (round(d.range_m, 9), round(d.azimuth_rad, 12), round(d.range_rate_mps, 9),
             d.length_m, d.width_m, float(d.object_class), float(d.device_id))
 
-
-_GATE_SLACK = 1.01
-"""Pairs are skipped only when the bound exceeds the gate by this factor (rounding room)."""
-
-
-def _surely_outside_gate(x_m: float, y_m: float, p_trace_m2: float,
-                         reach: tuple[float, float, float], size_m: tuple[float, float],
-                         std_m: float, gate: float) -> bool:
-    """True when a radar detection cannot pass the gate of a track predicted at
-    ``(x_m, y_m)`` with position-covariance trace ``p_trace_m2``, so that the exact
-    measurement model and innovation need not be built.
-
-    ``reach`` is the detection's reflecting point and the trace of its position
-    covariance.  The box measurement moves the reflection to a centre at most half the
-    footprint's diagonal away and adds at most ``max(std^2, extent^2 / 12)`` of variance
-    per box axis, so the innovation's position block ``S`` has trace at most
-    ``p_trace + r_trace + those``; its largest eigenvalue is below that trace, and the
-    3-dof NIS is at least its position part, so ``NIS >= miss^2 / trace``.
-    """
-    rx, ry, r_trace = reach
-    length, width = size_m
-    miss = math.hypot(rx - x_m, ry - y_m) - 0.5 * math.hypot(length, width)
-    if miss <= 0.0:
-        return False
-    var_bound = std_m * std_m
-    s_trace = (p_trace_m2 + r_trace + max(var_bound, length * length / 12.0)
-               + max(var_bound, width * width / 12.0))
-    return miss * miss > _GATE_SLACK * gate * s_trace
-
-
-
-def chi2_quantile(probability: float, dof: int) -> float:
-    """The chi-square gate for ``probability`` and ``dof`` degrees of freedom: exactly
-    ``scipy.stats.chi2.ppf`` (which is ``scipy.special.chdtri(dof, 1 - p)``), without
-    importing scipy.stats (about 0.6 s of start-up)."""
-    from scipy.special import chdtri
-
-    return float(chdtri(dof, 1.0 - probability))
 
 class MultiObjectTracker:
     """Fuses radar scans and V2X observations into tracks with static ids.
@@ -198,10 +167,10 @@ class MultiObjectTracker:
         for i, track in enumerate(tracks):
             if boxes:
                 sizes = [self._radar_size(track, geom.detection) for geom in geoms]
-                x0, y0, p_bound = self._position_bound(track, t)
+                x0, y0, p_bound = position_bound(track, t, cfg)
                 positions.append((x0, y0))
                 for j, (size, std) in enumerate(sizes):
-                    if not _surely_outside_gate(x0, y0, p_bound, reach[j], size, std, gate):
+                    if not surely_outside_gate(x0, y0, p_bound, reach[j], size, std, gate):
                         break
                 else:
                     predictions.append(None)     # nothing to gate: no prediction needed
@@ -215,7 +184,7 @@ class MultiObjectTracker:
             for j, geom in enumerate(geoms):
                 if boxes:
                     size, std = sizes[j]
-                    if _surely_outside_gate(x0, y0, p_trace, reach[j], size, std, gate):
+                    if surely_outside_gate(x0, y0, p_trace, reach[j], size, std, gate):
                         continue
                 z, h, r = self._radar_model(track, geom, xp, host.yaw_rad)
                 innov = kalman.innovation(xp, pp, z, h, r)
@@ -256,7 +225,7 @@ class MultiObjectTracker:
         for i, track in enumerate(tracks):
             if i in assigned_tracks:
                 continue
-            if self._radar_should_see(positions[i], scan, host, mount):
+            if radar_should_see(positions[i], scan, host, mount):
                 track.radar_chances += 1
                 track.radar_misses_since_hit += 1
                 if not track.confirmed:
@@ -304,34 +273,6 @@ class MultiObjectTracker:
             if cls != CLASS_UNKNOWN and cls in self.config.default_sizes_m:
                 return self.config.default_sizes_m[cls]
         return self.config.default_sizes_m.get(CLASS_UNKNOWN, DEFAULT_SIZES_M[CLASS_UNKNOWN])
-
-    def _position_bound(self, track: Track, t: float) -> tuple[float, float, float]:
-        """``(x, y, trace bound)`` of ``track`` predicted to ``t``: the position exactly as
-        :func:`kalman.predict` computes it (``x + dt vx``: the products with the transition
-        matrix's zeros and ones are exact), and an upper bound on the trace of the predicted
-        position covariance (the propagated trace plus the largest process noise, padded for
-        rounding), without building any matrix."""
-        cfg = self.config
-        dt = t - track.time_s
-        x0, x1, v0, v1 = track.x.tolist()
-        (p00, _, p02, _), (_, p11, _, p13), (_, _, p22, _), (_, _, _, p33) = track.p.tolist()
-        dt2 = dt * dt
-        cross = 2.0 * dt * (p02 + p13)
-        q_trace = 2.0 * max(cfg.accel_psd_m2ps3, cfg.lateral_accel_psd_m2ps3) * abs(dt) ** 3 / 3.0
-        trace = p00 + p11 + cross + dt2 * (p22 + p33) + q_trace
-        pad = 1.0e-9 * (p00 + p11 + abs(cross) + dt2 * (p22 + p33) + q_trace)
-        return x0 + dt * v0, x1 + dt * v1, trace + pad
-
-    @staticmethod
-    def _radar_should_see(x: tuple[float, float] | np.ndarray, scan: RadarScan, host: HostPose,
-                          mount: RadarMount) -> bool:
-        c, s = math.cos(host.yaw_rad), math.sin(host.yaw_rad)
-        sensor_x = host.x_m + c * mount.x_m - s * mount.y_m
-        sensor_y = host.y_m + s * mount.x_m + c * mount.y_m
-        dx, dy = x[0] - sensor_x, x[1] - sensor_y
-        azimuth = math.atan2(dy, dx) - host.yaw_rad - mount.yaw_rad
-        azimuth = (azimuth + math.pi) % (2.0 * math.pi) - math.pi
-        return scan.covers(math.hypot(dx, dy), azimuth)
 
     def _birth_from_radar(self, geom: RadarGeometry, t: float, host: HostPose) -> None:
         cfg = self.config
@@ -397,7 +338,7 @@ class MultiObjectTracker:
 
         best: tuple[float, int] | None = None
         best_update = None
-        zx, zy = z[0], z[1]
+        zx, zy = float(z[0]), float(z[1])
         r_trace = float(r[0, 0] + r[1, 1])
         for tid in sorted(self._tracks):
             candidate = self._tracks[tid]
@@ -405,12 +346,8 @@ class MultiObjectTracker:
                 continue
             if candidate.time_s - t > cfg.max_lateness_s:
                 continue
-            # The NIS is at least its position part, which is at least the squared miss
-            # over the trace of the position block of S: skip the far tracks unpredicted.
-            x0, y0, p_bound = self._position_bound(candidate, t)
-            miss2 = (zx - x0) ** 2 + (zy - y0) ** 2
-            if miss2 > _GATE_SLACK * gate * (p_bound + r_trace):
-                continue
+            if position_surely_outside_gate(candidate, t, cfg, zx, zy, r_trace, gate):
+                continue           # far away: not even predicted
             xp, pp = candidate.predicted(t, cfg)
             innov = kalman.direct_innovation(xp, pp, z, r)
             if innov.nis > gate:
