@@ -116,7 +116,8 @@ def predict(x: np.ndarray, p: np.ndarray, dt_s: float, accel_psd: float,
             cross_psd: float | None = None, yaw_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Propagate state and covariance by ``dt_s`` seconds (see :func:`process_noise`)."""
     f = transition_matrix(dt_s)
-    p_new = f @ p @ f.T + process_noise(dt_s, accel_psd, cross_psd, yaw_rad)
+    p_new = f @ p @ f.T
+    p_new += process_noise(dt_s, accel_psd, cross_psd, yaw_rad)   # in place: one array less
     return f @ x, 0.5 * (p_new + p_new.T)
 
 
