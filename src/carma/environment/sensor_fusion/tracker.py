@@ -37,6 +37,13 @@ from carma.environment.geometry.geodesy import (
     heading_deg_to_enu_yaw_rad,
 )
 from carma.environment.sensor_fusion import kalman
+from carma.environment.sensor_fusion.gating import (
+    chi2_quantile,
+    position_bound,
+    position_surely_outside_gate,
+    radar_should_see,
+    surely_outside_gate,
+)
 from carma.environment.sensor_fusion.inputs import (
     CLASS_UNKNOWN,
     CLASS_VEHICLE,
@@ -82,44 +89,6 @@ def _canonical_key(geom: RadarGeometry) -> tuple[float, ...]:
             d.length_m, d.width_m, float(d.object_class), float(d.device_id))
 
 
-_GATE_SLACK = 1.01
-"""Pairs are skipped only when the bound exceeds the gate by this factor (rounding room)."""
-
-
-def _surely_outside_gate(x_m: float, y_m: float, p_trace_m2: float,
-                         reach: tuple[float, float, float], size_m: tuple[float, float],
-                         std_m: float, gate: float) -> bool:
-    """True when a radar detection cannot pass the gate of a track predicted at
-    ``(x_m, y_m)`` with position-covariance trace ``p_trace_m2``, so that the exact
-    measurement model and innovation need not be built.
-
-    ``reach`` is the detection's reflecting point and the trace of its position
-    covariance.  The box measurement moves the reflection to a centre at most half the
-    footprint's diagonal away and adds at most ``max(std^2, extent^2 / 12)`` of variance
-    per box axis, so the innovation's position block ``S`` has trace at most
-    ``p_trace + r_trace + those``; its largest eigenvalue is below that trace, and the
-    3-dof NIS is at least its position part, so ``NIS >= miss^2 / trace``.
-    """
-    rx, ry, r_trace = reach
-    length, width = size_m
-    miss = math.hypot(rx - x_m, ry - y_m) - 0.5 * math.hypot(length, width)
-    if miss <= 0.0:
-        return False
-    var_bound = std_m * std_m
-    s_trace = (p_trace_m2 + r_trace + max(var_bound, length * length / 12.0)
-               + max(var_bound, width * width / 12.0))
-    return miss * miss > _GATE_SLACK * gate * s_trace
-
-
-
-def chi2_quantile(probability: float, dof: int) -> float:
-    """The chi-square gate for ``probability`` and ``dof`` degrees of freedom: exactly
-    ``scipy.stats.chi2.ppf`` (which is ``scipy.special.chdtri(dof, 1 - p)``), without
-    importing scipy.stats (about 0.6 s of start-up)."""
-    from scipy.special import chdtri
-
-    return float(chdtri(dof, 1.0 - probability))
-
 class MultiObjectTracker:
     """Fuses radar scans and V2X observations into tracks with static ids.
 
@@ -134,6 +103,7 @@ class MultiObjectTracker:
         self._tracks: dict[int, Track] = {}
         self._bindings: dict[str, int] = {}
         self._next_id = 1
+        self._no_stale_before_s = math.inf     # see prune()
         self._gate = {dof: chi2_quantile(self.config.gate_probability, dof) for dof in (2, 3, 4)}
 
     # ----------------------------------------------------------------- queries
@@ -184,7 +154,10 @@ class MultiObjectTracker:
         gate = self._gate[3]
         cost = np.full((len(tracks), len(geoms)), _INFEASIBLE)
         candidates: dict[tuple[int, int], tuple] = {}
-        predictions = []
+        # per track: the predicted position (exactly the filter's: F x is exact in
+        # scalars) and the full prediction, made only for tracks with a pair to gate
+        positions: list[tuple[float, float]] = []
+        predictions: list[tuple[np.ndarray, np.ndarray] | None] = []
         boxes = cfg.radar_range_reference != "center"
         # per detection: the reflection and the trace of its position covariance, for the
         # cheap lower bound that skips pairs far outside the gate
@@ -192,14 +165,26 @@ class MultiObjectTracker:
                   float(geom.position_covariance[0, 0] + geom.position_covariance[1, 1]))
                  for geom in geoms]
         for i, track in enumerate(tracks):
+            if boxes:
+                sizes = [self._radar_size(track, geom.detection) for geom in geoms]
+                x0, y0, p_bound = position_bound(track, t, cfg)
+                positions.append((x0, y0))
+                for j, (size, std) in enumerate(sizes):
+                    if not surely_outside_gate(x0, y0, p_bound, reach[j], size, std, gate):
+                        break
+                else:
+                    predictions.append(None)     # nothing to gate: no prediction needed
+                    continue
             xp, pp = track.predicted(t, cfg)
             predictions.append((xp, pp))
             x0, y0 = float(xp[0]), float(xp[1])
+            if not boxes:
+                positions.append((x0, y0))
             p_trace = float(pp[0, 0] + pp[1, 1])
             for j, geom in enumerate(geoms):
                 if boxes:
-                    size, std = self._radar_size(track, geom.detection)
-                    if _surely_outside_gate(x0, y0, p_trace, reach[j], size, std, gate):
+                    size, std = sizes[j]
+                    if surely_outside_gate(x0, y0, p_trace, reach[j], size, std, gate):
                         continue
                 z, h, r = self._radar_model(track, geom, xp, host.yaw_rad)
                 innov = kalman.innovation(xp, pp, z, h, r)
@@ -218,7 +203,9 @@ class MultiObjectTracker:
                     continue
                 z, h, r, innov = candidates[(i, j)]
                 track = tracks[i]
-                xp, pp = predictions[i]
+                prediction = predictions[i]
+                assert prediction is not None       # a candidate pair was predicted
+                xp, pp = prediction
                 track.x, track.p = kalman.update(xp, pp, z, h, r, innov)
                 track.time_s = t
                 det = geoms[j].detection
@@ -238,7 +225,7 @@ class MultiObjectTracker:
         for i, track in enumerate(tracks):
             if i in assigned_tracks:
                 continue
-            if self._radar_should_see(predictions[i][0], scan, host, mount):
+            if radar_should_see(positions[i], scan, host, mount):
                 track.radar_chances += 1
                 track.radar_misses_since_hit += 1
                 if not track.confirmed:
@@ -287,17 +274,6 @@ class MultiObjectTracker:
                 return self.config.default_sizes_m[cls]
         return self.config.default_sizes_m.get(CLASS_UNKNOWN, DEFAULT_SIZES_M[CLASS_UNKNOWN])
 
-    @staticmethod
-    def _radar_should_see(x: np.ndarray, scan: RadarScan, host: HostPose,
-                          mount: RadarMount) -> bool:
-        c, s = math.cos(host.yaw_rad), math.sin(host.yaw_rad)
-        sensor_x = host.x_m + c * mount.x_m - s * mount.y_m
-        sensor_y = host.y_m + s * mount.x_m + c * mount.y_m
-        dx, dy = x[0] - sensor_x, x[1] - sensor_y
-        azimuth = math.atan2(dy, dx) - host.yaw_rad - mount.yaw_rad
-        azimuth = (azimuth + math.pi) % (2.0 * math.pi) - math.pi
-        return scan.covers(math.hypot(dx, dy), azimuth)
-
     def _birth_from_radar(self, geom: RadarGeometry, t: float, host: HostPose) -> None:
         cfg = self.config
         det = geom.detection
@@ -338,8 +314,9 @@ class MultiObjectTracker:
         bsm_id = obs.bsm_id.lower()
         self.prune(t)
         self.stats.v2x_reports += 1
-        z, h, r = obs.linear()
+        z, _, r = obs.linear()       # H = [I 0]: the direct_* forms below
         dof = len(z)
+        gate = self._gate[dof]
 
         track = self._tracks.get(self._bindings.get(bsm_id, -1))
         if track is not None:
@@ -347,13 +324,13 @@ class MultiObjectTracker:
                 self.stats.late_dropped += 1
                 return
             xp, pp = track.predicted(t, cfg)
-            innov = kalman.innovation(xp, pp, z, h, r)
-            if innov.nis > self._gate[dof]:
+            innov = kalman.direct_innovation(xp, pp, z, r)
+            if innov.nis > gate:
                 # The id names the vehicle: trust the report over a state that drifted away.
                 track.x, track.p = self._state_from_v2x(obs)
                 self.stats.v2x_resets += 1
             else:
-                track.x, track.p = kalman.update(xp, pp, z, h, r, innov)
+                track.x, track.p = kalman.direct_update(xp, pp, r, innov)
             track.time_s = t
             self._apply_v2x(track, obs, t)
             self._merge_duplicates(t, track.id)
@@ -361,15 +338,19 @@ class MultiObjectTracker:
 
         best: tuple[float, int] | None = None
         best_update = None
+        zx, zy = float(z[0]), float(z[1])
+        r_trace = float(r[0, 0] + r[1, 1])
         for tid in sorted(self._tracks):
             candidate = self._tracks[tid]
             if candidate.bsm_id is not None and self._binding_live(candidate, t):
                 continue
             if candidate.time_s - t > cfg.max_lateness_s:
                 continue
+            if position_surely_outside_gate(candidate, t, cfg, zx, zy, r_trace, gate):
+                continue           # far away: not even predicted
             xp, pp = candidate.predicted(t, cfg)
-            innov = kalman.innovation(xp, pp, z, h, r)
-            if innov.nis > self._gate[dof]:
+            innov = kalman.direct_innovation(xp, pp, z, r)
+            if innov.nis > gate:
                 continue
             cost = innov.nis + innov.log_det_s
             if best is None or (cost, tid) < best:
@@ -378,7 +359,7 @@ class MultiObjectTracker:
         if best is not None and best_update is not None:
             track = self._tracks[best[1]]
             xp, pp, innov = best_update
-            track.x, track.p = kalman.update(xp, pp, z, h, r, innov)
+            track.x, track.p = kalman.direct_update(xp, pp, r, innov)
             track.time_s = t
             if track.bsm_id is not None:
                 self._bindings.pop(track.bsm_id, None)
@@ -429,23 +410,30 @@ class MultiObjectTracker:
         """
         cfg = self.config
         tracks = self._tracks
-        ids = [tid for tid in sorted(tracks) if tracks[tid].time_s - t <= cfg.max_lateness_s]
-        if len(ids) < 2 or (only_id is not None and only_id not in ids):
-            return
+        lateness = cfg.max_lateness_s
         # Candidates first, predictions only for them: usually every bound track is live
         # and nothing needs predicting.
-        bound = [tid for tid in ids if tracks[tid].bsm_id is not None]
-        if len(bound) < 2:
-            return
-        live = {tid: self._binding_live(tracks[tid], t) for tid in bound}
-        if only_id is None:
+        if only_id is not None:
+            # one track against the others (after each BSM): one pass, no sorting
+            me = tracks.get(only_id)
+            if me is None or me.bsm_id is None or me.time_s - t > lateness:
+                return
+            if self._binding_live(me, t):
+                timeout = cfg.v2x_binding_timeout_s     # _binding_live, inlined
+                others = [tid for tid, other in tracks.items()
+                          if other.bsm_id is not None and other.time_s - t <= lateness
+                          and (other.last_v2x_s is None or t - other.last_v2x_s > timeout)]
+            else:
+                others = [tid for tid, other in tracks.items()
+                          if other.bsm_id is not None and other.time_s - t <= lateness]
+            others.sort()
+            pairs = [(min(only_id, o), max(only_id, o)) for o in others if o != only_id]
+        else:
+            bound = [tid for tid in sorted(tracks) if tracks[tid].time_s - t <= lateness
+                     and tracks[tid].bsm_id is not None]
+            live = {tid: self._binding_live(tracks[tid], t) for tid in bound}
             pairs = [(a, b) for i, a in enumerate(bound) for b in bound[i + 1:]
                      if not (live[a] and live[b])]
-        elif only_id in live:
-            pairs = [(min(only_id, o), max(only_id, o)) for o in bound
-                     if o != only_id and not (live[only_id] and live[o])]
-        else:
-            return
         if not pairs:
             return
         states = {tid: tracks[tid].predicted(t, cfg) for tid in sorted({i for ab in pairs for i in ab})}
@@ -492,6 +480,7 @@ class MultiObjectTracker:
                        object_class=object_class, hits=hits, chances=hits)
         self._next_id += 1
         self._tracks[track.id] = track
+        self._no_stale_before_s = min(self._no_stale_before_s, self._stale_deadline_s(track))
         self.stats.births += 1
         if hits:
             self._check_confirmation(track)
@@ -522,7 +511,14 @@ class MultiObjectTracker:
             self._delete(track.id)
 
     def prune(self, now_s: float) -> list[int]:
-        """Delete tracks without updates for too long at ``now_s``; return their ids."""
+        """Delete tracks without updates for too long at ``now_s``; return their ids.
+
+        Skipped (returning no ids) while ``now_s`` is safely before the earliest time any
+        track can become stale; that bound is recomputed by each full pass and lowered by
+        each birth (updates only move tracks' deadlines later, a confirmation too).
+        """
+        if now_s < self._no_stale_before_s:
+            return []
         cfg = self.config
         stale = []
         for tid, track in self._tracks.items():
@@ -536,7 +532,16 @@ class MultiObjectTracker:
                 stale.append(tid)
         for tid in stale:
             self._delete(tid)
+        self._no_stale_before_s = min((self._stale_deadline_s(track) for track in self._tracks.values()),
+                                      default=math.inf)
         return stale
+
+    def _stale_deadline_s(self, track: Track) -> float:
+        """A time before which ``track`` cannot be stale, with a margin for the rounding of
+        ``now - last_update`` against the timeout."""
+        cfg = self.config
+        timeout = cfg.delete_after_s if track.confirmed else cfg.tentative_timeout_s
+        return track.last_update_s + timeout - 1.0e-6 * (1.0 + abs(track.last_update_s))
 
     def _misses_explained(self, track: Track) -> bool:
         """True while the radar missing ``track`` this often in a row is still likely
