@@ -4,15 +4,19 @@ The detector keeps the planned paths of neighbour vehicles (from MobilityPath me
 and from the trajectories carried by MobilityRequests) in route space -- downtrack,
 crosstrack and time -- and searches them against the host's planned path whenever
 either changes.  Each neighbour point is inflated by the margins into a box
-(downtrack +/- 5 m, crosstrack +/- 1.2 m, time +/- 0.1 s by default) and the boxes are
-hashed into a grid of cells (10 m x 6 m x 0.2 s); a host point is in conflict when it
-falls inside any box, so each host point costs one cell lookup.  Consecutive host
-points in conflict form one :class:`ConflictSpace`, the region a handler (the Yield
-plug-in by default) must stay out of.
+(downtrack +/- 5 m, crosstrack +/- 1.2 m, time +/- 0.1 s by default) and covers the
+cells of a grid (10 m x 6 m x 0.2 s) that the box overlaps; a host point is in conflict
+with a neighbour point when it lies in one of those cells and inside the box.  The search
+is vectorised per stored path: the host points within the path's time span (plus the
+margin) are compared with all of its points at once, so a search costs a few numpy
+operations per neighbour rather than Python work per point.  Consecutive host points in
+conflict form one :class:`ConflictSpace`, the region a handler (the Yield plug-in by
+default) must stay out of.
 
 Paths arrive in ECEF (a start location and 0.1 s offsets); :func:`route_path_from_ecef`
-converts them with an injected ``to_route_space(ecef_xyz) -> (downtrack, crosstrack)``
-callable that the route package provides.
+converts them with an injected converter that the route package provides: one call for
+the whole path (``to_route_space_many(ecef (N, 3)) -> (downtrack, crosstrack)`` arrays),
+or one call per point (``to_route_space(ecef_xyz) -> (downtrack, crosstrack)``).
 
 Everything here is pure: time is passed in as ``now`` (seconds on the clock the paths
 are stamped with).
@@ -22,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -32,6 +36,7 @@ from carma.guidance.errors import GuidanceError
 __all__ = [
     "ConflictDetectorError",
     "ToRouteSpace",
+    "ToRouteSpaceMany",
     "ConflictDetectorConfig",
     "RoutePath",
     "ConflictSpace",
@@ -56,6 +61,13 @@ class ToRouteSpace(Protocol):
     """Converts an ECEF position (m) to route space (downtrack_m, crosstrack_m)."""
 
     def __call__(self, ecef_xyz: tuple[float, float, float]) -> tuple[float, float]: ...
+
+
+class ToRouteSpaceMany(Protocol):
+    """Converts ECEF positions (an (N, 3) array, m) to route space: the arrays
+    ``(downtrack_m, crosstrack_m)``, each of N values."""
+
+    def __call__(self, ecef_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,15 +154,21 @@ def route_path_from_ecef(
     start_ecef_m: Sequence[float],
     offsets_m: np.ndarray | Sequence[Sequence[float]],
     start_time_s: float,
-    to_route_space: ToRouteSpace,
+    to_route_space: ToRouteSpace | None = None,
     period_s: float = PATH_POINT_PERIOD_S,
+    *,
+    to_route_space_many: ToRouteSpaceMany | None = None,
 ) -> RoutePath:
     """Convert a mobility path (ECEF start plus per-point offsets) to route space.
 
     ``start_ecef_m`` is the location at ``start_time_s``; each row of ``offsets_m`` is the
     displacement (m) from the previous point, ``period_s`` later.  A row containing NaN
-    (offset unavailable) ends the path there.
+    (offset unavailable) ends the path there.  The points are converted by
+    ``to_route_space_many`` in one call when it is given, else by ``to_route_space`` one
+    at a time; one of the two is required.
     """
+    if to_route_space is None and to_route_space_many is None:
+        raise ConflictDetectorError("mobility path: give to_route_space or to_route_space_many")
     start = np.asarray(start_ecef_m, dtype=float).reshape(-1)
     if start.shape != (3,) or not np.all(np.isfinite(start)):
         raise ConflictDetectorError(f"mobility path: start location must be 3 finite ECEF values, got {start_ecef_m!r}")
@@ -160,10 +178,18 @@ def route_path_from_ecef(
         offsets = offsets[: bad[0]]
     ecef = np.vstack([start, start + np.cumsum(offsets, axis=0)]) if len(offsets) else start[None, :]
     times = start_time_s + period_s * np.arange(len(ecef))
+    if to_route_space_many is not None:
+        down, cross = to_route_space_many(ecef)
+        down = np.asarray(down, dtype=float).reshape(-1)
+        cross = np.asarray(cross, dtype=float).reshape(-1)
+        if down.shape != times.shape or cross.shape != times.shape:
+            raise ConflictDetectorError(f"mobility path: to_route_space_many returned {down.size} and {cross.size} "
+                                        f"values for {len(times)} points")
+        return RoutePath(times, down, cross)
     down = np.empty(len(ecef))
     cross = np.empty(len(ecef))
-    for i, xyz in enumerate(ecef):
-        d, c = to_route_space((float(xyz[0]), float(xyz[1]), float(xyz[2])))
+    for i, xyz in enumerate(ecef.tolist()):
+        d, c = to_route_space((xyz[0], xyz[1], xyz[2]))
         down[i], cross[i] = d, c
     return RoutePath(times, down, cross)
 
@@ -212,33 +238,43 @@ BEHIND_TOLERANCE_M = 0.5
 ConflictHandler = Callable[[Sequence[ConflictSpace]], None]
 
 
+#: Slack [s] on the time window that selects the host points compared with a stored path;
+#: the exact tests follow, so it only has to cover rounding (values are ~1e3 s, ~1e-13 off).
+_WINDOW_SLACK_S = 1e-6
+
+
+@dataclass(frozen=True, slots=True)
+class _Cells:
+    """A path's points as grid cells: each point's own cell (host side) or the range of
+    cells its margin box overlaps (neighbour side), as int64 arrays per axis."""
+
+    lo: tuple[np.ndarray, np.ndarray, np.ndarray]   # downtrack, crosstrack, time
+    hi: tuple[np.ndarray, np.ndarray, np.ndarray]
+
+    @classmethod
+    def of_boxes(cls, path: RoutePath, cell: tuple[float, float, float],
+                 margin: tuple[float, float, float]) -> _Cells:
+        """Cells ``floor((x - m) / c) .. floor((x + m) / c)`` of every point, per axis."""
+        lo, hi = [], []
+        for values, c, m in zip((path.downtrack_m, path.crosstrack_m, path.time_s), cell, margin):
+            lo.append(np.floor((values - m) / c).astype(np.int64))
+            hi.append(np.floor((values + m) / c).astype(np.int64))
+        return cls((lo[0], lo[1], lo[2]), (hi[0], hi[1], hi[2]))
+
+    @classmethod
+    def of_points(cls, path: RoutePath, cell: tuple[float, float, float]) -> _Cells:
+        """The cell ``floor(x / c)`` of every point, per axis (lo and hi the same)."""
+        own = tuple(np.floor(values / c).astype(np.int64)
+                    for values, c in zip((path.downtrack_m, path.crosstrack_m, path.time_s), cell))
+        return cls(own, own)  # type: ignore[arg-type]
+
+
 @dataclass
 class _StoredPath:
     vehicle_id: str
     path: RoutePath
     expires_s: float
-
-
-@dataclass
-class _Grid:
-    """Neighbour points inflated by the margins and hashed into cells."""
-
-    cell: tuple[float, float, float]
-    cells: dict[tuple[int, int, int], list[tuple[str, int]]] = field(default_factory=dict)
-
-    def insert(self, key: str, path: RoutePath, margin: tuple[float, float, float]) -> None:
-        cd, cc, ct = self.cell
-        md, mc, mt = (m + _EPS for m in margin)
-        for i in range(len(path)):
-            d, c, t = path.downtrack_m[i], path.crosstrack_m[i], path.time_s[i]
-            for a in range(math.floor((d - md) / cd), math.floor((d + md) / cd) + 1):
-                for b in range(math.floor((c - mc) / cc), math.floor((c + mc) / cc) + 1):
-                    for k in range(math.floor((t - mt) / ct), math.floor((t + mt) / ct) + 1):
-                        self.cells.setdefault((a, b, k), []).append((key, i))
-
-    def candidates(self, d: float, c: float, t: float) -> list[tuple[str, int]]:
-        cd, cc, ct = self.cell
-        return self.cells.get((math.floor(d / cd), math.floor(c / cc), math.floor(t / ct)), [])
+    cells: _Cells
 
 
 class ConflictDetector:
@@ -255,7 +291,7 @@ class ConflictDetector:
         self._handler = handler
         self._paths: dict[str, _StoredPath] = {}
         self._host = RoutePath.empty()
-        self._grid: _Grid | None = None
+        self._host_cells_cache: tuple[RoutePath, _Cells] | None = None
 
     # -- registration ---------------------------------------------------------------
     def register_handler(self, handler: ConflictHandler | None) -> None:
@@ -302,18 +338,30 @@ class ConflictDetector:
     def conflicts(self, now: float) -> list[ConflictSpace]:
         """Conflicts between the host plan and every unexpired stored path."""
         self._purge(now)
-        if self._grid is None:
-            self._grid = self._build_grid(self._paths)
-        return self._search(self._host, self._grid, self._paths, now)
+        return self._search(self._host, self._paths, now)
 
     def check(self, path: RoutePath, now: float, vehicle_id: str = "",
               host_path: RoutePath | None = None) -> list[ConflictSpace]:
         """Conflicts between ``path`` and the host plan (or ``host_path``), storing nothing."""
-        stored = {"check": _StoredPath(vehicle_id, path, math.inf)}
+        stored = {"check": self._stored(vehicle_id, path, math.inf)}
         host = self._host if host_path is None else host_path
-        return self._search(host, self._build_grid(stored), stored, now)
+        return self._search(host, stored, now)
 
     # -- internals ------------------------------------------------------------------
+    @property
+    def _cell(self) -> tuple[float, float, float]:
+        cfg = self.config
+        return cfg.cell_downtrack_m, cfg.cell_crosstrack_m, cfg.cell_time_s
+
+    @property
+    def _margin(self) -> tuple[float, float, float]:
+        """The margins plus the tolerance, as every comparison uses them."""
+        cfg = self.config
+        return cfg.margin_downtrack_m + _EPS, cfg.margin_crosstrack_m + _EPS, cfg.margin_time_s + _EPS
+
+    def _stored(self, vehicle_id: str, path: RoutePath, expires_s: float) -> _StoredPath:
+        return _StoredPath(vehicle_id, path, expires_s, _Cells.of_boxes(path, self._cell, self._margin))
+
     def _add(self, key: str, vehicle_id: str, path: RoutePath, now: float,
              expires_s: float | None) -> list[ConflictSpace]:
         if not isinstance(path, RoutePath):
@@ -321,91 +369,116 @@ class ConflictDetector:
         expiry = path.end_time_s + self.config.margin_time_s
         if expires_s is not None:
             expiry = min(expiry, expires_s)
-        self._paths[key] = _StoredPath(vehicle_id, path, expiry)
-        self._grid = None
-        conflicts = self._search(self._host, self._build_grid({key: self._paths[key]}),
-                                 {key: self._paths[key]}, now)
+        self._paths[key] = stored = self._stored(vehicle_id, path, expiry)
+        conflicts = self._search(self._host, {key: stored}, now)
         self._notify(conflicts)
         return conflicts
 
     def _remove(self, key: str) -> bool:
-        found = self._paths.pop(key, None) is not None
-        if found:
-            self._grid = None
-        return found
+        return self._paths.pop(key, None) is not None
 
     def _purge(self, now: float) -> None:
         expired = [k for k, p in self._paths.items() if p.expires_s < now]
         for k in expired:
             del self._paths[k]
-        if expired:
-            self._grid = None
 
-    def _build_grid(self, paths: dict[str, _StoredPath]) -> _Grid:
-        cfg = self.config
-        grid = _Grid((cfg.cell_downtrack_m, cfg.cell_crosstrack_m, cfg.cell_time_s))
-        margin = (cfg.margin_downtrack_m, cfg.margin_crosstrack_m, cfg.margin_time_s)
-        for key, stored in paths.items():
-            grid.insert(key, stored.path, margin)
-        return grid
+    def _host_cells(self, host: RoutePath) -> _Cells:
+        cached = self._host_cells_cache
+        if cached is None or cached[0] is not host:
+            cached = (host, _Cells.of_points(host, self._cell))
+            self._host_cells_cache = cached
+        return cached[1]
 
-    def _search(self, host: RoutePath, grid: _Grid, paths: dict[str, _StoredPath],
-                now: float) -> list[ConflictSpace]:
-        cfg = self.config
-        spaces: list[ConflictSpace] = []
-        # host index, vehicle -> (its speed, its downtrack minus the host's) there
-        run: list[tuple[int, dict[str, tuple[float, float, float]]]] = []
+    def _search(self, host: RoutePath, paths: dict[str, _StoredPath], now: float) -> list[ConflictSpace]:
+        """Conflict spaces of ``host`` (its points from ``now`` on) with ``paths``.
 
-        def close_run() -> None:
-            if not run:
-                return
-            first, last = run[0][0], run[-1][0]
-            met: dict[str, tuple[float, float, float]] = {}
-            for _, hit in run:
-                for vid, seen in hit.items():
-                    met.setdefault(vid, seen)  # where the vehicle first meets the host
-            behind = tuple(sorted(v for v, (_, rel, _) in met.items() if rel < -BEHIND_TOLERANCE_M))
-            relevant = {v: m for v, m in met.items() if v not in behind} or met
-            spaces.append(ConflictSpace(
-                start_downtrack_m=float(host.downtrack_m[first]),
-                end_downtrack_m=float(host.downtrack_m[last]),
-                start_time_s=float(host.time_s[first]),
-                end_time_s=float(host.time_s[last]),
-                crosstrack_m=float(host.crosstrack_m[first]),
-                vehicle_ids=tuple(sorted(met)),
-                other_speed_mps=min(speed for speed, _, _ in relevant.values()),
-                behind_vehicle_ids=behind,
-                other_downtrack_m=min(d for _, _, d in relevant.values()),
-            ))
-            run.clear()
-
-        md = cfg.margin_downtrack_m + _EPS
-        mc = cfg.margin_crosstrack_m + _EPS
-        mt = cfg.margin_time_s + _EPS
-        for i in range(len(host)):
-            t = float(host.time_s[i])
-            if t < now:
+        A host point meets a neighbour point when it lies in one of the cells the
+        neighbour's margin box covers and inside the box itself.  For each host point and
+        each vehicle the neighbour point nearest in time counts (the first in the order
+        of ``paths`` and then of the points, among equals).  Host points meeting anyone
+        in a row form one space.
+        """
+        n = len(host)
+        first = int(np.searchsorted(host.time_s, now, side="left"))  # earlier points: in the past
+        if first >= n or not paths:
+            return []
+        md, mc, mt = self._margin
+        host_cells = self._host_cells(host)
+        # host index -> vehicle -> (time difference, (its speed, its downtrack minus the host's, its downtrack))
+        hits: dict[int, dict[str, tuple[float, tuple[float, float, float]]]] = {}
+        for stored in paths.values():
+            other = stored.path
+            if len(other) == 0:
                 continue
-            d, c = float(host.downtrack_m[i]), float(host.crosstrack_m[i])
-            hit: dict[str, tuple[float, float, float]] = {}
-            closest: dict[str, float] = {}  # vehicle -> |time difference| of the point kept
-            for key, j in grid.candidates(d, c, t):
-                other = paths[key].path
-                dt = abs(other.time_s[j] - t)
-                if (abs(other.downtrack_m[j] - d) <= md
-                        and abs(other.crosstrack_m[j] - c) <= mc
-                        and dt <= mt):
-                    vid = paths[key].vehicle_id
-                    if dt < closest.get(vid, math.inf):  # the neighbour's point nearest in time
-                        closest[vid] = dt
-                        od = float(other.downtrack_m[j])
-                        hit[vid] = (other.speed_at(j), od - d, od)
-            if hit:
-                run.append((i, hit))
-            else:
-                close_run()
-        close_run()
+            lo = max(first, int(np.searchsorted(host.time_s, other.time_s[0] - mt - _WINDOW_SLACK_S, side="left")))
+            hi = int(np.searchsorted(host.time_s, other.time_s[-1] + mt + _WINDOW_SLACK_S, side="right"))
+            if lo >= hi:
+                continue
+            hd = host.downtrack_m[lo:hi, None]
+            rel = other.downtrack_m - hd
+            near = np.abs(rel) <= md
+            if not near.any():
+                continue
+            near &= np.abs(other.crosstrack_m - host.crosstrack_m[lo:hi, None]) <= mc
+            dt = np.abs(other.time_s - host.time_s[lo:hi, None])
+            near &= dt <= mt
+            rows, cols = np.nonzero(near)
+            if not rows.size:
+                continue
+            inside = np.ones(rows.size, dtype=bool)
+            for axis in range(3):
+                own = host_cells.lo[axis][lo + rows]
+                inside &= (stored.cells.lo[axis][cols] <= own) & (own <= stored.cells.hi[axis][cols])
+            rows, cols = rows[inside], cols[inside]
+            if not rows.size:
+                continue
+            gaps = dt[rows, cols]
+            # per host row, the smallest time difference, the earliest point among equals
+            order = np.lexsort((cols, gaps, rows))
+            rows, cols, gaps = rows[order], cols[order], gaps[order]
+            firsts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
+            vid = stored.vehicle_id
+            for r, j, gap in zip(rows[firsts].tolist(), cols[firsts].tolist(), gaps[firsts].tolist()):
+                i = lo + r
+                at = hits.setdefault(i, {})
+                seen = at.get(vid)
+                if seen is None or gap < seen[0]:
+                    od = float(other.downtrack_m[j])
+                    at[vid] = (gap, (other.speed_at(j), od - float(host.downtrack_m[i]), od))
+        if not hits:
+            return []
+        spaces: list[ConflictSpace] = []
+        run: list[int] = []
+        for i in sorted(hits):
+            if run and i != run[-1] + 1:
+                spaces.append(self._space(host, run, hits))
+                run = []
+            run.append(i)
+        spaces.append(self._space(host, run, hits))
         return spaces
+
+    @staticmethod
+    def _space(host: RoutePath, run: list[int],
+               hits: dict[int, dict[str, tuple[float, tuple[float, float, float]]]]) -> ConflictSpace:
+        """The conflict space of the consecutive host points ``run``."""
+        first, last = run[0], run[-1]
+        met: dict[str, tuple[float, float, float]] = {}
+        for i in run:
+            for vid, (_, seen) in hits[i].items():
+                met.setdefault(vid, seen)  # where the vehicle first meets the host
+        behind = tuple(sorted(v for v, (_, rel, _) in met.items() if rel < -BEHIND_TOLERANCE_M))
+        relevant = {v: m for v, m in met.items() if v not in behind} or met
+        return ConflictSpace(
+            start_downtrack_m=float(host.downtrack_m[first]),
+            end_downtrack_m=float(host.downtrack_m[last]),
+            start_time_s=float(host.time_s[first]),
+            end_time_s=float(host.time_s[last]),
+            crosstrack_m=float(host.crosstrack_m[first]),
+            vehicle_ids=tuple(sorted(met)),
+            other_speed_mps=min(speed for speed, _, _ in relevant.values()),
+            behind_vehicle_ids=behind,
+            other_downtrack_m=min(d for _, _, d in relevant.values()),
+        )
 
     def _notify(self, conflicts: list[ConflictSpace]) -> None:
         if conflicts and self._handler is not None:

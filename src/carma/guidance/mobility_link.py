@@ -48,6 +48,12 @@ def make_mobility_router(node: Any, env: str, static_id: str, request_timeout_s:
             raise RouteConversionError("no active route with geometry to locate mobility paths on")
         return current.to_route_space(ecef_xyz)
 
+    def to_route_space_many(ecef_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        current = route()
+        if not isinstance(current, RouteAdapter):
+            raise RouteConversionError("no active route with geometry to locate mobility paths on")
+        return current.to_route_space_many(ecef_m)
+
     def to_ecef(downtrack_m: float, crosstrack_m: float) -> tuple[float, float, float]:
         current = route()
         if not isinstance(current, RouteAdapter):
@@ -58,7 +64,8 @@ def make_mobility_router(node: Any, env: str, static_id: str, request_timeout_s:
         node.log.error(f"mobility handler for {strategy} raised {type(exc).__name__}: {exc}")
 
     router = MobilityRouter(config, outbox, CarmaMobilityMessages(), conflict_detector,
-                            to_route_space=to_route_space, to_ecef=to_ecef, rng=rng, on_handler_error=on_handler_error)
+                            to_route_space=to_route_space, to_ecef=to_ecef, rng=rng, on_handler_error=on_handler_error,
+                            to_route_space_many=to_route_space_many)
     handlers = {"request": router.handle_request, "response": router.handle_response,
                 "path": router.handle_path, "operation": router.handle_operation}
     for kind, msg_type in MOBILITY_KINDS:

@@ -44,6 +44,7 @@ from carma.guidance.conflict_detector import (
     ConflictSpace,
     RoutePath,
     ToRouteSpace,
+    ToRouteSpaceMany,
     route_path_from_ecef,
 )
 from carma.guidance.errors import GuidanceError
@@ -199,13 +200,14 @@ class RouterStats:
 class MobilityRouter:
     """Routes incoming mobility messages to per-strategy handlers and answers requests.
 
-    ``to_route_space`` converts incoming paths for the conflict detector and ``to_ecef``
+    ``to_route_space`` converts incoming paths for the conflict detector point by point,
+    ``to_route_space_many`` (preferred when given) a whole path in one call; ``to_ecef``
     converts the host plan for publication; both come from the route package and may
     raise a :class:`GuidanceError` (no active route): the path is then treated as absent.  Plan ids
     are drawn from ``rng`` (default: seeded from the host id, so runs repeat).  A handler
     that raises is reported to ``on_handler_error(strategy, exc)`` and counts as no
     response (without that callback the exception propagates).  Without
-    ``to_route_space`` incoming paths are not checked; without ``to_ecef`` no host path
+    either converter incoming paths are not checked; without ``to_ecef`` no host path
     is published.
     """
 
@@ -213,7 +215,8 @@ class MobilityRouter:
                  conflict_detector: ConflictDetector | None = None,
                  to_route_space: ToRouteSpace | None = None,
                  to_ecef: ToEcef | None = None, rng: np.random.Generator | None = None,
-                 on_handler_error: Callable[[str, Exception], None] | None = None) -> None:
+                 on_handler_error: Callable[[str, Exception], None] | None = None,
+                 to_route_space_many: ToRouteSpaceMany | None = None) -> None:
         self.config = config
         self._on_handler_error = on_handler_error
         self._rng = rng if rng is not None else np.random.default_rng(zlib.crc32(config.host_static_id.encode()))
@@ -222,6 +225,7 @@ class MobilityRouter:
         self.messages = messages
         self.conflict_detector = conflict_detector if conflict_detector is not None else ConflictDetector()
         self.to_route_space = to_route_space
+        self.to_route_space_many = to_route_space_many
         self.to_ecef = to_ecef
         self.stats = RouterStats()
         self._request_handlers: dict[str, list[RequestHandler]] = {}
@@ -373,14 +377,15 @@ class MobilityRouter:
         self._on_handler_error(strategy, exc)
 
     def _route_path(self, msg: Any) -> RoutePath | None:
-        if self.to_route_space is None:
+        if self.to_route_space is None and self.to_route_space_many is None:
             return None
         geometry = self.messages.geometry(msg)
         if geometry is None:
             return None
         try:
             return route_path_from_ecef(geometry.start_ecef_m, geometry.offsets_m, geometry.start_time_s,
-                                        self.to_route_space, self.config.path_point_period_s)
+                                        self.to_route_space, self.config.path_point_period_s,
+                                        to_route_space_many=self.to_route_space_many)
         except GuidanceError:  # no route to locate it on, or a malformed path: treat as no path
             self.stats.unlocated_paths += 1
             return None

@@ -15,6 +15,8 @@ import bisect
 import math
 from typing import Any
 
+import numpy as np
+
 from carma.environment.geometry import ecef_to_geodetic, geodetic_to_ecef
 from carma.environment.route import Route, RouteError
 from carma.environment.route.active import ActiveRoute
@@ -109,6 +111,15 @@ class RouteAdapter:
             pos = self.route.locate(float(lat), float(lon))
         except (RouteError, ValueError) as exc:
             raise RouteConversionError(f"route {self.name!r}: cannot locate ECEF {ecef_xyz}: {exc}") from exc
+        return pos.downtrack_m, pos.crosstrack_m
+
+    def to_route_space_many(self, ecef_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(downtrack_m, crosstrack_m)`` arrays of ECEF positions (an (N, 3) array, m) in one
+        vectorised pass; element by element the same bits as :meth:`to_route_space`."""
+        try:
+            pos = self.route.locate_ecef_many(ecef_m)
+        except (RouteError, ValueError) as exc:
+            raise RouteConversionError(f"route {self.name!r}: cannot locate an ECEF path: {exc}") from exc
         return pos.downtrack_m, pos.crosstrack_m
 
     def to_ecef(self, downtrack_m: float, crosstrack_m: float) -> tuple[float, float, float]:

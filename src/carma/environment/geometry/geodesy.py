@@ -44,6 +44,7 @@ __all__ = [
     "LocalFrame",
     "geodetic_to_ecef",
     "ecef_to_geodetic",
+    "ecef_to_geodetic_batch",
     "geodetic_to_enu",
     "enu_to_geodetic",
     "heading_deg_to_enu_yaw_rad",
@@ -161,11 +162,18 @@ def _ecef_to_geodetic_scalar(x_m: float, y_m: float, z_m: float) -> tuple[float,
     return _degrees(lat), _degrees(lon), alt
 
 
-def _ecef_to_geodetic_array(x_m: Any, y_m: Any, z_m: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _ecef_to_geodetic_array(x_m: Any, y_m: Any, z_m: Any, libm_square: bool = False
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     x, y, z = np.broadcast_arrays(np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float),
                                   np.asarray(z_m, dtype=float))
     r = np.sqrt(x * x + y * y + z * z)
-    q = r * r - _E2_M2
+    if libm_square:
+        # r**2 through libm pow, element by element, as the scalar path computes it: an
+        # array exponent keeps numpy from turning the power into r * r, which rounds
+        # differently from pow in about 1 case in 2000.
+        q = np.power(r, np.full(r.shape, 2.0)) - _E2_M2
+    else:
+        q = r * r - _E2_M2
     u = np.sqrt(0.5 * q + 0.5 * np.hypot(q, _TWO_E_M * z))
     hxy = np.hypot(x, y)
     hue = np.hypot(u, _E_M)
@@ -201,6 +209,18 @@ def ecef_to_geodetic(x_m, y_m, z_m):
     if (type(x_m) is float and type(y_m) is float and type(z_m) is float) or _is_scalar(x_m, y_m, z_m):
         return _ecef_to_geodetic_scalar(x_m, y_m, z_m)
     return _ecef_to_geodetic_array(x_m, y_m, z_m)
+
+
+def ecef_to_geodetic_batch(x_m, y_m, z_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ECEF (m) arrays to geodetic (deg, deg, m) arrays, each element bit-identical to the
+    scalar :func:`ecef_to_geodetic` of that point.
+
+    One vectorised pass for a whole path or message, for code that used to convert point
+    by point and must keep its results to the last bit (the array form of
+    :func:`ecef_to_geodetic` squares as pymap3d does on arrays, the scalar form as it does
+    on scalars, and the two differ in the last bit now and then).
+    """
+    return _ecef_to_geodetic_array(x_m, y_m, z_m, libm_square=True)
 
 
 @lru_cache(maxsize=64)

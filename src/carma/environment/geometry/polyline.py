@@ -169,6 +169,83 @@ class Polyline:
             offset = math.copysign(math.sqrt(dist_sq_k), side)
         return PolylineProjection(along, offset, i, frac)
 
+    def project_many(self, east_m, north_m, *, hint_segment: int | None = None, window: int = 8
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`project` for many points in one vectorised pass.
+
+        ``east_m``, ``north_m``: arrays of one shape (flattened).  Returns the arrays
+        ``(distance_along_m, offset_m, segment_index, segment_fraction)``, each element
+        bit-identical to ``project(east_m[i], north_m[i], hint_segment=..., window=...)``
+        (the same expressions in the same order, the first of equally near segments, the
+        same fall-back to the full search when a hinted point is nearest to the edge of its
+        window).  This is what a whole mobility path or object list costs one numpy pass
+        for instead of one Python call per point.
+        """
+        east = np.asarray(east_m, dtype=float).reshape(-1)
+        north = np.asarray(north_m, dtype=float).reshape(-1)
+        if east.shape != north.shape:
+            raise GeometryError(f"project_many: east_m and north_m differ in size ({east.size}, {north.size})")
+        finite = np.isfinite(east) & np.isfinite(north)
+        if not finite.all():
+            bad = int(np.flatnonzero(~finite)[0])
+            raise GeometryError(f"cannot project a non-finite point ({east[bad]}, {north[bad]}) (index {bad})")
+        n = self._lengths.size
+        if hint_segment is None:
+            k, t, rel_e, rel_n, dist_sq = self._nearest_many(east, north, 0, n)
+        else:
+            if not 0 <= hint_segment < n:
+                raise GeometryError(f"hint_segment {hint_segment} is outside 0..{n - 1}")
+            lo, hi = max(0, hint_segment - window), min(n, hint_segment + window + 1)
+            k, t, rel_e, rel_n, dist_sq = self._nearest_many(east, north, lo, hi)
+            k += lo
+            edge = ((k == lo) & (lo > 0)) | ((k == hi - 1) & (hi < n))
+            if edge.any():  # as project(): nearest at the window's edge, search everything
+                full = self._nearest_many(east[edge], north[edge], 0, n)
+                for dst, src in zip((k, t, rel_e, rel_n, dist_sq), full):
+                    dst[edge] = src
+        # Clamp as project() does: min(max(t, lower), upper), the first segment extended
+        # backwards and the last one forwards.
+        lower = np.where(k == 0, -math.inf, 0.0)
+        upper = np.where(k == n - 1, math.inf, 1.0)
+        used = np.where(lower > t, lower, t)
+        used = np.where(upper < used, upper, used)
+        along = self._cumulative[k] + used * self._lengths[k]
+        units = self._units[k]
+        side = units[:, 0] * rel_n - units[:, 1] * rel_e
+        offset = np.where(used == t, side, np.copysign(np.sqrt(dist_sq), side))
+        return along, offset, k, t
+
+    #: At most this many point x segment pairs per block of :meth:`_nearest_many`.
+    _BLOCK_PAIRS = 1 << 16
+
+    def _nearest_many(self, east: np.ndarray, north: np.ndarray, lo: int, hi: int
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_nearest_array` for every point (rows) against segments ``lo:hi`` (columns).
+
+        Returns ``(k, t, rel_e, rel_n, dist_sq)`` arrays, ``k`` relative to ``lo``; the same
+        expressions as the one-point searches, so the same bits.
+        """
+        se, sn, de, dn, lsq = (col[lo:hi] for col in self._columns)
+        count = east.size
+        k = np.empty(count, dtype=np.intp)
+        out = [np.empty(count) for _ in range(4)]
+        rows = max(1, self._BLOCK_PAIRS // max(1, hi - lo))
+        for start in range(0, count, rows):
+            stop = min(count, start + rows)
+            rel_e = east[start:stop, None] - se
+            rel_n = north[start:stop, None] - sn
+            t = (rel_e * de + rel_n * dn) / lsq
+            tc = np.minimum(np.maximum(t, 0.0), 1.0)
+            oe = rel_e - tc * de
+            on = rel_n - tc * dn
+            dist_sq = oe * oe + on * on
+            best = dist_sq.argmin(axis=1)  # the first of equals, as argmin on one row
+            k[start:stop] = best
+            picked = np.arange(stop - start), best
+            for dst, src in zip(out, (t, rel_e, rel_n, dist_sq)):
+                dst[start:stop] = src[picked]
+        return (k, *out)
+
     # Both searches return ``(k, t, rel_e, rel_n, dist_sq)`` of the nearest segment ``lo + k``
     # (the first of equals): ``t`` its unclamped fraction, ``rel_*`` the point relative to
     # its start.  They evaluate the same expressions in the same order, so they agree to

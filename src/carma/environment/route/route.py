@@ -60,12 +60,13 @@ from carma.environment.geometry import (
     GeometryError,
     LocalFrame,
     Polyline,
+    ecef_to_geodetic_batch,
     enu_yaw_rad_to_heading_deg,
 )
 from carma.environment.route.errors import RouteError
 from carma.environment.route.overrides import OverrideSet, OverrideType, RouteOverride
 
-__all__ = ["Waypoint", "RouteSegment", "RoutePosition", "SpeedLimitRange", "Route", "ROAD_TYPES"]
+__all__ = ["Waypoint", "RouteSegment", "RoutePosition", "RoutePositions", "SpeedLimitRange", "Route", "ROAD_TYPES"]
 
 ROAD_TYPES = ("freeway", "highway", "arterial", "local", "ramp", "intersection", "parking")
 """Road types a route file may name (case-insensitive, stored lower case)."""
@@ -257,6 +258,35 @@ class RoutePosition:
 
 
 @dataclass(frozen=True, slots=True)
+class RoutePositions:
+    """Many points in route space (:meth:`Route.locate_enu_many`): parallel arrays.
+
+    ``position(i)`` gives point ``i`` as the :class:`RoutePosition` that
+    :meth:`Route.locate_enu` returns for it (lane and bounds computed on demand).
+    """
+
+    route: "Route"
+    downtrack_m: np.ndarray
+    crosstrack_m: np.ndarray
+    segment_index: np.ndarray
+    east_m: np.ndarray
+    north_m: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.downtrack_m.size)
+
+    def position(self, i: int) -> RoutePosition:
+        """Point ``i`` as a :class:`RoutePosition`, the same values :meth:`Route.locate_enu` gives."""
+        seg = self.route.segments[int(self.segment_index[i])]
+        down = float(self.downtrack_m[i])
+        ct = float(self.crosstrack_m[i])
+        along = down - seg.start_downtrack_m
+        return RoutePosition(downtrack_m=down, crosstrack_m=ct, segment_index=seg.index, segment_downtrack_m=along,
+                             lane_index=seg.lane_index(ct, along), in_bounds=seg.in_bounds(ct, along),
+                             east_m=float(self.east_m[i]), north_m=float(self.north_m[i]))
+
+
+@dataclass(frozen=True, slots=True)
 class SpeedLimitRange:
     """A stretch of route with one (static) speed limit."""
 
@@ -387,6 +417,34 @@ class Route:
             east_m=east_m,
             north_m=north_m,
         )
+
+    def locate_enu_many(self, east_m, north_m, *, hint_segment: int | None = None) -> RoutePositions:
+        """:meth:`locate_enu` for many points of the route frame in one vectorised pass.
+
+        Each element is bit-identical to ``locate_enu(east_m[i], north_m[i],
+        hint_segment=hint_segment)``; a non-finite point raises :class:`RouteError`.
+        """
+        east = np.asarray(east_m, dtype=float).reshape(-1)
+        north = np.asarray(north_m, dtype=float).reshape(-1)
+        try:
+            along, offset, segment, _fraction = self.polyline.project_many(east, north, hint_segment=hint_segment)
+        except GeometryError as exc:
+            raise RouteError(f"route {self.name!r}: {exc}") from exc
+        return RoutePositions(self, along, offset, segment, east, north)
+
+    def locate_ecef_many(self, ecef_m) -> RoutePositions:
+        """Route-space positions of ECEF points (an (N, 3) array, m), as :meth:`locate` places
+        each point's latitude and longitude (altitude does not matter): element by element
+        the same bits as ``locate(*ecef_to_geodetic(x, y, z)[:2])``, in one vectorised pass."""
+        xyz = np.asarray(ecef_m, dtype=float).reshape(-1, 3)
+        if not np.all(np.isfinite(xyz)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(xyz), axis=1))[0])
+            raise RouteError(f"route {self.name!r}: cannot locate non-finite ECEF {xyz[bad].tolist()} (point {bad})")
+        lat, lon, _alt = ecef_to_geodetic_batch(xyz[:, 0], xyz[:, 1], xyz[:, 2])
+        if not (np.all(np.isfinite(lat)) and np.all(np.isfinite(lon))):
+            raise RouteError(f"route {self.name!r}: an ECEF point has no finite latitude and longitude")
+        east, north, _ = self.frame.to_enu(lat, lon, self.waypoints[0].altitude_m)
+        return self.locate_enu_many(east, north)
 
     def point_enu_at(self, downtrack_m: float, crosstrack_m: float = 0.0) -> tuple[float, float]:
         """East, north (route frame) at a route-space position."""
