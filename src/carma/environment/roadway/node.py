@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 from carma import msgs
 from carma.core.node import Node
 from carma.environment.geometry import GeoPoint, LocalFrame, heading_deg_to_enu_yaw_rad
-from carma.environment.roadway.errors import RoadwayError
 from carma.environment.roadway.space import HostInRoute, RoadwayModel
 from carma.environment.route import RouteError
 from carma.environment.route.active import ActiveRouteFollower
@@ -181,12 +180,9 @@ class RoadwayNode(Node):
         if model is None:
             return
         stamp_s = msgs.to_seconds(msg.header.stamp)
-        placed = []
-        for obj in msg.objects:
-            try:
-                placed.append(model.place(obj, stamp_s, self.host))
-            except (RoadwayError, RouteError) as exc:
-                self.log.warn(f"object skipped: {exc}")
+        placed, errors = model.place_many(msg.objects, stamp_s, self.host)
+        for exc in errors:
+            self.log.warn(f"object skipped: {exc}")
         placed.sort(key=lambda o: o.downtrack_m)
         out = carma_msgs.RoadwayObstacleList(header=msgs.header(stamp_s, "route"),
                                              route_name=model.route.name)
