@@ -71,11 +71,11 @@ def _reference_search(cfg: ConflictDetectorConfig, host: RoutePath,
         for key, j in cells.get((math.floor(d / cd), math.floor(c / cc), math.floor(t / ct)), []):
             vid, other = paths[key]
             dt = abs(other.time_s[j] - t)
-            if abs(other.downtrack_m[j] - d) <= md and abs(other.crosstrack_m[j] - c) <= mc and dt <= mt:
-                if dt < closest.get(vid, math.inf):
-                    closest[vid] = dt
-                    od = float(other.downtrack_m[j])
-                    hit[vid] = (other.speed_at(j), od - d, od)
+            if (abs(other.downtrack_m[j] - d) <= md and abs(other.crosstrack_m[j] - c) <= mc and dt <= mt
+                    and dt < closest.get(vid, math.inf)):
+                closest[vid] = dt
+                od = float(other.downtrack_m[j])
+                hit[vid] = (other.speed_at(j), od - d, od)
         if hit:
             run.append((i, hit))
         else:

@@ -60,12 +60,18 @@ def make_mobility_router(node: Any, env: str, static_id: str, request_timeout_s:
             raise RouteConversionError("no active route with geometry to place the host path on")
         return current.to_ecef(downtrack_m, crosstrack_m)
 
+    def to_ecef_many(downtrack_m: np.ndarray, crosstrack_m: np.ndarray) -> np.ndarray:
+        current = route()
+        if not isinstance(current, RouteAdapter):
+            raise RouteConversionError("no active route with geometry to place the host path on")
+        return current.to_ecef_many(downtrack_m, crosstrack_m)
+
     def on_handler_error(strategy: str, exc: Exception) -> None:
         node.log.error(f"mobility handler for {strategy} raised {type(exc).__name__}: {exc}")
 
     router = MobilityRouter(config, outbox, CarmaMobilityMessages(), conflict_detector,
                             to_route_space=to_route_space, to_ecef=to_ecef, rng=rng, on_handler_error=on_handler_error,
-                            to_route_space_many=to_route_space_many)
+                            to_route_space_many=to_route_space_many, to_ecef_many=to_ecef_many)
     handlers = {"request": router.handle_request, "response": router.handle_response,
                 "path": router.handle_path, "operation": router.handle_operation}
     for kind, msg_type in MOBILITY_KINDS:

@@ -72,6 +72,7 @@ __all__ = [
     "CarmaMobilityMessages",
     "PathGeometry",
     "ToEcef",
+    "ToEcefMany",
     "RequestHandler",
     "MobilityRouter",
     "sample_host_path",
@@ -144,6 +145,12 @@ class ToEcef(Protocol):
     def __call__(self, downtrack_m: float, crosstrack_m: float) -> tuple[float, float, float]: ...
 
 
+class ToEcefMany(Protocol):
+    """Converts route-space arrays (downtrack_m, crosstrack_m) to ECEF positions: an (N, 3) array (m)."""
+
+    def __call__(self, downtrack_m: np.ndarray, crosstrack_m: np.ndarray) -> np.ndarray: ...
+
+
 #: A request handler gets the request and the conflicts its path has with the host plan.
 #: It returns a RequestDecision or MobilityAnswer, or -- what plug-ins, which do not
 #: import this module, return -- True (ACK), False (NACK; reason planConflict when the
@@ -202,12 +209,13 @@ class MobilityRouter:
 
     ``to_route_space`` converts incoming paths for the conflict detector point by point,
     ``to_route_space_many`` (preferred when given) a whole path in one call; ``to_ecef``
-    converts the host plan for publication; both come from the route package and may
+    (point by point) or ``to_ecef_many`` (preferred, one call) converts the host plan for
+    publication; they come from the route package and may
     raise a :class:`GuidanceError` (no active route): the path is then treated as absent.  Plan ids
     are drawn from ``rng`` (default: seeded from the host id, so runs repeat).  A handler
     that raises is reported to ``on_handler_error(strategy, exc)`` and counts as no
     response (without that callback the exception propagates).  Without
-    either converter incoming paths are not checked; without ``to_ecef`` no host path
+    either converter incoming paths are not checked; without either ECEF converter no host path
     is published.
     """
 
@@ -216,7 +224,8 @@ class MobilityRouter:
                  to_route_space: ToRouteSpace | None = None,
                  to_ecef: ToEcef | None = None, rng: np.random.Generator | None = None,
                  on_handler_error: Callable[[str, Exception], None] | None = None,
-                 to_route_space_many: ToRouteSpaceMany | None = None) -> None:
+                 to_route_space_many: ToRouteSpaceMany | None = None,
+                 to_ecef_many: ToEcefMany | None = None) -> None:
         self.config = config
         self._on_handler_error = on_handler_error
         self._rng = rng if rng is not None else np.random.default_rng(zlib.crc32(config.host_static_id.encode()))
@@ -227,6 +236,7 @@ class MobilityRouter:
         self.to_route_space = to_route_space
         self.to_route_space_many = to_route_space_many
         self.to_ecef = to_ecef
+        self.to_ecef_many = to_ecef_many
         self.stats = RouterStats()
         self._request_handlers: dict[str, list[RequestHandler]] = {}
         self._response_handlers: dict[str, list[MessageHandler]] = {}
@@ -493,17 +503,23 @@ class MobilityRouter:
             self._publish_host_path(now)
 
     def _geometry(self, plan: RoutePath, now: float) -> PathGeometry | None:
-        if self.to_ecef is None:
+        if self.to_ecef is None and self.to_ecef_many is None:
             return None
         cfg = self.config
         sampled = sample_host_path(plan, now, cfg.path_point_period_s, cfg.path_max_points)
         if len(sampled) == 0:
             return None
         try:
-            ecef = np.array([self.to_ecef(float(d), float(c))
-                             for d, c in zip(sampled.downtrack_m, sampled.crosstrack_m)], dtype=float)
+            if self.to_ecef_many is not None:
+                ecef = np.asarray(self.to_ecef_many(sampled.downtrack_m, sampled.crosstrack_m), dtype=float)
+            else:
+                ecef = np.array([self.to_ecef(float(d), float(c))
+                                 for d, c in zip(sampled.downtrack_m, sampled.crosstrack_m)], dtype=float)
         except GuidanceError:  # no route to place the path on
             return None
+        if ecef.shape != (len(sampled), 3):
+            raise MobilityRouterError(f"mobility router: the ECEF converter returned shape {ecef.shape} "
+                                      f"for {len(sampled)} points")
         return PathGeometry((float(ecef[0, 0]), float(ecef[0, 1]), float(ecef[0, 2])), np.diff(ecef, axis=0),
                             float(sampled.time_s[0]))
 

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from carma.environment.geometry import ecef_to_geodetic, geodetic_to_ecef
+from carma.environment.geometry import ecef_to_geodetic, ecef_to_geodetic_batch, geodetic_to_ecef
 from carma.environment.route import Route, RouteError
 from carma.environment.route.active import ActiveRoute
 from carma.guidance.errors import GuidanceConfigError, GuidanceError
@@ -47,6 +47,7 @@ class RouteAdapter:
         self.route = route.route
         self.name = route.name
         self._starts = [seg.start_downtrack_m for seg in route.segments]
+        self._altitudes_m = np.array([w.altitude_m for w in self.route.waypoints], dtype=float)
 
     def __repr__(self) -> str:
         return f"RouteAdapter({self.active!r})"
@@ -132,6 +133,32 @@ class RouteAdapter:
         lat, lon = self.route.point_at(downtrack_m, crosstrack_m)
         x, y, z = geodetic_to_ecef(lat, lon, alt)
         return float(x), float(y), float(z)
+
+
+    def to_ecef_many(self, downtrack_m: np.ndarray, crosstrack_m: np.ndarray) -> np.ndarray:
+        """ECEF positions [m] (an (N, 3) array) of route-space positions, in one vectorised
+        pass; row by row the same bits as :meth:`to_ecef`."""
+        down = np.asarray(downtrack_m, dtype=float).reshape(-1)
+        cross = np.asarray(crosstrack_m, dtype=float).reshape(-1)
+        if down.shape != cross.shape:
+            raise RouteConversionError(f"route {self.name!r}: {down.size} downtracks but {cross.size} crosstracks")
+        if not (np.all(np.isfinite(down)) and np.all(np.isfinite(cross))):
+            bad = int(np.flatnonzero(~(np.isfinite(down) & np.isfinite(cross)))[0])
+            raise RouteConversionError(
+                f"route {self.name!r}: non-finite route position ({down[bad]}, {cross[bad]}) (point {bad})")
+        poly = self.route.polyline
+        seg = np.searchsorted(poly.cumulative_m, down, side="right") - 1
+        seg = np.minimum(np.maximum(seg, 0), poly.segment_count - 1)
+        start_m = poly.cumulative_m[seg]
+        length_m = poly.segment_lengths_m[seg]
+        frac = np.minimum(np.maximum((down - start_m) / length_m, 0.0), 1.0)
+        alts = self._altitudes_m
+        alt = alts[seg] + frac * (alts[seg + 1] - alts[seg])
+        east, north = poly.points_at(down, cross)
+        frame = self.route.frame
+        lat, lon, _ = ecef_to_geodetic_batch(*frame.enu_to_ecef(east, north, np.zeros_like(east)))
+        x, y, z = geodetic_to_ecef(lat, lon, alt)
+        return np.column_stack([x, y, z])
 
 
 def as_route_view(route: Any) -> RouteView:

@@ -303,6 +303,16 @@ class Polyline:
         sx, sy = self._starts[i]
         return (float(sx + s * ux - offset_m * uy), float(sy + s * uy + offset_m * ux))
 
+    def points_at(self, distance_along_m, offset_m) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`point_at` for arrays of distances and offsets (broadcast together): the
+        east and north arrays, element by element the same bits as :meth:`point_at`."""
+        d, off = np.broadcast_arrays(np.asarray(distance_along_m, dtype=float), np.asarray(offset_m, dtype=float))
+        i = np.searchsorted(self._cumulative, d, side="right") - 1
+        i = np.minimum(np.maximum(i, 0), self._lengths.size - 1)
+        s = d - self._cumulative[i]
+        ux, uy = self._units[i, 0], self._units[i, 1]
+        return (self._starts[i, 0] + s * ux - off * uy, self._starts[i, 1] + s * uy + off * ux)
+
     def yaw_at(self, distance_along_m: float) -> float:
         """ENU yaw (rad, counter-clockwise from east) of the segment at ``distance_along_m``."""
         ux, uy = self._units[self.segment_at(distance_along_m)]

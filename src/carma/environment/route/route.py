@@ -112,6 +112,18 @@ class RouteSegment:
     start_downtrack_m: float
     length_m: float
     yaw_rad: float          # ENU, counter-clockwise from east
+    # What lane_index / in_bounds need, read once from the uptrack waypoint (they run for
+    # every position located on the route): lane count and width, lane 0's right edge,
+    # the crosstrack bounds, and the lanes the route line moves left over the segment
+    # (None when it does not).
+    _lanes: tuple[int, float, float, float, float, int | None] = field(
+        init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        ref, end = self.reference_lane, self.reference_lane_end
+        moves = None if ref is None or end is None or end == ref or self.length_m <= 0.0 else end - ref
+        object.__setattr__(self, "_lanes", (self.lane_count, self.lane_width_m, self.right_edge_crosstrack_m,
+                                            self.min_crosstrack_m, self.max_crosstrack_m, moves))
 
     @property
     def end_downtrack_m(self) -> float:
@@ -211,8 +223,15 @@ class RouteSegment:
 
     def lane_index(self, crosstrack_m: float, segment_downtrack_m: float = 0.0) -> int:
         """Lane containing ``crosstrack_m`` (0 = rightmost), -1 outside the roadbed."""
-        k = math.floor((crosstrack_m - self.right_edge_at(segment_downtrack_m)) / self.lane_width_m)
-        return k if 0 <= k < self.lane_count else -1
+        # right_edge_at() and reference_shift_lanes(), inlined: the same expressions
+        count, w, right_edge, _lo, _hi, moves = self._lanes
+        if moves is not None:
+            frac = min(max(segment_downtrack_m / self.length_m, 0.0), 1.0)
+            right_edge = right_edge - moves * frac * w
+        else:
+            right_edge = right_edge - 0.0 * w
+        k = math.floor((crosstrack_m - right_edge) / w)
+        return k if 0 <= k < count else -1
 
     def lane_center_crosstrack_m(self, lane: int, segment_downtrack_m: float = 0.0) -> float:
         """Crosstrack of the centre of ``lane`` at ``segment_downtrack_m`` along the segment."""
@@ -227,8 +246,13 @@ class RouteSegment:
 
     def in_bounds(self, crosstrack_m: float, segment_downtrack_m: float = 0.0) -> bool:
         """True when ``crosstrack_m`` is inside this segment's [min, max] crosstrack there."""
-        lo, hi = self.bounds_at(segment_downtrack_m)
-        return lo <= crosstrack_m <= hi
+        _count, w, _edge, lo, hi, moves = self._lanes
+        # bounds_at(), inlined: the same expressions
+        if moves is not None:
+            shift = moves * min(max(segment_downtrack_m / self.length_m, 0.0), 1.0) * w
+        else:
+            shift = 0.0 * w
+        return lo - shift <= crosstrack_m <= hi - shift
 
     def next_lane(self, lane: int, following: "RouteSegment") -> int | None:
         """The lane of ``following`` (the next segment) that ``lane`` of this segment continues
