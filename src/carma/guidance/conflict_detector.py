@@ -127,7 +127,11 @@ class RoutePath:
 
     @classmethod
     def empty(cls) -> RoutePath:
-        """A path with no points."""
+        """A path with no points (one shared, read-only instance: the router asks for one
+        on every tick without a plan, and validating new empty arrays each time showed in
+        profiles)."""
+        if cls is RoutePath:
+            return _EMPTY_PATH
         return cls(np.empty(0), np.empty(0), np.empty(0))
 
     def __len__(self) -> int:
@@ -148,6 +152,15 @@ class RoutePath:
         if dt <= 0.0:
             return 0.0
         return float((self.downtrack_m[i1] - self.downtrack_m[i0]) / dt)
+
+
+def _read_only_empty() -> np.ndarray:
+    arr = np.empty(0)
+    arr.setflags(write=False)
+    return arr
+
+
+_EMPTY_PATH = RoutePath(_read_only_empty(), _read_only_empty(), _read_only_empty())
 
 
 def route_path_from_ecef(

@@ -116,10 +116,6 @@ class RoadwayObject:
     gap_m: float                  # bumper to bumper along the route, negative: overlap (NaN without host)
 
 
-#: The numeric fields of a tracked object that placing it reads, in the order it checks them.
-_PLACED_FIELDS = ("x_m", "y_m", "vx_mps", "vy_mps", "length_m", "width_m", "heading_deg")
-
-
 def _finite(value: float, what: str, obj_id: int) -> float:
     x = float(value)
     if not math.isfinite(x):
@@ -136,6 +132,7 @@ class RoadwayModel:
         self.map_to_route = MapToRoute(map_frame, route.frame)
         # per route segment: its unit direction and the rotation into (along, across)
         self._segment_axes: dict[int, tuple[float, float, np.ndarray]] = {}
+        self._tables = None  # batch.SegmentTables, on first use
 
     def _axes(self, segment_index: int) -> tuple[float, float, np.ndarray]:
         axes = self._segment_axes.get(segment_index)
@@ -214,82 +211,23 @@ class RoadwayModel:
 
     def place_many(self, objects: Sequence[TrackedObject], stamp_s: float, host: HostInRoute | None = None
                    ) -> tuple[list[RoadwayObject], list[RoadwayError | RouteError]]:
-        """:meth:`place` for a whole object list: the objects placed (in input order) and the
-        errors of those that could not be (in input order).
+        """:meth:`place` for a whole object list in one vectorised pass (bit for bit what
+        :meth:`place` gives each object; see :mod:`carma.environment.roadway.batch`).
 
-        Each object gets exactly what :meth:`place` gives it, bit for bit; the work that
-        :meth:`place` does per object with numpy (the map -> route transform, the route
-        projection, the velocity and covariance rotations) is done here once per list on
-        stacked arrays, through the same numpy kernels (a stacked ``matmul`` runs the
-        single one per item), so an object list of 16 costs about what two objects did.
+        Returns the objects placed (input order) and the errors of those that could not be
+        (input order).
         """
-        rows: list[tuple[TrackedObject, int, float, float, float, float, float, float, float]] = []
-        errors: list[RoadwayError | RouteError] = []
-        for obj in objects:
-            oid = int(obj.id)
-            try:
-                values = (float(obj.x_m), float(obj.y_m), float(obj.vx_mps), float(obj.vy_mps),
-                          float(obj.length_m), float(obj.width_m), float(obj.heading_deg))
-                usable = all(map(math.isfinite, values))
-            except (TypeError, ValueError):
-                usable = False
-            if not usable:  # field by field as place() checks them: its error, or its exception
-                try:
-                    values = tuple(_finite(getattr(obj, name), name, oid) for name in _PLACED_FIELDS)
-                except RoadwayError as exc:
-                    errors.append(exc)
-                    continue
-            rows.append((obj, oid, *values))
-        if not rows:
-            return [], errors
-        count = len(rows)
-        columns = np.array([r[2:] for r in rows], dtype=float)  # x, y, vx, vy, length, width, heading
-        m2r = self.map_to_route
-        points = np.zeros((count, 3))
-        points[:, :2] = columns[:, :2]
-        enu = np.matmul(m2r.rotation, points[:, :, None])[:, :, 0] + m2r.translation
-        hint = host.segment_index if host is not None else None
-        try:
-            located = self.route.locate_enu_many(enu[:, 0], enu[:, 1], hint_segment=hint)
-        except RouteError:  # a point the route cannot place: object by object, as place() does
-            return self._place_each(objects, stamp_s, host)
-        velocity = np.matmul(m2r._r2, np.ascontiguousarray(columns[:, 2:4])[:, :, None])[:, :, 0]
-        variances = self._route_variances(objects=[r[0] for r in rows], segments=located.segment_index)
-        host_downtrack = host.downtrack_at(stamp_s) if host is not None else math.nan
-        down_list = located.downtrack_m.tolist()
-        cross_list = located.crosstrack_m.tolist()
-        seg_list = located.segment_index.tolist()
-        vel_list = velocity.tolist()
-        yaw_offset = m2r.yaw_offset_rad
-        segments = self.route.segments
-        placed = []
-        for r, (obj, oid, _x, _y, _vx, _vy, length, width, heading) in enumerate(rows):
-            k = seg_list[r]
-            seg = segments[k]
-            ux, uy, _axes = self._axes(k)
-            ve, vn = vel_list[r]
-            rel = heading_deg_to_enu_yaw_rad(heading) + yaw_offset - seg.yaw_rad
-            c, s = abs(math.cos(rel)), abs(math.sin(rel))
-            extent_along = length * c + width * s
-            down, ct = down_list[r], cross_list[r]
-            var_dt, var_ct = variances[r]
-            if host is not None:
-                rel_dt = down - host_downtrack
-                gap = abs(rel_dt) - (host.length_m + extent_along) / 2.0
-            else:
-                rel_dt = gap = math.nan
-            placed.append(RoadwayObject(
-                id=oid, bsm_id=str(obj.bsm_id), static_id=str(obj.static_id),
-                object_class=int(obj.object_class), sources=int(obj.sources),
-                connected=bool(int(obj.sources) & SOURCE_V2X),
-                downtrack_m=down, crosstrack_m=ct,
-                downtrack_variance_m2=var_dt, crosstrack_variance_m2=var_ct,
-                lane_index=seg.lane_index(ct, down - seg.start_downtrack_m), segment_index=k,
-                length_m=extent_along, width_m=length * s + width * c,
-                speed_mps=ve * ux + vn * uy, crosstrack_speed_mps=-ve * uy + vn * ux,
-                relative_downtrack_m=rel_dt, gap_m=gap,
-            ))
-        return placed, errors
+        from carma.environment.roadway.batch import place_many
+
+        return place_many(self, objects, stamp_s, host)
+
+    def _segment_tables(self):
+        """Per-segment arrays for :func:`~carma.environment.roadway.batch.place_many` (built once)."""
+        if self._tables is None:
+            from carma.environment.roadway.batch import SegmentTables
+
+            self._tables = SegmentTables.of(self)
+        return self._tables
 
     def _place_each(self, objects: Sequence[TrackedObject], stamp_s: float, host: HostInRoute | None
                     ) -> tuple[list[RoadwayObject], list[RoadwayError | RouteError]]:
@@ -301,32 +239,3 @@ class RoadwayModel:
             except (RoadwayError, RouteError) as exc:
                 errors.append(exc)
         return placed, errors
-
-    def _route_variances(self, objects: Sequence[TrackedObject], segments: np.ndarray) -> list[tuple[float, float]]:
-        """Downtrack and crosstrack position variances of each object, as :meth:`place`
-        computes them (NaN without a finite 4x4 covariance), by stacked matmuls."""
-        out = [(math.nan, math.nan)] * len(objects)
-        try:
-            covs = np.array([o.covariance for o in objects], dtype=float)
-        except ValueError:  # rows of different lengths: one at a time
-            covs = None
-        if covs is None or covs.ndim != 2:
-            flat = [np.asarray(o.covariance, dtype=float).reshape(-1) for o in objects]
-            usable = [i for i, c in enumerate(flat) if c.size >= 16 and np.isfinite(c[:16]).all()]
-            if not usable:
-                return out
-            c4 = np.array([flat[i][:16] for i in usable]).reshape(-1, 4, 4)
-        else:
-            if covs.shape[1] < 16:
-                return out
-            usable = np.flatnonzero(np.isfinite(covs[:, :16]).all(axis=1)).tolist()
-            if not usable:
-                return out
-            c4 = covs[usable, :16].reshape(-1, 4, 4)
-        r2 = self.map_to_route._r2
-        c2 = np.matmul(np.matmul(r2, c4[:, :2, :2]), r2.T)   # MapToRoute.covariance, per object
-        axes = np.array([self._axes(int(segments[i]))[2] for i in usable])
-        cr = np.matmul(np.matmul(axes, c2), axes.transpose(0, 2, 1))
-        for i, v in zip(usable, cr[:, [0, 1], [0, 1]].tolist()):
-            out[i] = (v[0], v[1])
-        return out
