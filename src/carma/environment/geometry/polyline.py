@@ -23,6 +23,7 @@ distance along is negative before the start and greater than the length past the
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -62,7 +63,7 @@ class Polyline:
     """
 
     __slots__ = ("_points", "_starts", "_deltas", "_lengths", "_cumulative", "_units", "_length_sq",
-                 "_rows", "_columns")
+                 "_rows", "_columns", "_cumulative_list")
 
     def __init__(self, points) -> None:
         pts = np.asarray(points, dtype=float)
@@ -92,6 +93,7 @@ class Polyline:
         self._cumulative = np.concatenate(([0.0], np.cumsum(lengths)))
         for arr in (self._deltas, self._lengths, self._units, self._cumulative, self._length_sq):
             arr.setflags(write=False)
+        self._cumulative_list: list[float] = self._cumulative.tolist()
         # Contiguous per-segment columns (start east, start north, delta east, delta north,
         # squared length) for the array search.
         self._columns: tuple[np.ndarray, ...] = tuple(
@@ -289,7 +291,8 @@ class Polyline:
 
         A joint belongs to the segment that starts there.
         """
-        i = int(np.searchsorted(self._cumulative, distance_along_m, side="right")) - 1
+        # bisect on a list of the same floats: np.searchsorted(side="right"), without a numpy call
+        i = bisect.bisect_right(self._cumulative_list, distance_along_m) - 1
         return min(max(i, 0), self._lengths.size - 1)
 
     def point_at(self, distance_along_m: float, offset_m: float = 0.0) -> tuple[float, float]:

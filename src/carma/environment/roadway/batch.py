@@ -19,8 +19,9 @@ traffic over every shipped route.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,7 +29,12 @@ from carma.environment.roadway.errors import RoadwayError
 from carma.environment.route import RouteError
 
 if TYPE_CHECKING:  # pragma: no cover - types only
-    from carma.environment.roadway.space import HostInRoute, RoadwayModel, RoadwayObject, TrackedObject
+    from carma.environment.roadway.space import (
+        HostInRoute,
+        RoadwayModel,
+        RoadwayObject,
+        TrackedObject,
+    )
 
 __all__ = ["SegmentTables", "place_many"]
 

@@ -205,9 +205,17 @@ class RouteSegment:
         frac = min(max(segment_downtrack_m / self.length_m, 0.0), 1.0)
         return (end - ref) * frac
 
+    def _shift_m(self, segment_downtrack_m: float) -> float:
+        """``reference_shift_lanes(segment_downtrack_m) * lane_width_m`` (the same expression,
+        from the constants kept in ``_lanes``): how far left the route line has moved."""
+        w, moves = self._lanes[1], self._lanes[5]
+        if moves is None:
+            return 0.0 * w
+        return moves * min(max(segment_downtrack_m / self.length_m, 0.0), 1.0) * w
+
     def right_edge_at(self, segment_downtrack_m: float = 0.0) -> float:
         """Crosstrack of the right edge of lane 0 at ``segment_downtrack_m`` along the segment."""
-        return self.right_edge_crosstrack_m - self.reference_shift_lanes(segment_downtrack_m) * self.lane_width_m
+        return self._lanes[2] - self._shift_m(segment_downtrack_m)
 
     @property
     def right_edge_crosstrack_m(self) -> float:
@@ -223,21 +231,16 @@ class RouteSegment:
 
     def lane_index(self, crosstrack_m: float, segment_downtrack_m: float = 0.0) -> int:
         """Lane containing ``crosstrack_m`` (0 = rightmost), -1 outside the roadbed."""
-        # right_edge_at() and reference_shift_lanes(), inlined: the same expressions
-        count, w, right_edge, _lo, _hi, moves = self._lanes
-        if moves is not None:
-            frac = min(max(segment_downtrack_m / self.length_m, 0.0), 1.0)
-            right_edge = right_edge - moves * frac * w
-        else:
-            right_edge = right_edge - 0.0 * w
-        k = math.floor((crosstrack_m - right_edge) / w)
+        count, w, right_edge = self._lanes[:3]
+        k = math.floor((crosstrack_m - (right_edge - self._shift_m(segment_downtrack_m))) / w)
         return k if 0 <= k < count else -1
 
     def lane_center_crosstrack_m(self, lane: int, segment_downtrack_m: float = 0.0) -> float:
         """Crosstrack of the centre of ``lane`` at ``segment_downtrack_m`` along the segment."""
-        if not 0 <= lane < self.lane_count:
-            raise RouteError(f"segment {self.index} has lanes 0..{self.lane_count - 1}, not {lane}")
-        return self.right_edge_at(segment_downtrack_m) + (lane + 0.5) * self.lane_width_m
+        count, w, right_edge = self._lanes[:3]
+        if not 0 <= lane < count:
+            raise RouteError(f"segment {self.index} has lanes 0..{count - 1}, not {lane}")
+        return (right_edge - self._shift_m(segment_downtrack_m)) + (lane + 0.5) * w
 
     def bounds_at(self, segment_downtrack_m: float = 0.0) -> tuple[float, float]:
         """``(min, max)`` crosstrack bounds at ``segment_downtrack_m`` along the segment."""
@@ -246,13 +249,8 @@ class RouteSegment:
 
     def in_bounds(self, crosstrack_m: float, segment_downtrack_m: float = 0.0) -> bool:
         """True when ``crosstrack_m`` is inside this segment's [min, max] crosstrack there."""
-        _count, w, _edge, lo, hi, moves = self._lanes
-        # bounds_at(), inlined: the same expressions
-        if moves is not None:
-            shift = moves * min(max(segment_downtrack_m / self.length_m, 0.0), 1.0) * w
-        else:
-            shift = 0.0 * w
-        return lo - shift <= crosstrack_m <= hi - shift
+        shift = self._shift_m(segment_downtrack_m)
+        return self._lanes[3] - shift <= crosstrack_m <= self._lanes[4] - shift
 
     def next_lane(self, lane: int, following: "RouteSegment") -> int | None:
         """The lane of ``following`` (the next segment) that ``lane`` of this segment continues
