@@ -22,7 +22,7 @@ import numpy as np
 
 from carma.environment.geometry import LocalFrame, heading_deg_to_enu_yaw_rad
 from carma.environment.roadway.errors import RoadwayError
-from carma.environment.route import Route, RoutePosition
+from carma.environment.route import Route, RouteError, RoutePosition
 
 __all__ = ["MapToRoute", "TrackedObject", "HostInRoute", "RoadwayObject", "RoadwayModel"]
 
@@ -132,6 +132,7 @@ class RoadwayModel:
         self.map_to_route = MapToRoute(map_frame, route.frame)
         # per route segment: its unit direction and the rotation into (along, across)
         self._segment_axes: dict[int, tuple[float, float, np.ndarray]] = {}
+        self._tables = None  # batch.SegmentTables, on first use
 
     def _axes(self, segment_index: int) -> tuple[float, float, np.ndarray]:
         axes = self._segment_axes.get(segment_index)
@@ -201,7 +202,40 @@ class RoadwayModel:
 
     def place_all(self, objects: Iterable[TrackedObject], stamp_s: float,
                   host: HostInRoute | None = None) -> list[RoadwayObject]:
-        """Every object in route space, sorted by downtrack."""
-        placed = [self.place(o, stamp_s, host) for o in objects]
+        """Every object in route space, sorted by downtrack (the first bad object raises)."""
+        placed, errors = self.place_many(list(objects), stamp_s, host)
+        if errors:
+            raise errors[0]
         placed.sort(key=lambda o: o.downtrack_m)
         return placed
+
+    def place_many(self, objects: Sequence[TrackedObject], stamp_s: float, host: HostInRoute | None = None
+                   ) -> tuple[list[RoadwayObject], list[RoadwayError | RouteError]]:
+        """:meth:`place` for a whole object list in one vectorised pass (bit for bit what
+        :meth:`place` gives each object; see :mod:`carma.environment.roadway.batch`).
+
+        Returns the objects placed (input order) and the errors of those that could not be
+        (input order).
+        """
+        from carma.environment.roadway.batch import place_many
+
+        return place_many(self, objects, stamp_s, host)
+
+    def _segment_tables(self):
+        """Per-segment arrays for :func:`~carma.environment.roadway.batch.place_many` (built once)."""
+        if self._tables is None:
+            from carma.environment.roadway.batch import SegmentTables
+
+            self._tables = SegmentTables.of(self)
+        return self._tables
+
+    def _place_each(self, objects: Sequence[TrackedObject], stamp_s: float, host: HostInRoute | None
+                    ) -> tuple[list[RoadwayObject], list[RoadwayError | RouteError]]:
+        placed: list[RoadwayObject] = []
+        errors: list[RoadwayError | RouteError] = []
+        for obj in objects:
+            try:
+                placed.append(self.place(obj, stamp_s, host))
+            except (RoadwayError, RouteError) as exc:
+                errors.append(exc)
+        return placed, errors

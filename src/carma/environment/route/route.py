@@ -60,12 +60,13 @@ from carma.environment.geometry import (
     GeometryError,
     LocalFrame,
     Polyline,
+    ecef_to_geodetic_batch,
     enu_yaw_rad_to_heading_deg,
 )
 from carma.environment.route.errors import RouteError
 from carma.environment.route.overrides import OverrideSet, OverrideType, RouteOverride
 
-__all__ = ["Waypoint", "RouteSegment", "RoutePosition", "SpeedLimitRange", "Route", "ROAD_TYPES"]
+__all__ = ["Waypoint", "RouteSegment", "RoutePosition", "RoutePositions", "SpeedLimitRange", "Route", "ROAD_TYPES"]
 
 ROAD_TYPES = ("freeway", "highway", "arterial", "local", "ramp", "intersection", "parking")
 """Road types a route file may name (case-insensitive, stored lower case)."""
@@ -111,6 +112,18 @@ class RouteSegment:
     start_downtrack_m: float
     length_m: float
     yaw_rad: float          # ENU, counter-clockwise from east
+    # What lane_index / in_bounds need, read once from the uptrack waypoint (they run for
+    # every position located on the route): lane count and width, lane 0's right edge,
+    # the crosstrack bounds, and the lanes the route line moves left over the segment
+    # (None when it does not).
+    _lanes: tuple[int, float, float, float, float, int | None] = field(
+        init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        ref, end = self.reference_lane, self.reference_lane_end
+        moves = None if ref is None or end is None or end == ref or self.length_m <= 0.0 else end - ref
+        object.__setattr__(self, "_lanes", (self.lane_count, self.lane_width_m, self.right_edge_crosstrack_m,
+                                            self.min_crosstrack_m, self.max_crosstrack_m, moves))
 
     @property
     def end_downtrack_m(self) -> float:
@@ -192,9 +205,17 @@ class RouteSegment:
         frac = min(max(segment_downtrack_m / self.length_m, 0.0), 1.0)
         return (end - ref) * frac
 
+    def _shift_m(self, segment_downtrack_m: float) -> float:
+        """``reference_shift_lanes(segment_downtrack_m) * lane_width_m`` (the same expression,
+        from the constants kept in ``_lanes``): how far left the route line has moved."""
+        w, moves = self._lanes[1], self._lanes[5]
+        if moves is None:
+            return 0.0 * w
+        return moves * min(max(segment_downtrack_m / self.length_m, 0.0), 1.0) * w
+
     def right_edge_at(self, segment_downtrack_m: float = 0.0) -> float:
         """Crosstrack of the right edge of lane 0 at ``segment_downtrack_m`` along the segment."""
-        return self.right_edge_crosstrack_m - self.reference_shift_lanes(segment_downtrack_m) * self.lane_width_m
+        return self._lanes[2] - self._shift_m(segment_downtrack_m)
 
     @property
     def right_edge_crosstrack_m(self) -> float:
@@ -210,14 +231,16 @@ class RouteSegment:
 
     def lane_index(self, crosstrack_m: float, segment_downtrack_m: float = 0.0) -> int:
         """Lane containing ``crosstrack_m`` (0 = rightmost), -1 outside the roadbed."""
-        k = math.floor((crosstrack_m - self.right_edge_at(segment_downtrack_m)) / self.lane_width_m)
-        return k if 0 <= k < self.lane_count else -1
+        count, w, right_edge = self._lanes[:3]
+        k = math.floor((crosstrack_m - (right_edge - self._shift_m(segment_downtrack_m))) / w)
+        return k if 0 <= k < count else -1
 
     def lane_center_crosstrack_m(self, lane: int, segment_downtrack_m: float = 0.0) -> float:
         """Crosstrack of the centre of ``lane`` at ``segment_downtrack_m`` along the segment."""
-        if not 0 <= lane < self.lane_count:
-            raise RouteError(f"segment {self.index} has lanes 0..{self.lane_count - 1}, not {lane}")
-        return self.right_edge_at(segment_downtrack_m) + (lane + 0.5) * self.lane_width_m
+        count, w, right_edge = self._lanes[:3]
+        if not 0 <= lane < count:
+            raise RouteError(f"segment {self.index} has lanes 0..{count - 1}, not {lane}")
+        return (right_edge - self._shift_m(segment_downtrack_m)) + (lane + 0.5) * w
 
     def bounds_at(self, segment_downtrack_m: float = 0.0) -> tuple[float, float]:
         """``(min, max)`` crosstrack bounds at ``segment_downtrack_m`` along the segment."""
@@ -226,8 +249,8 @@ class RouteSegment:
 
     def in_bounds(self, crosstrack_m: float, segment_downtrack_m: float = 0.0) -> bool:
         """True when ``crosstrack_m`` is inside this segment's [min, max] crosstrack there."""
-        lo, hi = self.bounds_at(segment_downtrack_m)
-        return lo <= crosstrack_m <= hi
+        shift = self._shift_m(segment_downtrack_m)
+        return self._lanes[3] - shift <= crosstrack_m <= self._lanes[4] - shift
 
     def next_lane(self, lane: int, following: "RouteSegment") -> int | None:
         """The lane of ``following`` (the next segment) that ``lane`` of this segment continues
@@ -254,6 +277,35 @@ class RoutePosition:
     in_bounds: bool            # crosstrack within the segment's [min, max] crosstrack
     east_m: float              # in the route frame
     north_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class RoutePositions:
+    """Many points in route space (:meth:`Route.locate_enu_many`): parallel arrays.
+
+    ``position(i)`` gives point ``i`` as the :class:`RoutePosition` that
+    :meth:`Route.locate_enu` returns for it (lane and bounds computed on demand).
+    """
+
+    route: "Route"
+    downtrack_m: np.ndarray
+    crosstrack_m: np.ndarray
+    segment_index: np.ndarray
+    east_m: np.ndarray
+    north_m: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.downtrack_m.size)
+
+    def position(self, i: int) -> RoutePosition:
+        """Point ``i`` as a :class:`RoutePosition`, the same values :meth:`Route.locate_enu` gives."""
+        seg = self.route.segments[int(self.segment_index[i])]
+        down = float(self.downtrack_m[i])
+        ct = float(self.crosstrack_m[i])
+        along = down - seg.start_downtrack_m
+        return RoutePosition(downtrack_m=down, crosstrack_m=ct, segment_index=seg.index, segment_downtrack_m=along,
+                             lane_index=seg.lane_index(ct, along), in_bounds=seg.in_bounds(ct, along),
+                             east_m=float(self.east_m[i]), north_m=float(self.north_m[i]))
 
 
 @dataclass(frozen=True, slots=True)
@@ -387,6 +439,34 @@ class Route:
             east_m=east_m,
             north_m=north_m,
         )
+
+    def locate_enu_many(self, east_m, north_m, *, hint_segment: int | None = None) -> RoutePositions:
+        """:meth:`locate_enu` for many points of the route frame in one vectorised pass.
+
+        Each element is bit-identical to ``locate_enu(east_m[i], north_m[i],
+        hint_segment=hint_segment)``; a non-finite point raises :class:`RouteError`.
+        """
+        east = np.asarray(east_m, dtype=float).reshape(-1)
+        north = np.asarray(north_m, dtype=float).reshape(-1)
+        try:
+            along, offset, segment, _fraction = self.polyline.project_many(east, north, hint_segment=hint_segment)
+        except GeometryError as exc:
+            raise RouteError(f"route {self.name!r}: {exc}") from exc
+        return RoutePositions(self, along, offset, segment, east, north)
+
+    def locate_ecef_many(self, ecef_m) -> RoutePositions:
+        """Route-space positions of ECEF points (an (N, 3) array, m), as :meth:`locate` places
+        each point's latitude and longitude (altitude does not matter): element by element
+        the same bits as ``locate(*ecef_to_geodetic(x, y, z)[:2])``, in one vectorised pass."""
+        xyz = np.asarray(ecef_m, dtype=float).reshape(-1, 3)
+        if not np.all(np.isfinite(xyz)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(xyz), axis=1))[0])
+            raise RouteError(f"route {self.name!r}: cannot locate non-finite ECEF {xyz[bad].tolist()} (point {bad})")
+        lat, lon, _alt = ecef_to_geodetic_batch(xyz[:, 0], xyz[:, 1], xyz[:, 2])
+        if not (np.all(np.isfinite(lat)) and np.all(np.isfinite(lon))):
+            raise RouteError(f"route {self.name!r}: an ECEF point has no finite latitude and longitude")
+        east, north, _ = self.frame.to_enu(lat, lon, self.waypoints[0].altitude_m)
+        return self.locate_enu_many(east, north)
 
     def point_enu_at(self, downtrack_m: float, crosstrack_m: float = 0.0) -> tuple[float, float]:
         """East, north (route frame) at a route-space position."""
