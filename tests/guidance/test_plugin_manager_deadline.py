@@ -358,3 +358,101 @@ def test_budget_scale_multiplies_every_budget() -> None:
         assert manager.planning_budget_for(manager.handle("Sleeper")) == pytest.approx(10 * BUDGET_S)
     finally:
         Sleeper.sleep_s = SLEEP_S
+
+
+# ------------------------------------------------------------------ inline workers (simulated clocks)
+
+
+def test_inline_call_runs_on_the_caller_thread_and_gives_what_a_direct_call_gives() -> None:
+    worker = PluginWorker("w", threaded=False)
+    result = worker.call("c", threading.current_thread, (), 1.0)
+    assert result.outcome == OK and result.value is threading.current_thread()
+    assert worker.call("c", lambda a, b: a + b, (1, 2), 1.0).value == 3
+    error = ValueError("boom")
+
+    def raises():
+        raise error
+
+    result = worker.call("c", raises, (), 1.0)
+    assert result.outcome == RAISED and result.error is error
+    assert not worker.busy and worker._thread is None  # no thread was ever started
+
+
+def test_inline_call_over_budget_is_late_and_already_returned() -> None:
+    worker = PluginWorker("w", threaded=False)
+    ran = []
+    result = worker.call("c", lambda: (time.sleep(2 * BUDGET_S), ran.append(1)), (), BUDGET_S)
+    assert result.outcome == LATE and ran == [1]
+    assert result.record.done.is_set() and result.record.elapsed_s >= 2 * BUDGET_S
+    assert not worker.busy  # the next call may run at once
+    assert worker.call("c", lambda: 5, (), 1.0).value == 5
+
+
+def test_inline_keyboard_interrupt_is_not_swallowed() -> None:
+    worker = PluginWorker("w", threaded=False)
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        worker.call("c", interrupted, (), 1.0)
+    assert not worker.busy
+
+
+def test_inline_time_in_another_plugin_is_charged_to_it_not_the_caller() -> None:
+    inner, outer = PluginWorker("inner", threaded=False), PluginWorker("outer", threaded=False)
+    inner_results = []
+
+    def outer_call():
+        inner_results.append(inner.call("inner", time.sleep, (2 * BUDGET_S,), BUDGET_S))
+        return "outer done"
+
+    result = outer.call("outer", outer_call, (), BUDGET_S)
+    assert result.outcome == OK and result.value == "outer done"
+    assert result.record.nested_s >= 2 * BUDGET_S
+    assert inner_results[0].outcome == LATE
+
+
+def test_inline_plugin_calling_itself_runs_directly_but_a_cycle_through_another_is_busy() -> None:
+    a, b = PluginWorker("a", threaded=False), PluginWorker("b", threaded=False)
+    result = a.call("outer", lambda: a.call("inner", lambda: 7, (), BUDGET_S), (), 1.0)
+    assert result.outcome == OK and result.value.outcome == OK and result.value.value == 7
+    ran = []
+    result = a.call("outer", lambda: b.call("mid", lambda: a.call("back", ran.append, (1,), 1.0), (), 1.0), (), 1.0)
+    assert result.value.value.outcome == BUSY and ran == []  # as a's busy worker thread would answer
+
+
+def test_inline_manager_marks_a_late_plugin_and_brings_it_back_after_the_cooldown() -> None:
+    Sleeper.sleep_s = 2 * BUDGET_S
+    try:
+        arbitrator, manager, alerts = make(Sleeper, fakes.FillSpeedPlugin, cooldown_s=1.0, threaded_calls=False)
+        handle = manager.handle("Sleeper")
+        result = arbitrator.plan(0.0, 10.0, now=0.0)
+        assert result.ok
+        assert [(c.plugin, c.outcome) for c in result.calls] == [("Sleeper", "timeout"), ("FillSpeed", "ok")]
+        assert all(m.planner != "Sleeper" for m in result.trajectory.maneuvers())  # late result discarded
+        assert not handle.usable and not handle.worker.busy
+        took = handle.late.record.elapsed_s
+        assert handle.unavailable_reason == f"planning call exceeded {BUDGET_S:.2f} s budget (took {took:.2f} s)"
+        assert any("'Sleeper' marked unavailable" in a for a in alerts)
+        manager.tick(0.5)  # returned already: the cooldown starts at the first tick
+        assert handle.late.retry_at_s == pytest.approx(1.5)
+        Sleeper.hooks = ()
+        manager.tick(1.5)
+        assert handle.usable
+        again = arbitrator.plan(0.0, 10.0, now=1.5)
+        assert [c.outcome for c in again.calls if c.plugin == "Sleeper"] == ["ok"]
+    finally:
+        Sleeper.sleep_s = SLEEP_S
+
+
+def test_inline_in_budget_plan_equals_the_threaded_plan() -> None:
+    Sleeper.hooks = ()
+    plans = []
+    for threaded in (True, False):
+        arbitrator, manager, _ = make(Sleeper, fakes.FillSpeedPlugin, threaded_calls=threaded)
+        result = arbitrator.plan(0.0, 10.0, now=0.0)
+        assert [c.outcome for c in result.calls] == ["ok", "ok"]
+        plans.append(result.trajectory.maneuvers())
+        manager.terminate_all()
+    assert plans[0] == plans[1]

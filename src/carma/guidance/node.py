@@ -137,6 +137,7 @@ class GuidanceNode(Node):
                                             lambda level, text: plugin_host.plugin_alert(self, level, text),
                                             required=p.required_plugins, default_active=p.default_plugin_active,
                                             budget_scale=p.sim_budget_scale if self.context.simulated_time else 1.0,
+                                            threaded_calls=not self.context.simulated_time,
                                             params_origins=self._plugin_params_at[0],
                                             params_prefix=self._plugin_params_at[1])
         self.plugin_manager.load(p.plugins or None, {**discover_plugins(), **p.extra_plugins})

@@ -16,10 +16,26 @@ Budgets are wall time measured with a monotonic clock (``time.monotonic``), neve
 context clock.  Time a call spends waiting on *another* plug-in's worker (a strategic
 plug-in asking a tactical one) is charged to that plug-in, not to the caller, so a slow
 tactical plug-in does not get its innocent caller marked late too.
+
+Inline workers (``PluginWorker(name, threaded=False)``, what guidance uses on a simulated
+clock).  A thread hand-over costs two OS wake-ups per call: measured in a 5-vehicle
+simulated run on a loaded 2-core machine, about 0.9 ms per call against 35 us of plug-in
+work, 8 % of the whole run.  On a simulated clock nothing advances while the caller
+waits, so the wait buys nothing but protection from a call that never returns.  An
+inline worker runs the call on the caller's thread and judges it when it returns: within
+its own budget it is ``ok``/``raised`` exactly as on a thread; over it, it is ``late``
+with a record that has already returned (the caller discards the value; the plug-in
+manager's cooldown follows as for a late threaded call that returned).  Nested calls are
+charged to the callee as above.  The price: a plug-in call that never returns stops a
+simulated run (Ctrl-C interrupts it) instead of being left behind; real-time guidance,
+where that protection matters, keeps threaded workers.  The thread hand-over uses bare
+locks (``_thread.allocate_lock``), not ``threading.Event`` (a Condition and a fresh
+waiter lock per wait).
 """
 
 from __future__ import annotations
 
+import _thread
 import threading
 import time
 from collections.abc import Callable
@@ -31,6 +47,36 @@ __all__ = ["CallResult", "CallRecord", "PluginWorker", "OK", "RAISED", "LATE", "
 OK, RAISED, LATE, BUSY = "ok", "raised", "late", "busy"
 
 _local = threading.local()
+
+
+class _Done:
+    """A one-shot completion flag for one call: set once by the worker, waited on by the
+    caller.  A bare lock held from creation until :meth:`set` (``threading.Event`` builds
+    a Condition and a fresh waiter lock on every wait)."""
+
+    __slots__ = ("_lock", "_set")
+
+    def __init__(self) -> None:
+        self._lock = _thread.allocate_lock()
+        self._lock.acquire()
+        self._set = False
+
+    def set(self) -> None:
+        """Mark the call finished and wake the waiter (idempotent)."""
+        if not self._set:
+            self._set = True
+            self._lock.release()
+
+    def is_set(self) -> bool:
+        return self._set
+
+    def wait(self, timeout_s: float) -> bool:
+        """Wait at most ``timeout_s`` for :meth:`set`; True once it was set."""
+        if self._set:
+            return True
+        if self._lock.acquire(True, timeout_s):
+            self._lock.release()  # leave it free for any other waiter
+        return self._set
 
 
 class CallRecord:
@@ -46,7 +92,7 @@ class CallRecord:
         self.started_s = started_s
         self.nested_s = 0.0
         self.nested_since_s: float | None = None
-        self.done = threading.Event()
+        self.done = _Done()
         self.finished_s: float | None = None
         self.value: Any = None
         self.error: BaseException | None = None
@@ -80,14 +126,23 @@ class CallResult:
 
 
 class PluginWorker:
-    """A thread that runs one plug-in's calls, one at a time, each under a budget."""
+    """A thread that runs one plug-in's calls, one at a time, each under a budget.
 
-    def __init__(self, name: str, monotonic: Callable[[], float] = time.monotonic) -> None:
+    ``threaded=False``: run each call on the caller's thread and judge it against its
+    budget when it returns (see the module docstring); no thread is ever started."""
+
+    def __init__(self, name: str, monotonic: Callable[[], float] = time.monotonic, *,
+                 threaded: bool = True) -> None:
         self.name = name
         self._monotonic = monotonic
-        self._lock = threading.Lock()  # held from hand-over until the call finished
+        #: False: calls run inline on the caller's thread (simulated clocks).
+        self.threaded = bool(threaded)
+        self._inline_depth = 0  # > 0 while an inline call of this plug-in runs
+        self._lock = _thread.allocate_lock()  # held from hand-over until the call finished
         self._job: tuple[Callable[..., Any], tuple, CallRecord] | None = None
-        self._wake = threading.Event()
+        # Released (by the caller's thread only) to wake the worker; the worker re-takes it.
+        self._wake = _thread.allocate_lock()
+        self._wake.acquire()
         self._thread: threading.Thread | None = None
         self._stopping = False
         #: The call in flight (set while busy; the late one when a caller gave up on it).
@@ -105,6 +160,8 @@ class PluginWorker:
     def call(self, label: str, fn: Callable[..., Any], args: tuple, budget_s: float) -> CallResult:
         """Run ``fn(*args)`` on the worker; wait at most ``budget_s`` of its own time."""
         monotonic = self._monotonic
+        if not self.threaded:
+            return self._call_inline(label, fn, args, budget_s)
         if self.on_worker_thread:  # the plug-in calls itself: run inline, no hand-over
             return _direct(label, fn, args, budget_s, monotonic)
         if not self._lock.acquire(blocking=False):
@@ -118,7 +175,7 @@ class PluginWorker:
         record = CallRecord(label, budget_s, t0)
         self.current = record
         self._job = (fn, args, record)
-        self._wake.set()
+        self._signal(self._wake)
         try:
             while True:
                 remaining = budget_s - record.own_elapsed_s(monotonic())
@@ -135,24 +192,67 @@ class PluginWorker:
             return CallResult(RAISED, error=record.error, elapsed_s=waited, record=record)
         return CallResult(OK, value=record.value, elapsed_s=waited, record=record)
 
+    def _call_inline(self, label: str, fn: Callable[..., Any], args: tuple, budget_s: float) -> CallResult:
+        """``call`` without a thread: run now, then judge the call's own time against its budget."""
+        monotonic = self._monotonic
+        outer: CallRecord | None = getattr(_local, "record", None)  # set when a plug-in calls another
+        if self._inline_depth and outer is self.current:  # the plug-in calls itself: no new record
+            return _direct(label, fn, args, budget_s, monotonic)
+        if not self._lock.acquire(blocking=False):  # its call is on the stack, below another
+            return CallResult(BUSY, record=self.current)  # plug-in's (as on a thread)
+        t0 = monotonic()
+        if outer is not None:
+            outer.nested_since_s = t0
+        record = CallRecord(label, budget_s, t0)
+        self.current = record
+        self._inline_depth += 1
+        _local.record = record
+        try:
+            record.value = fn(*args)
+        except Exception as exc:  # as on a thread; KeyboardInterrupt still stops the run
+            record.error = exc
+        finally:
+            _local.record = outer
+            self._inline_depth -= 1
+            record.finished_s = t1 = monotonic()
+            self._lock.release()
+            record.done.set()
+            if outer is not None:
+                outer.nested_s += t1 - t0
+                outer.nested_since_s = None
+        waited = t1 - t0
+        if record.own_elapsed_s(t1) > budget_s:
+            return CallResult(LATE, elapsed_s=waited, record=record)
+        if record.error is not None:
+            return CallResult(RAISED, error=record.error, elapsed_s=waited, record=record)
+        return CallResult(OK, value=record.value, elapsed_s=waited, record=record)
+
     def stop(self) -> None:
         """Let the thread end (after the call it is running, if any)."""
         self._stopping = True
-        self._wake.set()
+        self._signal(self._wake)
+
+    @staticmethod
+    def _signal(wake: Any) -> None:
+        # Only the caller's thread releases the wake lock and the worker only takes it
+        # while it is free, so "locked" means "not signalled yet": a second signal before
+        # the worker woke is a no-op, as Event.set() was.
+        if wake.locked():
+            wake.release()
 
     # ------------------------------------------------------------------ the thread
     def _start(self) -> None:
-        # A fresh wake-up event per thread: a stopped thread still waiting on the old one
+        # A fresh wake-up lock per thread: a stopped thread still waiting on the old one
         # sees it was superseded and ends without touching the new thread's jobs.
         self._stopping = False
-        self._wake = wake = threading.Event()
+        self._wake = wake = _thread.allocate_lock()
+        wake.acquire()
         self._thread = threading.Thread(target=self._run, args=(wake,), name=f"plugin-{self.name}", daemon=True)
         self._thread.start()
 
-    def _run(self, wake: threading.Event) -> None:
+    def _run(self, wake: Any) -> None:
         while True:
-            wake.wait()
-            wake.clear()
+            wake.acquire()
             if self._wake is not wake:
                 return
             job, self._job = self._job, None

@@ -26,6 +26,11 @@ RESUMING, SUSPENDING) until the hook returns; its outcome is then applied as usu
 A late call keeps running beside the executor (Python cannot stop it): the manager does
 not call that plug-in again until it returned, but whatever the call does meanwhile
 through its services (publishing, alerts, logs) happens from its worker thread.
+
+On a simulated clock guidance builds the manager with ``threaded_calls=False``: each call
+runs on the caller's thread and is judged against its budget when it returns (the same
+outcome for a call in time, without two thread wake-ups per call; an overrun is late as
+above, already returned, so its cooldown starts at the next :meth:`PluginManager.tick`).
 """
 
 from __future__ import annotations
@@ -96,7 +101,7 @@ class LateCall:
 class PluginHandle:
     """One plug-in instance with its lifecycle, activation and fault bookkeeping."""
 
-    def __init__(self, plugin: Plugin, required: bool, activated: bool) -> None:
+    def __init__(self, plugin: Plugin, required: bool, activated: bool, *, threaded: bool = True) -> None:
         self.plugin = plugin
         self.name = plugin.plugin_name()
         self.lifecycle = PluginLifecycle(self.name)
@@ -110,7 +115,7 @@ class PluginHandle:
         #: sets the cooldown.
         self.overruns = 0
         self.late_label = ""
-        self.worker = PluginWorker(self.name)
+        self.worker = PluginWorker(self.name, threaded=threaded)
 
     @property
     def state(self) -> PluginState:
@@ -213,6 +218,7 @@ class PluginManager:
         retry_cooldown_s: float = 2.0,
         max_retry_cooldown_s: float = 60.0,
         budget_scale: float = 1.0,
+        threaded_calls: bool = True,
         params_source: str = "",
         params_origins: Mapping[str, str] | None = None,
         params_prefix: str = "",
@@ -244,6 +250,12 @@ class PluginManager:
         #: so that a loaded machine does not change its outcome -- a plug-in that hangs is
         #: still left behind, only later.
         self.budget_scale = float(budget_scale)
+        #: True: every plug-in call runs on the plug-in's worker thread (real time).  False
+        #: (simulated clocks): on the caller's thread, judged against its budget when it
+        #: returns -- the same outcome for a call within budget without two thread wake-ups
+        #: per call, but a call that never returns stops the run
+        #: (:mod:`carma.guidance.plugins.deadline`).
+        self.threaded_calls = bool(threaded_calls)
 
     # -- loading ---------------------------------------------------------------
     def load(self, names: Iterable[str] | None = None, table: Mapping[str, str] | None = None) -> list[str]:
@@ -303,7 +315,8 @@ class PluginManager:
                 raise PluginLoadError(f"guidance plug-in {name!r} is already loaded")
         else:
             raise PluginLoadError(f"{plugin!r} is neither a Plugin subclass nor a Plugin")
-        handle = PluginHandle(instance, required=name in self.required, activated=self.default_active)
+        handle = PluginHandle(instance, required=name in self.required, activated=self.default_active,
+                              threaded=self.threaded_calls)
         self._handles[name] = handle
         return handle
 
