@@ -111,6 +111,14 @@ class Executor:
     def call_later(self, delay_s: float, callback: Callable[..., Any], *args: Any) -> TimerHandle:
         return self.call_at(self.clock.now() + delay_s, callback, *args)
 
+    def _reschedule(self, handle: TimerHandle, due_s: float) -> None:
+        """Push a handle that already fired back onto the heap at ``due_s``, on the
+        executor's own thread (a periodic timer re-arming itself from its callback): the
+        same entry :meth:`call_at` would make, without a new handle.  The sequence number
+        is taken now, exactly where ``call_at`` would take it, so the order is the same."""
+        handle.due = due_s
+        heapq.heappush(self._timers, (due_s, next(self._seq), handle))
+
     def call_soon_threadsafe(self, callback: Callable[..., Any], *args: Any) -> None:
         self.call_soon(callback, *args)
 
@@ -134,11 +142,13 @@ class Executor:
     def _pop_due(self, now: float) -> bool:
         """Move every timer due at or before ``now`` to the ready queue.  True if any."""
         timers = self._timers
+        append = self._ready.append
+        heappop = heapq.heappop
         moved = False
         while timers and timers[0][0] <= now:
-            _, _, handle = heapq.heappop(timers)
+            handle = heappop(timers)[2]
             if not handle.cancelled:
-                self._ready.append((handle.callback, handle.args))
+                append((handle.callback, handle.args))
                 moved = True
         return moved
 
@@ -166,15 +176,27 @@ class SimExecutor(Executor):
         """Run every callback due up to and including ``t_end_s``; the clock ends there."""
         self._stopping = False
         clock = self.clock
-        self._run_ready()
+        timers = self._timers
+        append = self._ready.append
+        heappop = heapq.heappop
+        run_ready = self._run_ready
+        run_ready()
+        # next_due + clock.set + _pop_due + _run_ready, fused: one round per due instant.
         while not self._stopping:
-            due = self.next_due()
-            if due is None or due > t_end_s:
+            while timers and timers[0][2].cancelled:
+                heappop(timers)
+            if not timers:
+                break
+            due = timers[0][0]
+            if due > t_end_s:
                 break
             if due > clock.now():
                 clock.set(due)
-            self._pop_due(due)
-            self._run_ready()
+            while timers and timers[0][0] <= due:
+                handle = heappop(timers)[2]
+                if not handle.cancelled:
+                    append((handle.callback, handle.args))
+            run_ready()
         if not self._stopping and clock.now() < t_end_s:
             clock.set(t_end_s)
 

@@ -138,7 +138,8 @@ class Timer:
     times advance by exact multiples of the period (no drift); a real-time timer that
     falls behind skips the missed periods."""
 
-    __slots__ = ("period_s", "callback", "_node", "_origin", "_count", "_due", "_handle", "cancelled")
+    __slots__ = ("period_s", "callback", "_node", "_origin", "_count", "_due", "_handle", "cancelled",
+                 "_executor", "_clock")
 
     def __init__(self, node: "Node", period_s: float, callback: Callable[[], None]) -> None:
         if not period_s > 0:
@@ -147,26 +148,29 @@ class Timer:
         self.callback = callback
         self._node = node
         self.cancelled = False
-        self._start(node.context.clock.now())
+        self._executor = node.context.executor
+        self._clock = node.context.clock
+        self._start(self._clock.now())
 
     def _start(self, origin: float) -> None:
         # Due times are origin + k * period, so they do not accumulate rounding error.
         self._origin = origin
         self._count = 1
         self._due = origin + self.period_s
-        self._handle = self._node.context.executor.call_at(self._due, self._fire)
+        self._handle = self._executor.call_at(self._due, self._fire)
 
     def _fire(self) -> None:
         if self.cancelled:
             return
-        context = self._node.context
-        self._count += 1
-        self._due = self._origin + self._count * self.period_s
-        now = context.clock.now()
-        if self._due <= now:  # only in real time: we fell behind
-            self._count += int((now - self._due) // self.period_s) + 1
-            self._due = self._origin + self._count * self.period_s
-        self._handle = context.executor.call_at(self._due, self._fire)
+        self._count = count = self._count + 1
+        self._due = due = self._origin + count * self.period_s
+        now = self._clock.now()
+        if due <= now:  # only in real time: we fell behind
+            self._count = count = count + int((now - due) // self.period_s) + 1
+            self._due = due = self._origin + count * self.period_s
+        # The handle that just fired goes back on the heap (it is not there any more;
+        # cancel() and reset() still reach it through self._handle).
+        self._executor._reschedule(self._handle, due)
         if self._node._active:
             self.callback()
 
@@ -235,6 +239,7 @@ class Node:
                  *, params_source: str = "parameters", params_origins: Any = None,
                  params_prefix: str = "") -> None:
         self.context = context
+        self._clock = context.clock  # a context's clock is fixed for its life
         self.name = names.validate_node_name(name)
         self.namespace = names.validate_namespace(namespace)
         self.fqn = names.join(self.namespace, self.name)
@@ -285,7 +290,7 @@ class Node:
     # ------------------------------------------------------------------ time
     def now(self) -> float:
         """Seconds from the context clock (simulated, wall or replay)."""
-        return self.context.clock.now()
+        return self._clock.now()
 
     @property
     def rng(self):

@@ -105,9 +105,16 @@ class _StreamTracker:
     last_s: float | None = None
     first_s: float | None = None
     arrivals: deque[float] = field(default_factory=deque)
+    # The spec's derived times, computed once (record runs for every device message).
+    stale_after_s: float = field(init=False, default=0.0)
+    rate_window_s: float = field(init=False, default=0.0)
+
+    def __post_init__(self) -> None:
+        self.stale_after_s = self.spec.stale_after_s
+        self.rate_window_s = self.spec.rate_window_s
 
     def record(self, now: float) -> None:
-        if self.last_s is not None and now - self.last_s > self.spec.stale_after_s:
+        if self.last_s is not None and now - self.last_s > self.stale_after_s:
             # Back after an outage: judge the rate afresh, not across the gap.
             self.first_s = None
             self.arrivals.clear()
@@ -118,23 +125,24 @@ class _StreamTracker:
         self._prune(now)
 
     def _prune(self, now: float) -> None:
-        horizon = now - self.spec.rate_window_s
-        while self.arrivals and self.arrivals[0] < horizon:
-            self.arrivals.popleft()
+        horizon = now - self.rate_window_s
+        arrivals = self.arrivals
+        while arrivals and arrivals[0] < horizon:
+            arrivals.popleft()
 
     def age_s(self, now: float) -> float | None:
         return None if self.last_s is None else now - self.last_s
 
     def is_stale(self, now: float) -> bool:
         age = self.age_s(now)
-        return age is None or age > self.spec.stale_after_s
+        return age is None or age > self.stale_after_s
 
     def measured_rate_hz(self, now: float) -> float | None:
         """Arrivals per second over the window, or None until a full window has been seen."""
-        if self.first_s is None or now - self.first_s < self.spec.rate_window_s:
+        if self.first_s is None or now - self.first_s < self.rate_window_s:
             return None
         self._prune(now)
-        return len(self.arrivals) / self.spec.rate_window_s
+        return len(self.arrivals) / self.rate_window_s
 
 
 @dataclass(frozen=True, slots=True)
@@ -276,7 +284,7 @@ class HealthMonitor:
         age = tracker.age_s(now)
         if age is None:
             return "stale", f"no data on {spec.name!r} yet"
-        if age > spec.stale_after_s:
+        if age > tracker.stale_after_s:
             return "stale", f"no data on {spec.name!r} for {age:.1f} s (expected {spec.expected_rate_hz:g} Hz)"
         rate = tracker.measured_rate_hz(now)
         if rate is not None and rate < spec.min_rate_fraction * spec.expected_rate_hz:

@@ -184,9 +184,15 @@ def _make_class(name: str) -> type:
         namespace[const_name] = value
         namespace["__annotations__"][const_name] = ClassVar[type(value)]
     if array_fields:
-        def __post_init__(self, _array_fields=tuple(array_fields)):
-            for field_name, dtype in _array_fields:
+        # Messages are built on every publish: the common case (an ndarray of the field's
+        # dtype already, e.g. the default or a codec's output) is one type and one identity
+        # check (native dtypes are singletons); anything else takes the full check.
+        def __post_init__(self, _array_fields=tuple((n, d, np.dtype(d)) for n, d in array_fields),
+                          _ndarray=np.ndarray):
+            for field_name, dtype, want in _array_fields:
                 value = getattr(self, field_name)
+                if type(value) is _ndarray and value.dtype is want:
+                    continue
                 if not isinstance(value, np.ndarray) or value.dtype != dtype:
                     if isinstance(value, (bytes, bytearray, memoryview)):
                         value = np.frombuffer(bytes(value), dtype=dtype)
@@ -448,13 +454,26 @@ def _value_from_json(node: int, info: Any, value: Any, path: str) -> Any:
 
 # ---------------------------------------------------------------- time helpers
 
+# The last time stamped and its (sec, nanosec): every message of one executor instant is
+# stamped with the same time, so the conversion runs once per instant.  One tuple, replaced
+# whole, so threads (plug-in workers, transports) never see half of an update.
+_last_stamp: tuple[Any, int, int] = (None, 0, 0)
+
+
 def stamp(t_s: float) -> Any:
-    """builtin_interfaces/Time for a time in seconds."""
+    """builtin_interfaces/Time for a time in seconds (a new object on every call: a
+    message's stamp is its own)."""
+    global _last_stamp
+    last = _last_stamp
+    if t_s == last[0]:  # an equal value gives equal (sec, nanosec)
+        return _Time(sec=last[1], nanosec=last[2])
     sec = math.floor(t_s)
     nanosec = int(round((t_s - sec) * 1e9))
     if nanosec >= 1_000_000_000:
         sec, nanosec = sec + 1, nanosec - 1_000_000_000
-    return _Time(sec=int(sec), nanosec=nanosec)
+    sec = int(sec)
+    _last_stamp = (t_s, sec, nanosec)
+    return _Time(sec=sec, nanosec=nanosec)
 
 
 def to_seconds(time_msg: Any) -> float:

@@ -32,8 +32,9 @@ class InprocTransport:
         taps = self.taps
 
         def publish(msg: Any) -> None:
+            args = (msg,)  # one argument tuple shared by every subscriber's entry
             for deliver in subs:
-                ready_append((deliver, (msg,)))
+                ready_append((deliver, args))
             if taps:
                 for tap in taps:
                     tap(topic, msg)

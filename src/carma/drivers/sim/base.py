@@ -50,8 +50,14 @@ class InjectedFaults:
         else:
             self._until.pop(kind, None)
 
+    def any_active(self, now: float) -> bool:
+        """True while some fault is in force at ``now`` (asked for every device message)."""
+        return bool(self._until) and bool(self.active(now))
+
     def active(self, now: float) -> set[FaultKind]:
         """Kinds still in force at ``now``."""
+        if not self._until:
+            return set()
         for kind, until in list(self._until.items()):
             if now >= until:
                 del self._until[kind]
@@ -92,7 +98,7 @@ class SimDriver(Driver):
     @property
     def device_delivers(self) -> bool:
         """False while an injected fault silences the device."""
-        return not self._faults.active(self.now())
+        return not self._faults.any_active(self.now())
 
     def inject_fault(self, kind: FaultKind | str, duration_s: float = math.inf) -> None:
         """Inject a device fault for ``duration_s`` (what the world's SimFault does)."""
@@ -109,10 +115,13 @@ class SimDriver(Driver):
                                    stream: str) -> Any:
         """As :meth:`Driver.create_device_subscription`, but a silenced device delivers nothing."""
         guarded = self._guarded(callback, topic)
+        faults = self._faults
 
         def on_message(msg: Any) -> None:
-            if self.device_delivers:
-                self.device_data(stream)
+            # device_delivers and device_data, inlined: this runs for every device message
+            now = self._clock.now()
+            if not faults.any_active(now):
+                self._health.record(stream, now)
                 guarded(msg)
 
         return self.create_subscription(msg_type, topic, on_message)
@@ -134,6 +143,8 @@ class SimDriver(Driver):
         self.inject_fault(kind, math.inf if duration == 0.0 else duration)
 
     def _apply_faults(self) -> None:
+        if not self._fault_state and not self._faults.any_active(self.now()):
+            return  # nothing injected, nothing was: the common case, 10 times a second
         active = frozenset(self._faults.active(self.now()))
         if active == self._fault_state:
             return
