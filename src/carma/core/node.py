@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from heapq import heappush
 from typing import Any, Callable, Generic, TypeVar
 
 from carma.core import names
@@ -139,7 +140,7 @@ class Timer:
     falls behind skips the missed periods."""
 
     __slots__ = ("period_s", "callback", "_node", "_origin", "_count", "_due", "_handle", "cancelled",
-                 "_executor", "_clock")
+                 "_executor", "_clock", "_heap", "_seq")
 
     def __init__(self, node: "Node", period_s: float, callback: Callable[[], None]) -> None:
         if not period_s > 0:
@@ -148,8 +149,11 @@ class Timer:
         self.callback = callback
         self._node = node
         self.cancelled = False
-        self._executor = node.context.executor
+        self._executor = executor = node.context.executor
         self._clock = node.context.clock
+        # Re-arming pushes onto the executor's heap directly (Executor._reschedule, inlined).
+        self._heap = executor._timers
+        self._seq = executor._seq
         self._start(self._clock.now())
 
     def _start(self, origin: float) -> None:
@@ -169,8 +173,11 @@ class Timer:
             self._count = count = count + int((now - due) // self.period_s) + 1
             self._due = due = self._origin + count * self.period_s
         # The handle that just fired goes back on the heap (it is not there any more;
-        # cancel() and reset() still reach it through self._handle).
-        self._executor._reschedule(self._handle, due)
+        # cancel() and reset() still reach it through self._handle): what
+        # Executor._reschedule does, inlined -- this runs for every timer fire.
+        handle = self._handle
+        handle.due = due
+        heappush(self._heap, (due, next(self._seq), handle))
         if self._node._active:
             self.callback()
 

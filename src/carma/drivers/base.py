@@ -118,13 +118,7 @@ class Driver(Node):
     def create_device_subscription(self, msg_type: type, topic: str, callback: Callable[[Any], None],
                                    stream: str) -> Any:
         """Subscribe to a device-side topic; each message counts as data on ``stream``."""
-        guarded = self._guarded(callback, topic)
-
-        def on_message(msg: Any) -> None:
-            self.device_data(stream)
-            guarded(msg)
-
-        return self.create_subscription(msg_type, topic, on_message)
+        return self.create_subscription(msg_type, topic, self._guarded(callback, topic, stream=stream))
 
     def create_device_poll(self, period_s: float, poll: Callable[[], int], stream: str) -> Any:
         """Call ``poll()`` every ``period_s`` to read a non-blocking device (socket, serial port,
@@ -201,7 +195,7 @@ class Driver(Node):
         self.create_service(carma_msgs.GetDriverApi, "~/get_api", self._handle_get_api)
         self.setup_device()
         self.create_timer(params.status_period_s, self._publish_status)
-        self.create_timer(params.health_check_period_s, self._refresh_status)
+        self.create_timer(params.health_check_period_s, self._health_tick)
 
     def on_activate(self) -> None:
         self._run_post()
@@ -239,11 +233,29 @@ class Driver(Node):
             self._health.device_check(True, result)
         self._refresh_status()
 
-    def _guarded(self, callback: Callable[[Any], None], topic: str) -> Callable[[Any], None]:
-        """Run ``callback``; an exception becomes a FAULT that the next clean message clears."""
+    def _health_tick(self) -> None:
+        """Every ``health_check_period_s``: look for status changes.  Subclasses that have
+        more to check at that period extend this rather than adding a timer of the same
+        period (one timer fire instead of two, in the same order)."""
+        self._refresh_status()
+
+    def _guarded(self, callback: Callable[[Any], None], topic: str, *, stream: str | None = None,
+                 silenced: Callable[[float], bool] | None = None) -> Callable[[Any], None]:
+        """Run ``callback``; an exception becomes a FAULT that the next clean message clears.
+
+        With ``stream``, each message first counts as device data on it (unless
+        ``silenced(now)``, in which case the message is dropped unseen): one closure per
+        device message instead of a chain of wrappers."""
         source = f"io {topic}"
+        clock = self._clock
+        health = self._health if stream is not None else None
 
         def run(msg: Any) -> None:
+            if stream is not None:
+                now = clock.now()
+                if silenced is not None and silenced(now):
+                    return
+                health.record(stream, now)  # type: ignore[union-attr]
             try:
                 callback(msg)
             except DeviceError as exc:

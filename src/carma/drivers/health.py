@@ -154,6 +154,11 @@ class HealthReport:
     post: PostPhase
 
 
+#: What :meth:`HealthMonitor.evaluate` says when POST passed and nothing is wrong (shared:
+#: reports are frozen).
+_HEALTHY = HealthReport(DriverState.OPERATIONAL, "POST passed; device healthy", PostPhase.PASSED)
+
+
 class HealthMonitor:
     """Status bookkeeping for one driver: POST sequencing plus freshness of declared streams.
 
@@ -249,6 +254,9 @@ class HealthMonitor:
         if self._off is not None:
             return HealthReport(DriverState.OFF, f"device off: {self._off}", phase)
         failed = phase is PostPhase.FAILED
+        if not failed and self._device_ok is not False and not self._faults and not self._degradations \
+                and all(self._stream_fine(t, now) for t in self._trackers.values()):
+            return _HEALTHY  # the common case, every health check of every driver: no texts built
         faults: list[str] = []
         if self._device_ok is False and not failed:
             faults.append(f"device check failed: {self._device_message}")
@@ -278,6 +286,16 @@ class HealthMonitor:
         return HealthReport(DriverState.OPERATIONAL, f"{prefix}; {healthy}", phase)
 
     # -------------------------------------------------------------- internals
+    @staticmethod
+    def _stream_fine(tracker: _StreamTracker, now: float) -> bool:
+        """``_stream_problem(tracker, now) is None``, without building its text."""
+        last = tracker.last_s
+        if last is None or now - last > tracker.stale_after_s:
+            return False
+        rate = tracker.measured_rate_hz(now)
+        spec = tracker.spec
+        return rate is None or not rate < spec.min_rate_fraction * spec.expected_rate_hz
+
     @staticmethod
     def _stream_problem(tracker: _StreamTracker, now: float) -> tuple[str, str] | None:
         spec = tracker.spec

@@ -84,7 +84,14 @@ class SimDriver(Driver):
         self._fault_state: frozenset[FaultKind] = frozenset()
         super().on_configure()
         self.create_subscription(carma_msgs.SimFault, self.sim_topic("faults"), self._on_sim_fault)
-        self.create_timer(self.params.health_check_period_s, self._apply_faults)
+
+    def _health_tick(self) -> None:
+        # Injected faults are applied at the health-check period, right after the status
+        # check (what a second timer of the same period, created next, did).
+        try:
+            super()._health_tick()
+        finally:
+            self._apply_faults()
 
     # ---------------------------------------------------------------- helpers
     @property
@@ -114,17 +121,8 @@ class SimDriver(Driver):
     def create_device_subscription(self, msg_type: type, topic: str, callback: Callable[[Any], None],
                                    stream: str) -> Any:
         """As :meth:`Driver.create_device_subscription`, but a silenced device delivers nothing."""
-        guarded = self._guarded(callback, topic)
-        faults = self._faults
-
-        def on_message(msg: Any) -> None:
-            # device_delivers and device_data, inlined: this runs for every device message
-            now = self._clock.now()
-            if not faults.any_active(now):
-                self._health.record(stream, now)
-                guarded(msg)
-
-        return self.create_subscription(msg_type, topic, on_message)
+        return self.create_subscription(msg_type, topic, self._guarded(callback, topic, stream=stream,
+                                                                       silenced=self._faults.any_active))
 
     # -------------------------------------------------------------- internals
     def _on_sim_fault(self, msg: Any) -> None:
