@@ -454,26 +454,33 @@ def _value_from_json(node: int, info: Any, value: Any, path: str) -> Any:
 
 # ---------------------------------------------------------------- time helpers
 
-# The last time stamped and its (sec, nanosec): every message of one executor instant is
-# stamped with the same time, so the conversion runs once per instant.  One tuple, replaced
-# whole, so threads (plug-in workers, transports) never see half of an update.
-_last_stamp: tuple[Any, int, int] = (None, 0, 0)
+# (sec, nanosec) of recently stamped times.  Many messages of one executor instant share a
+# few times (now, the measurement epoch of the truth a driver sampled), so the conversion
+# runs about once per distinct time; the table is emptied when it fills.  Dict reads and
+# writes are atomic under the GIL, so threads (plug-in workers, transports) may share it.
+_stamp_parts: dict[Any, tuple[int, int]] = {}
+_STAMP_PARTS_MAX = 256
+
+
+def _time_parts(t_s: float) -> tuple[int, int]:
+    sec = math.floor(t_s)
+    nanosec = int(round((t_s - sec) * 1e9))
+    if nanosec >= 1_000_000_000:
+        sec, nanosec = sec + 1, nanosec - 1_000_000_000
+    parts = (int(sec), nanosec)
+    if len(_stamp_parts) >= _STAMP_PARTS_MAX:
+        _stamp_parts.clear()
+    _stamp_parts[t_s] = parts  # an equal key (5 == 5.0) gives equal parts
+    return parts
 
 
 def stamp(t_s: float) -> Any:
     """builtin_interfaces/Time for a time in seconds (a new object on every call: a
     message's stamp is its own)."""
-    global _last_stamp
-    last = _last_stamp
-    if t_s == last[0]:  # an equal value gives equal (sec, nanosec)
-        return _Time(sec=last[1], nanosec=last[2])
-    sec = math.floor(t_s)
-    nanosec = int(round((t_s - sec) * 1e9))
-    if nanosec >= 1_000_000_000:
-        sec, nanosec = sec + 1, nanosec - 1_000_000_000
-    sec = int(sec)
-    _last_stamp = (t_s, sec, nanosec)
-    return _Time(sec=sec, nanosec=nanosec)
+    parts = _stamp_parts.get(t_s)
+    if parts is None:
+        parts = _time_parts(t_s)
+    return _Time(sec=parts[0], nanosec=parts[1])
 
 
 def to_seconds(time_msg: Any) -> float:
@@ -482,7 +489,10 @@ def to_seconds(time_msg: Any) -> float:
 
 def header(t_s: float, frame_id: str = "") -> Any:
     """std_msgs/Header stamped at ``t_s``."""
-    return _Header(stamp=stamp(t_s), frame_id=frame_id)
+    parts = _stamp_parts.get(t_s)  # stamp(), inlined: every published message has a header
+    if parts is None:
+        parts = _time_parts(t_s)
+    return _Header(stamp=_Time(sec=parts[0], nanosec=parts[1]), frame_id=frame_id)
 
 
 # ---------------------------------------------------------------- package namespaces

@@ -79,6 +79,25 @@ class _Done:
         return self._set
 
 
+class _Returned:
+    """The completion flag of an inline call: set before anyone can look (the caller
+    only sees the record after the call returned), so one shared object serves them all."""
+
+    __slots__ = ()
+
+    def set(self) -> None:
+        pass
+
+    def is_set(self) -> bool:
+        return True
+
+    def wait(self, timeout_s: float) -> bool:
+        return True
+
+
+_RETURNED = _Returned()
+
+
 class CallRecord:
     """One call handed to a worker: when it started, time spent in nested plug-in calls,
     and (once it finished) its outcome.  Written by the worker, read by the caller."""
@@ -86,13 +105,13 @@ class CallRecord:
     __slots__ = ("label", "budget_s", "started_s", "nested_s", "nested_since_s", "done",
                  "finished_s", "value", "error")
 
-    def __init__(self, label: str, budget_s: float, started_s: float) -> None:
+    def __init__(self, label: str, budget_s: float, started_s: float, *, inline: bool = False) -> None:
         self.label = label
         self.budget_s = budget_s
         self.started_s = started_s
         self.nested_s = 0.0
         self.nested_since_s: float | None = None
-        self.done = _Done()
+        self.done: _Done | _Returned = _RETURNED if inline else _Done()
         self.finished_s: float | None = None
         self.value: Any = None
         self.error: BaseException | None = None
@@ -203,7 +222,7 @@ class PluginWorker:
         t0 = monotonic()
         if outer is not None:
             outer.nested_since_s = t0
-        record = CallRecord(label, budget_s, t0)
+        record = CallRecord(label, budget_s, t0, inline=True)
         self.current = record
         self._inline_depth += 1
         _local.record = record
@@ -216,7 +235,6 @@ class PluginWorker:
             self._inline_depth -= 1
             record.finished_s = t1 = monotonic()
             self._lock.release()
-            record.done.set()
             if outer is not None:
                 outer.nested_s += t1 - t0
                 outer.nested_since_s = None
