@@ -174,14 +174,28 @@ class RadarModel:
 
     def visible(self, target: RadarTarget) -> tuple[float, float, float] | None:
         """(range, azimuth, range rate) without noise if ``target`` is inside the coverage."""
+        return self._visible(target, self._coverage())
+
+    def _coverage(self) -> tuple[float, float, float, float, float, float, float]:
+        """(mount x, mount y, min range, max range, near range, half FOV within the near
+        range, half FOV beyond it): the configuration's derived geometry, once per scan
+        (``RadarConfig.half_fov_at`` gives the same two half angles)."""
         c = self.config
-        px, py = nearest_point(target.x_m - self.mount_x_m, target.y_m - c.mount_y_m,
+        far = c.half_fov_rad
+        return (self.mount_x_m, c.mount_y_m, c.min_range_m, c.max_range_m, c.near_range_m,
+                max(far, c.near_half_fov_rad), far)
+
+    @staticmethod
+    def _visible(target: RadarTarget, coverage: tuple[float, float, float, float, float, float, float]
+                 ) -> tuple[float, float, float] | None:
+        mount_x, mount_y, min_range, max_range, near_range, half_near, half_far = coverage
+        px, py = nearest_point(target.x_m - mount_x, target.y_m - mount_y,
                                target.length_m, target.width_m, target.heading_rad)
         rng_m = math.hypot(px, py)
-        if rng_m < c.min_range_m or rng_m > c.max_range_m:
+        if rng_m < min_range or rng_m > max_range:
             return None
         azimuth = math.atan2(py, px)
-        if abs(azimuth) > c.half_fov_at(rng_m):
+        if abs(azimuth) > (half_near if rng_m <= near_range else half_far):
             return None
         range_rate = (px * target.vx_mps + py * target.vy_mps) / rng_m
         return rng_m, azimuth, range_rate
@@ -194,8 +208,10 @@ class RadarModel:
         a_var = a_sig**2
         rr_var = c.range_rate_sigma_mps**2
         out: list[RadarDetection] = []
+        coverage = self._coverage()
+        visible = self._visible
         for target in targets:
-            seen = self.visible(target)
+            seen = visible(target, coverage)
             if seen is None:
                 continue
             if self._rng.random() >= c.detection_probability:
