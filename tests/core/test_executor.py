@@ -118,3 +118,21 @@ def test_realtime_executor_fires_timers_in_wall_time():
     ctx.spin_for(0.25)
     ctx.shutdown()
     assert 8 <= len(node.fired) <= 13
+
+
+def test_rearmed_timers_keep_creation_order_and_stay_cancellable(sim_ctx):
+    order = []
+
+    class Three(Node):
+        def on_configure(self):
+            self.timers = [self.create_timer(0.1, lambda k=k: order.append((round(self.now(), 6), k)))
+                           for k in range(3)]
+
+    node = sim_ctx.add_node(Three, "three")
+    sim_ctx.spin_for(0.35)
+    assert order == [(t, k) for t in (0.1, 0.2, 0.3) for k in range(3)]
+    node.timers[1].cancel()  # between fires: its re-armed entry is dropped
+    node.timers[2].reset()   # restart from now (0.35): next at 0.45
+    order.clear()
+    sim_ctx.spin_for(0.18)
+    assert order == [(0.4, 0), (0.45, 2), (0.5, 0)]

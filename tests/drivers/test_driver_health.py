@@ -178,3 +178,20 @@ def test_driver_state_values_match_driver_status() -> None:
     s = carma_msgs.DriverStatus
     assert [DriverState.OFF, DriverState.OPERATIONAL, DriverState.DEGRADED, DriverState.FAULT] == \
         [s.OFF, s.OPERATIONAL, s.DEGRADED, s.FAULT]
+
+
+def test_healthy_evaluation_equals_the_full_derivation() -> None:
+    m = started((GNSS, AUX))
+    feed(m, "fix", 0.0, 2.0, 0.1)
+    feed(m, "aux", 0.0, 2.0, 0.1)
+    report = m.evaluate(2.0)
+    assert (report.state, report.message, report.post) == (DriverState.OPERATIONAL, "POST passed; device healthy",
+                                                           PostPhase.PASSED)
+    # a slow stream, a stale one, a fault: the fast path steps aside and the texts are built
+    assert m.evaluate(2.45).state is DriverState.OPERATIONAL
+    assert m.evaluate(2.6).state is DriverState.FAULT and "no data on 'fix'" in m.evaluate(2.6).message
+    m.set_fault("overheat")
+    feed(m, "fix", 2.7, 3.0, 0.1)
+    assert m.evaluate(3.0).state is DriverState.FAULT
+    m.set_fault(None)
+    assert m.evaluate(3.0).state is DriverState.DEGRADED  # aux is stale (optional): degraded

@@ -109,3 +109,41 @@ def test_truncated_cdr_is_a_message_error():
 def test_definition_text_for_mcap_schemas():
     text = msgs.definition_text(carma_msgs.SimObjectList)
     assert "carma_msgs/SimObject[] objects" in text and "MSG: carma_msgs/SimObject" in text
+
+
+def test_stamps_of_one_time_are_equal_but_never_shared() -> None:
+    a, b = msgs.stamp(7.1), msgs.stamp(7.1)
+    assert (a.sec, a.nanosec) == (b.sec, b.nanosec) == (7, 100_000_000) and a is not b
+    h1, h2 = msgs.header(7.1), msgs.header(7.1, "map")
+    assert h1.stamp is not h2.stamp and (h2.stamp.sec, h2.stamp.nanosec, h2.frame_id) == (7, 100_000_000, "map")
+    b.sec = 99  # a receiver editing its own copy changes no other message
+    assert msgs.stamp(7.1).sec == 7 and h1.stamp.sec == 7
+
+
+def test_stamp_table_gives_what_the_conversion_gives_for_many_times() -> None:
+    import math as _math
+
+    def direct(t):
+        sec = _math.floor(t)
+        nanosec = int(round((t - sec) * 1e9))
+        if nanosec >= 1_000_000_000:
+            sec, nanosec = sec + 1, nanosec - 1_000_000_000
+        return int(sec), nanosec
+
+    times = [k * 0.1 for k in range(1000)] + [2.9999999999, -1.25, 1e9 + 0.123456789, 5, np.float64(3.3)]
+    for t in times + times:  # the second pass reads the table (which is emptied when full)
+        s = msgs.stamp(t)
+        assert (s.sec, s.nanosec) == direct(t) and type(s.sec) is int and type(s.nanosec) is int
+    with pytest.raises(ValueError):
+        msgs.stamp(float("nan"))
+
+
+def test_array_fields_are_converted_unless_already_of_their_dtype() -> None:
+    cov = np.arange(9, dtype=np.float64)
+    msg = carma_msgs.HostState(position_covariance=cov)
+    assert msg.position_covariance is cov  # the right array is kept, not copied
+    msg = carma_msgs.HostState(position_covariance=list(range(9)))
+    assert msg.position_covariance.dtype == np.float64
+    msg = carma_msgs.HostState(position_covariance=np.arange(9, dtype=">f8"))
+    assert msg.position_covariance.dtype == np.float64 and msg.position_covariance.dtype.isnative
+    assert carma_msgs.V2xFrame(payload=b"\x01\x02").payload.tolist() == [1, 2]
