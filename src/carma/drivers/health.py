@@ -105,9 +105,16 @@ class _StreamTracker:
     last_s: float | None = None
     first_s: float | None = None
     arrivals: deque[float] = field(default_factory=deque)
+    # The spec's derived times, computed once (record runs for every device message).
+    stale_after_s: float = field(init=False, default=0.0)
+    rate_window_s: float = field(init=False, default=0.0)
+
+    def __post_init__(self) -> None:
+        self.stale_after_s = self.spec.stale_after_s
+        self.rate_window_s = self.spec.rate_window_s
 
     def record(self, now: float) -> None:
-        if self.last_s is not None and now - self.last_s > self.spec.stale_after_s:
+        if self.last_s is not None and now - self.last_s > self.stale_after_s:
             # Back after an outage: judge the rate afresh, not across the gap.
             self.first_s = None
             self.arrivals.clear()
@@ -118,23 +125,24 @@ class _StreamTracker:
         self._prune(now)
 
     def _prune(self, now: float) -> None:
-        horizon = now - self.spec.rate_window_s
-        while self.arrivals and self.arrivals[0] < horizon:
-            self.arrivals.popleft()
+        horizon = now - self.rate_window_s
+        arrivals = self.arrivals
+        while arrivals and arrivals[0] < horizon:
+            arrivals.popleft()
 
     def age_s(self, now: float) -> float | None:
         return None if self.last_s is None else now - self.last_s
 
     def is_stale(self, now: float) -> bool:
         age = self.age_s(now)
-        return age is None or age > self.spec.stale_after_s
+        return age is None or age > self.stale_after_s
 
     def measured_rate_hz(self, now: float) -> float | None:
         """Arrivals per second over the window, or None until a full window has been seen."""
-        if self.first_s is None or now - self.first_s < self.spec.rate_window_s:
+        if self.first_s is None or now - self.first_s < self.rate_window_s:
             return None
         self._prune(now)
-        return len(self.arrivals) / self.spec.rate_window_s
+        return len(self.arrivals) / self.rate_window_s
 
 
 @dataclass(frozen=True, slots=True)
@@ -144,6 +152,11 @@ class HealthReport:
     state: DriverState
     message: str
     post: PostPhase
+
+
+#: What :meth:`HealthMonitor.evaluate` says when POST passed and nothing is wrong (shared:
+#: reports are frozen).
+_HEALTHY = HealthReport(DriverState.OPERATIONAL, "POST passed; device healthy", PostPhase.PASSED)
 
 
 class HealthMonitor:
@@ -241,6 +254,9 @@ class HealthMonitor:
         if self._off is not None:
             return HealthReport(DriverState.OFF, f"device off: {self._off}", phase)
         failed = phase is PostPhase.FAILED
+        if not failed and self._device_ok is not False and not self._faults and not self._degradations \
+                and all(self._stream_fine(t, now) for t in self._trackers.values()):
+            return _HEALTHY  # the common case, every health check of every driver: no texts built
         faults: list[str] = []
         if self._device_ok is False and not failed:
             faults.append(f"device check failed: {self._device_message}")
@@ -271,12 +287,22 @@ class HealthMonitor:
 
     # -------------------------------------------------------------- internals
     @staticmethod
+    def _stream_fine(tracker: _StreamTracker, now: float) -> bool:
+        """``_stream_problem(tracker, now) is None``, without building its text."""
+        last = tracker.last_s
+        if last is None or now - last > tracker.stale_after_s:
+            return False
+        rate = tracker.measured_rate_hz(now)
+        spec = tracker.spec
+        return rate is None or not rate < spec.min_rate_fraction * spec.expected_rate_hz
+
+    @staticmethod
     def _stream_problem(tracker: _StreamTracker, now: float) -> tuple[str, str] | None:
         spec = tracker.spec
         age = tracker.age_s(now)
         if age is None:
             return "stale", f"no data on {spec.name!r} yet"
-        if age > spec.stale_after_s:
+        if age > tracker.stale_after_s:
             return "stale", f"no data on {spec.name!r} for {age:.1f} s (expected {spec.expected_rate_hz:g} Hz)"
         rate = tracker.measured_rate_hz(now)
         if rate is not None and rate < spec.min_rate_fraction * spec.expected_rate_hz:

@@ -184,9 +184,15 @@ def _make_class(name: str) -> type:
         namespace[const_name] = value
         namespace["__annotations__"][const_name] = ClassVar[type(value)]
     if array_fields:
-        def __post_init__(self, _array_fields=tuple(array_fields)):
-            for field_name, dtype in _array_fields:
+        # Messages are built on every publish: the common case (an ndarray of the field's
+        # dtype already, e.g. the default or a codec's output) is one type and one identity
+        # check (native dtypes are singletons); anything else takes the full check.
+        def __post_init__(self, _array_fields=tuple((n, d, np.dtype(d)) for n, d in array_fields),
+                          _ndarray=np.ndarray):
+            for field_name, dtype, want in _array_fields:
                 value = getattr(self, field_name)
+                if type(value) is _ndarray and value.dtype is want:
+                    continue
                 if not isinstance(value, np.ndarray) or value.dtype != dtype:
                     if isinstance(value, (bytes, bytearray, memoryview)):
                         value = np.frombuffer(bytes(value), dtype=dtype)
@@ -448,13 +454,33 @@ def _value_from_json(node: int, info: Any, value: Any, path: str) -> Any:
 
 # ---------------------------------------------------------------- time helpers
 
-def stamp(t_s: float) -> Any:
-    """builtin_interfaces/Time for a time in seconds."""
+# (sec, nanosec) of recently stamped times.  Many messages of one executor instant share a
+# few times (now, the measurement epoch of the truth a driver sampled), so the conversion
+# runs about once per distinct time; the table is emptied when it fills.  Dict reads and
+# writes are atomic under the GIL, so threads (plug-in workers, transports) may share it.
+_stamp_parts: dict[Any, tuple[int, int]] = {}
+_STAMP_PARTS_MAX = 256
+
+
+def _time_parts(t_s: float) -> tuple[int, int]:
     sec = math.floor(t_s)
     nanosec = int(round((t_s - sec) * 1e9))
     if nanosec >= 1_000_000_000:
         sec, nanosec = sec + 1, nanosec - 1_000_000_000
-    return _Time(sec=int(sec), nanosec=nanosec)
+    parts = (int(sec), nanosec)
+    if len(_stamp_parts) >= _STAMP_PARTS_MAX:
+        _stamp_parts.clear()
+    _stamp_parts[t_s] = parts  # an equal key (5 == 5.0) gives equal parts
+    return parts
+
+
+def stamp(t_s: float) -> Any:
+    """builtin_interfaces/Time for a time in seconds (a new object on every call: a
+    message's stamp is its own)."""
+    parts = _stamp_parts.get(t_s)
+    if parts is None:
+        parts = _time_parts(t_s)
+    return _Time(sec=parts[0], nanosec=parts[1])
 
 
 def to_seconds(time_msg: Any) -> float:
@@ -463,7 +489,10 @@ def to_seconds(time_msg: Any) -> float:
 
 def header(t_s: float, frame_id: str = "") -> Any:
     """std_msgs/Header stamped at ``t_s``."""
-    return _Header(stamp=stamp(t_s), frame_id=frame_id)
+    parts = _stamp_parts.get(t_s)  # stamp(), inlined: every published message has a header
+    if parts is None:
+        parts = _time_parts(t_s)
+    return _Header(stamp=_Time(sec=parts[0], nanosec=parts[1]), frame_id=frame_id)
 
 
 # ---------------------------------------------------------------- package namespaces

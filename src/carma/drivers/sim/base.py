@@ -50,8 +50,14 @@ class InjectedFaults:
         else:
             self._until.pop(kind, None)
 
+    def any_active(self, now: float) -> bool:
+        """True while some fault is in force at ``now`` (asked for every device message)."""
+        return bool(self._until) and bool(self.active(now))
+
     def active(self, now: float) -> set[FaultKind]:
         """Kinds still in force at ``now``."""
+        if not self._until:
+            return set()
         for kind, until in list(self._until.items()):
             if now >= until:
                 del self._until[kind]
@@ -78,7 +84,14 @@ class SimDriver(Driver):
         self._fault_state: frozenset[FaultKind] = frozenset()
         super().on_configure()
         self.create_subscription(carma_msgs.SimFault, self.sim_topic("faults"), self._on_sim_fault)
-        self.create_timer(self.params.health_check_period_s, self._apply_faults)
+
+    def _health_tick(self) -> None:
+        # Injected faults are applied at the health-check period, right after the status
+        # check (what a second timer of the same period, created next, did).
+        try:
+            super()._health_tick()
+        finally:
+            self._apply_faults()
 
     # ---------------------------------------------------------------- helpers
     @property
@@ -92,7 +105,7 @@ class SimDriver(Driver):
     @property
     def device_delivers(self) -> bool:
         """False while an injected fault silences the device."""
-        return not self._faults.active(self.now())
+        return not self._faults.any_active(self.now())
 
     def inject_fault(self, kind: FaultKind | str, duration_s: float = math.inf) -> None:
         """Inject a device fault for ``duration_s`` (what the world's SimFault does)."""
@@ -108,14 +121,8 @@ class SimDriver(Driver):
     def create_device_subscription(self, msg_type: type, topic: str, callback: Callable[[Any], None],
                                    stream: str) -> Any:
         """As :meth:`Driver.create_device_subscription`, but a silenced device delivers nothing."""
-        guarded = self._guarded(callback, topic)
-
-        def on_message(msg: Any) -> None:
-            if self.device_delivers:
-                self.device_data(stream)
-                guarded(msg)
-
-        return self.create_subscription(msg_type, topic, on_message)
+        return self.create_subscription(msg_type, topic, self._guarded(callback, topic, stream=stream,
+                                                                       silenced=self._faults.any_active))
 
     # -------------------------------------------------------------- internals
     def _on_sim_fault(self, msg: Any) -> None:
@@ -134,6 +141,8 @@ class SimDriver(Driver):
         self.inject_fault(kind, math.inf if duration == 0.0 else duration)
 
     def _apply_faults(self) -> None:
+        if not self._fault_state and not self._faults.any_active(self.now()):
+            return  # nothing injected, nothing was: the common case, 10 times a second
         active = frozenset(self._faults.active(self.now()))
         if active == self._fault_state:
             return
