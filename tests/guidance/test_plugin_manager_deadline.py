@@ -456,3 +456,42 @@ def test_inline_in_budget_plan_equals_the_threaded_plan() -> None:
         plans.append(result.trajectory.maneuvers())
         manager.terminate_all()
     assert plans[0] == plans[1]
+
+
+class Spinner(fakes.FillSpeedPlugin):
+    """A plug-in whose planning never returns (a busy loop that even catches Exception)."""
+
+    name = "Spinner"
+
+    def plan_trajectory(self, trajectory, expected_entry_speed_mps):
+        while True:
+            try:
+                sum(range(100))
+            except Exception:  # a careless plug-in: must not swallow the interruption
+                pass
+
+
+def test_inline_call_that_never_returns_is_interrupted_and_the_plugin_faulted(monkeypatch) -> None:
+    import carma.guidance.plugins.deadline as deadline
+
+    monkeypatch.setattr(deadline, "HANG_MIN_S", 0.3)
+    worker = PluginWorker("w", threaded=False)
+    t0 = time.monotonic()
+    result = worker.call("plan_trajectory", Spinner.plan_trajectory, (None, None, 0.0), BUDGET_S)
+    assert 0.3 <= time.monotonic() - t0 < 3.0
+    assert result.outcome == RAISED and isinstance(result.error, deadline.PluginHung)
+    assert "plan_trajectory did not return within 1.0 s" in str(result.error)
+    time.sleep(0.3)  # nothing is raised later, after the call was over
+    assert worker.call("c", lambda: 5, (), 1.0).value == 5
+    # through the manager and the arbitrator: the plan goes on without it, with an alert
+    alerts: list[str] = []
+    manager = PluginManager(lambda name: PluginServices(name=name), alert=lambda level, text: alerts.append(text),
+                            threaded_calls=False)
+    manager.add(Spinner)
+    manager.add(fakes.FillSpeedPlugin)
+    manager.initialize_all()
+    arbitrator = Arbitrator(manager, ArbitratorParams(priority=("Spinner", "FillSpeed"), plugin_budget_s=BUDGET_S))
+    plan = arbitrator.plan(0.0, 10.0, now=0.0)
+    assert plan.ok and [(c.plugin, c.outcome) for c in plan.calls] == [("Spinner", "raised"), ("FillSpeed", "ok")]
+    assert not manager.handle("Spinner").usable and any("Spinner" in a and "interrupted" in a for a in alerts)
+    manager.terminate_all()

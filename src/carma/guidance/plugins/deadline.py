@@ -26,9 +26,13 @@ inline worker runs the call on the caller's thread and judges it when it returns
 its own budget it is ``ok``/``raised`` exactly as on a thread; over it, it is ``late``
 with a record that has already returned (the caller discards the value; the plug-in
 manager's cooldown follows as for a late threaded call that returned).  Nested calls are
-charged to the callee as above.  The price: a plug-in call that never returns stops a
-simulated run (Ctrl-C interrupts it) instead of being left behind; real-time guidance,
-where that protection matters, keeps threaded workers.  The thread hand-over uses bare
+charged to the callee as above.  A call that does not return is not left to stall the run:
+one watchdog thread for all inline workers raises :class:`PluginHung` inside it once it has
+run ``HANG_FACTOR`` times its budget (at least ``HANG_MIN_S``), and the call comes back as
+``raised`` with that error, so the plug-in manager marks the plug-in faulted with an alert
+and the run goes on.  The exception is delivered between Python bytecodes: a plug-in
+blocked inside C code (a long ``time.sleep``, a socket read) is interrupted only when
+that returns.  Real-time guidance keeps threaded workers.  The thread hand-over uses bare
 locks (``_thread.allocate_lock``), not ``threading.Event`` (a Condition and a fresh
 waiter lock per wait).
 """
@@ -36,17 +40,77 @@ waiter lock per wait).
 from __future__ import annotations
 
 import _thread
+import ctypes
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["CallResult", "CallRecord", "PluginWorker", "OK", "RAISED", "LATE", "BUSY"]
+__all__ = ["CallResult", "CallRecord", "PluginWorker", "PluginHung", "OK", "RAISED", "LATE", "BUSY",
+           "HANG_FACTOR", "HANG_MIN_S"]
 
 OK, RAISED, LATE, BUSY = "ok", "raised", "late", "busy"
 
 _local = threading.local()
+
+#: An inline call is interrupted after this many times its budget ...
+HANG_FACTOR = 20.0
+#: ... and never before this many seconds [s] of wall time.
+HANG_MIN_S = 2.0
+
+
+class PluginHung(BaseException):
+    """Raised inside an inline plug-in call that ran past its hang limit.  A
+    ``BaseException`` so that the plug-in's own ``except Exception`` does not swallow it."""
+
+
+class _HangWatchdog:
+    """One daemon thread watching every inline call in flight; it raises
+    :class:`PluginHung` in the thread of a call past its deadline.
+
+    Arming and disarming are a dict store and a pop under a bare lock (no thread
+    hand-over).  The lock makes "fire" and "finish" exclusive: a call that finished first
+    is never interrupted, and one that is fired at clears any exception still pending
+    before it returns (:meth:`disarm`), so nothing is raised after the call is over."""
+
+    PERIOD_S = 0.1
+
+    def __init__(self) -> None:
+        self._lock = _thread.allocate_lock()
+        self._armed: dict[int, tuple[float, int, CallRecord]] = {}
+        self._thread: threading.Thread | None = None
+
+    def arm(self, record: CallRecord, deadline_s: float) -> None:
+        with self._lock:
+            self._armed[id(record)] = (deadline_s, threading.get_ident(), record)
+            if self._thread is None or not self._thread.is_alive():
+                self._thread = threading.Thread(target=self._run, name="plugin-hang-watchdog", daemon=True)
+                self._thread.start()
+
+    def disarm(self, record: CallRecord) -> None:
+        with self._lock:
+            self._armed.pop(id(record), None)
+            if record.hung:  # fired at: drop the exception if it is still pending
+                _set_async_exc(threading.get_ident(), None)
+
+    def _run(self) -> None:
+        while True:
+            time.sleep(self.PERIOD_S)
+            now = time.monotonic()
+            with self._lock:
+                for key, (deadline, ident, record) in list(self._armed.items()):
+                    if now >= deadline:
+                        del self._armed[key]
+                        record.hung = True
+                        _set_async_exc(ident, PluginHung)
+
+
+def _set_async_exc(ident: int, exc: type[BaseException] | None) -> None:
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(ident), ctypes.py_object(exc) if exc else None)
+
+
+_WATCHDOG = _HangWatchdog()
 
 
 class _Done:
@@ -103,7 +167,7 @@ class CallRecord:
     and (once it finished) its outcome.  Written by the worker, read by the caller."""
 
     __slots__ = ("label", "budget_s", "started_s", "nested_s", "nested_since_s", "done",
-                 "finished_s", "value", "error")
+                 "finished_s", "value", "error", "hung")
 
     def __init__(self, label: str, budget_s: float, started_s: float, *, inline: bool = False) -> None:
         self.label = label
@@ -115,6 +179,7 @@ class CallRecord:
         self.finished_s: float | None = None
         self.value: Any = None
         self.error: BaseException | None = None
+        self.hung = False  # interrupted by the hang watchdog (inline calls)
 
     def own_elapsed_s(self, now_s: float) -> float:
         """Time spent so far minus time spent waiting on other plug-ins' workers."""
@@ -226,8 +291,16 @@ class PluginWorker:
         self.current = record
         self._inline_depth += 1
         _local.record = record
+        hang_s = budget_s * HANG_FACTOR
+        _WATCHDOG.arm(record, t0 + (hang_s if hang_s > HANG_MIN_S else HANG_MIN_S))
         try:
-            record.value = fn(*args)
+            try:
+                record.value = fn(*args)
+            finally:
+                _WATCHDOG.disarm(record)
+        except PluginHung:
+            record.error = PluginHung(f"{label} did not return within {max(hang_s, HANG_MIN_S):.1f} s "
+                                      "and was interrupted")
         except Exception as exc:  # as on a thread; KeyboardInterrupt still stops the run
             record.error = exc
         finally:
@@ -239,7 +312,7 @@ class PluginWorker:
                 outer.nested_s += t1 - t0
                 outer.nested_since_s = None
         waited = t1 - t0
-        if record.own_elapsed_s(t1) > budget_s:
+        if record.own_elapsed_s(t1) > budget_s and not record.hung:
             return CallResult(LATE, elapsed_s=waited, record=record)
         if record.error is not None:
             return CallResult(RAISED, error=record.error, elapsed_s=waited, record=record)
