@@ -81,3 +81,19 @@ def test_place_many_of_nothing() -> None:
     route = load_route_file(ROUTES / "freeway_straight.yaml")
     model = RoadwayModel(route, route.frame)
     assert model.place_many([], 0.0) == ([], [])
+
+
+def test_planar_pose_msg_is_the_transform_message() -> None:
+    from carma.environment.roadway.node import planar_pose_msg
+    from carma.environment.transform import StampedTransform, Transform
+    from carma.environment.transform.conversions import to_msg
+    from carma.environment.transform.errors import InvalidTransform
+
+    rng = np.random.default_rng(8)
+    for x, y, yaw, z in zip(*(rng.normal(0.0, s, 3000) for s in (2000.0, 2000.0, 4.0, 3.0))):
+        args = (12.3, float(x), float(y), float(yaw), float(z))
+        ours = planar_pose_msg("odom", "base_link", *args)
+        theirs = to_msg(StampedTransform("odom", "base_link", args[0], Transform.from_planar(*args[1:])))
+        assert repr(ours) == repr(theirs)
+    with pytest.raises(InvalidTransform):
+        planar_pose_msg("odom", "base_link", 0.0, math.nan, 0.0, 0.0)

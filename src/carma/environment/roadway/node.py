@@ -22,6 +22,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from carma import msgs
 from carma.core.node import Node
 from carma.environment.geometry import GeoPoint, LocalFrame, heading_deg_to_enu_yaw_rad
@@ -30,9 +32,10 @@ from carma.environment.route import RouteError
 from carma.environment.route.active import ActiveRouteFollower
 from carma.environment.transform import StampedTransform, Transform
 from carma.environment.transform.conversions import to_msg
-from carma.msgs import carma_msgs, tf2_msgs
+from carma.environment.transform.transform import quaternion_from_yaw
+from carma.msgs import carma_msgs, geometry_msgs, tf2_msgs
 
-__all__ = ["RoadwayNode", "recover_map_origin"]
+__all__ = ["RoadwayNode", "planar_pose_msg", "recover_map_origin"]
 
 
 def recover_map_origin(latitude_deg: float, longitude_deg: float, altitude_m: float,
@@ -51,6 +54,26 @@ def recover_map_origin(latitude_deg: float, longitude_deg: float, altitude_m: fl
         lat, lon, _ = LocalFrame(origin).to_geodetic(float(e) - x_m, float(n) - y_m, 0.0)
         origin = GeoPoint(float(lat), float(lon), altitude_m)
     return origin
+
+
+def planar_pose_msg(parent: str, child: str, stamp_s: float, x_m: float, y_m: float, yaw_rad: float,
+                    z_m: float = 0.0):
+    """geometry_msgs/TransformStamped of a planar pose: bit for bit the message
+    ``to_msg(StampedTransform(parent, child, stamp_s, Transform.from_planar(x_m, y_m, yaw_rad, z_m)))``.
+
+    Published for every host state, so the quaternion is normalised as ``Transform`` does
+    (``q / np.linalg.norm(q)``) without building the validated, read-only ``Transform``
+    that only its message is wanted of.  Non-finite values take that path, and its error.
+    """
+    if not (math.isfinite(x_m) and math.isfinite(y_m) and math.isfinite(yaw_rad) and math.isfinite(z_m)):
+        return to_msg(StampedTransform(parent, child, stamp_s, Transform.from_planar(x_m, y_m, yaw_rad, z_m)))
+    q = quaternion_from_yaw(yaw_rad)
+    q = q / float(np.linalg.norm(q))
+    return geometry_msgs.TransformStamped(
+        header=msgs.header(stamp_s, parent), child_frame_id=child,
+        transform=geometry_msgs.Transform(
+            translation=geometry_msgs.Vector3(x=float(x_m), y=float(y_m), z=float(z_m)),
+            rotation=geometry_msgs.Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))))
 
 
 class RoadwayNode(Node):
@@ -160,9 +183,8 @@ class RoadwayNode(Node):
             yaw = heading_deg_to_enu_yaw_rad(msg.heading_deg)
             # Height above the map plane from the geodetic altitude (HostState has no z).
             _e, _n, up = self.map_frame.to_enu(msg.latitude_deg, msg.longitude_deg, msg.altitude_m)
-            pose = StampedTransform("odom", "base_link", stamp_s,
-                                    Transform.from_planar(msg.x_m, msg.y_m, yaw, float(up)))
-            self.tf_pub.publish(tf2_msgs.TFMessage(transforms=[to_msg(pose)]))
+            self.tf_pub.publish(tf2_msgs.TFMessage(transforms=[
+                planar_pose_msg("odom", "base_link", stamp_s, msg.x_m, msg.y_m, yaw, float(up))]))
         if self._ensure_model() is not None:
             self._place_host(msg)
 
