@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from carma.environment.geometry import GeoPoint, LocalFrame
-from carma.environment.roadway import RoadwayError, RoadwayModel
+from carma.environment.roadway import RoadwayError, RoadwayModel, batch
 from carma.environment.route import load_route_file
 from carma.msgs import carma_msgs
 
@@ -63,7 +63,8 @@ def test_place_many_equals_place_object_by_object(route_file: str) -> None:
         if trial % 3:
             lat, lon = route.point_at(around, 0.0)
             host = model.host(10.0, lat, lon, 25.0, 4.8)
-        placed, errors = model.place_many(objects, 10.05, host)
+        placed, errors = batch.place_many(model, objects, 10.05, host)  # the vectorised pass at any size
+        assert [repr(p) for p in model.place_many(objects, 10.05, host)[0]] == [repr(p) for p in placed]
         expected, expected_errors = [], []
         for o in objects:
             try:

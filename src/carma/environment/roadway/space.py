@@ -30,6 +30,11 @@ SOURCE_V2X = 2
 """Bit of ExternalObject.sources meaning 'heard over V2X' (carma_msgs/ExternalObject.SOURCE_V2X)."""
 
 
+#: Object lists shorter than this are placed object by object (the same results): measured
+#: break-even of the vectorised pass (about 7 objects, its ~100 numpy calls per list).
+BATCH_MIN_OBJECTS = 8
+
+
 class MapToRoute:
     """Horizontal rigid transform from a map ENU frame to a route ENU frame."""
 
@@ -217,6 +222,8 @@ class RoadwayModel:
         Returns the objects placed (input order) and the errors of those that could not be
         (input order).
         """
+        if len(objects) < BATCH_MIN_OBJECTS:  # a few objects: the batch's fixed numpy cost is not repaid
+            return self._place_each(objects, stamp_s, host)
         from carma.environment.roadway.batch import place_many
 
         return place_many(self, objects, stamp_s, host)
