@@ -382,3 +382,19 @@ def test_config_and_api_misuse_raise_one_line_errors():
         NegotiationConfig(max_size=1)
     with pytest.raises(PlatoonStateError, match="request_sent\\('p'\\) with no join request pending"):
         vehicle("v", 0.0).request_sent("p", 0.0)
+
+
+def test_a_vehicle_asking_to_join_does_not_accept_joiners_and_a_candidate_can_give_up():
+    leader, joiner = vehicle("lead", 300.0), vehicle("join", 250.0)
+    assert joiner.on_info("lead", leader.platoon_id, parse_info(info(leader)), leader.roster.rear.bsm_id, 1.0)
+    joiner.request_sent("p1", 1.0)
+    busy = joiner.on_join_request("third", "p2", format_join_params(1, 25.0, 220.0), 1.1)
+    assert not busy.accepted and busy.reason == RESP.REASON_OTHERWISE_ENGAGED
+    assert busy.detail == "not a free leader (LEADER)"
+    joiner.on_response("lead", "p1", True, RESP.REASON_ACCEPTED, 1.2)
+    assert joiner.leave(2.0) is None
+    assert joiner.state is PlatoonState.LEADER and joiner.machine.history[-1].event is PlatoonEvent.JOIN_FAILED
+    assert not joiner.candidate_progress(1.0, 2.1)  # no longer a candidate
+    joiner.deactivate(3.0)
+    assert joiner.state is PlatoonState.STANDBY and joiner.platoon_id == ""
+    assert not joiner.on_status("lead", "B", leader.platoon_id, status(leader), 3.1)

@@ -1,9 +1,9 @@
 """Platoon states and the join-at-rear negotiation, as pure objects (CARMA v2's rules).
 
-:class:`PlatoonStateMachine` holds CARMA v2's five states and an explicit transition
-table; :class:`PlatoonNegotiator` is one vehicle's side of platooning -- it decides when to
-ask to join, answers join requests as a leader, tracks the negotiation's 5 s timeout,
-admits the joiner, handles departures and member loss -- and returns what to send as
+:class:`~carma.plugins.platooning.states.PlatoonStateMachine` (re-exported here) holds
+CARMA v2's five states and an explicit transition table.  :class:`PlatoonNegotiator` is
+one vehicle's side of platooning -- it decides when to ask to join, answers join requests
+as a leader, tracks the negotiation's 5 s timeout, admits the joiner, handles departures and member loss -- and returns what to send as
 small typed values (:class:`OutgoingRequest`, :class:`OutgoingResponse`,
 :class:`OutgoingOperation`) instead of sending anything.  A guidance plug-in drives it
 through the mobility router: it passes each incoming Carma/Platooning message and the
@@ -36,11 +36,9 @@ from __future__ import annotations
 
 import enum
 import math
-import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from carma.guidance.plugins import PluginError
 from carma.msgs import carma_msgs
 from carma.plugins.platooning.operations import (
     PLATOONING_STRATEGY,
@@ -52,134 +50,40 @@ from carma.plugins.platooning.operations import (
     parse_join_params,
     parse_status,
 )
-from carma.plugins.platooning.roster import MAX_PLATOON_SIZE, Member, PlatoonRoster
+from carma.plugins.platooning.roster import MAX_PLATOON_SIZE, PlatoonRoster
+from carma.plugins.platooning.states import (
+    TRANSITIONS,
+    PlatoonEvent,
+    PlatoonState,
+    PlatoonStateError,
+    PlatoonStateMachine,
+    Transition,
+)
 
 __all__ = [
-    "PlatoonState",
-    "PlatoonEvent",
-    "PlatoonStateError",
-    "TRANSITIONS",
-    "Transition",
-    "PlatoonStateMachine",
-    "NegotiationConfig",
-    "OutgoingRequest",
-    "OutgoingResponse",
-    "OutgoingOperation",
-    "OutcomeKind",
-    "NegotiationOutcome",
-    "PlatoonNegotiator",
     "JOIN_URGENCY",
     "NACK_REASONS",
+    "TRANSITIONS",
+    "NegotiationConfig",
+    "NegotiationLog",
+    "NegotiationOutcome",
+    "OutcomeKind",
+    "OutgoingOperation",
+    "OutgoingRequest",
+    "OutgoingResponse",
+    "PlatoonEvent",
+    "PlatoonNegotiator",
+    "PlatoonState",
+    "PlatoonStateError",
+    "PlatoonStateMachine",
+    "Transition",
 ]
 
 _REQ = carma_msgs.MobilityRequest
 _RESP = carma_msgs.MobilityResponse
+S, E = PlatoonState, PlatoonEvent
 #: Urgency of a join request (CARMA v2).
 JOIN_URGENCY = 50
-
-
-class PlatoonStateError(PluginError):
-    """An event was fired in a state where the transition table does not allow it."""
-
-
-class PlatoonState(enum.Enum):
-    """CARMA v2's platooning states."""
-
-    STANDBY = "standby"
-    LEADER = "leader"
-    LEADER_WAITING = "leader_waiting"
-    CANDIDATE_FOLLOWER = "candidate_follower"
-    FOLLOWER = "follower"
-
-
-class PlatoonEvent(enum.Enum):
-    """What moves the platooning state machine."""
-
-    ACTIVATE = "activate"                  # the plug-in starts: a lone leader
-    DEACTIVATE = "deactivate"              # the plug-in stops, from any state
-    JOIN_ACKED = "join_acked"              # our join request was accepted
-    JOIN_FAILED = "join_failed"            # NACK, timeout, or the candidate never arrived
-    JOINED = "joined"                      # the candidate reached the rear
-    ACCEPTED_JOINER = "accepted_joiner"    # as leader, we accepted someone's request
-    JOINER_ARRIVED = "joiner_arrived"      # the joiner's STATUS arrived under our platoon id
-    WAIT_ENDED = "wait_ended"              # the joiner did not arrive in time
-    LEAVE = "leave"                        # the host leaves its platoon
-    PROMOTED = "promoted"                  # the leaving leader handed the platoon to us
-    PLATOON_LOST = "platoon_lost"          # dissolved, or our leader went silent
-
-
-S, E = PlatoonState, PlatoonEvent
-#: (state, event) -> next state.  Anything absent is an error (DEACTIVATE is allowed everywhere).
-TRANSITIONS: dict[tuple[PlatoonState, PlatoonEvent], PlatoonState] = {
-    (S.STANDBY, E.ACTIVATE): S.LEADER,
-    (S.LEADER, E.JOIN_ACKED): S.CANDIDATE_FOLLOWER,
-    (S.LEADER, E.ACCEPTED_JOINER): S.LEADER_WAITING,
-    (S.LEADER, E.LEAVE): S.LEADER,
-    (S.LEADER_WAITING, E.JOINER_ARRIVED): S.LEADER,
-    (S.LEADER_WAITING, E.WAIT_ENDED): S.LEADER,
-    (S.LEADER_WAITING, E.LEAVE): S.LEADER,
-    (S.CANDIDATE_FOLLOWER, E.JOINED): S.FOLLOWER,
-    (S.CANDIDATE_FOLLOWER, E.JOIN_FAILED): S.LEADER,
-    (S.FOLLOWER, E.LEAVE): S.LEADER,
-    (S.FOLLOWER, E.PROMOTED): S.LEADER,
-    (S.FOLLOWER, E.PLATOON_LOST): S.LEADER,
-    **{(state, E.DEACTIVATE): S.STANDBY for state in S},
-}
-#: Transitions after which the host is a lone leader of a fresh platoon id.
-_FRESH_PLATOON = {E.ACTIVATE, E.LEAVE, E.PLATOON_LOST}
-
-
-@dataclass(frozen=True, slots=True)
-class Transition:
-    """One recorded state change (for the report)."""
-
-    at_s: float
-    event: PlatoonEvent
-    from_state: PlatoonState
-    to_state: PlatoonState
-    platoon_id: str
-    detail: str = ""
-
-
-class PlatoonStateMachine:
-    """CARMA v2's platooning states over :data:`TRANSITIONS`, with the platoon id.
-
-    Guards: ``JOIN_ACKED`` needs a platoon of one (a platoon of several does not join at
-    the rear as a whole here), ``JOINED`` needs the id of the platoon joined.  A new lone
-    platoon gets a fresh UUID from ``new_platoon_id`` (inject the router's RNG-drawn ids
-    for reproducible runs).
-    """
-
-    def __init__(self, new_platoon_id: Callable[[], str] | None = None) -> None:
-        self._new_id = new_platoon_id or (lambda: str(uuid.uuid4()))
-        self.state = PlatoonState.STANDBY
-        self.platoon_id = ""
-        self.history: list[Transition] = []
-
-    def can_fire(self, event: PlatoonEvent) -> bool:
-        return (self.state, event) in TRANSITIONS
-
-    def fire(self, event: PlatoonEvent, now_s: float, *, platoon_id: str | None = None, platoon_size: int = 1,
-             detail: str = "") -> Transition:
-        """Apply ``event``; raises :class:`PlatoonStateError` when not allowed or a guard fails."""
-        target = TRANSITIONS.get((self.state, event))
-        if target is None:
-            raise PlatoonStateError(f"platoon state machine: event {event.name} not allowed in {self.state.name}")
-        if event is E.JOIN_ACKED and platoon_size != 1:
-            raise PlatoonStateError(f"platoon state machine: JOIN_ACKED needs a lone leader, platoon has "
-                                    f"{platoon_size} members")
-        if event is E.JOINED and not platoon_id:
-            raise PlatoonStateError("platoon state machine: JOINED needs the joined platoon's id")
-        if event is E.JOINED:
-            self.platoon_id = platoon_id or ""
-        elif event in _FRESH_PLATOON:
-            self.platoon_id = self._new_id()
-        elif event is E.DEACTIVATE:
-            self.platoon_id = ""
-        record = Transition(now_s, event, self.state, target, self.platoon_id, detail)
-        self.state = target
-        self.history.append(record)
-        return record
 
 
 @dataclass(frozen=True, slots=True)
@@ -283,7 +187,9 @@ class _Candidate:
 
 
 @dataclass(slots=True)
-class _Log:
+class NegotiationLog:
+    """What the report shows: the host's join outcomes, the answers it gave, members it lost (time, id)."""
+
     outcomes: list[NegotiationOutcome] = field(default_factory=list)
     answered: list[OutgoingResponse] = field(default_factory=list)
     lost: list[tuple[float, str]] = field(default_factory=list)
@@ -316,7 +222,7 @@ class PlatoonNegotiator:
         self.host_static_id = host_static_id
         self.machine = PlatoonStateMachine(new_platoon_id)
         self.roster = PlatoonRoster(host_static_id, host_bsm_id, self.config.max_size)
-        self.log = _Log()
+        self.log = NegotiationLog()
         self._own: _OwnRequest | None = None
         self._waiting: _Waiting | None = None
         self._candidate: _Candidate | None = None

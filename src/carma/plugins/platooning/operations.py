@@ -37,23 +37,23 @@ from dataclasses import dataclass
 from carma.guidance.plugins import PluginError
 
 __all__ = [
-    "PLATOONING_STRATEGY",
-    "STATUS_PERIOD_S",
     "INFO_PERIOD_S",
     "NO_NEXT_LEADER",
-    "PlatoonParamsError",
-    "StatusParams",
+    "PLATOONING_STRATEGY",
+    "STATUS_PERIOD_S",
+    "DepartureParams",
     "InfoParams",
     "JoinParams",
-    "DepartureParams",
-    "format_status",
-    "parse_status",
-    "format_info",
-    "parse_info",
-    "format_join_params",
-    "parse_join_params",
+    "PlatoonParamsError",
+    "StatusParams",
     "format_departure",
+    "format_info",
+    "format_join_params",
+    "format_status",
     "parse_departure",
+    "parse_info",
+    "parse_join_params",
+    "parse_status",
 ]
 
 #: The strategy string of every platooning message (CARMA v2).

@@ -16,7 +16,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from carma.plugins.platooning.operations import STATUS_PERIOD_S, PlatoonParamsError, StatusParams
+from carma.plugins.platooning.operations import (
+    STATUS_PERIOD_S,
+    PlatoonParamsError,
+    StatusParams,
+)
 
 __all__ = ["MAX_PLATOON_SIZE", "MISSED_STATUS_PERIODS", "Member", "PlatoonRoster"]
 
