@@ -10,6 +10,13 @@ import itertools
 
 import pytest
 
+from carma.guidance.mobility_router import (
+    CarmaMobilityMessages,
+    MobilityOutbox,
+    MobilityRouter,
+    MobilityRouterConfig,
+)
+from carma.guidance.plugins import RequestDecision, ResponseReason
 from carma.msgs import carma_msgs
 from carma.plugins.platooning.negotiation import (
     JOIN_URGENCY,
@@ -398,3 +405,82 @@ def test_a_vehicle_asking_to_join_does_not_accept_joiners_and_a_candidate_can_gi
     joiner.deactivate(3.0)
     assert joiner.state is PlatoonState.STANDBY and joiner.platoon_id == ""
     assert not joiner.on_status("lead", "B", leader.platoon_id, status(leader), 3.1)
+
+
+# -- driven through real mobility routers and carma_msgs (what the plug-in will do) ---------
+class RouterHost:
+    """A negotiator bound to a MobilityRouter the way the platooning plug-in binds it."""
+
+    def __init__(self, name: str, downtrack_m: float, now_s: float) -> None:
+        self.sent: list = []
+        outbox = MobilityOutbox(self.sent.append, self.sent.append, self.sent.append, self.sent.append)
+        self.router = MobilityRouter(MobilityRouterConfig(host_static_id=name, host_bsm_id=f"B{name}"[:8]), outbox,
+                                     CarmaMobilityMessages())
+        self.v = vehicle(name, downtrack_m, now_s=now_s)
+        self.now_s = now_s
+        self.front_bsm_id: str | None = None
+        self.router.register_request_handler("Carma/Platooning", self._on_request)
+        self.router.register_response_handler("Carma/Platooning", self._on_response)
+        self.router.register_operation_handler("Carma/Platooning", self._on_operation)
+
+    def _on_request(self, request, _conflicts):
+        answer = self.v.on_join_request(request.m_header.sender_id, request.m_header.plan_id,
+                                        request.strategy_params, self.now_s)
+        return (RequestDecision.ack(answer.urgency) if answer.accepted
+                else RequestDecision.nack(ResponseReason(answer.reason), answer.urgency))
+
+    def _on_response(self, response) -> None:
+        self.v.on_response(response.m_header.sender_id, response.m_header.plan_id, response.is_accepted,
+                           response.reason, self.now_s)
+
+    def _on_operation(self, op) -> None:
+        h, text = op.m_header, op.operation_params
+        if text.startswith("INFO|"):
+            request = self.v.on_info(h.sender_id, h.plan_id, parse_info(text), self.front_bsm_id, self.now_s)
+            if request is not None:
+                plan_id = self.router.request(request.strategy, request.plan_type, self.now_s,
+                                              recipient_id=request.recipient_id, params=request.params,
+                                              urgency=request.urgency, timeout_s=request.timeout_s)
+                self.v.request_sent(plan_id, self.now_s)
+        elif text.startswith("STATUS|"):
+            self.v.on_status(h.sender_id, h.sender_bsm_id, h.plan_id, text, self.now_s)
+
+    def operation(self, params: str):
+        return carma_msgs.MobilityOperation(
+            m_header=carma_msgs.MobilityHeader(sender_id=self.v.host_static_id, sender_bsm_id=self.v.roster.host_bsm_id,
+                                               recipient_id=carma_msgs.MobilityHeader.BROADCAST,
+                                               plan_id=self.v.platoon_id),
+            strategy="Carma/Platooning", operation_params=params)
+
+    def deliver_to(self, other: RouterHost, now_s: float) -> None:
+        other.now_s = now_s
+        for msg in self.sent:
+            if isinstance(msg, carma_msgs.MobilityRequest):
+                other.router.handle_request(msg, now_s)
+            elif isinstance(msg, carma_msgs.MobilityResponse):
+                other.router.handle_response(msg, now_s)
+            elif isinstance(msg, carma_msgs.MobilityOperation):
+                other.router.handle_operation(msg, now_s)
+        self.sent.clear()
+
+
+def test_join_over_real_mobility_routers_and_messages():
+    lead, join_ = RouterHost("LEAD-1", 400.0, 10.0), RouterHost("JOIN-2", 340.0, 10.0)
+    join_.front_bsm_id = "BLEAD-1"
+    lead.sent.append(lead.operation(info(lead.v)))
+    lead.deliver_to(join_, 10.0)
+    (request,) = join_.sent
+    assert isinstance(request, carma_msgs.MobilityRequest) and request.m_header.recipient_id == "LEAD-1"
+    assert (request.plan_type, request.urgency, request.strategy_params) == \
+        (REQ.PLAN_JOIN_PLATOON_AT_REAR, 50, "SIZE:1,SPEED:25.00,DTD:340.00")
+    assert len(request.m_header.plan_id) == 36 and request.m_header.plan_id != lead.v.platoon_id
+    join_.deliver_to(lead, 10.05)
+    (response,) = lead.sent
+    assert response.is_accepted and response.m_header.plan_id == request.m_header.plan_id
+    lead.deliver_to(join_, 10.1)
+    assert join_.v.state is PlatoonState.CANDIDATE_FOLLOWER and lead.v.state is PlatoonState.LEADER_WAITING
+    assert join_.v.candidate_progress(20.0, 12.0)
+    join_.sent.append(join_.operation(status(join_.v)))
+    join_.deliver_to(lead, 12.0)
+    assert lead.v.state is PlatoonState.LEADER and lead.v.roster.size == 2
+    assert join_.router.pending_plan_ids() == []
