@@ -211,6 +211,8 @@ def test_join_at_rear_accepted_then_joiner_becomes_follower_and_leader_stops_wai
     assert joiner.leader_id == "lead"
     broadcast_status(joiner, [leader], 3.0)
     assert leader.state is PlatoonState.LEADER and [m.static_id for m in leader.roster.members] == ["lead", "join"]
+    again = leader.on_join_request("join", "plan-2", format_join_params(1, 25.0, 175.0), 3.5)  # a stale repeat
+    assert again.accepted and again.detail == "already a member" and leader.state is PlatoonState.LEADER
 
 
 def test_join_request_only_when_the_platoon_rear_is_just_ahead():

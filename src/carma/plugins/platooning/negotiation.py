@@ -3,8 +3,8 @@
 :class:`~carma.plugins.platooning.states.PlatoonStateMachine` (re-exported here) holds
 CARMA v2's five states and an explicit transition table.  :class:`PlatoonNegotiator` is
 one vehicle's side of platooning -- it decides when to ask to join, answers join requests
-as a leader, tracks the negotiation's 5 s timeout, admits the joiner, handles departures and member loss -- and returns what to send as
-small typed values (:class:`OutgoingRequest`, :class:`OutgoingResponse`,
+as a leader, tracks the negotiation's 5 s timeout, admits the joiner, handles departures
+and member loss -- and returns what to send as small typed values (:class:`OutgoingRequest`, :class:`OutgoingResponse`,
 :class:`OutgoingOperation`) instead of sending anything.  A guidance plug-in drives it
 through the mobility router: it passes each incoming Carma/Platooning message and the
 host's state in, with the time as ``now_s``, and sends what comes back
@@ -25,6 +25,16 @@ The join at the rear (REFERENCE "Platooning in CARMA v2"):
    A NACK (with the leader's reason) leaves it a lone leader; no answer in 5 s is a
    timeout.  A candidate that does not arrive within ``join_completion_timeout_s`` gives up
    (and the waiting leader stops waiting) -- this bound is this platform's, not v2's.
+   After a NACK or a timeout the joiner does not ask the same leader again for 5 s (also
+   this platform's choice: INFO arrives every 200 ms and would otherwise re-trigger it).
+
+The router assigns the request's plan id; the plug-in reports it with
+:meth:`PlatoonNegotiator.request_sent`.  Only the first answer from the asked leader under
+that plan id counts: answers for other plans, from other senders, repeated or arriving
+after the timeout are ignored (and counted in ``log.ignored_responses``).  A leader
+answers a repeated request of the joiner it waits for -- or of a current member -- with
+the same ACK, since the first answer may have been lost.  NACK reasons are in
+:data:`NACK_REASONS` (full platoon, too far, busy, malformed params, joiner not behind).
 
 Leaving: a member broadcasts ``DEPART|NEXT:...`` under the platoon id and becomes a lone
 leader of a new platoon.  A leaving leader names the next member as leader when at least
@@ -320,6 +330,8 @@ class PlatoonNegotiator:
         waiting = self._waiting
         if waiting is not None and waiting.joiner_id == sender_id and waiting.plan_id == plan_id:
             return self._answer(sender_id, plan_id, True, _RESP.REASON_ACCEPTED, "accepted (repeated request)")
+        if sender_id in self.roster and sender_id != self.host_static_id:
+            return self._answer(sender_id, plan_id, True, _RESP.REASON_ACCEPTED, "already a member")
         if self.state is not S.LEADER or self._own is not None:
             return self._nack(sender_id, plan_id, "busy", f"not a free leader ({self.state.name})")
         try:

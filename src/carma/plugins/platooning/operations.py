@@ -71,7 +71,7 @@ _ID = re.compile(r"[0-9A-Za-z_.\-]{1,16}")
 
 
 class PlatoonParamsError(PluginError):
-    """A platooning parameter string (or a value to format into one) is malformed."""
+    """A platooning parameter string, a value to format into one, or a platooning setting is invalid."""
 
 
 @dataclass(frozen=True, slots=True)
