@@ -244,6 +244,7 @@ def test_nack_full_platoon():
     assert late.state is PlatoonState.LEADER and leader.state is PlatoonState.LEADER
     # after a NACK it does not ask the same leader again at the next INFO
     assert late.on_info("lead", leader.platoon_id, parse_info(info(leader)), leader.roster.rear.bsm_id, 5.3) is None
+    assert late.on_info("lead", leader.platoon_id, parse_info(info(leader)), leader.roster.rear.bsm_id, 10.2)
 
 
 @pytest.mark.parametrize("joiner_dtd_m, speed_mps, accepted", [
