@@ -36,9 +36,15 @@ import random
 import sys
 from dataclasses import dataclass
 
-from carma.plugins.platooning.control import (CaccInputs, CaccLaw, CaccParams, GapPolicy,
-                                              PredecessorData, peak_string_gain,
-                                              smallest_stable_time_gap_s)
+from carma.plugins.platooning.control import (
+    CaccInputs,
+    CaccLaw,
+    CaccParams,
+    GapPolicy,
+    PredecessorData,
+    peak_string_gain,
+    smallest_stable_time_gap_s,
+)
 from carma.sim.vehicles import VehicleDynamics
 
 SUMO_PLOEG_M = (1.11, 0.09, 0.08, 0.08, 0.07, 0.07, 0.06)  # REFERENCE.md, SUMO 1.28
@@ -115,7 +121,7 @@ def simulate(*, vehicles: int = 8, time_gap_s: float = 0.6, lag_s: float = 0.5, 
     ss_sq, ss_n = 0.0, 0
     min_gap = math.inf
     stale_cycles = 0
-    steps = int(round(END_S / DT_S))
+    steps = round(END_S / DT_S)
     for k in range(steps + 1):
         t = k * DT_S
         # radio: this step's broadcasts, then deliveries due now
@@ -189,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         for tau, h in ((0.5, 0.6), (0.8, 0.6)):
             for d in (0.1, 0.15, 0.2):
                 for th in (0.05, 0.1, 0.15):
-                    kw = dict(time_gap_s=h, actuator_lag_s=tau, comm_delay_s=d, actuation_delay_s=th)
+                    kw = {"time_gap_s": h, "actuator_lag_s": tau, "comm_delay_s": d, "actuation_delay_s": th}
                     print(f"{tau:8.2f}{h:7.2f}{d:7.2f}{th:7.2f}{peak_string_gain(**kw):9.4f}"
                           f"{peak_string_gain(params=plain, **kw):11.4f}"
                           f"{peak_string_gain(feedforward=False, **kw):8.4f}")
@@ -207,8 +213,8 @@ def main(argv: list[str] | None = None) -> int:
     n = a.vehicles - 1
     print(f"{'peak spacing error [m], follower':<34}" + "".join(f"{i:7d}" for i in range(1, n + 1)))
     print(_row("SUMO Ploeg (h 0.5, ideal comms)", SUMO_PLOEG_M[:n]))
-    kw = dict(vehicles=a.vehicles, time_gap_s=a.time_gap_s, lag_s=a.lag_s, delay_s=a.delay_s,
-              loss=a.loss, seed=a.seed, actuation_steps=a.actuation_steps)
+    kw = {"vehicles": a.vehicles, "time_gap_s": a.time_gap_s, "lag_s": a.lag_s, "delay_s": a.delay_s,
+          "loss": a.loss, "seed": a.seed, "actuation_steps": a.actuation_steps}
     cacc = simulate(**kw)
     acc = simulate(feedforward=False, **kw)
     print(_row("this CACC", cacc["peaks_m"]))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import itertools
 import math
 import sys
 from pathlib import Path
@@ -10,11 +11,22 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from carma.plugins.platooning.control import (CaccInputs, CaccLaw, CaccParams, GapPolicy, LeaderMode,
-                                              LeaderSelector, MemberView, PlatoonControlError,
-                                              PredecessorData, closed_loop_poles, gap_to_member_m,
-                                              peak_string_gain, smallest_stable_time_gap_s,
-                                              string_transfer)
+from carma.plugins.platooning.control import (
+    CaccInputs,
+    CaccLaw,
+    CaccParams,
+    GapPolicy,
+    LeaderMode,
+    LeaderSelector,
+    MemberView,
+    PlatoonControlError,
+    PredecessorData,
+    closed_loop_poles,
+    gap_to_member_m,
+    peak_string_gain,
+    smallest_stable_time_gap_s,
+    string_transfer,
+)
 
 _BENCH = Path(__file__).resolve().parents[2] / "bench" / "bench_string_stability.py"
 
@@ -265,7 +277,7 @@ def test_time_domain_errors_do_not_grow_along_the_string():
     bench = _bench()
     r = bench.simulate(vehicles=8, time_gap_s=0.6, lag_s=0.5, delay_s=0.2)
     peaks = r["peaks_m"]
-    assert all(b <= a + 1e-3 for a, b in zip(peaks, peaks[1:])), peaks
+    assert all(b <= a + 1e-3 for a, b in itertools.pairwise(peaks)), peaks
     assert peaks[0] < 1.5 and r["min_gap_m"] > 10.0
     acc = bench.simulate(vehicles=8, time_gap_s=0.6, lag_s=0.5, delay_s=0.2, feedforward=False)
     assert acc["peaks_m"][-1] > 2.0 * acc["peaks_m"][0]

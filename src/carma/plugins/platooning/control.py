@@ -17,7 +17,7 @@ What sits between this law and the wheels (what the design is based on):
 speed command ``v_cmd = v + u / k_v`` (so ``a_cmd = u`` when the loop samples the speed
 the law used): the plant seen by the law is ``u -> 1/(tau s + 1) -> a``.
 
-The law is Ploeg's CACC (Ploeg et al., IEEE T-ITS 2014) with one change::
+The law is Ploeg's CACC (Ploeg et al., ITSC 2011; IEEE T-CST 2014) with one change::
 
     e    = gap - n (r + h v)                       spacing error to the vehicle followed
     h du/dt = -u + kp e + kd de/dt + F[u_p]         (time constant n h when n gaps ahead)
@@ -25,7 +25,7 @@ The law is Ploeg's CACC (Ploeg et al., IEEE T-ITS 2014) with one change::
 
 ``u_p`` is the followed vehicle's *sent* (commanded) acceleration, which reaches this car
 ``D`` seconds late.  Ploeg's plain feed-forward (``F = 1``) is string unstable at
-``h = 0.6 s`` with ``tau = 0.5 s`` once ``D`` is 0.1-0.2 s (peak ``|Gamma|`` 1.005-1.08);
+``h = 0.6 s`` with ``tau = 0.5 s`` once ``D`` is 0.1-0.2 s (peak ``|Gamma|`` 1.003-1.086);
 the phase lead of ``F`` buys back the phase the delay costs and makes it stable
 (:func:`peak_string_gain`).
 """
@@ -40,21 +40,21 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
-    "PlatoonControlError",
+    "CaccInputs",
+    "CaccLaw",
+    "CaccOutput",
+    "CaccParams",
     "GapPolicy",
     "LeaderMode",
-    "MemberView",
     "LeaderSelector",
-    "gap_to_member_m",
-    "CaccParams",
+    "MemberView",
+    "PlatoonControlError",
     "PredecessorData",
-    "CaccInputs",
-    "CaccOutput",
-    "CaccLaw",
-    "string_transfer",
-    "peak_string_gain",
     "closed_loop_poles",
+    "gap_to_member_m",
+    "peak_string_gain",
     "smallest_stable_time_gap_s",
+    "string_transfer",
 ]
 
 
@@ -248,8 +248,9 @@ class CaccParams:
     (``ff_lead_s == ff_lag_s``: Ploeg's plain feed-forward); ``max_accel_mps2`` /
     ``max_decel_mps2``: limits of the desired acceleration and of the command;
     ``speed_window_mps``: the commanded speed stays within this of the followed
-    vehicle's (commanded) speed; ``max_data_age_s``: older platoon data are stale (three
-    missed 100 ms STATUS periods); ``speed_gain_per_s``: the controller's speed-loop gain
+    vehicle's (commanded) speed; ``max_data_age_s``: older platoon data are stale (about
+    five 100 ms STATUS periods: one or two losses must not drop the feed-forward, see
+    docs/PLATOONING.md section 4); ``speed_gain_per_s``: the controller's speed-loop gain
     the law converts its acceleration with (the vehicle's ``speed_gain_per_s``).
     """
 
