@@ -3,7 +3,7 @@
 Usage::
 
     PYTHONPATH=src python bench/bench_string_stability.py [--delay-s 0.1] [--loss 0.0]
-        [--seed 1] [--time-gap-s 0.6] [--lag-s 0.5] [--actuation-steps 1] [--vehicles 8]
+        [--jitter-s 0.0] [--seed 1] [--time-gap-s 0.6] [--lag-s 0.5] [--actuation-steps 1] [--vehicles 8]
 
 Part 1 prints peak |Gamma(j omega)| of the linearised loop (carma.plugins.platooning.control)
 for the cases of docs/PLATOONING.md.  Part 2 simulates a string (leader + followers) through
@@ -21,7 +21,8 @@ and the exact mean acceleration over the step for the position.  Parameters come
 ``VehicleDynamics`` (lengths, limits, tau, k_v).
 
 Communication: every vehicle broadcasts (speed, sent acceleration, stamp) every step; a
-message arrives ``--delay-s`` later (rounded up to steps) unless lost (``--loss``, seeded);
+message arrives ``--delay-s`` + U(0, ``--jitter-s``) later, seen at the first step at or
+after its arrival, unless lost (``--loss``; loss and jitter seeded);
 a follower uses the newest message it has, and the law flags it stale when it is older
 than ``max_data_age_s``.  ``--actuation-steps`` is how many steps a command takes to reach
 the plant (1: computed at t, applied from t + 0.1 s).  Radar gives the gap and range rate
@@ -102,7 +103,7 @@ def _plant_step(car: _Car, dyn: VehicleDynamics, v_cmd: float, acc_lim: float, d
 
 
 def simulate(*, vehicles: int = 8, time_gap_s: float = 0.6, lag_s: float = 0.5, delay_s: float = 0.1,
-             loss: float = 0.0, seed: int = 1, actuation_steps: int = 1, feedforward: bool = True,
+             loss: float = 0.0, jitter_s: float = 0.0, seed: int = 1, actuation_steps: int = 1, feedforward: bool = True,
              params: CaccParams | None = None) -> dict:
     """Run the standard disturbance; returns peak spacing errors per follower [m], the
     steady-state RMS gap error (40-60 s) [m], the minimum gap [m] and the stale-cycle count."""
@@ -116,7 +117,6 @@ def simulate(*, vehicles: int = 8, time_gap_s: float = 0.6, lag_s: float = 0.5, 
     inbox: list[list[tuple[float, PredecessorData]]] = [[] for _ in range(vehicles)]  # (arrival, msg)
     latest: list[PredecessorData | None] = [None] * vehicles
     pending: list[list[tuple[float, float, float]]] = [[] for _ in range(vehicles)]  # (apply_at, v_cmd, lim)
-    delay_steps = math.ceil(delay_s / DT_S - 1e-9)
     peaks = [0.0] * (vehicles - 1)
     ss_sq, ss_n = 0.0, 0
     min_gap = math.inf
@@ -129,7 +129,8 @@ def simulate(*, vehicles: int = 8, time_gap_s: float = 0.6, lag_s: float = 0.5, 
             msg = PredecessorData(speed_mps=car.v_mps, accel_mps2=sent_u[i], stamp_s=t,
                                   cmd_speed_mps=car.cmd_speed_mps)
             if loss <= 0.0 or rng.random() >= loss:
-                inbox[i + 1].append((t + delay_steps * DT_S, msg))
+                arrival = t + delay_s + (rng.uniform(0.0, jitter_s) if jitter_s > 0.0 else 0.0)
+                inbox[i + 1].append((arrival, msg))
         for j in range(1, vehicles):
             due = [m for m in inbox[j] if m[0] <= t + 1e-9]
             if due:
@@ -176,6 +177,7 @@ def _row(label: str, values: list[float] | tuple[float, ...]) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--delay-s", type=float, default=0.1, help="V2X delay (rounded up to 0.1 s steps)")
+    ap.add_argument("--jitter-s", type=float, default=0.0, help="V2X delay jitter, uniform 0..this")
     ap.add_argument("--loss", type=float, default=0.0, help="message loss probability 0..1")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--time-gap-s", type=float, default=0.6)
@@ -184,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--vehicles", type=int, default=8)
     ap.add_argument("--skip-frequency", action="store_true", help="only the time-domain runs")
     a = ap.parse_args(argv)
-    if not 0.0 <= a.loss < 1.0 or a.vehicles < 2 or a.delay_s < 0.0 or a.actuation_steps < 0:
+    if not 0.0 <= a.loss < 1.0 or a.vehicles < 2 or min(a.delay_s, a.jitter_s) < 0.0 or a.actuation_steps < 0:
         print("bench_string_stability: --loss must be in [0, 1), --vehicles >= 2, delays >= 0", file=sys.stderr)
         return 2
 
@@ -209,12 +211,12 @@ def main(argv: list[str] | None = None) -> int:
                       f"radar-only (ACC) {h_acc} s")
 
     print(f"\n== standard disturbance: {a.vehicles} vehicles, h {a.time_gap_s} s, tau {a.lag_s} s, "
-          f"delay {a.delay_s} s, loss {a.loss:.0%}, actuation {a.actuation_steps} step(s), seed {a.seed}")
+          f"delay {a.delay_s} s + U(0, {a.jitter_s}) s, loss {a.loss:.0%}, actuation {a.actuation_steps} step(s), seed {a.seed}")
     n = a.vehicles - 1
     print(f"{'peak spacing error [m], follower':<34}" + "".join(f"{i:7d}" for i in range(1, n + 1)))
     print(_row("SUMO Ploeg (h 0.5, ideal comms)", SUMO_PLOEG_M[:n]))
     kw = {"vehicles": a.vehicles, "time_gap_s": a.time_gap_s, "lag_s": a.lag_s, "delay_s": a.delay_s,
-          "loss": a.loss, "seed": a.seed, "actuation_steps": a.actuation_steps}
+          "loss": a.loss, "jitter_s": a.jitter_s, "seed": a.seed, "actuation_steps": a.actuation_steps}
     cacc = simulate(**kw)
     acc = simulate(feedforward=False, **kw)
     print(_row("this CACC", cacc["peaks_m"]))
