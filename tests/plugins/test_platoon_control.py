@@ -119,6 +119,10 @@ def test_acceleration_and_speed_limits():
     out = law.step(_inputs(0.0, v=40.0, gap=60.0, pred=PredecessorData(20.0, 0.0, 0.0, cmd_speed_mps=20.0)))
     assert out.speed_mps == pytest.approx(30.0)
     assert out.limited
+    assert out.accel_mps2 == pytest.approx(-2.5)  # what the speed loop will do is what is sent
+    # at rest behind a stopped vehicle, never a negative speed command
+    out = CaccLaw().step(_inputs(0.0, v=0.0, gap=1.0, pred=PredecessorData(0.0, 0.0, 0.0)))
+    assert out.speed_mps == 0.0 and out.accel_mps2 == 0.0
 
 
 def test_no_wind_up_past_the_limit():

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "FUTURE_STAMP_TOLERANCE_S",
     "CaccInputs",
     "CaccLaw",
     "CaccOutput",
@@ -56,6 +57,9 @@ __all__ = [
     "smallest_stable_time_gap_s",
     "string_transfer",
 ]
+
+
+FUTURE_STAMP_TOLERANCE_S = 0.05  # clock offset between vehicles tolerated in a data stamp
 
 
 class PlatoonControlError(ValueError):
@@ -385,7 +389,7 @@ class CaccLaw:
         pred = inputs.predecessor
         age = None if pred is None else inputs.time_s - pred.stamp_s
         # a stamp from the future (beyond clock jitter) is as untrustworthy as an old one
-        stale = pred is None or age > p.max_data_age_s + 1e-9 or age < -0.05
+        stale = pred is None or age > p.max_data_age_s + 1e-9 or age < -FUTURE_STAMP_TOLERANCE_S
         n = inputs.gaps
         v = inputs.speed_mps
         e = pol.spacing_error_m(inputs.gap_m, v, n)
@@ -418,7 +422,12 @@ class CaccLaw:
             ref = v + gap_rate  # the followed vehicle's speed as the radar sees it
         lo, hi = max(ref - p.speed_window_mps, 0.0), max(ref + p.speed_window_mps, 0.0)
         v_clipped = min(max(v_cmd, lo), hi)
-        limited = limited or v_clipped != v_cmd
+        if v_clipped != v_cmd:
+            # the window (or standstill) cut the command: what the speed loop will do is the
+            # acceleration to send and to keep as the filter state
+            limited = True
+            u = min(max((v_clipped - v) * p.speed_gain_per_s, -p.max_decel_mps2), p.max_accel_mps2)
+            self._u_mps2 = u
         self._time_s = inputs.time_s
         self._last_gap_m = inputs.gap_m
         return CaccOutput(speed_mps=v_clipped, max_accel_mps2=p.max_accel_mps2,
