@@ -23,19 +23,21 @@ from carma.guidance.mobility_router import (
 )
 from carma.guidance.plugins.route import RouteView
 from carma.guidance.route_view import RouteAdapter, RouteConversionError
+from carma.msgs import topics
 
 __all__ = ["make_mobility_router"]
 
 
-def make_mobility_router(node: Any, env: str, static_id: str, request_timeout_s: float, path_period_s: float,
+def make_mobility_router(node: Any, vehicle_ns: str, static_id: str, request_timeout_s: float, path_period_s: float,
                          conflict_detector: ConflictDetector, route: Callable[[], RouteView | None],
                          rng: np.random.Generator) -> MobilityRouter:
-    """A :class:`MobilityRouter` wired to ``node``'s publishers and subscriptions under ``env``.
+    """A :class:`MobilityRouter` wired to ``node``'s publishers and subscriptions of vehicle
+    ``vehicle_ns`` (the topic table's mobility topics).
 
     ``route()`` is the route being followed now; a malformed inbound message is logged
     and dropped, a handler that raises is logged.
     """
-    pubs = {kind: node.create_publisher(msg_type, f"{env}/mobility_{kind}_outbound")
+    pubs = {kind: node.create_publisher(msg_type, topics.MOBILITY_OUTBOUND[kind].under(vehicle_ns))
             for kind, msg_type in MOBILITY_KINDS}
     outbox = MobilityOutbox(pubs["request"].publish, pubs["response"].publish, pubs["path"].publish,
                             pubs["operation"].publish)
@@ -75,7 +77,8 @@ def make_mobility_router(node: Any, env: str, static_id: str, request_timeout_s:
     handlers = {"request": router.handle_request, "response": router.handle_response,
                 "path": router.handle_path, "operation": router.handle_operation}
     for kind, msg_type in MOBILITY_KINDS:
-        node.create_subscription(msg_type, f"{env}/mobility_{kind}_inbound", _inbound(node, kind, handlers[kind]))
+        node.create_subscription(msg_type, topics.MOBILITY_INBOUND[kind].under(vehicle_ns),
+                                 _inbound(node, kind, handlers[kind]))
     return router
 
 

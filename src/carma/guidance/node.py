@@ -59,7 +59,7 @@ from carma.guidance.plugins.services import InstructionAction, InstructionType
 from carma.guidance.route_view import as_route_view
 from carma.guidance.state_machine import GuidanceAction, GuidanceEvent, GuidanceState
 from carma.guidance.supervisor import SafetyCallbacks, SafetySupervisor
-from carma.msgs import carma_msgs
+from carma.msgs import carma_msgs, topics
 
 __all__ = ["GuidanceNode", "trajectory_plan_msg", "planned_crosstrack_m", "MOBILITY_KINDS"]
 
@@ -119,14 +119,15 @@ class GuidanceNode(Node):
         self.mobility_router: MobilityRouterSeam | None = router
         if router is None and p.mobility_enabled:
             self.mobility_router = make_mobility_router(
-                self, f"{base}/environment", self.static_id, p.mobility_request_timeout_s, p.host_path_period_s,
+                self, base, self.static_id, p.mobility_request_timeout_s, p.host_path_period_s,
                 self.conflict_detector, lambda: self.host.route, self.rng)
         # Outputs first: loading plug-ins may already raise alerts.
-        self.state_pub = self.create_publisher(carma_msgs.GuidanceState, "state")
-        self.plan_pub = self.create_publisher(carma_msgs.TrajectoryPlan, "plan")
-        self.alert_pub = self.create_publisher(carma_msgs.SystemAlert, f"{base}/system_alert")
-        self.ui_pub = self.create_publisher(carma_msgs.UiInstruction, f"{base}/ui/instructions")
-        self.intervention_pub = self.create_publisher(carma_msgs.SafetyIntervention, "safety_intervention")
+        self.state_pub = self.create_publisher(carma_msgs.GuidanceState, topics.GUIDANCE_STATE.under(base))
+        self.plan_pub = self.create_publisher(carma_msgs.TrajectoryPlan, topics.GUIDANCE_PLAN.under(base))
+        self.alert_pub = self.create_publisher(carma_msgs.SystemAlert, topics.SYSTEM_ALERT.under(base))
+        self.ui_pub = self.create_publisher(carma_msgs.UiInstruction, topics.UI_INSTRUCTIONS.under(base))
+        self.intervention_pub = self.create_publisher(carma_msgs.SafetyIntervention,
+                                                      topics.SAFETY_INTERVENTION.under(base))
         host = self.host
         world = plugin_host.PluginWorld(p.plugin_params, lambda: host.route, lambda: host.vehicle, lambda: host.objects,
                                         self.maneuver_planner, self.mobility_router, self.conflict_detector,
@@ -147,19 +148,15 @@ class GuidanceNode(Node):
             self.log.warn(f"conflict handler plug-in {p.conflict_handler!r} is not loaded; conflicts go unhandled")
         self.engagement = Engagement(self.state_machine, self._note, lambda on: self.controllers.set_robotic(on),
                                      self.engage_blocker, self.publish_state, own_source=self.fqn)
-        env = f"{base}/environment"
-        for msg_type, topic, callback in (
-                (carma_msgs.HostState, f"{env}/host_state",
-                 lambda m: self.host.on_host_state(m, self.now(), self.safety.capabilities)),
-                (carma_msgs.RouteState, f"{env}/route_state", self._on_route_state),
-                (carma_msgs.RouteEvent, f"{env}/route_event",
-                 lambda m: self.engagement.route_event(m.event, m.route_name)),
-                (carma_msgs.RoadwayObstacleList, f"{env}/roadway_obstacles", self.host.on_obstacles),
-                (carma_msgs.ActiveRoute, f"{env}/active_route", self.host.on_active_route),
-                (carma_msgs.SystemAlert, f"{base}/system_alert",
-                 lambda m: self.engagement.system_alert(m.type, m.source, m.description)),
-                (carma_msgs.SystemCapability, f"{base}/interface_manager/capabilities", self._on_capabilities)):
-            self.create_subscription(msg_type, topic, callback)
+        for spec, callback in (
+                (topics.HOST_STATE, lambda m: self.host.on_host_state(m, self.now(), self.safety.capabilities)),
+                (topics.ROUTE_STATE, self._on_route_state),
+                (topics.ROUTE_EVENT, lambda m: self.engagement.route_event(m.event, m.route_name)),
+                (topics.ROADWAY_OBSTACLES, self.host.on_obstacles),
+                (topics.ACTIVE_ROUTE, self.host.on_active_route),
+                (topics.SYSTEM_ALERT, lambda m: self.engagement.system_alert(m.type, m.source, m.description)),
+                (topics.CAPABILITIES, self._on_capabilities)):
+            self.create_subscription(spec.msg_type, spec.under(base), callback)
         self.controllers = ControllerLink(  # binds the controller topics from the capability answer
             self, base, p.service_timeout_s, self._note,
             lambda m: self.engagement.robot_status(bool(m.robot_enabled), bool(m.driver_override)))

@@ -31,7 +31,7 @@ from carma.interface_manager.capability import (
 )
 from carma.interface_manager.health import CapabilitySpec, parse_capability_table
 from carma.interface_manager.monitor import Alert, AlertType, InterfaceMonitor
-from carma.msgs import carma_msgs, header
+from carma.msgs import carma_msgs, header, topics
 
 __all__ = ["InterfaceManagerNode", "InterfaceManagerParams"]
 
@@ -57,10 +57,10 @@ class InterfaceManagerParams:
         "min": 0.01, "unit": "s", "help": "republish SystemCapability this often (and on every change)"})
     host_state_timeout_s: float = field(default=0.5, metadata={
         "min": 0.0, "unit": "s", "help": "host state older than this does not bridge a position outage"})
-    discovery_topic: str = "drivers/discovery"
-    alert_topic: str = "system_alert"
-    capability_topic: str = "~/capabilities"
-    host_state_topic: str = "environment/host_state"
+    discovery_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
+    alert_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
+    capability_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
+    host_state_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
 
 
 class InterfaceManagerNode(Node):
@@ -85,11 +85,16 @@ class InterfaceManagerNode(Node):
         self._snapshot: CapabilitySnapshot | None = None
         self._host_seen_s = -float("inf")      # last host state
         self._host_valid = False               # ... and whether its position was valid
-        self._alert_pub = self.create_publisher(carma_msgs.SystemAlert, p.alert_topic)
-        self._capability_pub = self.create_publisher(carma_msgs.SystemCapability, p.capability_topic)
-        self.create_subscription(carma_msgs.HostState, p.host_state_topic, self._on_host_state)
+        ns = self.vehicle_ns
+        self._alert_pub = self.create_publisher(carma_msgs.SystemAlert, topics.resolve(topics.SYSTEM_ALERT, ns,
+                                                                                       p.alert_topic))
+        self._capability_pub = self.create_publisher(carma_msgs.SystemCapability,
+                                                     topics.resolve(topics.CAPABILITIES, ns, p.capability_topic))
+        self.create_subscription(carma_msgs.HostState, topics.resolve(topics.HOST_STATE, ns, p.host_state_topic),
+                                 self._on_host_state)
         self.create_timer(p.capability_period_s, self._publish_capabilities)
-        self.create_subscription(carma_msgs.DriverStatus, p.discovery_topic, self._on_status)
+        self.create_subscription(carma_msgs.DriverStatus, topics.resolve(topics.DRIVER_DISCOVERY, ns, p.discovery_topic),
+                                 self._on_status)
         self.create_service(carma_msgs.GetDriversWithCapability, "~/get_drivers_with_capability",
                             self._handle_query)
         self.create_timer(p.check_period_s, self._tick)

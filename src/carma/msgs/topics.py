@@ -2,10 +2,13 @@
 
 Each :class:`TopicSpec` gives the topic's name relative to the vehicle namespace
 (``/<vehicle>``), its message type, the rate its publisher is expected to keep (0 for
-event topics) and the node that publishes it.  Nodes, the platform builder, the metrics
-collector and the interface manager's health checks take names from here instead of
-spelling them, so a renamed topic changes in one place (openpilot's ``services.py`` plays
-the same role).
+event topics) and the node that publishes it.  The environment nodes (sensor fusion,
+roadway, route, Message), guidance (its own topics and the mobility router's), the
+interface manager, the metrics collector and the sim operator take names from here instead
+of spelling them (:func:`resolve`: a node parameter naming another topic wins), so a
+renamed topic changes in one place (openpilot's ``services.py`` plays the same role).
+Drivers name their topics after their instance; guidance binds the controller's command
+topics from the capability answer.
 
     from carma.msgs import topics
     topics.HOST_STATE.name                  # "environment/host_state"
@@ -22,7 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["TopicSpec", "VEHICLE_TOPICS", "WORLD_TOPICS", "by_name", "vehicle_topic"]
+__all__ = ["TopicSpec", "VEHICLE_TOPICS", "WORLD_TOPICS", "MOBILITY_INBOUND", "MOBILITY_OUTBOUND", "by_name",
+           "resolve", "vehicle_topic"]
 
 
 @dataclass(frozen=True)
@@ -120,6 +124,14 @@ SIM_FAULTS = _t("sim/faults", "SimFault", 0.0, "/sim/world")
 SIM_ACTUATOR_CMD = _t("sim/actuator_cmd", "SimActuatorCommand", 20.0, "drivers/controller")
 SIM_RADIO_RX = _t("sim/radio/rx", "SimRadioFrame", 0.0, "/sim/world")
 
+#: The four mobility message kinds, as the Message node and guidance's router name them.
+MOBILITY_INBOUND: dict[str, TopicSpec] = {
+    "request": MOBILITY_REQUEST_INBOUND, "response": MOBILITY_RESPONSE_INBOUND,
+    "path": MOBILITY_PATH_INBOUND, "operation": MOBILITY_OPERATION_INBOUND}
+MOBILITY_OUTBOUND: dict[str, TopicSpec] = {
+    "request": MOBILITY_REQUEST_OUTBOUND, "response": MOBILITY_RESPONSE_OUTBOUND,
+    "path": MOBILITY_PATH_OUTBOUND, "operation": MOBILITY_OPERATION_OUTBOUND}
+
 VEHICLE_TOPICS: tuple[TopicSpec, ...] = tuple(
     v for v in dict(globals()).values() if isinstance(v, TopicSpec))
 
@@ -145,3 +157,9 @@ def by_name(name: str) -> TopicSpec:
 def vehicle_topic(vehicle_id: str, spec: TopicSpec) -> str:
     """``spec``'s absolute name for vehicle ``vehicle_id``."""
     return spec.under(vehicle_id)
+
+
+def resolve(spec: TopicSpec, vehicle_ns: str, override: str = "") -> str:
+    """The topic a node of vehicle ``vehicle_ns`` uses for ``spec``: ``override`` when a
+    parameter names another topic (the node resolves it as any name), else the table's."""
+    return override or spec.under(vehicle_ns)

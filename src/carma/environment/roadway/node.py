@@ -33,7 +33,7 @@ from carma.environment.route.active import ActiveRouteFollower
 from carma.environment.transform import StampedTransform, Transform
 from carma.environment.transform.conversions import to_msg
 from carma.environment.transform.transform import quaternion_from_yaw
-from carma.msgs import carma_msgs, geometry_msgs, tf2_msgs
+from carma.msgs import carma_msgs, geometry_msgs, tf2_msgs, topics
 
 __all__ = ["RoadwayNode", "planar_pose_msg", "recover_map_origin"]
 
@@ -85,12 +85,12 @@ class RoadwayNode(Node):
         map_origin_longitude_deg: float | None = field(default=None, metadata={"min": -180.0, "max": 180.0})
         map_origin_altitude_m: float = 0.0
         host_length_m: float = field(default=4.8, metadata={"min": 0.5, "unit": "m"})
-        tracked_objects_topic: str = "tracked_objects"
-        host_state_topic: str = "host_state"
-        active_route_topic: str = "active_route"
+        tracked_objects_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
+        host_state_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
+        active_route_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
         publish_tf: bool = True
-        tf_topic: str = field(default="", metadata={"help": "empty: /<vehicle>/tf"})
-        tf_static_topic: str = field(default="", metadata={"help": "empty: /<vehicle>/tf_static"})
+        tf_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
+        tf_static_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
         static_period_s: float = field(default=1.0, metadata={"min": 0.01, "unit": "s"})
         sensor_frames: dict[str, list[float]] = field(
             default_factory=lambda: {"radar": [2.0, 0.0, 0.5, 0.0], "gnss": [0.0, 0.0, 1.5, 0.0]},
@@ -113,14 +113,18 @@ class RoadwayNode(Node):
         self.model: RoadwayModel | None = None
         self.host: HostInRoute | None = None
         self.host_state = None
-        self.pub = self.create_publisher(carma_msgs.RoadwayObstacleList, "roadway_obstacles")
-        self.create_subscription(carma_msgs.ExternalObjectList, p.tracked_objects_topic, self.on_objects)
-        self.create_subscription(carma_msgs.HostState, p.host_state_topic, self.on_host_state)
-        self.create_subscription(carma_msgs.ActiveRoute, p.active_route_topic, self.on_active_route)
+        ns = self.vehicle_ns
+        self.pub = self.create_publisher(carma_msgs.RoadwayObstacleList, topics.ROADWAY_OBSTACLES.under(ns))
+        self.create_subscription(carma_msgs.ExternalObjectList,
+                                 topics.resolve(topics.TRACKED_OBJECTS, ns, p.tracked_objects_topic), self.on_objects)
+        self.create_subscription(carma_msgs.HostState, topics.resolve(topics.HOST_STATE, ns, p.host_state_topic),
+                                 self.on_host_state)
+        self.create_subscription(carma_msgs.ActiveRoute, topics.resolve(topics.ACTIVE_ROUTE, ns, p.active_route_topic),
+                                 self.on_active_route)
         if p.publish_tf:
-            prefix = f"/{self.vehicle_id}" if self.vehicle_id else ""
-            self.tf_pub = self.create_publisher(tf2_msgs.TFMessage, p.tf_topic or f"{prefix}/tf")
-            self.tf_static_pub = self.create_publisher(tf2_msgs.TFMessage, p.tf_static_topic or f"{prefix}/tf_static")
+            self.tf_pub = self.create_publisher(tf2_msgs.TFMessage, topics.resolve(topics.TF, ns, p.tf_topic))
+            self.tf_static_pub = self.create_publisher(tf2_msgs.TFMessage,
+                                                       topics.resolve(topics.TF_STATIC, ns, p.tf_static_topic))
             self.create_timer(p.static_period_s, self.publish_static)
 
     def on_activate(self) -> None:

@@ -38,7 +38,7 @@ from carma.environment.route.active import (
 from carma.environment.route.route import Route
 from carma.environment.route.store import DEFAULT_ROUTE_DIRECTORY, RouteStore
 from carma.environment.route.worker import RouteEventRecord, RouteEventType, RouteWorker, RouteWorkerState
-from carma.msgs import carma_msgs
+from carma.msgs import carma_msgs, topics
 
 __all__ = ["RouteNode", "DEFAULT_ROUTE_DIRECTORY", "override_from_msg"]
 
@@ -51,7 +51,7 @@ class RouteNode(Node):
         route_directory: str = field(default="", metadata={"help": "route store; empty: the shipped routes"})
         route_name: str = field(default="", metadata={"help": "route selected at start-up; empty: none"})
         auto_start: bool = field(default=False, metadata={"help": "start the selected route once the host is on it"})
-        host_state_topic: str = "host_state"
+        host_state_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
         left_route_readings: int = field(default=3, metadata={"min": 1})
         start_tolerance_m: float = field(default=5.0, metadata={"min": 0.0, "unit": "m"})
         end_tolerance_m: float = field(default=1.0, metadata={"min": 0.0, "unit": "m"})
@@ -75,12 +75,14 @@ class RouteNode(Node):
         self._waypoint_msgs: dict[str, list] = {}
         self._pending += self.worker.load(self.store.routes, self.now())
         self.log.info(f"loaded {len(self.store.routes)} routes from {directory}")
-        self.state_pub = self.create_publisher(carma_msgs.RouteState, "route_state")
-        self.event_pub = self.create_publisher(carma_msgs.RouteEvent, "route_event")
-        self.active_pub = self.create_publisher(carma_msgs.ActiveRoute, "active_route")
+        ns = self.vehicle_ns
+        self.state_pub = self.create_publisher(carma_msgs.RouteState, topics.ROUTE_STATE.under(ns))
+        self.event_pub = self.create_publisher(carma_msgs.RouteEvent, topics.ROUTE_EVENT.under(ns))
+        self.active_pub = self.create_publisher(carma_msgs.ActiveRoute, topics.ACTIVE_ROUTE.under(ns))
         self._active_ready = False  # publishers deliver once the node is active
-        self.create_subscription(carma_msgs.HostState, p.host_state_topic, self.on_host_state)
-        self.create_subscription(carma_msgs.RouteOverride, "route_overrides", self.on_override)
+        self.create_subscription(carma_msgs.HostState, topics.resolve(topics.HOST_STATE, ns, p.host_state_topic),
+                                 self.on_host_state)
+        self.create_subscription(carma_msgs.RouteOverride, topics.ROUTE_OVERRIDES.under(ns), self.on_override)
         self.create_service(carma_msgs.GetAvailableRoutes, "get_available_routes", self.handle_get_available)
         self.create_service(carma_msgs.SetActiveRoute, "set_active_route", self.handle_set_active)
         self.create_service(carma_msgs.StartActiveRoute, "start_active_route", self.handle_start)

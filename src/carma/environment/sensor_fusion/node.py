@@ -44,7 +44,7 @@ from carma.environment.sensor_fusion.tracker import (
     TrackedObject,
     TrackerConfig,
 )
-from carma.msgs import carma_msgs
+from carma.msgs import carma_msgs, topics
 
 __all__ = ["SensorFusionNode", "SensorFusionParams", "bsm_report_from_msg", "bsm_state_time_s",
            "host_state_msg", "external_object_msg"]
@@ -69,11 +69,11 @@ class SensorFusionParams:
     gnss_topic: str = ""
     can_topic: str = ""
     radar_topic: str = ""
-    bsm_topic: str = "bsm_inbound"
+    bsm_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
     max_bsm_latency_s: float = field(default=1.0, metadata={"min": 0.0, "unit": "s",
                                      "help": "secMark older than this: use the reception time"})
-    host_state_topic: str = "host_state"
-    tracked_objects_topic: str = "tracked_objects"
+    host_state_topic: str = field(default="", metadata={"help": "empty: the topic table's"})
+    tracked_objects_topic: str = field(default="", metadata={"help": "empty: the topic table's"})
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     host: HostEstimatorConfig = field(default_factory=HostEstimatorConfig)
     v2x_noise: V2xNoise = field(default_factory=V2xNoise)
@@ -128,12 +128,6 @@ def bsm_report_from_msg(msg: Any, max_latency_s: float = 1.0) -> BsmReport:
     )
 
 
-def _vehicle_namespace(namespace: str) -> str:
-    """``/veh1/environment`` -> ``/veh1`` (the root stays ``/``)."""
-    parent = namespace.rstrip("/").rpartition("/")[0]
-    return parent or "/"
-
-
 class SensorFusionNode(Node):
     """Fuses GNSS, CAN, radar and BSMs into the host state and a tracked-object list."""
 
@@ -151,17 +145,17 @@ class SensorFusionNode(Node):
         self.dropped: dict[str, int] = {}
         self._last_warn_s: dict[str, float] = {}
 
-        drivers = _vehicle_namespace(self.namespace).rstrip("/") + "/drivers"
-        self.host_pub = self.create_publisher(carma_msgs.HostState, p.host_state_topic)
+        ns = self.vehicle_ns
+        self.host_pub = self.create_publisher(carma_msgs.HostState, topics.resolve(topics.HOST_STATE, ns,
+                                                                                   p.host_state_topic))
         self.objects_pub = self.create_publisher(carma_msgs.ExternalObjectList,
-                                                 p.tracked_objects_topic)
-        self.create_subscription(carma_msgs.GnssFix, p.gnss_topic or f"{drivers}/gnss/fix",
-                                 self.on_gnss)
-        self.create_subscription(carma_msgs.CanVehicleData,
-                                 p.can_topic or f"{drivers}/can/vehicle_data", self.on_can)
-        self.create_subscription(carma_msgs.RadarObjectList,
-                                 p.radar_topic or f"{drivers}/radar/objects", self.on_radar)
-        self.create_subscription(carma_msgs.BSM, p.bsm_topic, self.on_bsm)
+                                                 topics.resolve(topics.TRACKED_OBJECTS, ns, p.tracked_objects_topic))
+        self.create_subscription(carma_msgs.GnssFix, topics.resolve(topics.GNSS_FIX, ns, p.gnss_topic), self.on_gnss)
+        self.create_subscription(carma_msgs.CanVehicleData, topics.resolve(topics.CAN_VEHICLE_DATA, ns, p.can_topic),
+                                 self.on_can)
+        self.create_subscription(carma_msgs.RadarObjectList, topics.resolve(topics.RADAR_OBJECTS, ns, p.radar_topic),
+                                 self.on_radar)
+        self.create_subscription(carma_msgs.BSM, topics.resolve(topics.BSM_INBOUND, ns, p.bsm_topic), self.on_bsm)
         self.create_timer(p.publish_period_s, self.tick)
 
     # ----------------------------------------------------------------- inputs

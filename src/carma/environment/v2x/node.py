@@ -33,7 +33,7 @@ from carma.environment.v2x import convert, tables
 from carma.environment.v2x.codec import J2735Codec, default_codec
 from carma.environment.v2x.errors import CodecError, ConversionError
 from carma.environment.v2x.inbound import InboundParser, Parsed  # noqa: F401 (Parsed: re-exported, it lived here)
-from carma.msgs import carma_msgs, stamp
+from carma.msgs import carma_msgs, stamp, topics
 
 MSG_COUNT_MODULO = 128
 PATH_HISTORY_POINTS = 15
@@ -192,7 +192,6 @@ class MessageNode(Node):
     def on_configure(self) -> None:
         p = self.params
         self.static_id = p.static_id or self.require_vehicle()
-        comms = f"{self.vehicle_ns}/drivers/comms"
         self.codec = default_codec()
         self.generator = BsmGenerator(
             BsmConfig(p.vehicle_width_m, p.vehicle_length_m, p.bsm_id_rotation_s, p.include_part_ii),
@@ -206,18 +205,20 @@ class MessageNode(Node):
         self.counts = {"sent_bsm": 0, "sent_mobility": 0, "received": 0, "decode_errors": 0, "ignored": 0}
         self._last_error_log_s = -math.inf
         self._suppressed = 0
-        self.outbound = self.create_publisher(carma_msgs.V2xFrame, f"{comms}/outbound")
+        ns = self.vehicle_ns
+        self.outbound = self.create_publisher(carma_msgs.V2xFrame, topics.COMMS_OUTBOUND.under(ns))
         self.outputs = {
-            "bsm": self.create_publisher(carma_msgs.BSM, "bsm_inbound"),
-            "spat": self.create_publisher(carma_msgs.Spat, "spat_inbound"),
-            "map": self.create_publisher(carma_msgs.Map, "map_inbound"),
-            "tim": self.create_publisher(carma_msgs.RouteOverride, "route_overrides"),
+            "bsm": self.create_publisher(carma_msgs.BSM, topics.BSM_INBOUND.under(ns)),
+            "spat": self.create_publisher(carma_msgs.Spat, topics.SPAT_INBOUND.under(ns)),
+            "map": self.create_publisher(carma_msgs.Map, topics.MAP_INBOUND.under(ns)),
+            "tim": self.create_publisher(carma_msgs.RouteOverride, topics.ROUTE_OVERRIDES.under(ns)),
         }
         for kind, (msg_type, message_id, to_raw) in _MOBILITY.items():
-            self.outputs[kind] = self.create_publisher(msg_type, f"mobility_{kind}_inbound")
-            self.create_subscription(msg_type, f"mobility_{kind}_outbound", self._outgoing(message_id, to_raw))
-        self.create_subscription(carma_msgs.HostState, "host_state", self.on_host_state)
-        self.create_subscription(carma_msgs.V2xFrame, f"{comms}/inbound", self.on_frame)
+            self.outputs[kind] = self.create_publisher(msg_type, topics.MOBILITY_INBOUND[kind].under(ns))
+            self.create_subscription(msg_type, topics.MOBILITY_OUTBOUND[kind].under(ns),
+                                     self._outgoing(message_id, to_raw))
+        self.create_subscription(carma_msgs.HostState, topics.HOST_STATE.under(ns), self.on_host_state)
+        self.create_subscription(carma_msgs.V2xFrame, topics.COMMS_INBOUND.under(ns), self.on_frame)
         self.create_timer(1.0 / p.bsm_rate_hz, self.tick)
 
     def on_host_state(self, msg: Any) -> None:
