@@ -134,7 +134,6 @@ class RouteAdapter:
         x, y, z = geodetic_to_ecef(lat, lon, alt)
         return float(x), float(y), float(z)
 
-
     def to_ecef_many(self, downtrack_m: np.ndarray, crosstrack_m: np.ndarray) -> np.ndarray:
         """ECEF positions [m] (an (N, 3) array) of route-space positions, in one vectorised
         pass; row by row the same bits as :meth:`to_ecef`."""
