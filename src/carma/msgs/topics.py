@@ -97,6 +97,10 @@ GUIDANCE_STATE = _t("guidance/state", "GuidanceState", 1.0, "guidance/guidance",
 GUIDANCE_PLAN = _t("guidance/plan", "TrajectoryPlan", 0.0, "guidance/guidance", "every plan made")
 SAFETY_INTERVENTION = _t("guidance/safety_intervention", "SafetyIntervention", 0.0, "guidance/guidance",
                          "every change of the forward-collision guard's level")
+PLATOONING_INFO = _t("guidance/platooning/info", "PlatooningInfo", 10.0, "guidance/guidance",
+                     "the platooning plug-in's platoon view: with every STATUS period and on change")
+PLATOONING_EVENTS = _t("guidance/platooning/events", "PlatoonEvent", 0.0, "guidance/guidance",
+                       "negotiations, joins, departures, member losses, ACC fallbacks")
 
 # -- vehicle-wide ---------------------------------------------------------------------------
 SYSTEM_ALERT = _t("system_alert", "SystemAlert", 0.0, "(any node)")
