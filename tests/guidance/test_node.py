@@ -255,11 +255,14 @@ def test_unknown_parameter_is_refused(world) -> None:
 
 
 def test_builtin_plugins_cruise(world) -> None:
-    """The shipped plug-ins (Cruising, RouteFollowing, LaneChange, Yield) drive the same loop."""
+    """The shipped plug-ins (Cruising, RouteFollowing, LaneChange, Yield; Platooning loads
+    deactivated until the operator turns it on) drive the same loop."""
     ctx, vehicle, recorder, start, alerts, plans, _ = world
     guidance = start({"plugins": [], "required_plugins": ["Cruising", "RouteFollowing", "LaneChange"],
                       "extra_plugins": {}, "priority": ["Yield", "RouteFollowing", "Cruising"]})
-    assert sorted(guidance.plugin_manager.names()) == ["Cruising", "LaneChange", "RouteFollowing", "Yield"]
+    assert sorted(guidance.plugin_manager.names()) == ["Cruising", "LaneChange", "Platooning", "RouteFollowing",
+                                                       "Yield"]
+    assert guidance.plugin_manager.handle("Platooning").state.value not in ("RESUMED", "LOOPING")
     assert _engage(ctx, recorder).success
     ctx.spin_for(60.0)
     assert guidance.state_machine.state is GuidanceState.ENGAGED

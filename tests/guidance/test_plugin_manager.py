@@ -124,6 +124,7 @@ def test_builtin_table_lists_the_shipped_plugins() -> None:
         "RouteFollowing": "carma.plugins.route_following:RouteFollowingPlugin",
         "LaneChange": "carma.plugins.lane_change:LaneChangePlugin",
         "Yield": "carma.plugins.yield_:YieldPlugin",
+        "Platooning": "carma.plugins.platooning.plugin:PlatooningPlugin",
     }
 
 

@@ -122,6 +122,8 @@ class MobilityMessages(Protocol):
                       now: float) -> Any: ...
     def make_path(self, sender_id: str, sender_bsm_id: str, plan_id: str, geometry: PathGeometry,
                   now: float) -> Any: ...
+    def make_operation(self, sender_id: str, sender_bsm_id: str, recipient_id: str, plan_id: str,
+                       strategy: str, params: str, now: float) -> Any: ...
 
 
 class CarmaMobilityMessages:
@@ -219,6 +221,12 @@ class CarmaMobilityMessages:
         return carma_msgs.MobilityPath(
             m_header=self._header(sender_id, sender_bsm_id, carma_msgs.MobilityHeader.BROADCAST, plan_id, now),
             location=start, trajectory=points)
+
+    def make_operation(self, sender_id: str, sender_bsm_id: str, recipient_id: str, plan_id: str,
+                       strategy: str, params: str, now: float) -> Any:
+        return carma_msgs.MobilityOperation(
+            m_header=self._header(sender_id, sender_bsm_id, recipient_id, plan_id, now), strategy=strategy,
+            operation_params=params)
 
 
 #: How long a request built without an explicit expiration stays valid (the router passes

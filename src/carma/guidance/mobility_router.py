@@ -457,6 +457,24 @@ class MobilityRouter:
         """Publish a MobilityOperation (no tracking: operations are not answered)."""
         self.outbox.operation(operation)
 
+    def operation(self, strategy: str, plan_id: str, params: str, now: float,
+                  recipient_id: str | None = None) -> None:
+        """Build and publish a MobilityOperation: the call plug-ins use (they build no message).
+
+        ``plan_id`` goes in the header (platooning puts its platoon id there); ``params`` is the
+        strategy's parameter string, 2..1000 ASCII characters as on the wire; ``recipient_id``
+        None broadcasts.
+        """
+        self._check_strategy(strategy)
+        if not isinstance(params, str) or not 2 <= len(params) <= 1000 or not params.isascii():
+            raise MobilityRouterError(f"mobility router: operation params must be 2..1000 ASCII characters "
+                                      f"(J2735 strategyParams), got {params!r:.60}")
+        if not isinstance(plan_id, str):
+            raise MobilityRouterError(f"mobility router: operation plan_id must be a string, got {plan_id!r}")
+        recipient = self.config.broadcast_id if recipient_id is None else recipient_id
+        self.outbox.operation(self.messages.make_operation(self.config.host_static_id, self.config.host_bsm_id,
+                                                           recipient, plan_id, strategy, params, now))
+
     def cancel_request(self, plan_id: str) -> bool:
         """Stop tracking ``plan_id`` without calling its callback.  True if it was pending."""
         return self._pending.pop(plan_id, None) is not None

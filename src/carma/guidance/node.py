@@ -114,6 +114,7 @@ class GuidanceNode(Node):
         self.static_id = self._static_id or self.vehicle_id
         self.conflict_detector = detector or ConflictDetector()
         self.message = ""
+        self.last_command: Any = None  # what the controller was last sent (plug-ins read it)
         given = None if given_routes is None else {name: as_route_view(r) for name, r in given_routes.items()}
         self.host = HostView(given, self.log)
         self.mobility_router: MobilityRouterSeam | None = router
@@ -132,7 +133,8 @@ class GuidanceNode(Node):
         world = plugin_host.PluginWorld(p.plugin_params, lambda: host.route, lambda: host.vehicle, lambda: host.objects,
                                         self.maneuver_planner, self.mobility_router, self.conflict_detector,
                                         lambda other: self.plugin_manager.tactical(other),
-                                        lambda plugin, reason: self.cycle.request_replan(plugin, reason))
+                                        lambda plugin, reason: self.cycle.request_replan(plugin, reason),
+                                        lambda: self.last_command)
         # wall-time budgets, sim_budget_scale times longer on a simulated clock (load must not change a run)
         self.plugin_manager = PluginManager(lambda name: plugin_host.plugin_services(self, world, name),
                                             lambda level, text: plugin_host.plugin_alert(self, level, text),
@@ -287,6 +289,7 @@ class GuidanceNode(Node):
             return  # the guard's reaction disengaged guidance
         commands = out.commands
         lon = decision.command if decision is not None else commands.longitudinal
+        self.last_command = lon
         self.controllers.send(now, lon, lateral_within_capability(commands.lateral, self.vehicle),
                               bool(decision and decision.safety_override))
         self.cycle.finish(now, self.vehicle)

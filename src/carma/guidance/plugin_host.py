@@ -69,6 +69,7 @@ class PluginWorld:
     conflict_detector: Any
     tactical_lookup: Callable[[str], Any]
     replan: Callable[[str, str], None]
+    command: Callable[[], Any] = lambda: None
 
 
 class _NodeUi:
@@ -154,6 +155,7 @@ def plugin_services(node: HostNode, world: PluginWorld, name: str) -> PluginServ
         alert=alert,
         replan_requester=lambda reason: world.replan(name, reason),
         log=_PluginLog(node, name),
+        command_provider=world.command,
     )
 
 

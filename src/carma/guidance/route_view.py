@@ -79,6 +79,10 @@ class RouteAdapter:
         return self.route.lane_end_m(downtrack_m, lane)
 
     # -- span queries ----------------------------------------------------------------
+    def is_algorithm_disabled_at(self, downtrack_m: float, algorithm: str) -> bool:
+        """True when the route file disables ``algorithm`` on the segment at ``downtrack_m``."""
+        return self.active.is_algorithm_disabled_at(downtrack_m, algorithm)
+
     def _segment_edges(self, start_m: float, end_m: float) -> list[float]:
         lo = bisect.bisect_right(self._starts, start_m)
         hi = bisect.bisect_left(self._starts, end_m)

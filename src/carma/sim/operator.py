@@ -27,6 +27,8 @@ class OperatorParams:
     disengage_at_s: float | None = field(default=None, metadata={"min": 0.0, "unit": "s"})
     retry_period_s: float = field(default=1.0, metadata={"min": 0.05, "unit": "s"})
     plugins_off: list[str] = field(default_factory=list, metadata={"help": "plug-ins the operator deactivates"})
+    plugins_on: list[str] = field(default_factory=list, metadata={
+        "help": "plug-ins the operator activates (those that start deactivated, e.g. Platooning)"})
     reengage: bool = field(default=False, metadata={
         "help": "press engage again after guidance disengaged (default: stay disengaged)"})
 
@@ -48,6 +50,7 @@ class SimOperatorNode(Node):
         # start; on the wall clock now() is Unix time)
         self.time_origin_s = self.now()
         self._deactivated_plugins: set[str] = set()
+        self._activated_plugins: set[str] = set()
         self.engage_client = self.create_client(carma_msgs.SetGuidanceEngaged, f"/{vehicle}/guidance/engage")
         self.plugin_client = self.create_client(carma_msgs.SetPluginActivation,
                                                 f"/{vehicle}/guidance/set_plugin_activation")
@@ -75,6 +78,10 @@ class SimOperatorNode(Node):
             if name not in self._deactivated_plugins and self.plugin_client.service_is_ready():
                 self._deactivated_plugins.add(name)
                 self.plugin_client.call_async(carma_msgs.SetPluginActivation.Request(name=name, activated=False))
+        for name in p.plugins_on:
+            if name not in self._activated_plugins and self.plugin_client.service_is_ready():
+                self._activated_plugins.add(name)
+                self.plugin_client.call_async(carma_msgs.SetPluginActivation.Request(name=name, activated=True))
         if p.disengage_at_s is not None and now >= p.disengage_at_s:
             if self.guidance_state == "ENGAGED":
                 self._press(False)

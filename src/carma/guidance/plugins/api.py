@@ -60,7 +60,8 @@ class Plugin:
 
     Class attributes a plug-in sets: ``name`` (unique; defaults to the class name),
     ``version``, ``description``, ``planning_budget_s`` (override of the guidance-wide
-    budget, None to use it), ``loop_period_s`` (how often ``loop`` runs) and ``Params``.
+    budget, None to use it), ``loop_period_s`` (how often ``loop`` runs), ``Params`` and
+    ``active_by_default``.
 
     Parameters.  ``Params`` is a dataclass of the plug-in's parameters (SI units in the
     names; ``min`` / ``max`` / ``choices`` / ``unit`` / ``help`` in field metadata, as in
@@ -91,6 +92,9 @@ class Plugin:
     loop_period_s: ClassVar[float] = 0.1
     #: The parameters dataclass (None: the plug-in takes no declared parameters).
     Params: ClassVar[type | None] = None
+    #: False: the plug-in loads but starts deactivated until the operator activates it
+    #: (``set_plugin_activation``), e.g. one that changes how the vehicle drives with others.
+    active_by_default: ClassVar[bool] = True
 
     def __init__(self, services: PluginServices) -> None:
         if not isinstance(services, PluginServices):

@@ -315,8 +315,9 @@ class PluginManager:
                 raise PluginLoadError(f"guidance plug-in {name!r} is already loaded")
         else:
             raise PluginLoadError(f"{plugin!r} is neither a Plugin subclass nor a Plugin")
-        handle = PluginHandle(instance, required=name in self.required, activated=self.default_active,
-                              threaded=self.threaded_calls)
+        required = name in self.required
+        activated = required or (self.default_active and type(instance).active_by_default)
+        handle = PluginHandle(instance, required=required, activated=activated, threaded=self.threaded_calls)
         self._handles[name] = handle
         return handle
 

@@ -34,6 +34,7 @@ BUILTIN_PLUGINS: Mapping[str, str] = {
     "RouteFollowing": "carma.plugins.route_following:RouteFollowingPlugin",
     "LaneChange": "carma.plugins.lane_change:LaneChangePlugin",
     "Yield": "carma.plugins.yield_:YieldPlugin",
+    "Platooning": "carma.plugins.platooning.plugin:PlatooningPlugin",
 }
 
 

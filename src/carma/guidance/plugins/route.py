@@ -95,6 +95,11 @@ class RouteView(Protocol):
         lane, a lane drop -- or None when it runs to the end of the route."""
         ...
 
+    def is_algorithm_disabled_at(self, downtrack_m: float, algorithm: str) -> bool:
+        """True when the route disables guidance ``algorithm`` (e.g. ``"PLATOONING"``,
+        case-insensitive) on the segment at ``downtrack_m``."""
+        ...
+
 
 class PiecewiseRoute:
     """A straight, self-contained :class:`RouteView` built from property steps (for tests).
@@ -112,7 +117,8 @@ class PiecewiseRoute:
                  speed_limits: Sequence[tuple[float, float]] = ((0.0, 25.0),),
                  lanes: Sequence[tuple[float, int, int | None]] = ((0.0, 2, None),),
                  lane_width_m: float = 3.7, reference_lane: int | None = None,
-                 lane_ends: dict[int, float] | None = None) -> None:
+                 lane_ends: dict[int, float] | None = None,
+                 disabled: Sequence[tuple[float, float, str]] = ()) -> None:
         if not (math.isfinite(length_m) and length_m > 0.0):
             raise PluginError(f"PiecewiseRoute: length_m must be > 0, got {length_m!r}")
         if not speed_limits or not lanes:
@@ -134,6 +140,8 @@ class PiecewiseRoute:
                 raise PluginError(f"PiecewiseRoute: bad lane step at {start} m: {count} lanes, required {required}")
         self.limit_overrides: list[tuple[float, float, float]] = []  # (start_m, end_m, limit_mps)
         self.lane_ends: dict[int, float] = {int(k): float(v) for k, v in (lane_ends or {}).items()}
+        #: ``(start_m, end_m, ALGORITHM)``: where the route disables a guidance algorithm.
+        self.disabled: list[tuple[float, float, str]] = [(float(a), float(b), str(n).upper()) for a, b, n in disabled]
 
     @property
     def length_m(self) -> float:
@@ -164,6 +172,10 @@ class PiecewiseRoute:
 
         return [LaneSpan(a, b, *layout(a, b))
                 for a, b in merge_equal(split_at(start_m, end_m, [s for s, _ in self._lanes]), layout)]
+
+    def is_algorithm_disabled_at(self, downtrack_m: float, algorithm: str) -> bool:
+        name = algorithm.upper()
+        return any(a <= downtrack_m < b and n == name for a, b, n in self.disabled)
 
     def lane_end_m(self, downtrack_m: float, lane: int) -> float | None:
         end = self.lane_ends.get(lane)

@@ -131,6 +131,10 @@ def _zero_clock() -> float:
     return 0.0
 
 
+def _no_command() -> Any:
+    return None
+
+
 def _no_tactical(name: str) -> TacticalPlugin | None:
     return None
 
@@ -171,6 +175,8 @@ class PluginServices:
         alert: raises a CAUTION/WARNING system alert.
         replan_requester: asks guidance for a new plan now (see :meth:`request_replan`).
         log: the plug-in's logger.
+        command_provider: returns the longitudinal command guidance last sent to the
+            controller (after the forward-collision guard), None before the first.
     """
 
     name: str = "plugin"
@@ -188,6 +194,7 @@ class PluginServices:
     alert: Callable[[AlertLevel, str], None] = _drop_alert
     replan_requester: Callable[[str], None] = _no_replan
     log: logging.Logger | Any = None
+    command_provider: Callable[[], Any] = _no_command
 
     def __post_init__(self) -> None:
         if self.log is None:
@@ -206,6 +213,13 @@ class PluginServices:
     def vehicle(self) -> VehicleState:
         """The host vehicle's latest state in route space."""
         return self.vehicle_state_provider()
+
+    @property
+    def last_command(self) -> Any:
+        """The ``LongitudinalCommand`` guidance last sent to the controller (after the
+        forward-collision guard), or None before the first: what a platooning leader
+        reports as its commanded speed and acceleration."""
+        return self.command_provider()
 
     def tracked_objects(self) -> Sequence[RoadwayObject]:
         """Objects around the host in route space."""

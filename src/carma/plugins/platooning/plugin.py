@@ -1,0 +1,625 @@
+"""Platooning: the guidance plug-in that joins, leads, follows and leaves platoons (CARMA v2).
+
+It binds the pure pieces of this package to guidance:
+
+* :class:`~carma.plugins.platooning.negotiation.PlatoonNegotiator` -- states, roster and the
+  join-at-rear negotiation -- gets every ``Carma/Platooning`` message and the clock; what it
+  returns is sent through the mobility router (requests, answers, operations whose header
+  plan id is the platoon id);
+* :class:`~carma.plugins.platooning.follower.FollowerController` -- CACC, closing, ACC
+  fallback -- runs every loop (10 Hz) while the host is a candidate or a follower, and the
+  plug-in plans a :class:`PlatoonFollowing` complex maneuver that hands its command to the
+  executor in the same period (so the acceleration sent in STATUS is the one commanded).
+
+Every period the host broadcasts ``STATUS`` (with ``ACCEL``: the commanded acceleration) under
+its platoon id; a leader also broadcasts ``INFO`` every 200 ms.  The plug-in publishes its view
+(:data:`~carma.msgs.topics.PLATOONING_INFO`) every period and each negotiation, join, departure,
+loss and fallback as an event (:data:`~carma.msgs.topics.PLATOONING_EVENTS`, names in
+:data:`EVENTS`), which the report reads.
+
+Leaving: when the operator deactivates the plug-in, guidance disengages, the route disables
+PLATOONING at the host's position, or a fault takes the forward sensing away, the host
+announces its departure (``DEPART``) and plans as a lone vehicle again: the platform's ACC
+opens the gap.  A leader leaving names the next member as leader, or dissolves a platoon of two.
+
+The plug-in never avoids collisions with V2X data: the forward-collision guard runs under
+every command, and a stale or inconsistent platoon stream puts the follower on the radar ACC.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from carma import msgs as _msgs
+from carma.guidance.plugins import (
+    AlertLevel,
+    ComplexManeuver,
+    LongitudinalCommand,
+    ManeuverInputs,
+    PlanResponse,
+    PluginServices,
+    RequestDecision,
+    ResponseReason,
+    StrategicPlugin,
+    Trajectory,
+)
+from carma.msgs import carma_msgs, std_msgs
+from carma.plugins.platooning.control import (
+    CaccParams,
+    GapPolicy,
+    LeaderMode,
+    LeaderSelector,
+    MemberView,
+    PredecessorData,
+    gap_to_member_m,
+)
+from carma.plugins.platooning.follower import (
+    FollowerCommand,
+    FollowerConfig,
+    FollowerController,
+    FollowMode,
+)
+from carma.plugins.platooning.negotiation import (
+    NegotiationConfig,
+    OutcomeKind,
+    PlatoonNegotiator,
+    PlatoonState,
+)
+from carma.plugins.platooning.operations import (
+    INFO_PERIOD_S,
+    PLATOONING_STRATEGY,
+    PlatoonParamsError,
+    format_info,
+    format_status,
+    parse_info,
+    parse_status,
+)
+
+__all__ = ["EVENTS", "PLATOONING_ALGORITHM", "SELF_REAR", "PlatoonFollowing", "PlatooningPlugin"]
+
+#: INFO's REAR from a lone leader: the rear is the sender, whose BSM id is in the header.
+SELF_REAR = "SELF"
+
+#: The route's name for this algorithm (``disabled_guidance_algorithms`` in route files).
+PLATOONING_ALGORITHM = "PLATOONING"
+#: Event names on the events topic.
+EVENTS = ("join_requested", "join_accepted", "join_rejected", "join_timed_out", "joined", "join_failed",
+          "joiner_accepted", "joiner_rejected", "joiner_arrived", "joiner_wait_ended", "left", "promoted",
+          "platoon_lost", "member_lost", "member_departed", "fallback_started", "fallback_ended")
+_TRANSITION_EVENTS = {"JOIN_FAILED": "join_failed", "JOINED": "joined", "ACCEPTED_JOINER": "joiner_accepted",
+                      "JOINER_ARRIVED": "joiner_arrived", "WAIT_ENDED": "joiner_wait_ended", "LEAVE": "left",
+                      "PROMOTED": "promoted", "PLATOON_LOST": "platoon_lost"}
+_OUTCOME_EVENTS = {OutcomeKind.ACCEPTED: "join_accepted", OutcomeKind.REJECTED: "join_rejected",
+                   OutcomeKind.TIMED_OUT: "join_timed_out"}
+_STATE_CODES = {PlatoonState.STANDBY: 0, PlatoonState.LEADER: 1, PlatoonState.LEADER_WAITING: 2,
+                PlatoonState.CANDIDATE_FOLLOWER: 3, PlatoonState.FOLLOWER: 4}
+#: A follower command older than this is not used by the maneuver (the loop stopped) [s].
+_COMMAND_VALID_S = 0.35
+_POSITIVE = 1e-9
+
+
+class PlatoonFollowing(ComplexManeuver):
+    """The follower's reservation of the road ahead: each executor period it returns the
+    command the plug-in's loop computed in that period.  The platform's ACC applies only in
+    FALLBACK (CACC keeps a gap ACC would widen); the guard applies always, after it."""
+
+    def __init__(self, plugin: PlatooningPlugin, start_dist_m: float, end_dist_m: float, start_speed_mps: float,
+                 max_expected_speed_mps: float, lane_index: int, max_accel_mps2: float) -> None:
+        super().__init__(start_dist_m, end_dist_m, start_speed_mps, 0.0, max_expected_speed_mps, lane_index,
+                         planner=plugin.plugin_name(), max_accel_mps2=max_accel_mps2)
+        self._plugin = plugin
+
+    def compute_command(self, inputs: ManeuverInputs) -> LongitudinalCommand:
+        return self._plugin.follower_command(inputs)
+
+    def command_at(self, inputs: ManeuverInputs, acc: Any = None) -> LongitudinalCommand:
+        command = self.compute_command(inputs)
+        speed = min(max(command.speed_mps, 0.0), self.max_expected_speed_mps)
+        command = LongitudinalCommand(speed, command.max_accel_mps2, max_decel_mps2=command.max_decel_mps2)
+        if acc is not None and self._plugin.follower_uses_acc:
+            return acc.apply(command, inputs)
+        return command
+
+
+@dataclass(slots=True)
+class _Heard:
+    """The newest STATUS of a vehicle: its data and when it was sent (sender's stamp)."""
+
+    bsm_id: str
+    platoon_id: str
+    downtrack_m: float
+    speed_mps: float
+    cmd_speed_mps: float
+    accel_mps2: float | None
+    sent_s: float
+    heard_s: float
+
+
+class PlatooningPlugin(StrategicPlugin):
+    """CARMA v2's platooning strategy (module docstring); parameters in :class:`Params`."""
+
+    name = "Platooning"
+    version = "1.0.0"
+    description = "Joins platoons at the rear, follows with a string-stable CACC, leads, and leaves."
+    loop_period_s = 0.1
+    #: Platooning changes how the vehicle drives with others: the operator turns it on.
+    active_by_default = False
+
+    @dataclass(frozen=True)
+    class Params:
+        """Platooning's parameters (``guidance.plugin_params.Platooning``)."""
+
+        #: Time gap of the gap policy [s] (docs/PLATOONING.md: stable down to 0.45 s at lag 0.5 s).
+        time_gap_s: float = field(default=0.6, metadata={"min": 0.1, "max": 5.0, "unit": "s"})
+        #: Gap at standstill [m].
+        standstill_m: float = field(default=2.0, metadata={"min": 0.0, "unit": "m"})
+        #: Which member a follower tracks: LF, PF or APF (CARMA v2).
+        leader_mode: str = field(default="PF", metadata={"choices": ("LF", "PF", "APF")})
+        #: Maximum platoon size (CARMA v2: 10).
+        max_platoon_size: int = field(default=10, metadata={"min": 2, "max": 32})
+        #: CACC gains (Ploeg) and the lead filter on the sent acceleration.
+        kp_per_s2: float = field(default=0.2, metadata={"min": _POSITIVE, "unit": "1/s^2"})
+        kd_per_s: float = field(default=0.7, metadata={"min": _POSITIVE, "unit": "1/s"})
+        ff_lead_s: float = field(default=0.4, metadata={"min": 0.0, "unit": "s"})
+        ff_lag_s: float = field(default=0.2, metadata={"min": _POSITIVE, "unit": "s"})
+        #: Limits of the commanded acceleration [m/s^2] (CARMA v2: 2.5).
+        max_accel_mps2: float = field(default=2.5, metadata={"min": _POSITIVE, "unit": "m/s^2"})
+        max_decel_mps2: float = field(default=2.5, metadata={"min": _POSITIVE, "unit": "m/s^2"})
+        #: Platoon data older than this are stale: the follower falls back to ACC [s].
+        max_data_age_s: float = field(default=0.5, metadata={"min": 0.05, "unit": "s"})
+        #: The controller's speed-loop gain the law converts accelerations with [1/s].
+        speed_gain_per_s: float = field(default=1.0, metadata={"min": _POSITIVE, "unit": "1/s"})
+        #: Approach: at most this much faster than the vehicle followed [m/s], at this acceleration.
+        closing_speed_mps: float = field(default=3.0, metadata={"min": _POSITIVE, "unit": "m/s"})
+        closing_accel_mps2: float = field(default=1.0, metadata={"min": _POSITIVE, "unit": "m/s^2"})
+        #: Fresh data needed this long before a fallback ends [s].
+        rejoin_fresh_s: float = field(default=1.0, metadata={"min": _POSITIVE, "unit": "s"})
+        #: Join rules (CARMA v2): gap under this distance or this time gap.
+        max_join_gap_m: float = field(default=90.0, metadata={"min": _POSITIVE, "unit": "m"})
+        max_join_time_gap_s: float = field(default=15.0, metadata={"min": _POSITIVE, "unit": "s"})
+        #: Negotiation timeout (CARMA v2: 5 s).
+        negotiation_timeout_s: float = field(default=5.0, metadata={"min": _POSITIVE, "unit": "s"})
+        #: A candidate that is not within ``join_gap_m`` of the rear after this gives up [s].
+        join_completion_timeout_s: float = field(default=40.0, metadata={"min": _POSITIVE, "unit": "s"})
+        #: A candidate becomes a follower within this gap of the platoon's rear [m].
+        join_gap_m: float = field(default=30.0, metadata={"min": _POSITIVE, "unit": "m"})
+        #: Radar and V2X gaps further apart than this mean another vehicle is in the gap [m].
+        cut_in_tolerance_m: float = field(default=6.0, metadata={"min": _POSITIVE, "unit": "m"})
+        #: Body length assumed for members (INFO's platoon length, gaps from V2X) [m].
+        vehicle_length_m: float = field(default=4.8, metadata={"min": _POSITIVE, "unit": "m"})
+
+    def __init__(self, services: PluginServices) -> None:
+        super().__init__(services)
+        p = self.params
+        self.policy = GapPolicy(p.time_gap_s, p.standstill_m)
+        cacc = CaccParams(kp_per_s2=p.kp_per_s2, kd_per_s=p.kd_per_s, ff_lead_s=p.ff_lead_s, ff_lag_s=p.ff_lag_s,
+                          max_accel_mps2=p.max_accel_mps2, max_decel_mps2=p.max_decel_mps2,
+                          max_data_age_s=p.max_data_age_s, speed_gain_per_s=p.speed_gain_per_s)
+        self.follower = FollowerController(FollowerConfig(self.policy, cacc, closing_speed_mps=p.closing_speed_mps,
+                                                          closing_accel_mps2=p.closing_accel_mps2,
+                                                          rejoin_fresh_s=p.rejoin_fresh_s))
+        self.selector = LeaderSelector(LeaderMode(p.leader_mode))
+        self._negotiation_config = NegotiationConfig(
+            max_size=p.max_platoon_size, max_join_gap_m=p.max_join_gap_m, max_join_time_gap_s=p.max_join_time_gap_s,
+            negotiation_timeout_s=p.negotiation_timeout_s, join_completion_timeout_s=p.join_completion_timeout_s,
+            join_gap_m=p.join_gap_m)
+        self.negotiator: PlatoonNegotiator | None = None
+        self._heard: dict[str, _Heard] = {}
+        self._target: tuple[str, str] | None = None   # candidate: (platoon id, rear BSM id)
+        self._command: FollowerCommand | None = None
+        self._command_at_s = -math.inf
+        self._following_id = ""
+        self._last_info_s = -math.inf
+        self._history_seen = 0
+        self._lost_seen = 0
+        self._info_pub: Any = None
+        self._event_pub: Any = None
+        #: Malformed platooning messages dropped (one log line each).
+        self.malformed = 0
+
+    # -- lifecycle ---------------------------------------------------------------------
+    def initialize(self) -> None:
+        router = self.services.mobility_router
+        if router is not None:
+            router.register_request_handler(PLATOONING_STRATEGY, self.on_request)
+            router.register_operation_handler(PLATOONING_STRATEGY, self.on_operation)
+        pubsub = self.services.pubsub
+        if pubsub is not None:
+            self._info_pub = pubsub.publisher(carma_msgs.PlatooningInfo, "platooning/info")
+            self._event_pub = pubsub.publisher(carma_msgs.PlatoonEvent, "platooning/events")
+
+    def suspend(self) -> None:
+        self._stop("the plug-in was deactivated")
+
+    def terminate(self) -> None:
+        self._stop("guidance shut down")
+        router = self.services.mobility_router
+        if router is not None:
+            router.unregister(self.on_request)
+            router.unregister(self.on_operation)
+
+    def _stop(self, why: str) -> None:
+        negotiator = self.negotiator
+        if negotiator is None:
+            return
+        now = self.services.now()
+        self._leave(now, why)
+        negotiator.deactivate(now)
+        self._sync_events(now)
+        self._publish_info(now)
+        self.negotiator = None
+        self._reset_following()
+
+    def _reset_following(self) -> None:
+        self.follower.reset()
+        self.selector.reset()
+        self._command = None
+        self._following_id = ""
+        self._target = None
+
+    # -- the loop ----------------------------------------------------------------------
+    def _why_unavailable(self) -> str:
+        vehicle = self.services.vehicle
+        route = self.services.route
+        if route is None:
+            return "no active route"
+        if not vehicle.valid:
+            return "the host is not located on the route"
+        if route.is_algorithm_disabled_at(vehicle.downtrack_m, PLATOONING_ALGORITHM):
+            return "the route disables PLATOONING here"
+        if not vehicle.forward_sensing_ok:
+            return "no forward sensing (radar): platooning needs it under the CACC"
+        if self.services.mobility_router is None:
+            return "no mobility router (V2X)"
+        return ""
+
+    def loop(self) -> None:
+        now = self.services.now()
+        reason = self._why_unavailable()
+        self.set_available(not reason, reason)
+        if reason:
+            negotiator = self.negotiator
+            if negotiator is not None:
+                if negotiator.roster.size > 1 or negotiator.state is PlatoonState.CANDIDATE_FOLLOWER:
+                    self.services.alert(AlertLevel.CAUTION, f"Platooning: leaving the platoon: {reason}")
+                self._stop(reason)
+            return
+        negotiator = self.negotiator
+        if negotiator is None:
+            router = self.services.mobility_router
+            negotiator = self.negotiator = PlatoonNegotiator(router.config.host_static_id, router.config.host_bsm_id,
+                                                             self._negotiation_config, router.new_plan_id)
+            negotiator.activate(now)
+            self._history_seen = len(negotiator.machine.history)
+            self._lost_seen = 0
+        vehicle = self.services.vehicle
+        was_following = negotiator.state in (PlatoonState.FOLLOWER, PlatoonState.CANDIDATE_FOLLOWER)
+        for outcome in negotiator.tick(now):
+            self._event(now, _OUTCOME_EVENTS[outcome.kind], outcome.leader_id, f"plan {outcome.plan_id}")
+        if negotiator.state is PlatoonState.CANDIDATE_FOLLOWER and self._target is not None:
+            rear = self._target_rear()
+            if rear is not None:
+                gap = rear.downtrack_m + rear.speed_mps * (now - rear.sent_s) - vehicle.downtrack_m \
+                    - self.params.vehicle_length_m
+                negotiator.candidate_progress(gap, now)
+        self._sync_events(now)
+        following = negotiator.state in (PlatoonState.FOLLOWER, PlatoonState.CANDIDATE_FOLLOWER)
+        if following:
+            self._follow(now)
+        elif was_following:
+            self._reset_following()
+        if following != was_following:
+            self.services.request_replan("platooning: " + ("following" if following else "leading"))
+        cmd_speed, accel = self._sent_command(vehicle.speed_mps)
+        negotiator.update_host(vehicle.downtrack_m, vehicle.speed_mps, cmd_speed, now, accel)
+        self._broadcast(now, cmd_speed, accel)
+        self._publish_info(now)
+
+    def _sent_command(self, speed_mps: float) -> tuple[float, float | None]:
+        """The commanded speed and acceleration the host reports in STATUS."""
+        command = self._command
+        if command is not None and not command.uses_acc and command.accel_mps2 is not None:
+            return max(command.speed_mps, 0.0), command.accel_mps2
+        last = self.services.last_command
+        if last is None:
+            return max(speed_mps, 0.0), None
+        gain = self.params.speed_gain_per_s
+        demand = gain * (last.speed_mps - speed_mps)
+        accel = min(max(demand, -last.decel_limit_mps2), last.max_accel_mps2)
+        return max(last.speed_mps, 0.0), accel
+
+    def _broadcast(self, now: float, cmd_speed: float, accel: float | None) -> None:
+        negotiator = self.negotiator
+        router = self.services.mobility_router
+        state = negotiator.state
+        vehicle = self.services.vehicle
+        if state in (PlatoonState.LEADER, PlatoonState.LEADER_WAITING, PlatoonState.FOLLOWER):
+            router.operation(PLATOONING_STRATEGY, negotiator.platoon_id,
+                             format_status(cmd_speed, vehicle.downtrack_m, max(vehicle.speed_mps, 0.0), accel), now)
+        if state in (PlatoonState.LEADER, PlatoonState.LEADER_WAITING) \
+                and now - self._last_info_s >= INFO_PERIOD_S - 1e-6:
+            self._last_info_s = now
+            roster = negotiator.roster
+            rear = roster.rear
+            # A lone leader is its own rear; guidance does not know the BSM id the Message node
+            # uses, so it writes SELF_REAR and a joiner reads the INFO's header (sender_bsm_id).
+            rear_bsm = rear.bsm_id if roster.size > 1 and rear is not None and rear.bsm_id else SELF_REAR
+            router.operation(PLATOONING_STRATEGY, negotiator.platoon_id,
+                             format_info(rear_bsm, roster.length_m(self.params.vehicle_length_m),
+                                         max(vehicle.speed_mps, 0.0), roster.size, vehicle.downtrack_m), now)
+
+    # -- following ---------------------------------------------------------------------
+    def _target_rear(self) -> _Heard | None:
+        if self._target is None:
+            return None
+        platoon_id, rear_bsm = self._target
+        host = self.services.vehicle.downtrack_m
+        ahead = [h for h in self._heard.values() if h.platoon_id == platoon_id and h.downtrack_m > host]
+        by_bsm = [h for h in ahead if h.bsm_id == rear_bsm]
+        pool = by_bsm or ahead
+        return min(pool, key=lambda h: h.downtrack_m, default=None)
+
+    def _follow(self, now: float) -> None:
+        """Run the follower controller for this period (the maneuver returns its command)."""
+        negotiator = self.negotiator
+        vehicle = self.services.vehicle
+        length = self.params.vehicle_length_m
+        if negotiator.state is PlatoonState.FOLLOWER:
+            host = negotiator.host_static_id
+            ahead_ids = [m.static_id for m in negotiator.roster.members if m.static_id != host
+                         and m.downtrack_m > vehicle.downtrack_m]
+            heard = [(sid, self._heard.get(sid)) for sid in ahead_ids]
+            heard = [(sid, h) for sid, h in heard if h is not None]
+        else:
+            rear = self._target_rear()
+            heard = [] if rear is None else [(self._sender_of(rear), rear)]
+        views = [MemberView(sid, h.downtrack_m + h.speed_mps * max(now - h.sent_s, 0.0), h.speed_mps, length)
+                 for sid, h in heard]
+        radar = self.services.leader()
+        cruise = self._cruise_speed(now)
+        if not views:
+            gap = radar.gap_m if radar is not None and radar.gap_m is not None else math.inf
+            self._set_command(now, self.follower.step(now, vehicle.speed_mps, vehicle.accel_mps2,
+                                                      gap if math.isfinite(gap) else 1e3, None, cruise))
+            self._following_id = ""
+            return
+        index = self.selector.select(vehicle.downtrack_m, vehicle.speed_mps, views)
+        sid, followed = heard[index]
+        gaps = len(views) - index
+        v2x_gap = gap_to_member_m(vehicle.downtrack_m, views, index)
+        pred_sid, pred = heard[-1]
+        pred_gap_v2x = gap_to_member_m(vehicle.downtrack_m, views, len(views) - 1)
+        consistent = True
+        gap_rate = None
+        gap = v2x_gap
+        if radar is not None and radar.gap_m is not None:
+            matches = (pred.bsm_id and radar.bsm_id.upper() == pred.bsm_id.upper()) or \
+                abs(radar.gap_m - pred_gap_v2x) <= self.params.cut_in_tolerance_m
+            if not matches and radar.gap_m < pred_gap_v2x:
+                consistent = False  # something is between the host and its predecessor
+            elif matches and gaps == 1:
+                gap, gap_rate = radar.gap_m, radar.speed_mps - vehicle.speed_mps
+        data = None
+        if followed.accel_mps2 is not None:
+            data = PredecessorData(followed.speed_mps, followed.accel_mps2, followed.sent_s, followed.cmd_speed_mps)
+        self._following_id = sid
+        self._set_command(now, self.follower.step(now, vehicle.speed_mps, vehicle.accel_mps2, gap, data, cruise,
+                                                  gap_rate_mps=gap_rate, gaps=gaps, radar_consistent=consistent))
+
+    def _sender_of(self, heard: _Heard) -> str:
+        for sid, h in self._heard.items():
+            if h is heard:
+                return sid
+        return ""
+
+    def _cruise_speed(self, now: float) -> float:
+        route = self.services.route
+        cap = self.services.maneuver_planner.limits.speed_cap_mps
+        if route is None:
+            return cap
+        return min(route.speed_limit_at(self.services.vehicle.downtrack_m, now), cap)
+
+    def _set_command(self, now: float, command: FollowerCommand) -> None:
+        previous = self._command.mode if self._command is not None else None
+        if command.mode is FollowMode.FALLBACK and previous is not FollowMode.FALLBACK:
+            self._event(now, "fallback_started", self._following_id, command.reason)
+            self.services.log.warning(f"Platooning: falling back to ACC: {command.reason}")
+        elif previous is FollowMode.FALLBACK and command.mode is not FollowMode.FALLBACK:
+            self._event(now, "fallback_ended", self._following_id, "platoon data fresh again")
+        self._command = command
+        self._command_at_s = now
+
+    @property
+    def follower_uses_acc(self) -> bool:
+        """The follower's command needs the platform's ACC (fallback, or no fresh command)."""
+        command = self._command
+        return command is None or command.uses_acc or self.services.now() - self._command_at_s > _COMMAND_VALID_S
+
+    def follower_command(self, inputs: ManeuverInputs) -> LongitudinalCommand:
+        """The command :class:`PlatoonFollowing` sends (the loop's, or the cruise speed under ACC)."""
+        command = self._command
+        if command is None or inputs.now_s - self._command_at_s > _COMMAND_VALID_S:
+            limits = self.services.maneuver_planner.limits
+            return LongitudinalCommand(self._cruise_speed(inputs.now_s), limits.max_accel_mps2,
+                                       max_decel_mps2=limits.max_decel_mps2)
+        return LongitudinalCommand(command.speed_mps, command.max_accel_mps2, max_decel_mps2=command.max_decel_mps2)
+
+    # -- planning ----------------------------------------------------------------------
+    def plan_trajectory(self, trajectory: Trajectory, expected_entry_speed_mps: float) -> PlanResponse | None:
+        negotiator = self.negotiator
+        if negotiator is None or negotiator.state not in (PlatoonState.FOLLOWER, PlatoonState.CANDIDATE_FOLLOWER):
+            return None  # leading or alone: the other plug-ins plan
+        if trajectory.complex_maneuver is not None or trajectory.longitudinal or trajectory.lateral:
+            return None
+        limits = self.services.maneuver_planner.limits
+        vehicle = self.services.vehicle
+        start = trajectory.start_dist_m
+        end = trajectory.end_dist_m
+        route = self.services.route
+        top = limits.speed_cap_mps
+        if route is not None:
+            top = min(top, max(span.speed_limit_mps for span in route.speed_limit_spans(start, end,
+                                                                                       self.services.now())))
+        lane = trajectory.lane_before(start, vehicle.lane_index)
+        trajectory.set_complex_maneuver(PlatoonFollowing(
+            self, start, end, max(min(expected_entry_speed_mps, top), 0.0), max(top, _POSITIVE),
+            max(lane, 0), max(self.params.max_accel_mps2, limits.max_accel_mps2)))
+        return None
+
+    # -- messages ----------------------------------------------------------------------
+    def on_operation(self, msg: Any) -> None:
+        """A ``Carma/Platooning`` MobilityOperation (STATUS, INFO or DEPART)."""
+        negotiator = self.negotiator
+        if negotiator is None:
+            return
+        now = self.services.now()
+        header = msg.m_header
+        params = msg.operation_params
+        try:
+            if params.startswith("STATUS|"):
+                status = parse_status(params)
+                self._heard[header.sender_id] = _Heard(header.sender_bsm_id, header.plan_id, status.downtrack_m,
+                                                       status.speed_mps, status.cmd_speed_mps, status.accel_mps2,
+                                                       min(header.timestamp_ms / 1000.0, now), now)
+                negotiator.on_status(header.sender_id, header.sender_bsm_id, header.plan_id, params, now)
+            elif params.startswith("INFO|"):
+                info = parse_info(params)
+                if info.size == 1 and header.sender_bsm_id:
+                    info = dataclasses.replace(info, rear_bsm_id=header.sender_bsm_id)  # the leader is the rear
+                self._on_info(header.sender_id, header.plan_id, info, now)
+            elif params.startswith("DEPART|"):
+                if header.plan_id == negotiator.platoon_id:
+                    self._event(now, "member_departed", header.sender_id, params)
+                negotiator.on_departure(header.sender_id, header.plan_id, params, now)
+                self._heard.pop(header.sender_id, None)
+            else:
+                raise PlatoonParamsError(f"unknown operation {params[:20]!r}")
+        except PlatoonParamsError as exc:
+            self.malformed += 1
+            self.services.log.warning(f"Platooning: dropped an operation from {header.sender_id}: {exc}")
+        self._sync_events(now)
+
+    def _on_info(self, sender_id: str, plan_id: str, info: Any, now: float) -> None:
+        negotiator = self.negotiator
+        radar = self.services.leader()
+        # BSM ids are hex: fusion and the mobility header may differ in case
+        front_bsm = radar.bsm_id.upper() if radar is not None and radar.bsm_id else None
+        info = dataclasses.replace(info, rear_bsm_id=info.rear_bsm_id.upper())
+        request = negotiator.on_info(sender_id, plan_id, info, front_bsm, now)
+        if request is None:
+            return
+        router = self.services.mobility_router
+        plan = router.request(request.strategy, request.plan_type, now, recipient_id=request.recipient_id,
+                              params=request.params, urgency=request.urgency, on_outcome=self._on_outcome,
+                              timeout_s=request.timeout_s)
+        negotiator.request_sent(plan, now)
+        self._target = (plan_id, info.rear_bsm_id)
+        self._event(now, "join_requested", sender_id, f"platoon {plan_id} of {info.size}, plan {plan}")
+
+    def _on_outcome(self, outcome: Any) -> None:
+        negotiator = self.negotiator
+        if negotiator is None or outcome.timed_out or not outcome.responses:
+            return  # a timeout is the negotiator's (its own 5 s deadline, in tick)
+        now = self.services.now()
+        response = outcome.responses[-1]
+        result = negotiator.on_response(response.m_header.sender_id, response.m_header.plan_id,
+                                        bool(response.is_accepted), int(response.reason), now)
+        if result is not None:
+            self._event(now, _OUTCOME_EVENTS[result.kind], result.leader_id, f"reason {result.reason}")
+            if result.kind is not OutcomeKind.ACCEPTED:
+                self._target = None
+        self._sync_events(now)
+
+    def on_request(self, request: Any, conflicts: Any) -> RequestDecision | None:
+        """A ``Carma/Platooning`` request: a joinPlatoonAtRear is answered by CARMA v2's rules."""
+        negotiator = self.negotiator
+        if negotiator is None:
+            return RequestDecision.nack(ResponseReason.OTHERWISE_ENGAGED)
+        if int(request.plan_type) != carma_msgs.MobilityRequest.PLAN_JOIN_PLATOON_AT_REAR:
+            return RequestDecision.nack(ResponseReason.PLAN_UNCLEAR)
+        now = self.services.now()
+        header = request.m_header
+        answer = negotiator.on_join_request(header.sender_id, header.plan_id, request.strategy_params, now)
+        self._sync_events(now)
+        if answer.accepted:
+            return RequestDecision.ack(answer.urgency)
+        self._event(now, "joiner_rejected", header.sender_id, answer.detail)
+        return RequestDecision.nack(ResponseReason(answer.reason), answer.urgency)
+
+    # -- leaving -----------------------------------------------------------------------
+    def _leave(self, now: float, why: str) -> None:
+        negotiator = self.negotiator
+        notice = negotiator.leave(now)
+        if notice is not None:
+            self.services.mobility_router.operation(notice.strategy, notice.plan_id, notice.params, now)
+            self.services.log.info(f"Platooning: left platoon {notice.plan_id}: {why}")
+        self._reset_following()
+
+    def leave(self) -> None:
+        """Leave the platoon now (announced), staying available to join another."""
+        if self.negotiator is not None:
+            now = self.services.now()
+            self._leave(now, "asked to leave")
+            self._sync_events(now)
+            self.services.request_replan("platooning: left the platoon")
+
+    # -- reporting ---------------------------------------------------------------------
+    def _sync_events(self, now: float) -> None:
+        negotiator = self.negotiator
+        if negotiator is None:
+            return
+        history = negotiator.machine.history
+        for record in history[self._history_seen:]:
+            name = _TRANSITION_EVENTS.get(record.event.name)
+            if name is not None:
+                self._event(record.at_s, name, "", record.detail)
+        self._history_seen = len(history)
+        log = negotiator.log
+        for at_s, member in log.lost[self._lost_seen:]:
+            self._event(at_s, "member_lost", member, "no STATUS for 3 periods")
+            self._heard.pop(member, None)
+        self._lost_seen = len(log.lost)
+
+    def _event(self, at_s: float, event: str, other_id: str, detail: str) -> None:
+        if self._event_pub is None:
+            return
+        platoon_id = self.negotiator.platoon_id if self.negotiator is not None else ""
+        self._event_pub.publish(carma_msgs.PlatoonEvent(header=std_msgs.Header(stamp=_msgs.stamp(at_s)),
+                                                        event=event, platoon_id=platoon_id, other_id=other_id,
+                                                        detail=detail[:200]))
+
+    def _publish_info(self, now: float) -> None:
+        if self._info_pub is None:
+            return
+        negotiator = self.negotiator
+        vehicle = self.services.vehicle
+        msg = carma_msgs.PlatooningInfo(header=std_msgs.Header(stamp=_msgs.stamp(now)))
+        msg.size_limit = self.params.max_platoon_size
+        msg.time_gap_s = self.policy.time_gap_s
+        msg.desired_gap_m = msg.actual_gap_m = msg.data_age_s = math.nan
+        radar = self.services.leader()
+        if radar is not None and radar.gap_m is not None:
+            msg.actual_gap_m = radar.gap_m
+        if negotiator is not None:
+            roster = negotiator.roster
+            msg.state = _STATE_CODES[negotiator.state]
+            msg.platoon_id = negotiator.platoon_id
+            msg.leader_id = negotiator.leader_id
+            msg.members = [m.static_id for m in roster.members]
+            msg.size = roster.size
+            position = roster.position(negotiator.host_static_id)
+            msg.host_position = position or 0
+            cmd_speed, accel = self._sent_command(vehicle.speed_mps)
+            msg.host_cmd_speed_mps = cmd_speed
+            msg.host_accel_cmd_mps2 = accel if accel is not None else math.nan
+        command = self._command
+        if command is not None:
+            msg.following_id = self._following_id
+            msg.cacc_active = not command.uses_acc
+            msg.fallback = command.uses_acc
+            msg.desired_gap_m = self.policy.desired_gap_m(vehicle.speed_mps)
+            msg.data_age_s = command.data_age_s if command.data_age_s is not None else math.nan
+        self._info_pub.publish(msg)
