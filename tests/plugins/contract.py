@@ -33,6 +33,7 @@ from typing import Any
 
 import pytest
 
+from carma.guidance.mobility_router import MobilityRouterConfig
 from carma.guidance.plugins import (
     Dimension,
     LaneKeeping,
@@ -84,7 +85,15 @@ class _Router:
 
     def __init__(self) -> None:
         self.requests: list[tuple] = []
+        self.operations: list[tuple] = []
         self.handlers: list[tuple] = []
+        self.config = MobilityRouterConfig(host_static_id="contract-host")
+
+    def new_plan_id(self) -> str:
+        return f"00000000-0000-4000-8000-{len(self.requests) + len(self.operations):012d}"
+
+    def operation(self, strategy, plan_id, params, now, recipient_id=None) -> None:
+        self.operations.append((strategy, plan_id, params, now, recipient_id))
 
     def register_request_handler(self, strategy, handler) -> None:
         self.handlers.append((strategy, handler))
@@ -138,6 +147,9 @@ class _CountingRoute:
 
     def lane_center_crosstrack_m(self, downtrack_m, lane):
         return self._count("lane_center_crosstrack_m", downtrack_m, lane)
+
+    def is_algorithm_disabled_at(self, downtrack_m, algorithm):
+        return self._count("is_algorithm_disabled_at", downtrack_m, algorithm)
 
     def speed_limit_spans(self, start_m, end_m, now=None):
         return self._inner.speed_limit_spans(start_m, end_m, now)

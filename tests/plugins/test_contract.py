@@ -8,6 +8,7 @@ from carma.guidance.plugins import Dimension
 from carma.guidance.plugins.registry import BUILTIN_PLUGINS, load_plugin_class
 from carma.plugins.cruising import CruisingPlugin
 from carma.plugins.lane_change import LaneChangePlugin
+from carma.plugins.platooning.plugin import PlatooningPlugin
 from carma.plugins.route_following import RouteFollowingPlugin
 from carma.plugins.yield_ import YieldPlugin
 
@@ -18,6 +19,7 @@ CASES = {
     "RouteFollowing": PluginCase(RouteFollowingPlugin, frozenset({Dimension.LATERAL, Dimension.LONGITUDINAL})),
     "LaneChange": PluginCase(LaneChangePlugin, frozenset({Dimension.LATERAL})),
     "Yield": PluginCase(YieldPlugin, frozenset({Dimension.LONGITUDINAL})),
+    "Platooning": PluginCase(PlatooningPlugin, frozenset({Dimension.COMPLEX})),
 }
 
 

@@ -60,7 +60,7 @@ from carma.plugins.platooning.operations import (
     parse_join_params,
     parse_status,
 )
-from carma.plugins.platooning.roster import MAX_PLATOON_SIZE, PlatoonRoster
+from carma.plugins.platooning.roster import MAX_PLATOON_SIZE, MISSED_STATUS_PERIODS, PlatoonRoster
 from carma.plugins.platooning.states import (
     TRANSITIONS,
     PlatoonEvent,
@@ -110,10 +110,16 @@ class NegotiationConfig:
     join_gap_m: float = 30.0
     #: Below this speed the time-gap rule is not used (the gap rule alone decides).
     min_speed_for_time_gap_mps: float = 0.5
+    #: A member is lost after this many missed STATUS periods (CARMA v2: 3).
+    member_timeout_periods: int = MISSED_STATUS_PERIODS
 
     def __post_init__(self) -> None:
         if isinstance(self.max_size, bool) or not isinstance(self.max_size, int) or self.max_size < 2:
             raise PlatoonParamsError(f"negotiation config: max_size must be an int >= 2, got {self.max_size!r}")
+        if (isinstance(self.member_timeout_periods, bool) or not isinstance(self.member_timeout_periods, int)
+                or self.member_timeout_periods < 1):
+            raise PlatoonParamsError(f"negotiation config: member_timeout_periods must be an int >= 1, got "
+                                     f"{self.member_timeout_periods!r}")
         for name in ("max_join_gap_m", "max_join_time_gap_s", "negotiation_timeout_s",
                      "join_completion_timeout_s", "join_gap_m", "min_speed_for_time_gap_mps"):
             value = getattr(self, name)
@@ -231,7 +237,8 @@ class PlatoonNegotiator:
         self.config = config or NegotiationConfig()
         self.host_static_id = host_static_id
         self.machine = PlatoonStateMachine(new_platoon_id)
-        self.roster = PlatoonRoster(host_static_id, host_bsm_id, self.config.max_size)
+        self.roster = PlatoonRoster(host_static_id, host_bsm_id, self.config.max_size,
+                                    missed_periods=self.config.member_timeout_periods)
         self.log = NegotiationLog()
         self._own: _OwnRequest | None = None
         self._waiting: _Waiting | None = None

@@ -71,6 +71,7 @@ from carma.plugins.platooning.negotiation import (
 from carma.plugins.platooning.operations import (
     INFO_PERIOD_S,
     PLATOONING_STRATEGY,
+    STATUS_PERIOD_S,
     PlatoonParamsError,
     format_info,
     format_status,
@@ -184,6 +185,10 @@ class PlatooningPlugin(StrategicPlugin):
         negotiation_timeout_s: float = field(default=5.0, metadata={"min": _POSITIVE, "unit": "s"})
         #: A candidate that is not within ``join_gap_m`` of the rear after this gives up [s].
         join_completion_timeout_s: float = field(default=40.0, metadata={"min": _POSITIVE, "unit": "s"})
+        #: A member unheard this long is lost (CARMA v2: 3 STATUS periods, 0.3 s; here 1 s, so
+        #: that the 0.5 s data-age fallback acts first and 20 % loss does not split platoons:
+        #: three losses in a row happen every 0.8 % of periods there) [s].
+        member_timeout_s: float = field(default=1.0, metadata={"min": 0.1, "unit": "s"})
         #: A candidate becomes a follower within this gap of the platoon's rear [m].
         join_gap_m: float = field(default=30.0, metadata={"min": _POSITIVE, "unit": "m"})
         #: Radar and V2X gaps further apart than this mean another vehicle is in the gap [m].
@@ -205,13 +210,14 @@ class PlatooningPlugin(StrategicPlugin):
         self._negotiation_config = NegotiationConfig(
             max_size=p.max_platoon_size, max_join_gap_m=p.max_join_gap_m, max_join_time_gap_s=p.max_join_time_gap_s,
             negotiation_timeout_s=p.negotiation_timeout_s, join_completion_timeout_s=p.join_completion_timeout_s,
-            join_gap_m=p.join_gap_m)
+            join_gap_m=p.join_gap_m, member_timeout_periods=max(int(round(p.member_timeout_s / STATUS_PERIOD_S)), 1))
         self.negotiator: PlatoonNegotiator | None = None
         self._heard: dict[str, _Heard] = {}
         self._target: tuple[str, str] | None = None   # candidate: (platoon id, rear BSM id)
         self._command: FollowerCommand | None = None
         self._command_at_s = -math.inf
         self._following_id = ""
+        self._following = False  # following as of the last loop (a change asks for a replan)
         self._last_info_s = -math.inf
         self._history_seen = 0
         self._lost_seen = 0
@@ -252,6 +258,9 @@ class PlatooningPlugin(StrategicPlugin):
         self._publish_info(now)
         self.negotiator = None
         self._reset_following()
+        if self._following:
+            self._following = False
+            self.services.request_replan("platooning: stopped")
 
     def _reset_following(self) -> None:
         self.follower.reset()
@@ -296,7 +305,7 @@ class PlatooningPlugin(StrategicPlugin):
             self._history_seen = len(negotiator.machine.history)
             self._lost_seen = 0
         vehicle = self.services.vehicle
-        was_following = negotiator.state in (PlatoonState.FOLLOWER, PlatoonState.CANDIDATE_FOLLOWER)
+        was_following = self._following
         for outcome in negotiator.tick(now):
             self._event(now, _OUTCOME_EVENTS[outcome.kind], outcome.leader_id, f"plan {outcome.plan_id}")
         if negotiator.state is PlatoonState.CANDIDATE_FOLLOWER and self._target is not None:
@@ -313,6 +322,7 @@ class PlatooningPlugin(StrategicPlugin):
             self._reset_following()
         if following != was_following:
             self.services.request_replan("platooning: " + ("following" if following else "leading"))
+        self._following = following
         cmd_speed, accel = self._sent_command(vehicle.speed_mps)
         negotiator.update_host(vehicle.downtrack_m, vehicle.speed_mps, cmd_speed, now, accel)
         self._broadcast(now, cmd_speed, accel)
