@@ -14,7 +14,7 @@ import carma.plugins
 EXPECTED = {
     "Plugin", "StrategicPlugin", "TacticalPlugin", "PlanResponse", "NO_REQUESTS",
     "PluginServices", "RouteView", "SpeedLimitSpan", "LaneSpan", "PiecewiseRoute", "VehicleState",
-    "RoadwayObject", "UiInstructions", "InstructionType", "InstructionAction", "AlertLevel", "PubSub", "Publisher",
+    "RoadwayObject", "SpeedLimitCommand", "UiInstructions", "InstructionType", "InstructionAction", "AlertLevel", "PubSub", "Publisher",
     "Trajectory", "Dimension", "ManeuverPlanner", "VehicleLimits", "LongitudinalManeuver", "SpeedUp", "SlowDown",
     "SteadySpeed", "LateralManeuver", "LaneKeeping", "LaneChange", "ComplexManeuver", "ManeuverInputs",
     "LongitudinalCommand",

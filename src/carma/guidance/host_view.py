@@ -3,12 +3,14 @@
 :class:`HostView` holds the last HostState (speed and acceleration, kept while the speed
 is invalid), the last RouteState, the route (the route node's ``active_route``: geometry and
 the overrides in force -- the route node is the one owner of overrides -- or, in tests, a
-route guidance was given by name) and the roadway objects; from these it derives the host's
-:class:`VehicleState` in route space.  No clock of its own: ``now`` is passed in.
+route guidance was given by name), the roadway objects and the operator's speed limit
+(``ui/speed_limit``); from these it derives the host's :class:`VehicleState` in route space.
+No clock of its own: ``now`` is passed in.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from carma.environment.route.active import ActiveRouteFollower
@@ -16,7 +18,7 @@ from carma.environment.route.errors import RouteError
 from carma.guidance.host_path import WarnLog
 from carma.guidance.messages import roadway_objects, vehicle_state
 from carma.guidance.plugins.route import RouteView
-from carma.guidance.plugins.services import RoadwayObject, VehicleState
+from carma.guidance.plugins.services import RoadwayObject, SpeedLimitCommand, VehicleState
 from carma.guidance.route_view import RouteAdapter
 
 __all__ = ["HostView"]
@@ -43,6 +45,7 @@ class HostView:
         self.speed_valid = False
         self.vehicle = VehicleState()
         self.objects: tuple[RoadwayObject, ...] = ()
+        self.speed_limit: SpeedLimitCommand | None = None
 
     def update(self, now: float, capabilities: Any) -> None:
         """Derive :attr:`vehicle` again (``capabilities``: the last SystemCapability, or None)."""
@@ -87,3 +90,21 @@ class HostView:
         if changed:
             active = self._active.active
             self.route = RouteAdapter(active) if active is not None else None
+
+    def on_speed_limit(self, msg: Any, topic: str) -> bool:
+        """An OperatorSpeedLimit on ``topic``: the operator's limit (active) or none (cleared).
+
+        A message with a non-finite or negative speed or rate is dropped with one warning
+        naming the topic and the field; the limit in force stays.  Returns whether the limit
+        changed (guidance then asks for a replan)."""
+        for name in ("speed_mps", "accel_mps2", "decel_mps2"):
+            value = float(getattr(msg, name))
+            if not (math.isfinite(value) and value >= 0.0):
+                self._log.warn(f"{topic}: dropped an operator speed limit with {name} = {value!r} "
+                               "(must be finite and >= 0); the limit in force stays")
+                return False
+        new = (SpeedLimitCommand(float(msg.speed_mps), float(msg.accel_mps2), float(msg.decel_mps2))
+               if msg.active else None)
+        changed = new != self.speed_limit
+        self.speed_limit = new
+        return changed

@@ -5,7 +5,9 @@ Subscribes
     ``.../route_event`` (RouteEvent), ``.../roadway_obstacles`` (RoadwayObstacleList),
     ``.../active_route`` (ActiveRoute: the route and the overrides in force), ``/<veh>/system_alert`` (SystemAlert),
     ``/<veh>/drivers/controller/robot_status`` (RobotStatus),
-    ``/<veh>/interface_manager/capabilities`` (SystemCapability), and the Message node's
+    ``/<veh>/interface_manager/capabilities`` (SystemCapability),
+    ``/<veh>/ui/speed_limit`` (OperatorSpeedLimit: the operator's limit, for the plug-ins;
+    a change asks for a replan), and the Message node's
     ``.../mobility_{request,response,path,operation}_inbound`` (Mobility*), routed by the
     mobility router.
 Publishes
@@ -132,7 +134,8 @@ class GuidanceNode(Node):
         world = plugin_host.PluginWorld(p.plugin_params, lambda: host.route, lambda: host.vehicle, lambda: host.objects,
                                         self.maneuver_planner, self.mobility_router, self.conflict_detector,
                                         lambda other: self.plugin_manager.tactical(other),
-                                        lambda plugin, reason: self.cycle.request_replan(plugin, reason))
+                                        lambda plugin, reason: self.cycle.request_replan(plugin, reason),
+                                        lambda: host.speed_limit)
         # wall-time budgets, sim_budget_scale times longer on a simulated clock (load must not change a run)
         self.plugin_manager = PluginManager(lambda name: plugin_host.plugin_services(self, world, name),
                                             lambda level, text: plugin_host.plugin_alert(self, level, text),
@@ -155,7 +158,8 @@ class GuidanceNode(Node):
                 (topics.ROADWAY_OBSTACLES, self.host.on_obstacles),
                 (topics.ACTIVE_ROUTE, self.host.on_active_route),
                 (topics.SYSTEM_ALERT, lambda m: self.engagement.system_alert(m.type, m.source, m.description)),
-                (topics.CAPABILITIES, self._on_capabilities)):
+                (topics.CAPABILITIES, self._on_capabilities),
+                (topics.OPERATOR_SPEED_LIMIT, self._on_speed_limit)):
             self.create_subscription(spec.msg_type, spec.under(base), callback)
         self.controllers = ControllerLink(  # binds the controller topics from the capability answer
             self, base, p.service_timeout_s, self._note,
@@ -232,6 +236,14 @@ class GuidanceNode(Node):
     def _on_route_state(self, msg: Any) -> None:
         self.host.on_route_state(msg, self.now(), self.safety.capabilities)
         self.cycle.set_route(self.host.route, self.host.route_name, float(msg.route_length_m))
+
+    def _on_speed_limit(self, msg: Any) -> None:
+        topic = topics.OPERATOR_SPEED_LIMIT.under(self.base)
+        if self.host.on_speed_limit(msg, topic):
+            limit = self.host.speed_limit
+            what = (f"{limit.speed_mps:.2f} m/s" if limit is not None else "cleared")
+            self.log.info(f"operator speed limit {what} (from {msg.source or 'an unnamed source'})")
+            self.cycle.request_replan("operator", f"speed limit {what}")
 
     def _on_capabilities(self, msg: Any) -> None:
         self.safety.on_capabilities(msg, self.now(), self.state_machine.state is GuidanceState.ENGAGED)

@@ -23,6 +23,7 @@ from carma.guidance.plugins.services import (
     InstructionType,
     PluginServices,
     RoadwayObject,
+    SpeedLimitCommand,
     VehicleState,
 )
 from carma.msgs import carma_msgs
@@ -58,7 +59,8 @@ class HostNode(Protocol):
 class PluginWorld:
     """What guidance shares with every plug-in: providers of its current knowledge and its
     components (``tactical_lookup`` finds another plug-in's tactical interface;
-    ``replan(plugin, reason)`` is the cycle's replan request)."""
+    ``replan(plugin, reason)`` is the cycle's replan request; ``speed_limit`` the operator's
+    speed limit in force)."""
 
     params: Mapping[str, Mapping[str, Any]]
     route: Callable[[], RouteView | None]
@@ -69,6 +71,7 @@ class PluginWorld:
     conflict_detector: Any
     tactical_lookup: Callable[[str], Any]
     replan: Callable[[str, str], None]
+    speed_limit: Callable[[], SpeedLimitCommand | None]
 
 
 class _NodeUi:
@@ -153,6 +156,7 @@ def plugin_services(node: HostNode, world: PluginWorld, name: str) -> PluginServ
         tactical_lookup=world.tactical_lookup,
         alert=alert,
         replan_requester=lambda reason: world.replan(name, reason),
+        speed_limit_provider=world.speed_limit,
         log=_PluginLog(node, name),
     )
 

@@ -105,6 +105,8 @@ PLATOONING_EVENTS = _t("guidance/platooning/events", "PlatoonEvent", 0.0, "guida
 # -- vehicle-wide ---------------------------------------------------------------------------
 SYSTEM_ALERT = _t("system_alert", "SystemAlert", 0.0, "(any node)")
 UI_INSTRUCTIONS = _t("ui/instructions", "UiInstruction", 0.0, "guidance/guidance", "operator instructions")
+OPERATOR_SPEED_LIMIT = _t("ui/speed_limit", "OperatorSpeedLimit", 0.0, "ui/operator",
+                           "the operator's speed limit for the host (the latest one holds; active false clears it)")
 CAPABILITIES = _t("interface_manager/capabilities", "SystemCapability", 1.0, "interface_manager",
                   "also on every change")
 DRIVER_DISCOVERY = _t("drivers/discovery", "DriverStatus", 1.0, "drivers/*")

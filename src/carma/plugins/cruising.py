@@ -9,6 +9,14 @@ maneuver starts with.  Being last in priority, it guarantees the trajectory is f
 The limits come from the route's span query (``route.speed_limit_spans``: one entry
 per change of limit, overrides included), never from sampling.  The profile itself is
 :func:`plan_speed_profile`, a pure function of the limits.
+
+The operator's speed limit (``services.operator_speed_limit``, set on ``/<veh>/ui/speed_limit``)
+caps the plan from the trajectory's start on, as one more span (min with the route's).  The
+ramp to it uses the command's rates, never more than the vehicle's (0: the vehicle's): a
+limit below the current speed brakes from the trajectory start at the command's decel, and
+every speed-up while it is in force uses the command's accel.  Once it is cleared, cruising
+returns to the route's limits at the accel of the limit that was in force, and uses the
+vehicle's again once it is back at the route's limit.
 """
 
 from __future__ import annotations
@@ -43,6 +51,8 @@ __all__ = [
 _MIN_PIECE_M = 0.05
 #: Speeds closer than this are one speed [m/s].
 _SPEED_EPS_MPS = 1e-6
+#: After the operator's limit is cleared, the plan is back at the route's limit this close [m/s].
+_BACK_TOLERANCE_MPS = 0.1
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,7 +89,8 @@ class _Line:
 
 def plan_speed_profile(start_dist_m: float, end_dist_m: float, entry_speed_mps: float,
                        limits: Sequence[SpeedLimitSpan], max_accel_mps2: float, max_decel_mps2: float,
-                       speed_cap_mps: float, exit_speed_mps: float | None = None) -> list[ProfilePiece]:
+                       speed_cap_mps: float, exit_speed_mps: float | None = None,
+                       entry_decel_mps2: float | None = None) -> list[ProfilePiece]:
     """The fastest speed profile over ``[start, end]`` within limits and acceleration bounds.
 
     The profile never exceeds the speed limit at any point: it slows down *before* a
@@ -87,8 +98,9 @@ def plan_speed_profile(start_dist_m: float, end_dist_m: float, entry_speed_mps: 
     limit applies (at ``max_accel_mps2``).  Spans beyond ``end_dist_m`` still constrain
     the end speed, so the next plan can always slow down in time.  ``exit_speed_mps``
     makes the profile end at that speed when reachable (below it otherwise).  When the
-    entry speed is above what is allowed, the profile brakes at ``max_decel_mps2`` until
-    it is under -- the only case where a limit is exceeded, because it already was.
+    entry speed is above what is allowed, the profile brakes at ``entry_decel_mps2``
+    (at most ``max_decel_mps2``, its default) until it is under -- the only case where a
+    limit is exceeded, because it already was.
 
     Works on u = speed^2, where constant acceleration is a straight line: the profile is
     the lower envelope of the limit lines, the acceleration lines from the entry and from
@@ -97,9 +109,13 @@ def plan_speed_profile(start_dist_m: float, end_dist_m: float, entry_speed_mps: 
     """
     for name, value in (("start_dist_m", start_dist_m), ("end_dist_m", end_dist_m),
                         ("entry_speed_mps", entry_speed_mps), ("max_accel_mps2", max_accel_mps2),
-                        ("max_decel_mps2", max_decel_mps2), ("speed_cap_mps", speed_cap_mps)):
+                        ("max_decel_mps2", max_decel_mps2), ("speed_cap_mps", speed_cap_mps),
+                        ("entry_decel_mps2", max_decel_mps2 if entry_decel_mps2 is None else entry_decel_mps2)):
         if not math.isfinite(value):
             raise PluginError(f"plan_speed_profile: {name} must be finite, got {value!r}")
+    if entry_decel_mps2 is not None and not 0.0 < entry_decel_mps2 <= max_decel_mps2:
+        raise PluginError(f"plan_speed_profile: entry_decel_mps2 must be in (0, max_decel_mps2 = "
+                          f"{max_decel_mps2}], got {entry_decel_mps2!r}")
     if end_dist_m - start_dist_m < _MIN_PIECE_M:
         raise PluginError(f"plan_speed_profile: span [{start_dist_m}, {end_dist_m}] m is too short")
     if min(max_accel_mps2, max_decel_mps2, speed_cap_mps) <= 0.0 or entry_speed_mps < 0.0:
@@ -122,7 +138,8 @@ def plan_speed_profile(start_dist_m: float, end_dist_m: float, entry_speed_mps: 
     if entry2 <= envelope(start_dist_m).at(start_dist_m) + 1e-9:
         lines.append(_Line(entry2, start_dist_m, a2, start_dist_m))
     else:
-        over = _Line(entry2, start_dist_m, -b2, start_dist_m)  # too fast already: brake first
+        entry_b2 = b2 if entry_decel_mps2 is None else 2.0 * entry_decel_mps2
+        over = _Line(entry2, start_dist_m, -entry_b2, start_dist_m)  # too fast already: brake first
 
     def profile_line(d: float) -> _Line:
         env = envelope(d)
@@ -209,6 +226,9 @@ class CruisingPlugin(StrategicPlugin):
     def __init__(self, services: PluginServices) -> None:
         super().__init__(services)
         self._margin_mps = self.params.speed_limit_margin_mps
+        #: After the operator's limit was cleared: the accel of the limit that was in force,
+        #: used until the plan is back at the route's limit (None: the vehicle's accel).
+        self._release_accel_mps2: float | None = None
 
     def loop(self) -> None:
         self.set_available(self.services.route is not None)
@@ -218,6 +238,14 @@ class CruisingPlugin(StrategicPlugin):
         route = self.services.route
         now = self.services.now()
         margin = self._margin_mps
+        command = self.services.operator_speed_limit
+        accel, decel = limits.max_accel_mps2, limits.max_decel_mps2
+        entry_decel: float | None = None
+        if command is not None:
+            accel, entry_decel = _rate(command.accel_mps2, accel), _rate(command.decel_mps2, decel)
+            self._release_accel_mps2 = accel
+        elif self._release_accel_mps2 is not None:
+            accel = min(self._release_accel_mps2, accel)
         for start, end in trajectory.free_spans(Dimension.LONGITUDINAL):
             entry = expected_entry_speed_mps
             if start > trajectory.start_dist_m:
@@ -236,11 +264,29 @@ class CruisingPlugin(StrategicPlugin):
                 look_end = min(end + reach, max(route.length_m, end))
                 spans = [SpeedLimitSpan(span.start_dist_m, span.end_dist_m, max(span.speed_limit_mps - margin, 0.0))
                          for span in route.speed_limit_spans(start, look_end, now)]
-            pieces = plan_speed_profile(start, end, entry, spans, limits.max_accel_mps2, limits.max_decel_mps2,
-                                        limits.speed_cap_mps, exit_speed)
+                if command is None and self._release_accel_mps2 is not None and start <= trajectory.start_dist_m:
+                    if entry >= _limit_at(spans, start, limits.speed_cap_mps) - _BACK_TOLERANCE_MPS:
+                        self._release_accel_mps2 = None  # back at the route's limit: the vehicle's accel again
+                        accel = limits.max_accel_mps2
+            if command is not None:
+                spans.append(SpeedLimitSpan(trajectory.start_dist_m, max(end, trajectory.end_dist_m) + 1.0,
+                                            command.speed_mps))
+            pieces = plan_speed_profile(start, end, entry, spans, accel, decel, limits.speed_cap_mps, exit_speed,
+                                        entry_decel)
             for maneuver in profile_maneuvers(pieces, limits.max_accel_mps2, limits.max_decel_mps2, self.name):
                 trajectory.add_maneuver(maneuver)
         return None
+
+
+def _rate(commanded_mps2: float, vehicle_mps2: float) -> float:
+    """A commanded rate within the vehicle's (0: the vehicle's)."""
+    return min(commanded_mps2, vehicle_mps2) if commanded_mps2 > 0.0 else vehicle_mps2
+
+
+def _limit_at(spans: Sequence[SpeedLimitSpan], downtrack_m: float, cap_mps: float) -> float:
+    """The lowest limit of ``spans`` in force at ``downtrack_m`` (``cap_mps`` when none is)."""
+    return min((s.speed_limit_mps for s in spans if s.start_dist_m <= downtrack_m < s.end_dist_m and
+                s.speed_limit_mps < cap_mps), default=cap_mps)
 
 
 def _speed_entering(trajectory: Trajectory, downtrack_m: float) -> float | None:

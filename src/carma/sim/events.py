@@ -43,8 +43,10 @@ class SpeedDisturbance:
     """A vehicle's speed follows a scripted profile: from ``start_s`` it slows (or speeds up)
     at ``change_rate_mps2`` to ``target_speed_mps``, holds for ``hold_s``, then returns at
     ``return_rate_mps2`` to ``return_speed_mps`` (default: its desired speed).  Car
-    following still applies (the vehicle never drives into its leader).  Applies to
-    human-driven vehicles; a CARMA vehicle under robotic control ignores it."""
+    following still applies (the vehicle never drives into its leader).  The world drives
+    human-driven vehicles through it; on a CARMA vehicle it becomes the operator's
+    speed-limit schedule (:func:`carma.sim.scenario.operator_speed_limits`) and the world
+    only announces it."""
 
     vehicle_id: str
     start_s: float

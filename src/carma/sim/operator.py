@@ -9,16 +9,48 @@ Once guidance has been ENGAGED and then leaves ENGAGED (the driver overrode, gui
 disengaged on a fault or at the route's end), the operator does not press engage again
 unless the scenario says so (``reengage: true``): a disengagement is a finding of the run,
 not something the simulated operator quietly undoes.
+
+``speed_limits`` is the operator's speed-limit schedule: at each ``at_s`` (counting from
+the same time origin as ``engage_at_s``) the operator publishes an OperatorSpeedLimit on
+``/<vehicle>/ui/speed_limit``, as the UI's speed-limit control would: ``speed_mps`` the
+limit (null clears it), ``accel_mps2`` / ``decel_mps2`` the rates to reach it (0 or
+missing: the vehicle's own).  Guidance keeps the latest and Cruising plans within it.
+A scenario's ``speed_disturbance`` on a CARMA vehicle becomes such a schedule
+(:mod:`carma.sim.scenario`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
+from carma import msgs
 from carma.core.node import Node
 from carma.msgs import carma_msgs, topics
 
-__all__ = ["SimOperatorNode", "OperatorParams"]
+__all__ = ["SimOperatorNode", "OperatorParams", "SpeedLimitEntry"]
+
+
+@dataclass(frozen=True)
+class SpeedLimitEntry:
+    """One step of the operator's speed-limit schedule."""
+
+    at_s: float = field(metadata={"min": 0.0, "unit": "s", "help": "from the operator's time origin"})
+    speed_mps: float | None = field(default=None, metadata={"min": 0.0, "unit": "m/s",
+                                                            "help": "the limit; null clears it"})
+    accel_mps2: float = field(default=0.0, metadata={"min": 0.0, "unit": "m/s^2",
+                                                     "help": "rate for speeding up to it; 0 = the vehicle's"})
+    decel_mps2: float = field(default=0.0, metadata={"min": 0.0, "unit": "m/s^2",
+                                                     "help": "rate for slowing down to it; 0 = the vehicle's"})
+
+    def __post_init__(self) -> None:
+        for name in ("at_s", "speed_mps", "accel_mps2", "decel_mps2"):
+            value = getattr(self, name)
+            if value is not None and not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+        if self.speed_mps is None and (self.accel_mps2 or self.decel_mps2):
+            raise ValueError("a clear (speed_mps null) takes no accel_mps2 / decel_mps2: the return to the "
+                             "route's limits uses the accel of the limit in force")
 
 
 @dataclass
@@ -29,6 +61,14 @@ class OperatorParams:
     plugins_off: list[str] = field(default_factory=list, metadata={"help": "plug-ins the operator deactivates"})
     reengage: bool = field(default=False, metadata={
         "help": "press engage again after guidance disengaged (default: stay disengaged)"})
+    speed_limits: list[SpeedLimitEntry] = field(default_factory=list, metadata={
+        "help": "the operator's speed-limit schedule (published on ui/speed_limit at each at_s)"})
+
+    def __post_init__(self) -> None:
+        self.speed_limits = sorted(self.speed_limits, key=lambda e: e.at_s)
+        for first, second in zip(self.speed_limits, self.speed_limits[1:]):
+            if second.at_s == first.at_s:
+                raise ValueError(f"two speed_limits entries at {first.at_s} s: one limit at a time")
 
 
 class SimOperatorNode(Node):
@@ -44,8 +84,13 @@ class SimOperatorNode(Node):
         self.last_answer = ""
         self.disengagements = 0
         self._was_engaged = False
-        # engage_at_s and disengage_at_s count from here (the session sets it to the run's
-        # start; on the wall clock now() is Unix time)
+        self.speed_limits_sent: list[tuple[float, SpeedLimitEntry]] = []  # (time from the origin, entry)
+        self._next_limit = 0
+        self._limit_timer = None
+        self.speed_limit_pub = self.create_publisher(carma_msgs.OperatorSpeedLimit,
+                                                     topics.OPERATOR_SPEED_LIMIT.under(vehicle))
+        # engage_at_s, disengage_at_s and speed_limits count from here (the session sets it to
+        # the run's start; on the wall clock now() is Unix time)
         self.time_origin_s = self.now()
         self._deactivated_plugins: set[str] = set()
         self.engage_client = self.create_client(carma_msgs.SetGuidanceEngaged, f"/{vehicle}/guidance/engage")
@@ -53,6 +98,38 @@ class SimOperatorNode(Node):
                                                 f"/{vehicle}/guidance/set_plugin_activation")
         self.create_subscription(carma_msgs.GuidanceState, topics.GUIDANCE_STATE.under(vehicle), self._on_state)
         self.create_timer(self.params.retry_period_s, self._tick)
+
+    @property
+    def time_origin_s(self) -> float:
+        """Where the schedule's times count from [s, context clock]; setting it re-arms the
+        speed-limit schedule from the next entry not yet published."""
+        return self._time_origin_s
+
+    @time_origin_s.setter
+    def time_origin_s(self, value: float) -> None:
+        self._time_origin_s = float(value)
+        self._arm_speed_limit()
+
+    def _arm_speed_limit(self) -> None:
+        if self._limit_timer is not None:
+            self._limit_timer.cancel()
+            self._limit_timer = None
+        if self._next_limit < len(self.params.speed_limits):
+            due = self._time_origin_s + self.params.speed_limits[self._next_limit].at_s
+            self._limit_timer = self.call_later(max(due - self.now(), 0.0), self._publish_speed_limit)
+
+    def _publish_speed_limit(self) -> None:
+        self._limit_timer = None
+        entry = self.params.speed_limits[self._next_limit]
+        self._next_limit += 1
+        active = entry.speed_mps is not None
+        self.speed_limit_pub.publish(carma_msgs.OperatorSpeedLimit(
+            header=msgs.header(self.now()), active=active, speed_mps=entry.speed_mps if active else 0.0,
+            accel_mps2=entry.accel_mps2, decel_mps2=entry.decel_mps2, source=self.fqn))
+        self.speed_limits_sent.append((self.now() - self._time_origin_s, entry))
+        self.log.info(f"speed limit {entry.speed_mps:.2f} m/s (accel {entry.accel_mps2:g}, decel "
+                      f"{entry.decel_mps2:g} m/s^2)" if active else "speed limit cleared")
+        self._arm_speed_limit()
 
     def _on_state(self, msg) -> None:
         self.guidance_state = msg.state_name

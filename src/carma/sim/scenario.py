@@ -75,6 +75,12 @@ waypoint and the distance by which it misses).
       - {type: driver_fault, vehicle: veh1, at_s: 50, device: gnss, kind: dropout, duration_s: 5}
       - {type: radio_degradation, at_s: 70, duration_s: 10, extra_loss: 0.5, range_scale: 0.5,
          extra_latency_s: 0.05, nodes: [veh1], channel: dsrc}
+
+A ``speed_disturbance`` on a human-driven vehicle is a scripted profile the world drives.
+On a CARMA vehicle it becomes the vehicle's operator schedule (``config.operator.speed_limits``,
+beside any given there; :func:`operator_speed_limits`): the platform slows down and comes
+back through its public input, the operator's speed limit, then the limit in force before
+(if any) holds again; the world only announces the event.
 """
 
 from __future__ import annotations
@@ -88,6 +94,7 @@ from carma.core.errors import ConfigError
 from carma.core.params import load_yaml, validate_params
 from carma.sim.errors import RoadError, ScenarioError
 from carma.sim.events import AccSwitch, BrakeTap, DriverFault, SpeedDisturbance
+from carma.sim.operator import SpeedLimitEntry
 from carma.sim.radio import CellularConfig, Degradation, DsrcConfig
 from carma.sim.roads import ROADS, Road, get_road
 from carma.sim.scenario_build import build_world, dynamics_from_characteristics
@@ -125,6 +132,7 @@ __all__ = [
     "load_scenario",
     "parse_scenario",
     "scenario_names",
+    "operator_speed_limits",
     "build_world",
 ]
 
@@ -455,10 +463,70 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         if built.vehicle_id not in allowed:
             what = "named vehicle" if isinstance(built, SpeedDisturbance) else "CARMA vehicle"
             raise _fail(source, f"{where}.vehicle", f"{built.vehicle_id!r} is not a {what} of this scenario")
+        if isinstance(built, SpeedDisturbance) and built.vehicle_id in carma_ids:
+            k_vehicle = next(n for n, v in enumerate(vehicles) if v.id == built.vehicle_id)
+            vehicles[k_vehicle] = _with_operator_speed_limits(vehicles[k_vehicle], built, source,
+                                                              f"vehicles[{k_vehicle}]")
         events.append(built)
     return Scenario(raw.name, raw.description, road, raw.duration_s, raw.step_s, raw.world,
                     raw.radio, tuple(raw.infrastructure), tuple(vehicles), raw.traffic,
                     tuple(events), tuple(degradations), source)
+
+
+def operator_speed_limits(disturbance: SpeedDisturbance, initial_speed_mps: float,
+                          before: SpeedLimitEntry | None = None) -> list[dict[str, Any]]:
+    """A CARMA vehicle's ``speed_disturbance`` as its operator's speed-limit schedule
+    (``config.operator.speed_limits`` entries, see :class:`carma.sim.operator.SpeedLimitEntry`).
+
+    The profile is the one the world drives a human-driven vehicle through, timed from the
+    vehicle's initial scenario speed ``v0`` (``initial_speed_mps``), the speed it is taken to
+    have at ``at_s``:
+
+    - at ``at_s``: the limit ``target_speed_mps``, reached at ``change_rate_mps2``;
+    - at ``at_s + |v0 - target| / change_rate + hold_s``: the limit ``return_speed_mps``
+      (default ``v0``), reached at ``return_rate_mps2``;
+    - once back, ``|return - target| / return_rate`` later: the operator's limit in force
+      before the disturbance (``before``, an entry of the given schedule) again, or none
+      (cleared: the route's limits apply again).
+    """
+    d = disturbance
+    v_return = d.return_speed_mps if d.return_speed_mps is not None else float(initial_speed_mps)
+    t_return = d.start_s + abs(initial_speed_mps - d.target_speed_mps) / d.change_rate_mps2 + d.hold_s
+    t_back = t_return + abs(v_return - d.target_speed_mps) / d.return_rate_mps2
+    restored: dict[str, Any] = {"at_s": t_back, "speed_mps": None}
+    if before is not None and before.speed_mps is not None:
+        restored.update(speed_mps=before.speed_mps, accel_mps2=before.accel_mps2, decel_mps2=before.decel_mps2)
+    return [
+        {"at_s": d.start_s, "speed_mps": d.target_speed_mps, "accel_mps2": d.change_rate_mps2,
+         "decel_mps2": d.change_rate_mps2},
+        {"at_s": t_return, "speed_mps": v_return, "accel_mps2": d.return_rate_mps2,
+         "decel_mps2": d.return_rate_mps2},
+        restored,
+    ]
+
+
+def _with_operator_speed_limits(v: VehicleSpec, disturbance: SpeedDisturbance, source: str,
+                                where: str) -> VehicleSpec:
+    """``v`` with ``disturbance`` added to its operator's ``speed_limits`` (the entries given
+    there are checked here, so a bad one is reported against the scenario file)."""
+    config = dict(v.config)
+    operator = config.get("operator") or {}
+    if not isinstance(operator, dict):
+        raise _fail(source, f"{where}.config.operator", "expected a mapping")
+    given = operator.get("speed_limits") or []
+    if not isinstance(given, list):
+        raise _fail(source, f"{where}.config.operator.speed_limits", "expected a list")
+    try:
+        entries = [validate_params(SpeedLimitEntry, e, source, prefix=f"{where}.config.operator.speed_limits[{j}]")
+                   for j, e in enumerate(given)]
+    except ScenarioError:
+        raise
+    except ConfigError as exc:
+        raise ScenarioError(str(exc)) from exc
+    before = max((e for e in entries if e.at_s <= disturbance.start_s), key=lambda e: e.at_s, default=None)
+    added = operator_speed_limits(disturbance, v.speed_mps, before)
+    config["operator"] = {**operator, "speed_limits": [*given, *added]}
+    return dataclasses.replace(v, config=config)
 
 
 # dynamics key -> VehicleCharacteristics key, for CARMA vehicles

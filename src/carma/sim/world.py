@@ -8,7 +8,7 @@ functions in :mod:`carma.sim.phases`, and the simulated humans of CARMA vehicles
 their robotic commands are :class:`carma.sim.human.HumanDrivers`.
 
 Step order: scripted events -> take-overs -> entry flows -> leaders and accelerations
-(IDM, obstacles, disturbances, robotic commands) -> cut-ins -> lane-change decisions
+(IDM, obstacles, disturbances of human-driven vehicles, robotic commands) -> cut-ins -> lane-change decisions
 (MOBIL, prompted humans) -> plant integration (lag, limits) and lateral motion ->
 vehicles leaving -> collisions.
 
@@ -486,6 +486,12 @@ class World:
             if isinstance(ev, SpeedDisturbance):
                 i = self._index(ev.vehicle_id)
                 f = self._fleet
+                if f.kind[i] == KIND_CARMA:
+                    # The vehicle's operator sets it as speed limits (carma.sim.scenario): the
+                    # world only announces it and never forces a CARMA vehicle's motion.
+                    self._emit("speed_disturbance", (ev.vehicle_id,),
+                               f"to {ev.target_speed_mps:.2f} m/s, hold {ev.hold_s:.1f} s (operator speed limit)")
+                    continue
                 v_ret = ev.return_speed_mps if ev.return_speed_mps is not None else (
                     phases.desired_speed(f, self._lanes, np.array([i]))[0])
                 v_start = float(f.v_mps[i])

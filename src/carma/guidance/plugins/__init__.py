@@ -6,7 +6,7 @@ another plug-in).  It declares its parameters as a ``Params`` dataclass, which g
 validates from its configuration and hands over as ``self.params``.  It receives a
 :class:`PluginServices` locator giving it the route, roadway objects, vehicle state, the
 mobility router, the conflict detector, the maneuver planner, operator instructions,
-pub/sub and replan requests, with no transport code.  The route answers span queries
+the operator's speed limit, pub/sub and replan requests, with no transport code.  The route answers span queries
 (where the speed limit or lane layout changes), so plug-ins plan without sampling it.
 It is registered under the :data:`ENTRY_POINT_GROUP` entry-point group and appears when
 guidance restarts.  See docs/PLUGINS.md.
@@ -80,6 +80,7 @@ from carma.guidance.plugins.services import (
     PubSub,
     Publisher,
     RoadwayObject,
+    SpeedLimitCommand,
     UiInstructions,
     VehicleState,
 )
@@ -100,6 +101,7 @@ __all__ = [
     "PiecewiseRoute",
     "VehicleState",
     "RoadwayObject",
+    "SpeedLimitCommand",
     "UiInstructions",
     "InstructionType",
     "InstructionAction",

@@ -62,6 +62,21 @@ class RoadwayObject:
     crosstrack_speed_mps: float = 0.0
 
 
+@dataclass(frozen=True)
+class SpeedLimitCommand:
+    """The operator's speed limit for the host (``carma_msgs/OperatorSpeedLimit``, active).
+
+    ``speed_mps``: never plan above it, from the start of the next trajectory on.
+    ``accel_mps2`` / ``decel_mps2``: the rates for speeding up / slowing down to it; 0 means
+    the vehicle's own limit (a plug-in never goes beyond the vehicle's limits either way).
+    Guidance hands plug-ins only finite, non-negative values.
+    """
+
+    speed_mps: float
+    accel_mps2: float = 0.0
+    decel_mps2: float = 0.0
+
+
 class InstructionType(enum.IntEnum):
     """Operator instruction kinds (values of ``carma_msgs/UiInstruction``)."""
 
@@ -143,6 +158,10 @@ def _no_replan(reason: str) -> None:
     return None
 
 
+def _no_speed_limit() -> SpeedLimitCommand | None:
+    return None
+
+
 class _NullUi:
     def instruct(self, text: str, kind: InstructionType = InstructionType.INFO,
                  action: InstructionAction = InstructionAction.NONE) -> None:
@@ -170,6 +189,8 @@ class PluginServices:
         tactical_lookup: finds another plug-in's tactical interface by name.
         alert: raises a CAUTION/WARNING system alert.
         replan_requester: asks guidance for a new plan now (see :meth:`request_replan`).
+        speed_limit_provider: returns the operator's speed limit in force, or None
+            (see :attr:`operator_speed_limit`).
         log: the plug-in's logger.
     """
 
@@ -187,6 +208,7 @@ class PluginServices:
     tactical_lookup: Callable[[str], TacticalPlugin | None] = _no_tactical
     alert: Callable[[AlertLevel, str], None] = _drop_alert
     replan_requester: Callable[[str], None] = _no_replan
+    speed_limit_provider: Callable[[], SpeedLimitCommand | None] = _no_speed_limit
     log: logging.Logger | Any = None
 
     def __post_init__(self) -> None:
@@ -206,6 +228,13 @@ class PluginServices:
     def vehicle(self) -> VehicleState:
         """The host vehicle's latest state in route space."""
         return self.vehicle_state_provider()
+
+    @property
+    def operator_speed_limit(self) -> SpeedLimitCommand | None:
+        """The speed limit the operator set (``/<veh>/ui/speed_limit``), or None when none is
+        in force.  Guidance asks for a replan whenever it changes, so a plug-in that honours
+        it (Cruising does) applies it at the next executor period."""
+        return self.speed_limit_provider()
 
     def tracked_objects(self) -> Sequence[RoadwayObject]:
         """Objects around the host in route space."""
@@ -237,6 +266,7 @@ __all__ = [
     "RouteView",
     "VehicleState",
     "RoadwayObject",
+    "SpeedLimitCommand",
     "InstructionType",
     "InstructionAction",
     "UiInstructions",
