@@ -35,7 +35,8 @@ Schema (every key but ``name`` and ``road`` optional)::
         route: freeway_straight       # CARMA: route name (looked up in config.route.route_directory,
                                       # default the shipped routes) or a route file path
         config: {}                    # CARMA: free-form vehicle stack configuration
-                                      # (operator: {engage_at_s, disengage_at_s, reengage, ...})
+                                      # (operator: {engage_at_s, disengage_at_s, reengage,
+                                      #  speed_limits: [{at_s, speed_mps, accel_mps2, decel_mps2}], ...})
         acc_switch_on: true
         dynamics: {length_m, width_m, max_accel_mps2, max_decel_mps2, jerk_limit_mps3,
                    actuator_lag_s, speed_gain_per_s, command_timeout_s}
