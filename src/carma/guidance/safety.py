@@ -340,12 +340,33 @@ class ForwardCollisionGuard:
             return "cutting in"
         return ""
 
+    def response_accel_mps2(self, inputs: GuardInput) -> float:
+        """The host's acceleration assumed during the response time.
+
+        The acceleration moves from the present one toward the one the command asks for
+        (the speed loop's ``gain * (v_cmd - v)`` within the command's limits), so it stays at
+        or under the larger of the two: braking counts only when the host brakes now *and*
+        the command keeps braking (a platoon member that brakes on its predecessor's sent
+        deceleration before the radar sees it).  Anything else -- no command, a command that
+        releases the brake -- is taken as no braking, as before: the current acceleration
+        when positive, else zero.
+        """
+        p = self.params
+        now_accel = inputs.host_accel_mps2
+        command = inputs.command
+        if command is not None and now_accel < 0.0:
+            demand = p.speed_gain_per_s * (command.speed_mps - max(inputs.host_speed_mps, 0.0))
+            commanded = min(max(demand, -command.decel_limit_mps2), command.max_accel_mps2)
+            if commanded < 0.0:
+                return max(now_accel, commanded)
+        return min(max(now_accel, 0.0), p.max_accel_mps2)
+
     def _assess(self, inputs: GuardInput) -> tuple[_Assessment | None, GuardObject | None]:
         p = self.params
         now = inputs.now_s
         worst: _Assessment | None = None
         contact: GuardObject | None = None
-        accel = min(max(inputs.host_accel_mps2, 0.0), p.max_accel_mps2)
+        accel = self.response_accel_mps2(inputs)
         for obj in inputs.objects:
             b_obj = self._object_decel(obj, now)
             how = self._in_path(obj, inputs)
@@ -423,7 +444,7 @@ class ForwardCollisionGuard:
         if obj is not None:
             b_obj = worst.object_decel if worst is not None and worst.obj is obj else 0.0
             details = dict(object_id=obj.id, gap_m=obj.gap_m, object_speed_mps=obj.speed_mps,
-                           safe_gap_m=safe_gap_m(v, min(max(inputs.host_accel_mps2, 0.0), p.max_accel_mps2),
+                           safe_gap_m=safe_gap_m(v, self.response_accel_mps2(inputs),
                                                  obj.speed_mps, b_obj, p.response_time_s, p.standstill_m,
                                                  p.max_decel_mps2))
         if level is InterventionLevel.NONE:

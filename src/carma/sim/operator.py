@@ -17,6 +17,10 @@ limit (null clears it), ``accel_mps2`` / ``decel_mps2`` the rates to reach it (0
 missing: the vehicle's own).  Guidance keeps the latest and Cruising plans within it.
 A scenario's ``speed_disturbance`` on a CARMA vehicle becomes such a schedule
 (:mod:`carma.sim.scenario`).
+
+``plugins_on`` / ``plugins_off`` are the plug-ins the operator turns on or off at the start
+(Platooning starts off); ``plugin_changes`` toggles plug-ins during the run, e.g. a platoon
+member whose operator turns Platooning off leaves the platoon.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from carma import msgs
 from carma.core.node import Node
 from carma.msgs import carma_msgs, topics
 
-__all__ = ["SimOperatorNode", "OperatorParams", "SpeedLimitEntry"]
+__all__ = ["SimOperatorNode", "OperatorParams", "PluginChange", "SpeedLimitEntry"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,21 @@ class SpeedLimitEntry:
                              "route's limits uses the accel of the limit in force")
 
 
+@dataclass(frozen=True)
+class PluginChange:
+    """One plug-in (de)activation the operator makes during the run (the UI's plug-in toggle)."""
+
+    at_s: float = field(metadata={"min": 0.0, "unit": "s", "help": "from the operator's time origin"})
+    plugin: str = field(default="", metadata={"help": "the plug-in's name"})
+    active: bool = field(default=False, metadata={"help": "true activates, false deactivates"})
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.at_s):
+            raise ValueError(f"at_s must be finite, got {self.at_s!r}")
+        if not isinstance(self.plugin, str) or not self.plugin:
+            raise ValueError("plugin must name a plug-in")
+
+
 @dataclass
 class OperatorParams:
     engage_at_s: float | None = field(default=1.0, metadata={"min": 0.0, "unit": "s"})
@@ -65,6 +84,9 @@ class OperatorParams:
         "help": "press engage again after guidance disengaged (default: stay disengaged)"})
     speed_limits: list[SpeedLimitEntry] = field(default_factory=list, metadata={
         "help": "the operator's speed-limit schedule (published on ui/speed_limit at each at_s)"})
+    plugin_changes: list[PluginChange] = field(default_factory=list, metadata={
+        "help": "plug-ins the operator (de)activates during the run: [{at_s, plugin, active}], each at the "
+                "first operator tick at or after at_s (e.g. a platoon member leaving)"})
 
     def __post_init__(self) -> None:
         self.speed_limits = sorted(self.speed_limits, key=lambda e: e.at_s)
@@ -96,6 +118,7 @@ class SimOperatorNode(Node):
         self.time_origin_s = self.now()
         self._deactivated_plugins: set[str] = set()
         self._activated_plugins: set[str] = set()
+        self._changes_made: set[int] = set()
         self.engage_client = self.create_client(carma_msgs.SetGuidanceEngaged, f"/{vehicle}/guidance/engage")
         self.plugin_client = self.create_client(carma_msgs.SetPluginActivation,
                                                 f"/{vehicle}/guidance/set_plugin_activation")
@@ -159,6 +182,12 @@ class SimOperatorNode(Node):
             if name not in self._activated_plugins and self.plugin_client.service_is_ready():
                 self._activated_plugins.add(name)
                 self.plugin_client.call_async(carma_msgs.SetPluginActivation.Request(name=name, activated=True))
+        for index, change in enumerate(p.plugin_changes):
+            if index not in self._changes_made and now >= change.at_s - 1e-9 and self.plugin_client.service_is_ready():
+                self._changes_made.add(index)
+                self.plugin_client.call_async(carma_msgs.SetPluginActivation.Request(name=change.plugin,
+                                                                                     activated=change.active))
+                self.log.info(f"{'activated' if change.active else 'deactivated'} plug-in {change.plugin}")
         if p.disengage_at_s is not None and now >= p.disengage_at_s:
             if self.guidance_state == "ENGAGED":
                 self._press(False)

@@ -1,29 +1,32 @@
-# The standard platoon disturbance (docs: REFERENCE "Standard platoon disturbance"), with
-# 7 CARMA vehicles behind a human-driven leader, for side-by-side comparison with SUMO.
-# The simulated humans of the CARMA vehicles keep the default driver.override_ttc_s (none):
-# in a string this tight (ACC time gap 0.5 s) a TTC trigger would make safety drivers tap the
-# brake at every disturbance; when set, the world measures TTC to the vehicle ahead only.
-# Take-over requests come only from the plug-ins, and Yield does not make them for a follower
-# behind or for the leader the ACC already follows.
+# The standard platoon disturbance (REFERENCE "Standard platoon disturbance") run by a platoon
+# of 8 CARMA vehicles with the Platooning plug-in, so the peak spacing errors per follower
+# compare with SUMO's controllers (bench/bench_platoon.py prints them side by side).
+# The leader is a CARMA vehicle too: its operator holds a 25 m/s speed limit (the road allows
+# 29 m/s, so followers can close up), and the scripted disturbance reaches it the same way,
+# through the operator (docs/USER_GUIDE.md, "a speed disturbance on a CARMA vehicle").  The
+# vehicles start at about the platoon's gap (0.6 s + 2 m at 25 m/s), form one platoon by
+# joining at the rear in the first seconds, and settle before the steady-state window 40-60 s.
+# Default radio (DSRC: 2 ms latency, 1 ms jitter, loss growing with distance).
+# Variants: --set '*.guidance.plugin_params.Platooning.time_gap_s=...', radio loss with
+# bench/bench_platoon.py --loss, the actuator lag with --lag-s, 12 vehicles with --vehicles 12.
 name: platoon_disturbance
-description: Leader + 7 CARMA vehicles at 25 m/s in lane 0 of the 6 km freeway; the leader
-  holds 25 m/s until 60 s, brakes at 2 m/s^2 to 20 m/s, holds 20 s, then accelerates at
-  1 m/s^2 back to 25 m/s.  Ideal radio (no loss), no other traffic.
+description: 8 CARMA vehicles with the Platooning plug-in at 25 m/s in lane 0 of the 6 km freeway;
+  they form one platoon, then the leader holds 25 m/s until 60 s, brakes at 2 m/s^2 to 20 m/s,
+  holds 20 s, then accelerates at 1 m/s^2 back to 25 m/s (the reference's standard disturbance).
 road: freeway_long
 duration_s: 200.0
 step_s: 0.1
-radio:
-  dsrc: {range_m: 300, base_loss: 0.0, distance_loss_exponent: 0.0, latency_s: 0.0, jitter_s: 0.0}
 vehicles:
-  - {id: leader, type: human, lane: 0, downtrack_m: 260, speed_mps: 25, driver: {desired_speed_mps: 25},
-     dynamics: {actuator_lag_s: 0.0}}   # follows the scripted profile exactly
-  - {id: veh1, type: carma, lane: 0, downtrack_m: 230, speed_mps: 25}
-  - {id: veh2, type: carma, lane: 0, downtrack_m: 200, speed_mps: 25}
-  - {id: veh3, type: carma, lane: 0, downtrack_m: 170, speed_mps: 25}
-  - {id: veh4, type: carma, lane: 0, downtrack_m: 140, speed_mps: 25}
-  - {id: veh5, type: carma, lane: 0, downtrack_m: 110, speed_mps: 25}
-  - {id: veh6, type: carma, lane: 0, downtrack_m: 80, speed_mps: 25}
-  - {id: veh7, type: carma, lane: 0, downtrack_m: 50, speed_mps: 25}
+  - {id: veh0, type: carma, lane: 0, downtrack_m: 260.0, speed_mps: 25,
+     config: {operator: {engage_at_s: 1.0, plugins_on: [Platooning], speed_limits: [{at_s: 0.0, speed_mps: 25.0}]}}}
+  - {id: veh1, type: carma, lane: 0, downtrack_m: 238.0, speed_mps: 25, config: &platooning
+       {operator: {engage_at_s: 1.0, plugins_on: [Platooning]}}}
+  - {id: veh2, type: carma, lane: 0, downtrack_m: 216.0, speed_mps: 25, config: *platooning}
+  - {id: veh3, type: carma, lane: 0, downtrack_m: 194.0, speed_mps: 25, config: *platooning}
+  - {id: veh4, type: carma, lane: 0, downtrack_m: 172.0, speed_mps: 25, config: *platooning}
+  - {id: veh5, type: carma, lane: 0, downtrack_m: 150.0, speed_mps: 25, config: *platooning}
+  - {id: veh6, type: carma, lane: 0, downtrack_m: 128.0, speed_mps: 25, config: *platooning}
+  - {id: veh7, type: carma, lane: 0, downtrack_m: 106.0, speed_mps: 25, config: *platooning}
 events:
-  - {type: speed_disturbance, vehicle: leader, at_s: 60, target_speed_mps: 20, change_rate_mps2: 2.0,
+  - {type: speed_disturbance, vehicle: veh0, at_s: 60, target_speed_mps: 20, change_rate_mps2: 2.0,
      hold_s: 20, return_rate_mps2: 1.0, return_speed_mps: 25}

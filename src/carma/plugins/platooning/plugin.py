@@ -419,6 +419,13 @@ class PlatooningPlugin(StrategicPlugin):
         self._set_command(now, self.follower.step(now, vehicle.speed_mps, vehicle.accel_mps2, gap, data, cruise,
                                                   gap_rate_mps=gap_rate, gaps=gaps, radar_consistent=consistent))
 
+    def _is_ahead_follower(self, sender_id: str) -> bool:
+        """True when ``sender_id`` is a follower (not the leader) ahead of the host."""
+        negotiator = self.negotiator
+        roster = negotiator.roster
+        mine, theirs = roster.position(negotiator.host_static_id), roster.position(sender_id)
+        return mine is not None and theirs is not None and 0 < theirs < mine
+
     def _sender_of(self, heard: _Heard) -> str:
         for sid, h in self._heard.items():
             if h is heard:
@@ -426,8 +433,12 @@ class PlatooningPlugin(StrategicPlugin):
         return ""
 
     def _cruise_speed(self, now: float) -> float:
+        """What a member on the platform's ACC asks for: the route's limit, the operator's if lower."""
         route = self.services.route
         cap = self.services.maneuver_planner.limits.speed_cap_mps
+        operator = self.services.operator_speed_limit
+        if operator is not None:
+            cap = min(cap, operator.speed_mps)
         if route is None:
             return cap
         return min(route.speed_limit_at(self.services.vehicle.downtrack_m, now), cap)
@@ -501,10 +512,17 @@ class PlatooningPlugin(StrategicPlugin):
                     info = dataclasses.replace(info, rear_bsm_id=header.sender_bsm_id)  # the leader is the rear
                 self._on_info(header.sender_id, header.plan_id, info, now)
             elif params.startswith("DEPART|"):
-                if header.plan_id == negotiator.platoon_id:
+                ours = header.plan_id == negotiator.platoon_id and header.sender_id in negotiator.roster
+                ahead = ours and self._is_ahead_follower(header.sender_id)
+                if ours:
                     self._event(now, "member_departed", header.sender_id, params)
                 negotiator.on_departure(header.sender_id, header.plan_id, params, now)
                 self._heard.pop(header.sender_id, None)
+                if ahead and negotiator.state is PlatoonState.FOLLOWER:
+                    # it stays in the lane between us and the rest: the platoon splits here, and
+                    # the vehicles behind it form a new one by joining at the rear again
+                    self._leave(now, f"{header.sender_id} left ahead: the platoon splits")
+                    self.services.request_replan("platooning: the platoon split")
             else:
                 raise PlatoonParamsError(f"unknown operation {params[:20]!r}")
         except PlatoonParamsError as exc:
