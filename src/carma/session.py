@@ -123,6 +123,7 @@ class Session:
                  transport_options: dict[str, Any] | None = None) -> None:
         from carma.platform import add_vehicle_stack
         from carma.report.metrics import VehicleMetrics
+        from carma.report.platoon import PlatoonMetrics
         from carma.sim.operator import SimOperatorNode
         from carma.sim.runner import ScenarioRunner, load_scenario
 
@@ -147,11 +148,15 @@ class Session:
             metric.attach(ctx)
             self.vehicle_metrics.append(metric)
 
+        # Always attached with the platform; it reports nothing when no platooning data came.
+        self.platoon_metrics = PlatoonMetrics(
+            list(prepared), {vid: p.characteristics.length_m for vid, p in prepared.items()}) if platform else None
         options: dict[str, Any] = {"transport": transport, "transport_options": transport_options or {}}
         if log_file:
             options["log_file"] = log_file
         self.runner = ScenarioRunner(scenario, seed, vehicle_factory=factory if platform else None,
-                                     step_s=step_s, context_options=options, realtime=realtime)
+                                     step_s=step_s, context_options=options, realtime=realtime,
+                                     metrics=() if self.platoon_metrics is None else [self.platoon_metrics])
         self.runner.stacks = self.stacks
         self.runner.vehicle_metrics = self.vehicle_metrics
         self.scenario = scenario
@@ -210,7 +215,9 @@ class Session:
                 report = self._report(0.0)
                 raise StackConfigureError([self.failure_line(f) for f in startup], report)
             origin = ctx.now()
-            for metric in self.vehicle_metrics:
+            collectors = self.vehicle_metrics if self.platoon_metrics is None else [*self.vehicle_metrics,
+                                                                                     self.platoon_metrics]
+            for metric in collectors:
                 metric.time_origin_s = origin
             for operator in self.operators.values():
                 operator.time_origin_s = origin
@@ -255,6 +262,8 @@ class Session:
             operator = self.operators.get(vid)
             if operator is not None and hasattr(operator, "disengagements"):
                 v["operator"] = {"engage_requests": operator.requests, "last_answer": operator.last_answer}
+        if self.platoon_metrics is not None:  # top-level "platoons", per-vehicle "platooning"
+            self.platoon_metrics.merge_into(report, report["metrics"].pop(self.platoon_metrics.name, {}))
         report["node_failures"] = [[f["fqn"], f["what"], f["error"]] for f in failures]
         return report
 

@@ -380,3 +380,21 @@ def test_lengths_come_from_the_characteristics_when_the_truth_has_none():
 def test_repeated_vehicle_ids_are_refused():
     with pytest.raises(ValueError, match="repeat"):
         PlatoonMetrics(["veh1", "veh1"])
+
+
+def test_the_run_summary_has_a_platoon_section(rig):
+    from carma.cli.sim import summary_text
+
+    ctx, feed, metrics = rig
+    errors = lambda t: (0.0, 0.0) if t < 30 else (bump(t, 31.0, 0.9), -bump(t, 32.0, 1.4))
+    run(ctx, feed, 40.0, three_vehicle_step(feed, errors))
+    report = {"scenario": "s", "seed": 1, "sim_time_s": 40.0, "wall_time_s": 2.0, "real_time_factor": 20.0,
+              "collisions": 0, "vehicles": {v: {"distance_m": 800.0, "mean_speed_mps": 20.0} for v in VEHICLES}}
+    PlatoonMetrics.merge_into(report, metrics.finish())
+    lines = summary_text(report, None).splitlines()
+    assert any(line.strip().startswith("platooning: follower in P1 (follower 40.") for line in lines)
+    assert any(line.startswith("  platoon P1: max 3 members, formed at 0.0 s, 3 at the end") for line in lines)
+    assert any("steady 10.0-30.0 s: time gap 0.70 s, gap error rms 0.00 m" in line for line in lines)
+    assert any("peak spacing error per follower 0.90, 1.40 m (STRING UNSTABLE)" in line for line in lines)
+    report.pop("platoons")
+    assert not any("platoon " in line for line in summary_text(report, None).splitlines())

@@ -211,6 +211,9 @@ def summary_text(report: dict, report_path: str | None) -> str:
                          f"{mob.get('requests_received', 0)} received ({mob.get('nacks_sent', 0)} NACKed); "
                          f"lane changes {changes}; planners {', '.join(v.get('plans_by_planner', {}))}")
         lines.extend(f"  {'':<10} {text}" for text in fault_lines(v))
+        if v.get("platooning"):
+            lines.append(f"  {'':<10} {vehicle_platooning_line(v['platooning'])}")
+    lines.extend(platoon_lines(report.get("platoons")))
     radio = report.get("radio", {})
     if radio.get("dsrc_sent"):
         lines.append(f"  radio: dsrc {radio['dsrc_received']} received / {radio['dsrc_sent']} sent")
@@ -281,3 +284,43 @@ def fault_lines(v: dict) -> list[str]:
     if not out:
         return ["faults: none"]
     return ["faults: " + out[0], *out[1:]]
+
+
+def _num(value, spec: str) -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
+def vehicle_platooning_line(p: dict) -> str:
+    """One vehicle's platooning summary: final state and platoon, time per state, fallback, rate."""
+    states = ", ".join(f"{name} {seconds:.1f} s" for name, seconds in p.get("time_in_state_s", {}).items())
+    platoon = f" in {p['final_platoon_id'][:8]}" if p.get("final_platoon_id") else ""
+    return (f"platooning: {p.get('final_state') or '?'}{platoon} ({states or 'no state reported'}), "
+            f"fallback {p.get('fallback_time_s', 0.0):.1f} s, {_num(p.get('messages_per_s'), '.1f')} msg/s")
+
+
+def platoon_lines(platoons: list[dict] | None) -> list[str]:
+    """The platoon section of the summary: per platoon its size and formation, events,
+    steady-state gap figures and the disturbance response (peak spacing error per follower)."""
+    out = []
+    for p in platoons or []:
+        neg = p.get("negotiations", {})
+        last = p["members"][-1]["members"] if p.get("members") else []
+        out.append(f"  platoon {p['platoon_id'][:8]}: max {p['max_size']} members, formed at {p['formed_at_s']:.1f} s, "
+                   f"{len(last)} at the end; joins {len(p.get('joins', []))}, leaves {len(p.get('leaves', []))}, "
+                   f"handovers {len(p.get('handovers', []))}; join requests {neg.get('requests', 0)} "
+                   f"({neg.get('accepted', 0)} accepted, {neg.get('rejected', 0)} rejected, "
+                   f"{neg.get('timed_out', 0)} timed out)")
+        a, b = p["steady_window_s"]
+        line = (f"  {'':<10} steady {a:.1f}-{b:.1f} s: time gap {_num(p.get('time_gap_mean_s'), '.2f')} s, "
+                f"gap error rms {_num(p.get('gap_error_rms_m'), '.2f')} m")
+        fallback = sum((p.get("fallback_time_s") or {}).values())
+        if fallback > 0:
+            line += f"; ACC fallback {fallback:.1f} s in all"
+        out.append(line)
+        if p.get("max_spacing_error_m") is not None:
+            peaks = ", ".join(_num(x, ".2f") for x in p["max_spacing_error_m"])
+            verdict = {True: "string stable", False: "STRING UNSTABLE", None: "no stability verdict"}[
+                p.get("string_stable")]
+            out.append(f"  {'':<10} disturbance from {p['disturbance_window_s'][0]:.1f} s: peak spacing error "
+                       f"per follower {peaks} m ({verdict})")
+    return out

@@ -74,6 +74,7 @@ STEADY_BEFORE_DISTURBANCE_S = 20.0
 MIN_SPEED_FOR_TIME_GAP_MPS = 1.0
 LEAVE_ATTRIBUTION_S = 2.0  # a `left` counts for the platoon the vehicle reported this recently
 MAX_PENDING = 500  # gap samples waiting for truth that brackets them
+PENDING_WAIT_S = 2.0  # a gap sample waits this long (in truth time) for the truth around it
 MAX_LISTED = 50
 #: Joiner-side negotiation events, counted for the platoon of the leader asked (other_id).
 _JOINER_SIDE = {"join_requested": "requests", "join_accepted": "accepted", "join_rejected": "rejected",
@@ -166,6 +167,7 @@ class PlatoonMetrics:
         self.disturbance: tuple[float, str] | None = None  # (time, vehicle) of the first one
         self.time_origin_s = 0.0
         self._pending: list[_Pending] = []
+        self._newest_truth_s = -math.inf
         self._seen = False  # any platooning message at all
         self._ctx: Any = None
 
@@ -184,7 +186,9 @@ class PlatoonMetrics:
 
     # ------------------------------------------------------------------ inputs
     def on_truth(self, vehicle_id: str, msg: Any) -> None:
-        self.tracks[vehicle_id].add(msg)
+        track = self.tracks[vehicle_id]
+        track.add(msg)
+        self._newest_truth_s = max(self._newest_truth_s, track.latest_s)
         if self._pending:
             self._resolve(final=False)
 
@@ -297,16 +301,18 @@ class PlatoonMetrics:
         keep = []
         for s in self._pending:
             a, b = self.tracks[s.follower], self.tracks[s.predecessor]
+            if not final and any(track.latest_s is None or track.latest_s < s.t - 1e-6 for track in (a, b)):
+                if s.t >= self._newest_truth_s - PENDING_WAIT_S:
+                    keep.append(s)  # the truth for this time has not come yet
+                continue  # else that vehicle's truth stopped (it left the world): no sample
             fa, fb = a.at(s.t), b.at(s.t)
-            if (fa is None or fb is None) and final:
+            if final:
                 fa = fa if fa is not None else _latest_within(a, s.t)
                 fb = fb if fb is not None else _latest_within(b, s.t)
-            if fa is not None and fb is not None:
+            if fa is not None and fb is not None:  # else a gap in the truth: no sample
                 gap = true_gap_m(fa, fb)
                 self._platoon(s.platoon_id).samples.append(
                     (s.t, s.position, s.follower, gap, gap - s.desired_m, fa.speed_mps))
-            elif not final and any(track.latest_s is None or track.latest_s < s.t for track in (a, b)):
-                keep.append(s)  # the truth for this time has not come yet
         self._pending = keep
 
     # ------------------------------------------------------------------ output
