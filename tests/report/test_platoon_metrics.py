@@ -235,10 +235,10 @@ def test_joins_leaves_handovers_negotiations_fallback_and_message_rates(rig):
             5.0: [("veh3", "join_requested", "P3", "veh1")],
             10.0: [("veh3", "join_timed_out", "P3", "veh1"), ("veh3", "join_requested", "P3", "veh1"),
                    ("veh1", "joiner_accepted", "P1", "veh3")],
-            12.0: [("veh3", "joined", "P1", "veh1")],
+            12.0: [("veh3", "joined", "P1", "")],  # transition events may name nobody: filled in
             14.0: [("veh3", "fallback_started", "P1", "veh2")],
             17.0: [("veh3", "fallback_ended", "P1", "veh2")],
-            20.0: [("veh1", "left", "L1", ""), ("veh2", "promoted", "P1", "veh1")],
+            20.0: [("veh1", "left", "L1", ""), ("veh2", "promoted", "P1", "")],
             30.0: [("veh3", "left", "L3", ""), ("veh2", "member_departed", "P1", "veh3")],
         }
         for v, name, platoon, other in events.get(t, []):
@@ -398,3 +398,46 @@ def test_the_run_summary_has_a_platoon_section(rig):
     assert any("peak spacing error per follower 0.90, 1.40 m (STRING UNSTABLE)" in line for line in lines)
     report.pop("platoons")
     assert not any("platoon " in line for line in summary_text(report, None).splitlines())
+
+
+class _WorldGapInfo(Node):
+    """For the world check: every follower's PlatooningInfo carries, as its desired gap, the
+    world's own gap (front-bumper downtracks on /sim/world_state), so the spacing error is
+    the difference between the two measurements of the same gap."""
+
+    IDS = [f"veh{k}" for k in range(1, 8)]
+
+    def on_configure(self):
+        self.pubs = {v: self.create_publisher(I, topics.PLATOONING_INFO.under(v)) for v in self.IDS}
+        self.create_subscription(M.SimWorldState, topics.SIM_WORLD_STATE.name, self.on_state)
+
+    def on_state(self, msg):
+        front = {v.vehicle_id: (d, v.length_m) for v, d in zip(msg.vehicles, msg.downtrack_m)}
+        for k, v in enumerate(self.IDS):
+            gap = math.nan
+            if k:
+                ahead_front, ahead_length = front[self.IDS[k - 1]]
+                gap = ahead_front - ahead_length - front[v][0]
+            self.pubs[v].publish(I(header=msg.header, state=I.FOLLOWER if k else I.LEADER, platoon_id="P",
+                                   members=self.IDS, host_position=k, desired_gap_m=gap))
+
+
+def test_true_gaps_agree_with_the_world_and_its_disturbance_sets_the_window():
+    from carma.sim.runner import ScenarioRunner
+
+    class Check:
+        name = "check"
+
+        def attach(self, ctx):
+            ctx.add_node(_WorldGapInfo, "world_gap_info", "/check")
+
+        def finish(self):
+            return {}
+
+    collector = PlatoonMetrics(_WorldGapInfo.IDS)
+    report = ScenarioRunner("platoon_disturbance", 1, metrics=[Check(), collector]).run(70.0)
+    p = report["metrics"]["platoons"]["platoons"][0]
+    assert p["steady_window_s"] == [40.0, 60.0] and p["disturbance_window_s"][0] == 60.0
+    assert p["steady_samples"] == 6 * 201
+    assert p["gap_error_rms_m"] < 1e-3 and max(p["max_spacing_error_m"]) < 1e-3
+    assert p["disturbance_vehicle"] == "leader"

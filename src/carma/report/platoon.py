@@ -260,7 +260,9 @@ class PlatoonMetrics:
             if asked is not None and asked.platoon_id:
                 self._platoon(asked.platoon_id).count(_JOINER_SIDE[name])
         elif name == "joined" and msg.platoon_id:
-            self._platoon(msg.platoon_id).joins.append(entry)
+            p = self._platoon(msg.platoon_id)
+            entry["other"] = other or _leader_other_than(p, vehicle_id)  # the leader of the platoon joined
+            p.joins.append(entry)
         elif name in _LEADER_SIDE and msg.platoon_id:
             self._platoon(msg.platoon_id).count(_LEADER_SIDE[name])
         elif name in ("left", "platoon_lost"):
@@ -269,7 +271,9 @@ class PlatoonMetrics:
         elif name == "promoted":
             platoon_id = msg.platoon_id or v.group_platoon
             if platoon_id:
-                self._platoon(platoon_id).handovers.append(entry)
+                p = self._platoon(platoon_id)
+                entry["other"] = other or _leader_other_than(p, vehicle_id)  # the leader it took over from
+                p.handovers.append(entry)
         elif name == "member_lost" and msg.platoon_id:
             self._platoon(msg.platoon_id).members_lost.append({"t_s": self._rel(t), "vehicle": other,
                                                                "other": vehicle_id})
@@ -432,6 +436,11 @@ class PlatoonMetrics:
                 "max_spacing_error_m": [_rnd(x) for x in values],
                 "max_spacing_error_vehicles": [peaks[k][1] if k in peaks else None for k in range(1, n + 1)],
                 "string_stable": stable}
+
+
+def _leader_other_than(p: _Platoon, vehicle_id: str) -> str:
+    """The platoon's latest leader (as its membership shows) that is not ``vehicle_id``."""
+    return next((m[0] for _, m in reversed(p.changes) if m and m[0] != vehicle_id), "")
 
 
 def _latest_within(track: TruthTrack, t: float, step_s: float = 0.15) -> Any:
