@@ -34,6 +34,10 @@ class Feed(Node):
                          topics.MOBILITY_REQUEST_INBOUND, topics.MOBILITY_RESPONSE_OUTBOUND):
                 self.pubs[(v, spec.name)] = self.create_publisher(spec.msg_type, spec.under(v))
         self.sim = self.create_publisher(M.SimEvent, topics.SIM_EVENTS.name)
+        self.guidance = {v: self.create_publisher(M.GuidanceState, topics.GUIDANCE_STATE.under(v)) for v in VEHICLES}
+
+    def guidance_state(self, v, t, state_name):
+        self.guidance[v].publish(M.GuidanceState(header=msgs.header(t), state_name=state_name))
 
     def truth(self, v, t, s_m, speed_mps, length_m=None):
         """Footprint centre ``s_m`` metres east of the origin, heading east."""
@@ -199,6 +203,26 @@ def test_a_growing_peak_is_string_unstable(rig):
     p = metrics.finish()["platoons"][0]
     assert p["max_spacing_error_m"] == [pytest.approx(0.9, abs=1e-3), pytest.approx(1.4, abs=1e-3)]
     assert p["string_stable"] is False
+
+
+def test_samples_after_a_take_over_count_and_are_flagged(rig):
+    ctx, feed, metrics = rig
+    errors = lambda t: (0.0, 0.0) if t < 30 else (bump(t, 31.0, 0.5), 0.3 if t < 35 else 6.0)
+    inner = three_vehicle_step(feed, errors)
+
+    def step(t, ta):
+        if t in (0.0, 35.0):  # veh3's driver takes over at 35 s and lets the gap go
+            feed.guidance_state("veh3", ta, "ENGAGED" if t == 0.0 else "ACTIVE")
+        if t == 38.0:  # every member times veh3 out; only the leader's word is listed
+            feed.event("veh2", ta, "member_lost", "P1", "veh3")
+            feed.event("veh1", ta, "member_lost", "P1", "veh3")
+        inner(t, ta)
+    run(ctx, feed, 45.0, step)
+    p = metrics.finish()["platoons"][0]
+    assert p["max_spacing_error_m"] == [pytest.approx(0.5, abs=1e-3), pytest.approx(6.0, abs=1e-3)]
+    assert p["string_stable"] is False
+    assert p["disturbance_samples_not_engaged"] == 101 and p["steady_samples_not_engaged"] == 0
+    assert p["members_lost"] == [{"t_s": 38.0, "vehicle": "veh3", "other": "veh1"}]
 
 
 def test_a_disturbance_with_one_follower_has_no_string_verdict(rig):
@@ -396,6 +420,8 @@ def test_the_run_summary_has_a_platoon_section(rig):
     assert any(line.startswith("  platoon P1: max 3 members, formed at 0.0 s, 3 at the end") for line in lines)
     assert any("steady 10.0-30.0 s: time gap 0.70 s, gap error rms 0.00 m" in line for line in lines)
     assert any("peak spacing error per follower 0.90, 1.40 m (STRING UNSTABLE)" in line for line in lines)
+    report["platoons"][0]["disturbance_samples_not_engaged"] = 7
+    assert "(STRING UNSTABLE); 7 samples with guidance NOT ENGAGED" in summary_text(report, None)
     report.pop("platoons")
     assert not any("platoon " in line for line in summary_text(report, None).splitlines())
 

@@ -313,6 +313,8 @@ def platoon_lines(platoons: list[dict] | None) -> list[str]:
         a, b = p["steady_window_s"]
         line = (f"  {'':<10} steady {a:.1f}-{b:.1f} s: time gap {_num(p.get('time_gap_mean_s'), '.2f')} s, "
                 f"gap error rms {_num(p.get('gap_error_rms_m'), '.2f')} m")
+        if p.get("steady_samples_not_engaged"):
+            line += f"; {p['steady_samples_not_engaged']} samples with guidance NOT ENGAGED"
         fallback = sum((p.get("fallback_time_s") or {}).values())
         if fallback > 0:
             line += f"; ACC fallback {fallback:.1f} s in all"
@@ -321,6 +323,9 @@ def platoon_lines(platoons: list[dict] | None) -> list[str]:
             peaks = ", ".join(_num(x, ".2f") for x in p["max_spacing_error_m"])
             verdict = {True: "string stable", False: "STRING UNSTABLE", None: "no stability verdict"}[
                 p.get("string_stable")]
-            out.append(f"  {'':<10} disturbance from {p['disturbance_window_s'][0]:.1f} s: peak spacing error "
-                       f"per follower {peaks} m ({verdict})")
+            line = (f"  {'':<10} disturbance from {p['disturbance_window_s'][0]:.1f} s: peak spacing error "
+                    f"per follower {peaks} m ({verdict})")
+            if p.get("disturbance_samples_not_engaged"):
+                line += f"; {p['disturbance_samples_not_engaged']} samples with guidance NOT ENGAGED"
+            out.append(line)
     return out

@@ -25,7 +25,10 @@ One entry per platoon id that ever had two or more members:
   members) at the disturbance, cut to when it first had two members; otherwise the last
   half of the time it had two or more members.  ``time_gap_mean_s`` (true gap / the
   follower's true speed, samples above 1 m/s) and ``gap_error_rms_m`` are over it, all
-  followers pooled (``gap_error_rms_by_position_m`` per follower position).
+  followers pooled (``gap_error_rms_by_position_m`` per follower position).  Samples taken
+  while the follower's guidance was not ENGAGED (a driver took over) still count, so that a
+  run never looks better than it was, and are counted (``steady_samples_not_engaged``,
+  ``disturbance_samples_not_engaged``).
 - ``disturbance_window_s``: from the first ``speed_disturbance`` event of the run to the end
   of the run or the platoon's first membership change after it, whichever comes first (a
   member leaving opens gaps on purpose); ``max_spacing_error_m`` is the peak |spacing error|
@@ -92,6 +95,7 @@ class _Pending:
     platoon_id: str
     position: int
     desired_m: float
+    engaged: bool | None  # the follower's guidance was ENGAGED (None: no GuidanceState heard)
 
 
 @dataclass
@@ -105,8 +109,8 @@ class _Platoon:
     members_lost: list[dict] = field(default_factory=list)
     negotiations: dict[str, int] = field(default_factory=dict)
     fallback_s: dict[str, float] = field(default_factory=dict)
-    # (t, position, vehicle, gap_m, error_m, speed_mps) per resolved FOLLOWER sample
-    samples: list[tuple[float, int, str, float, float, float]] = field(default_factory=list)
+    # (t, position, vehicle, gap_m, error_m, speed_mps, engaged) per resolved FOLLOWER sample
+    samples: list[tuple[float, int, str, float, float, float, bool | None]] = field(default_factory=list)
 
     def count(self, key: str) -> None:
         self.negotiations[key] = self.negotiations.get(key, 0) + 1
@@ -125,6 +129,7 @@ class _Vehicle:
     sent: int = 0
     platoon_requests_in: set[str] = field(default_factory=set)  # plan ids of platooning requests heard
     events: dict[str, int] = field(default_factory=dict)
+    engaged: bool | None = None  # guidance ENGAGED, from GuidanceState (None until one is heard)
 
 
 class _PlatoonMetricsNode(Node):
@@ -139,7 +144,8 @@ class _PlatoonMetricsNode(Node):
                                    (topics.MOBILITY_OPERATION_OUTBOUND, owner.on_operation_out),
                                    (topics.MOBILITY_REQUEST_OUTBOUND, owner.on_request_out),
                                    (topics.MOBILITY_REQUEST_INBOUND, owner.on_request_in),
-                                   (topics.MOBILITY_RESPONSE_OUTBOUND, owner.on_response_out)):
+                                   (topics.MOBILITY_RESPONSE_OUTBOUND, owner.on_response_out),
+                                   (topics.GUIDANCE_STATE, owner.on_guidance_state)):
                 self.create_subscription(spec.msg_type, spec.under(v), partial(callback, v))
         self.create_subscription(topics.SIM_EVENTS.msg_type, topics.SIM_EVENTS.name, owner.on_sim_event)
 
@@ -225,7 +231,7 @@ class PlatoonMetrics:
             predecessor = members[position - 1]
             if predecessor in self.tracks and predecessor != vehicle_id:
                 self._pending.append(_Pending(t, vehicle_id, predecessor, platoon_id, position,
-                                              float(msg.desired_gap_m)))
+                                              float(msg.desired_gap_m), v.engaged))
                 if len(self._pending) > MAX_PENDING:
                     del self._pending[0]
                 self._resolve(final=False)
@@ -275,8 +281,12 @@ class PlatoonMetrics:
                 entry["other"] = other or _leader_other_than(p, vehicle_id)  # the leader it took over from
                 p.handovers.append(entry)
         elif name == "member_lost" and msg.platoon_id:
-            self._platoon(msg.platoon_id).members_lost.append({"t_s": self._rel(t), "vehicle": other,
-                                                               "other": vehicle_id})
+            p = self._platoon(msg.platoon_id)
+            if p.changes and p.changes[-1][1][:1] == (vehicle_id,):  # the leader's word, not every member's
+                p.members_lost.append({"t_s": self._rel(t), "vehicle": other, "other": vehicle_id})
+
+    def on_guidance_state(self, vehicle_id: str, msg: Any) -> None:
+        self.vehicles[vehicle_id].engaged = msg.state_name == "ENGAGED"
 
     def on_operation_out(self, vehicle_id: str, msg: Any) -> None:
         if msg.strategy == PLATOONING_STRATEGY:
@@ -316,7 +326,7 @@ class PlatoonMetrics:
             if fa is not None and fb is not None:  # else a gap in the truth: no sample
                 gap = true_gap_m(fa, fb)
                 self._platoon(s.platoon_id).samples.append(
-                    (s.t, s.position, s.follower, gap, gap - s.desired_m, fa.speed_mps))
+                    (s.t, s.position, s.follower, gap, gap - s.desired_m, fa.speed_mps, s.engaged))
         self._pending = keep
 
     # ------------------------------------------------------------------ output
@@ -389,6 +399,7 @@ class PlatoonMetrics:
             "max_size": max_size,
             "steady_window_s": [self._rel(steady[0]), self._rel(steady[1])],
             "steady_samples": len(in_steady),
+            "steady_samples_not_engaged": sum(1 for s in in_steady if s[6] is False),
             "time_gap_mean_s": _rnd(sum(gaps) / len(gaps) if gaps else None),
             "gap_error_rms_m": _rnd(_rms([s[4] for s in in_steady])),
             "gap_error_rms_by_position_m": [_rnd(_rms(by_position.get(k, [])))
@@ -421,10 +432,14 @@ class PlatoonMetrics:
     def _disturbance_summary(self, p: _Platoon, window: tuple[float, float] | None) -> dict[str, Any]:
         if window is None:
             return {"disturbance_window_s": None, "disturbance_vehicle": None, "max_spacing_error_m": None,
-                    "max_spacing_error_vehicles": None, "string_stable": None}
+                    "max_spacing_error_vehicles": None, "string_stable": None, "disturbance_samples_not_engaged": 0}
         peaks: dict[int, tuple[float, str]] = {}
-        for t, position, vehicle, _gap, error, _speed in p.samples:
-            if window[0] <= t <= window[1] and abs(error) > peaks.get(position, (-1.0, ""))[0]:
+        not_engaged = 0
+        for t, position, vehicle, _gap, error, _speed, engaged in p.samples:
+            if not window[0] <= t <= window[1]:
+                continue
+            not_engaged += engaged is False
+            if abs(error) > peaks.get(position, (-1.0, ""))[0]:
                 peaks[position] = (abs(error), vehicle)
         n = max(peaks, default=0)
         values = [peaks[k][0] if k in peaks else None for k in range(1, n + 1)]
@@ -435,7 +450,7 @@ class PlatoonMetrics:
                 "disturbance_vehicle": self.disturbance[1] if self.disturbance else None,
                 "max_spacing_error_m": [_rnd(x) for x in values],
                 "max_spacing_error_vehicles": [peaks[k][1] if k in peaks else None for k in range(1, n + 1)],
-                "string_stable": stable}
+                "string_stable": stable, "disturbance_samples_not_engaged": not_engaged}
 
 
 def _leader_other_than(p: _Platoon, vehicle_id: str) -> str:
