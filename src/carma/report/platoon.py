@@ -3,7 +3,8 @@
 :class:`PlatoonMetrics` is a metric collector (``attach(ctx)`` / ``finish() -> dict``, the
 :class:`carma.sim.runner.MetricCollector` protocol) over every CARMA vehicle's platooning
 plug-in topics (``/<veh>/guidance/platooning/info`` and ``.../events``), its outbound
-mobility messages, its ground truth (``/<veh>/sim/truth``) and ``/sim/events``.
+mobility messages, its guidance state, its ground truth (``/<veh>/sim/truth``) and
+``/sim/events``.
 
 ``finish()`` returns ``{}`` when no platooning message came (a run without the plug-in:
 the report then has no platoon keys at all), else ``{"platoons": [...], "vehicles":
@@ -32,7 +33,8 @@ One entry per platoon id that ever had two or more members:
 - ``disturbance_window_s``: from the first ``speed_disturbance`` event of the run to the end
   of the run or the platoon's first membership change after it, whichever comes first (a
   member leaving opens gaps on purpose); ``max_spacing_error_m`` is the peak |spacing error|
-  per follower position 1..n over it and ``string_stable`` whether the last follower's peak
+  per follower position 1..n over it (``max_spacing_error_vehicles``: who was there at the
+  peak; ``disturbance_vehicle``: the disturbed vehicle) and ``string_stable`` whether the last follower's peak
   is at most the first's (``None`` without a disturbance or with fewer than two followers).
 - ``joins`` (``joined`` events), ``leaves`` (``left`` and ``platoon_lost``), ``handovers``
   (``promoted``: the vehicle took the lead from ``other``), ``members_lost`` (the leader
