@@ -47,11 +47,12 @@ class Feed(Node):
             heading_deg=90.0, speed_mps=speed_mps,
             length_m=LENGTHS_M[v] if length_m is None else length_m))
 
-    def info(self, v, t, state, platoon_id, members, position=0, desired_gap_m=math.nan, fallback=False):
+    def info(self, v, t, state, platoon_id, members, position=0, desired_gap_m=math.nan, fallback=False,
+             actual_gap_m=math.nan):
         self.pubs[(v, topics.PLATOONING_INFO.name)].publish(I(
             header=msgs.header(t), state=state, platoon_id=platoon_id, leader_id=members[0],
             members=list(members), size=len(members), host_position=position, fallback=fallback,
-            desired_gap_m=desired_gap_m))
+            desired_gap_m=desired_gap_m, actual_gap_m=actual_gap_m))
 
     def event(self, v, t, name, platoon_id="", other=""):
         self.pubs[(v, topics.PLATOONING_EVENTS.name)].publish(M.PlatoonEvent(
@@ -95,7 +96,8 @@ def centre_behind(s_ahead_m, gap_m, ahead="veh1", behind="veh2"):
 
 
 def two_vehicle_step(feed, *, join_s=5.0, gap_fn=lambda t: 15.0, desired_m=14.0, speed=20.0,
-                     info_offset_s=0.0):
+                     info_offset_s=0.0, radar_short_m=None):
+    """veh2 joins veh1 at ``join_s``; ``radar_short_m``: the plug-in's gap is that much short."""
     def step(t, ta):
         s1 = 100.0 + speed * t
         feed.truth("veh1", ta, s1, speed)
@@ -106,7 +108,8 @@ def two_vehicle_step(feed, *, join_s=5.0, gap_fn=lambda t: 15.0, desired_m=14.0,
             feed.info("veh2", ti, I.LEADER, "P2", ["veh2"])
         else:
             feed.info("veh1", ti, I.LEADER, "P1", ["veh1", "veh2"])
-            feed.info("veh2", ti, I.FOLLOWER, "P1", ["veh1", "veh2"], 1, desired_m)
+            feed.info("veh2", ti, I.FOLLOWER, "P1", ["veh1", "veh2"], 1, desired_m,
+                      actual_gap_m=math.nan if radar_short_m is None else gap_fn(t) - radar_short_m)
     return step
 
 
@@ -136,6 +139,17 @@ def test_steady_gap_error_rms_and_time_gap_from_true_gaps(rig):
     assert p["gap_error_rms_m"] == pytest.approx(0.3, abs=1e-3)
     assert p["gap_error_rms_by_position_m"] == [pytest.approx(0.3, abs=1e-3)]
     assert p["time_gap_mean_s"] == pytest.approx(14.0 / 20.0, abs=1e-3)
+
+
+def test_the_plugins_own_gap_is_reported_beside_the_truth(rig):
+    ctx, feed, metrics = rig
+    # the controller holds its measured gap on the desired 14 m, but the measurement is 2.4 m
+    # short: the true gap is 16.4 m
+    run(ctx, feed, 20.0, two_vehicle_step(feed, join_s=5.0, gap_fn=lambda t: 16.4, radar_short_m=2.4))
+    p = metrics.finish()["platoons"][0]
+    assert p["measured_gap_error_rms_m"] == pytest.approx(0.0, abs=1e-6)
+    assert p["measured_gap_bias_m"] == pytest.approx(-2.4, abs=1e-3)
+    assert p["gap_error_rms_m"] == pytest.approx(2.4, abs=1e-3)
 
 
 def test_gaps_are_interpolated_to_infos_stamped_between_steps(rig):

@@ -313,6 +313,9 @@ def platoon_lines(platoons: list[dict] | None) -> list[str]:
         a, b = p["steady_window_s"]
         line = (f"  {'':<10} steady {a:.1f}-{b:.1f} s: time gap {_num(p.get('time_gap_mean_s'), '.2f')} s, "
                 f"gap error rms {_num(p.get('gap_error_rms_m'), '.2f')} m")
+        if p.get("measured_gap_error_rms_m") is not None:
+            line += (f" (as the plug-in measured: rms {p['measured_gap_error_rms_m']:.2f} m, "
+                     f"its gap {_num(p.get('measured_gap_bias_m'), '+.2f')} m off the truth)")
         if p.get("steady_samples_not_engaged"):
             line += f"; {p['steady_samples_not_engaged']} samples with guidance NOT ENGAGED"
         fallback = sum((p.get("fallback_time_s") or {}).values())

@@ -26,7 +26,10 @@ One entry per platoon id that ever had two or more members:
   members) at the disturbance, cut to when it first had two members; otherwise the last
   half of the time it had two or more members.  ``time_gap_mean_s`` (true gap / the
   follower's true speed, samples above 1 m/s) and ``gap_error_rms_m`` are over it, all
-  followers pooled (``gap_error_rms_by_position_m`` per follower position).  Samples taken
+  followers pooled (``gap_error_rms_by_position_m`` per follower position).  Beside them,
+  the plug-in's own view from the info's ``actual_gap_m`` (its radar): ``measured_gap_error_rms_m``
+  (measured gap - desired gap) and ``measured_gap_bias_m`` (mean measured - true gap; a
+  perception bias shows here and not as control error).  Samples taken
   while the follower's guidance was not ENGAGED (a driver took over) still count, so that a
   run never looks better than it was, and are counted (``steady_samples_not_engaged``,
   ``disturbance_samples_not_engaged``).
@@ -55,7 +58,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import partial
-from typing import Any, Iterable
+from typing import Any, Iterable, NamedTuple
 
 from carma import msgs
 from carma.core.node import Node
@@ -97,7 +100,22 @@ class _Pending:
     platoon_id: str
     position: int
     desired_m: float
+    measured_m: float  # the plug-in's own gap (its radar), NaN when it had none
     engaged: bool | None  # the follower's guidance was ENGAGED (None: no GuidanceState heard)
+
+
+class _Sample(NamedTuple):
+    """One FOLLOWER's gap at the stamp of one of its PlatooningInfo messages."""
+
+    t: float
+    position: int
+    vehicle: str
+    gap_m: float  # true, bumper to bumper
+    error_m: float  # true gap - desired gap
+    speed_mps: float  # true speed of the follower
+    measured_bias_m: float  # the plug-in's gap - true gap (NaN without one)
+    measured_error_m: float  # the plug-in's gap - desired gap (NaN without one)
+    engaged: bool | None
 
 
 @dataclass
@@ -111,8 +129,7 @@ class _Platoon:
     members_lost: list[dict] = field(default_factory=list)
     negotiations: dict[str, int] = field(default_factory=dict)
     fallback_s: dict[str, float] = field(default_factory=dict)
-    # (t, position, vehicle, gap_m, error_m, speed_mps, engaged) per resolved FOLLOWER sample
-    samples: list[tuple[float, int, str, float, float, float, bool | None]] = field(default_factory=list)
+    samples: list[_Sample] = field(default_factory=list)
 
     def count(self, key: str) -> None:
         self.negotiations[key] = self.negotiations.get(key, 0) + 1
@@ -233,7 +250,7 @@ class PlatoonMetrics:
             predecessor = members[position - 1]
             if predecessor in self.tracks and predecessor != vehicle_id:
                 self._pending.append(_Pending(t, vehicle_id, predecessor, platoon_id, position,
-                                              float(msg.desired_gap_m), v.engaged))
+                                              float(msg.desired_gap_m), float(msg.actual_gap_m), v.engaged))
                 if len(self._pending) > MAX_PENDING:
                     del self._pending[0]
                 self._resolve(final=False)
@@ -327,8 +344,9 @@ class PlatoonMetrics:
                 fb = fb if fb is not None else _latest_within(b, s.t)
             if fa is not None and fb is not None:  # else a gap in the truth: no sample
                 gap = true_gap_m(fa, fb)
-                self._platoon(s.platoon_id).samples.append(
-                    (s.t, s.position, s.follower, gap, gap - s.desired_m, fa.speed_mps, s.engaged))
+                self._platoon(s.platoon_id).samples.append(_Sample(
+                    s.t, s.position, s.follower, gap, gap - s.desired_m, fa.speed_mps, s.measured_m - gap,
+                    s.measured_m - s.desired_m, s.engaged))
         self._pending = keep
 
     # ------------------------------------------------------------------ output
@@ -389,11 +407,12 @@ class PlatoonMetrics:
         last = max(i for i, n in enumerate(sizes) if n >= 2)
         stop = p.changes[last + 1][0] if last + 1 < len(p.changes) else end
         steady, disturbed = self._windows(p, start, stop, end)
-        in_steady = [s for s in p.samples if steady[0] <= s[0] <= steady[1]]
+        in_steady = [s for s in p.samples if steady[0] <= s.t <= steady[1]]
         by_position: dict[int, list[float]] = {}
         for s in in_steady:
-            by_position.setdefault(s[1], []).append(s[4])
-        gaps = [s[3] / s[5] for s in in_steady if s[5] > MIN_SPEED_FOR_TIME_GAP_MPS]
+            by_position.setdefault(s.position, []).append(s.error_m)
+        gaps = [s.gap_m / s.speed_mps for s in in_steady if s.speed_mps > MIN_SPEED_FOR_TIME_GAP_MPS]
+        measured = [s for s in in_steady if math.isfinite(s.measured_error_m)]
         out: dict[str, Any] = {
             "platoon_id": p.platoon_id,
             "members": [{"t_s": self._rel(t), "members": list(m)} for t, m in p.changes[:MAX_LISTED]],
@@ -401,11 +420,16 @@ class PlatoonMetrics:
             "max_size": max_size,
             "steady_window_s": [self._rel(steady[0]), self._rel(steady[1])],
             "steady_samples": len(in_steady),
-            "steady_samples_not_engaged": sum(1 for s in in_steady if s[6] is False),
+            "steady_samples_not_engaged": sum(1 for s in in_steady if s.engaged is False),
             "time_gap_mean_s": _rnd(sum(gaps) / len(gaps) if gaps else None),
-            "gap_error_rms_m": _rnd(_rms([s[4] for s in in_steady])),
+            "gap_error_rms_m": _rnd(_rms([s.error_m for s in in_steady])),
             "gap_error_rms_by_position_m": [_rnd(_rms(by_position.get(k, [])))
                                             for k in range(1, max(by_position, default=0) + 1)],
+            # the plug-in's own view (its radar gap, PlatooningInfo.actual_gap_m): control error
+            # as it saw it, and how far its gap was from the truth
+            "measured_gap_error_rms_m": _rnd(_rms([s.measured_error_m for s in measured])),
+            "measured_gap_bias_m": _rnd(sum(s.measured_bias_m for s in measured) / len(measured)
+                                        if measured else None),
         }
         out.update(self._disturbance_summary(p, disturbed))
         members = sorted({v for _, m in p.changes for v in m})
@@ -437,12 +461,12 @@ class PlatoonMetrics:
                     "max_spacing_error_vehicles": None, "string_stable": None, "disturbance_samples_not_engaged": 0}
         peaks: dict[int, tuple[float, str]] = {}
         not_engaged = 0
-        for t, position, vehicle, _gap, error, _speed, engaged in p.samples:
-            if not window[0] <= t <= window[1]:
+        for s in p.samples:
+            if not window[0] <= s.t <= window[1]:
                 continue
-            not_engaged += engaged is False
-            if abs(error) > peaks.get(position, (-1.0, ""))[0]:
-                peaks[position] = (abs(error), vehicle)
+            not_engaged += s.engaged is False
+            if abs(s.error_m) > peaks.get(s.position, (-1.0, ""))[0]:
+                peaks[s.position] = (abs(s.error_m), s.vehicle)
         n = max(peaks, default=0)
         values = [peaks[k][0] if k in peaks else None for k in range(1, n + 1)]
         stable = None
