@@ -81,7 +81,7 @@ def rig():
 
 def run(ctx, feed, until_s, step):
     """Every DT from the start to ``until_s`` (run seconds): ``step(t_run, t_abs)`` publishes."""
-    for k in range(int(round(until_s / DT)) + 1):
+    for k in range(round(until_s / DT) + 1):
         t_run = round(k * DT, 6)
         ctx.spin_until(T0 + t_run)
         step(t_run, T0 + t_run)
@@ -445,7 +445,7 @@ class _WorldGapInfo(Node):
     world's own gap (front-bumper downtracks on /sim/world_state), so the spacing error is
     the difference between the two measurements of the same gap."""
 
-    IDS = [f"veh{k}" for k in range(1, 8)]
+    IDS = tuple(f"veh{k}" for k in range(1, 8))
 
     def on_configure(self):
         self.pubs = {v: self.create_publisher(I, topics.PLATOONING_INFO.under(v)) for v in self.IDS}
@@ -459,7 +459,7 @@ class _WorldGapInfo(Node):
                 ahead_front, ahead_length = front[self.IDS[k - 1]]
                 gap = ahead_front - ahead_length - front[v][0]
             self.pubs[v].publish(I(header=msg.header, state=I.FOLLOWER if k else I.LEADER, platoon_id="P",
-                                   members=self.IDS, host_position=k, desired_gap_m=gap))
+                                   members=list(self.IDS), host_position=k, desired_gap_m=gap))
 
 
 def test_true_gaps_agree_with_the_world_and_its_disturbance_sets_the_window():

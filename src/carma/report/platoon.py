@@ -56,16 +56,17 @@ Times are seconds since ``time_origin_s`` (set by the session to the run's start
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import partial
-from typing import Any, Iterable, NamedTuple
+from typing import Any, NamedTuple
 
 from carma import msgs
 from carma.core.node import Node
 from carma.msgs import carma_msgs, topics
 from carma.report.truth_track import TruthTrack, true_gap_m
 
-__all__ = ["PlatoonMetrics", "STATE_NAMES", "PLATOONING_STRATEGY", "STEADY_BEFORE_DISTURBANCE_S"]
+__all__ = ["PLATOONING_STRATEGY", "STATE_NAMES", "STEADY_BEFORE_DISTURBANCE_S", "PlatoonMetrics"]
 
 PLATOONING_STRATEGY = "Carma/Platooning"
 #: PlatooningInfo state -> the name the report uses.
@@ -240,11 +241,11 @@ class PlatoonMetrics:
         members = tuple(msg.members) or (vehicle_id,)
         if len(members) >= 2 and state != carma_msgs.PlatooningInfo.CANDIDATE_FOLLOWER:
             v.group_platoon, v.group_t = platoon_id, t
-        if int(msg.host_position) == 0 and members[0] == vehicle_id and state in (
-                carma_msgs.PlatooningInfo.LEADER, carma_msgs.PlatooningInfo.LEADER_WAITING):
-            if not p.changes or p.changes[-1][1] != members:
-                p.changes.append((t, members))
         position = int(msg.host_position)
+        leading = position == 0 and members[0] == vehicle_id and state in (
+            carma_msgs.PlatooningInfo.LEADER, carma_msgs.PlatooningInfo.LEADER_WAITING)
+        if leading and (not p.changes or p.changes[-1][1] != members):  # the leader's view is the membership
+            p.changes.append((t, members))
         if (state == carma_msgs.PlatooningInfo.FOLLOWER and 1 <= position < len(members)
                 and math.isfinite(msg.desired_gap_m)):
             predecessor = members[position - 1]
