@@ -481,3 +481,13 @@ def test_true_gaps_agree_with_the_world_and_its_disturbance_sets_the_window():
     assert p["steady_samples"] == 6 * 201
     assert p["gap_error_rms_m"] < 1e-3 and max(p["max_spacing_error_m"]) < 1e-3
     assert p["disturbance_vehicle"] == "leader"
+
+
+def test_a_session_without_platooning_has_no_platoon_keys():
+    from carma.session import Session
+
+    session = Session("cruise", seed=1)
+    assert session.platoon_metrics is not None and session.platoon_metrics.vehicle_ids == ["veh1"]
+    report = session.run(2.0)
+    assert "platoons" not in report and "platoons" not in report["metrics"]
+    assert "platooning" not in report["vehicles"]["veh1"]
