@@ -90,6 +90,7 @@ class Host:
         self.downtrack_m, self.speed_mps = downtrack_m, speed_mps
         self.clock, self.radio = clock, radio
         self.forward_sensing_ok = True
+        self.active = True  # False: the operator turned the plug-in off (the manager calls no loop)
         send = lambda msg: radio.queue.append((self, msg))  # noqa: E731
         self.router = MobilityRouter(MobilityRouterConfig(host_static_id=name), MobilityOutbox(send, send, send, send),
                                      CarmaMobilityMessages(), ConflictDetector())
@@ -156,7 +157,8 @@ class World:
             self.radio.step(self.clock.t)
             for host in self.hosts.values():
                 host.router.tick(self.clock.t)
-                host.plugin.loop()
+                if host.active:
+                    host.plugin.loop()
             self.sent_ops += [m for _, m in self.radio.queue if isinstance(m, carma_msgs.MobilityOperation)]
 
 
@@ -276,6 +278,7 @@ def test_leader_leaving_hands_the_platoon_to_the_next_member() -> None:
     assert w["C"].state_name is PlatoonState.FOLLOWER
     platoon = w["A"].plugin.negotiator.platoon_id
     w["A"].plugin.suspend()  # the operator turns platooning off on the leader
+    w["A"].active = False
     departs = [m for m in w["A"].operations("DEPART|")]
     assert departs and departs[0].operation_params == "DEPART|NEXT:B" and departs[0].m_header.plan_id == platoon
     assert w["A"].state_name is None

@@ -136,8 +136,8 @@ class GuidanceNode(Node):
                                         self.maneuver_planner, self.mobility_router, self.conflict_detector,
                                         lambda other: self.plugin_manager.tactical(other),
                                         lambda plugin, reason: self.cycle.request_replan(plugin, reason),
-                                        lambda: host.speed_limit,
-                                        lambda: self.last_command)
+                                        lambda: host.speed_limit, lambda: self.last_command,
+                                        lambda: self.state_machine.state is GuidanceState.ENGAGED)
         # wall-time budgets, sim_budget_scale times longer on a simulated clock (load must not change a run)
         self.plugin_manager = PluginManager(lambda name: plugin_host.plugin_services(self, world, name),
                                             lambda level, text: plugin_host.plugin_alert(self, level, text),

@@ -73,6 +73,7 @@ class PluginWorld:
     replan: Callable[[str, str], None]
     speed_limit: Callable[[], SpeedLimitCommand | None]
     command: Callable[[], Any] = lambda: None
+    engaged: Callable[[], bool] = lambda: True
 
 
 class _NodeUi:
@@ -160,6 +161,7 @@ def plugin_services(node: HostNode, world: PluginWorld, name: str) -> PluginServ
         speed_limit_provider=world.speed_limit,
         log=_PluginLog(node, name),
         command_provider=world.command,
+        engaged_provider=world.engaged,
     )
 
 

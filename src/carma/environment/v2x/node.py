@@ -85,7 +85,14 @@ class BsmGenerator:
         msg.temporary_id = self.temporary_id
         msg.msg_count = self.msg_count
         self.msg_count = (self.msg_count + 1) % MSG_COUNT_MODULO
-        msg.sec_mark_ms = int(round((now_s % 60.0) * 1000.0)) % 60000
+        # secMark is the state's time (J2945/1), not the send time: the host state may be a
+        # step older than this tick, and a receiver that dates the position by the send time
+        # places the sender speed x age behind where it is (2.5 m at 25 m/s, 0.1 s).
+        header = getattr(host, "header", None)
+        state_s = float(header.stamp.sec) + float(header.stamp.nanosec) * 1e-9 if header is not None else 0.0
+        if not (0.0 < state_s <= now_s + 1e-9):
+            state_s = now_s
+        msg.sec_mark_ms = int(round((state_s % 60.0) * 1000.0)) % 60000
         msg.sec_mark_known = True
         msg.position_known = bool(host.position_valid)
         msg.latitude_deg, msg.longitude_deg = host.latitude_deg, host.longitude_deg

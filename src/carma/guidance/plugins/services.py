@@ -198,6 +198,7 @@ class PluginServices:
         log: the plug-in's logger.
         command_provider: returns the longitudinal command guidance last sent to the
             controller (after the forward-collision guard), None before the first.
+        engaged_provider: returns whether guidance is ENGAGED (it commands the vehicle).
     """
 
     name: str = "plugin"
@@ -217,6 +218,7 @@ class PluginServices:
     speed_limit_provider: Callable[[], SpeedLimitCommand | None] = _no_speed_limit
     log: logging.Logger | Any = None
     command_provider: Callable[[], Any] = _no_command
+    engaged_provider: Callable[[], bool] = lambda: True
 
     def __post_init__(self) -> None:
         if self.log is None:
@@ -242,6 +244,12 @@ class PluginServices:
         forward-collision guard), or None before the first: what a platooning leader
         reports as its commanded speed and acceleration."""
         return self.command_provider()
+
+    @property
+    def guidance_engaged(self) -> bool:
+        """Guidance is ENGAGED: its commands drive the vehicle.  Plug-ins loop in every state;
+        one that acts on other vehicles (platooning) waits for this."""
+        return bool(self.engaged_provider())
 
     @property
     def operator_speed_limit(self) -> SpeedLimitCommand | None:

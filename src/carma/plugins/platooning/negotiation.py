@@ -25,8 +25,9 @@ The join at the rear (REFERENCE "Platooning in CARMA v2"):
    A NACK (with the leader's reason) leaves it a lone leader; no answer in 5 s is a
    timeout.  A candidate that does not arrive within ``join_completion_timeout_s`` gives up
    (and the waiting leader stops waiting) -- this bound is this platform's, not v2's.
-   After a NACK or a timeout the joiner does not ask the same leader again for 5 s (also
-   this platform's choice: INFO arrives every 200 ms and would otherwise re-trigger it).
+   After a NACK or a timeout the joiner does not ask the same leader again for 5 s, 1 s after
+   a "busy" NACK (also this platform's choice: INFO arrives every 200 ms and would otherwise
+   re-trigger it).
 
 The router assigns the request's plan id; the plug-in reports it with
 :meth:`PlatoonNegotiator.request_sent`.  Only the first answer from the asked leader under
@@ -110,6 +111,9 @@ class NegotiationConfig:
     join_gap_m: float = 30.0
     #: Below this speed the time-gap rule is not used (the gap rule alone decides).
     min_speed_for_time_gap_mps: float = 0.5
+    #: After a "busy" NACK (the leader waits for another joiner) ask that leader again after
+    #: this long; after other refusals and timeouts, after ``negotiation_timeout_s``.
+    busy_retry_s: float = 1.0
     #: A member is lost after this many missed STATUS periods (CARMA v2: 3).
     member_timeout_periods: int = MISSED_STATUS_PERIODS
 
@@ -121,7 +125,7 @@ class NegotiationConfig:
             raise PlatoonParamsError(f"negotiation config: member_timeout_periods must be an int >= 1, got "
                                      f"{self.member_timeout_periods!r}")
         for name in ("max_join_gap_m", "max_join_time_gap_s", "negotiation_timeout_s",
-                     "join_completion_timeout_s", "join_gap_m", "min_speed_for_time_gap_mps"):
+                     "join_completion_timeout_s", "join_gap_m", "min_speed_for_time_gap_mps", "busy_retry_s"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
                 raise PlatoonParamsError(f"negotiation config: {name} must be > 0, got {value!r}")
@@ -309,7 +313,11 @@ class PlatoonNegotiator:
             self.machine.fire(E.JOIN_ACKED, now_s, platoon_size=self.roster.size, detail=f"leader {sender_id}")
             self._candidate = _Candidate(sender_id, own.platoon_id, now_s + self.config.join_completion_timeout_s)
             return self._outcome(OutcomeKind.ACCEPTED, own, plan_id, now_s)
-        self._blocked_until_s[sender_id] = now_s + self.config.negotiation_timeout_s
+        # a busy leader (waiting for another joiner) is worth asking again soon; any other
+        # refusal would come again, so the same leader is left alone for the timeout
+        wait = self.config.busy_retry_s if reason == _RESP.REASON_OTHERWISE_ENGAGED else \
+            self.config.negotiation_timeout_s
+        self._blocked_until_s[sender_id] = now_s + wait
         return self._outcome(OutcomeKind.REJECTED, own, plan_id, now_s, reason)
 
     def candidate_progress(self, gap_to_rear_m: float, now_s: float) -> bool:
@@ -401,8 +409,11 @@ class PlatoonNegotiator:
         self._leader_id = departure.next_leader_id
         return None
 
-    def leave(self, now_s: float) -> OutgoingOperation | None:
-        """The host leaves: the departure notice to broadcast (None when alone; a candidate just gives up)."""
+    def leave(self, now_s: float, dissolve: bool = False) -> OutgoingOperation | None:
+        """The host leaves: the departure notice to broadcast (None when alone; a candidate just gives up).
+
+        A leaving leader hands the platoon to the next member, or with ``dissolve`` (or only one
+        member left) dissolves it: every member becomes a lone vehicle again."""
         if self.state is S.CANDIDATE_FOLLOWER:
             self._candidate = None
             self.machine.fire(E.JOIN_FAILED, now_s, detail="left before joining")
@@ -410,7 +421,7 @@ class PlatoonNegotiator:
         if self.state not in (S.FOLLOWER, S.LEADER, S.LEADER_WAITING) or self.roster.size < 2:
             return None
         next_id: str | None = None
-        if self.state is not S.FOLLOWER and self.roster.size >= 3:
+        if self.state is not S.FOLLOWER and self.roster.size >= 3 and not dissolve:
             next_id = self.roster.members[1].static_id
         notice = OutgoingOperation(self.platoon_id, format_departure(next_id))
         self._waiting = None

@@ -190,7 +190,7 @@ class PlatooningPlugin(StrategicPlugin):
         #: three losses in a row happen every 0.8 % of periods there) [s].
         member_timeout_s: float = field(default=1.0, metadata={"min": 0.1, "unit": "s"})
         #: A candidate becomes a follower within this gap of the platoon's rear [m].
-        join_gap_m: float = field(default=30.0, metadata={"min": _POSITIVE, "unit": "m"})
+        join_gap_m: float = field(default=50.0, metadata={"min": _POSITIVE, "unit": "m"})
         #: Radar and V2X gaps further apart than this mean another vehicle is in the gap [m].
         cut_in_tolerance_m: float = field(default=6.0, metadata={"min": _POSITIVE, "unit": "m"})
         #: Body length assumed for members (INFO's platoon length, gaps from V2X) [m].
@@ -219,6 +219,7 @@ class PlatooningPlugin(StrategicPlugin):
         self._following_id = ""
         self._following = False  # following as of the last loop (a change asks for a replan)
         self._last_info_s = -math.inf
+        self._behind_platoon_s = -math.inf  # last INFO of a platoon whose rear is just ahead
         self._history_seen = 0
         self._lost_seen = 0
         self._info_pub: Any = None
@@ -277,6 +278,8 @@ class PlatooningPlugin(StrategicPlugin):
             return "no active route"
         if not vehicle.valid:
             return "the host is not located on the route"
+        if not self.services.guidance_engaged:
+            return "guidance is not engaged"
         if route.is_algorithm_disabled_at(vehicle.downtrack_m, PLATOONING_ALGORITHM):
             return "the route disables PLATOONING here"
         if not vehicle.forward_sensing_ok:
@@ -377,15 +380,17 @@ class PlatooningPlugin(StrategicPlugin):
         negotiator = self.negotiator
         vehicle = self.services.vehicle
         length = self.params.vehicle_length_m
+        heard: list[tuple[str, _Heard]] = []
         if negotiator.state is PlatoonState.FOLLOWER:
             host = negotiator.host_static_id
             ahead_ids = [m.static_id for m in negotiator.roster.members if m.static_id != host
                          and m.downtrack_m > vehicle.downtrack_m]
-            heard = [(sid, self._heard.get(sid)) for sid in ahead_ids]
-            heard = [(sid, h) for sid, h in heard if h is not None]
-        else:
-            rear = self._target_rear()
-            heard = [] if rear is None else [(self._sender_of(rear), rear)]
+            heard = [(sid, h) for sid in ahead_ids if (h := self._heard.get(sid)) is not None]
+        if not heard:
+            # a candidate, or a follower whose roster has not filled yet (it just joined): the
+            # vehicle directly ahead is the one to follow, whatever platoon id it sends under
+            front = self._front_heard()
+            heard = [] if front is None else [front]
         views = [MemberView(sid, h.downtrack_m + h.speed_mps * max(now - h.sent_s, 0.0), h.speed_mps, length)
                  for sid, h in heard]
         radar = self.services.leader()
@@ -426,11 +431,19 @@ class PlatooningPlugin(StrategicPlugin):
         mine, theirs = roster.position(negotiator.host_static_id), roster.position(sender_id)
         return mine is not None and theirs is not None and 0 < theirs < mine
 
-    def _sender_of(self, heard: _Heard) -> str:
-        for sid, h in self._heard.items():
-            if h is heard:
-                return sid
-        return ""
+    def _front_heard(self) -> tuple[str, _Heard] | None:
+        """The newest STATUS of the vehicle the radar sees directly ahead (matched by BSM id),
+        else of the platoon rear the host asked to join behind."""
+        radar = self.services.leader()
+        if radar is not None and radar.bsm_id:
+            bsm = radar.bsm_id.upper()
+            for sid, h in self._heard.items():
+                if h.bsm_id.upper() == bsm:
+                    return sid, h
+        rear = self._target_rear()
+        if rear is None:
+            return None
+        return next(((sid, h) for sid, h in self._heard.items() if h is rear), None)
 
     def _cruise_speed(self, now: float) -> float:
         """What a member on the platform's ACC asks for: the route's limit, the operator's if lower."""
@@ -536,6 +549,16 @@ class PlatooningPlugin(StrategicPlugin):
         # BSM ids are hex: fusion and the mobility header may differ in case
         front_bsm = radar.bsm_id.upper() if radar is not None and radar.bsm_id else None
         info = dataclasses.replace(info, rear_bsm_id=info.rear_bsm_id.upper())
+        roster = negotiator.roster
+        behind_platoon = (plan_id != negotiator.platoon_id and front_bsm is not None
+                          and info.rear_bsm_id == front_bsm and info.size + roster.size <= self.params.max_platoon_size)
+        if behind_platoon and negotiator.state is PlatoonState.LEADER:
+            self._behind_platoon_s = now  # we mean to join it: refuse joiners meanwhile (on_request)
+        if behind_platoon and negotiator.state is PlatoonState.LEADER and roster.size > 1:
+            # a platoon is directly ahead with room for all of us: a platoon joins at the rear
+            # one vehicle at a time, so this one dissolves and each member joins behind the other
+            self._leave(now, f"merging behind platoon {plan_id[:8]} of {info.size}", dissolve=True)
+            return
         request = negotiator.on_info(sender_id, plan_id, info, front_bsm, now)
         if request is None:
             return
@@ -570,6 +593,11 @@ class PlatooningPlugin(StrategicPlugin):
             return RequestDecision.nack(ResponseReason.PLAN_UNCLEAR)
         now = self.services.now()
         header = request.m_header
+        if (negotiator.state is PlatoonState.LEADER and negotiator.roster.size == 1
+                and now - self._behind_platoon_s <= 2.0 * INFO_PERIOD_S + 1e-6):
+            # about to join the platoon ahead ourselves: a joiner now would only have to leave again
+            self._event(now, "joiner_rejected", header.sender_id, "busy: joining the platoon ahead")
+            return RequestDecision.nack(ResponseReason.OTHERWISE_ENGAGED, 50)
         answer = negotiator.on_join_request(header.sender_id, header.plan_id, request.strategy_params, now)
         self._sync_events(now)
         if answer.accepted:
@@ -578,9 +606,9 @@ class PlatooningPlugin(StrategicPlugin):
         return RequestDecision.nack(ResponseReason(answer.reason), answer.urgency)
 
     # -- leaving -----------------------------------------------------------------------
-    def _leave(self, now: float, why: str) -> None:
+    def _leave(self, now: float, why: str, dissolve: bool = False) -> None:
         negotiator = self.negotiator
-        notice = negotiator.leave(now)
+        notice = negotiator.leave(now, dissolve)
         if notice is not None:
             self.services.mobility_router.operation(notice.strategy, notice.plan_id, notice.params, now)
             self.services.log.info(f"Platooning: left platoon {notice.plan_id}: {why}")
