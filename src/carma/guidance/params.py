@@ -196,6 +196,7 @@ class GuidanceParams:
         """Settings of the forward-collision guard for ``vehicle``."""
         return GuardParams(
             response_time_s=vehicle.actuator_lag_s + self.guard_reaction_s,
+            actuator_lag_s=vehicle.actuator_lag_s,
             comfort_decel_mps2=vehicle.comfort_decel_mps2,
             max_decel_mps2=vehicle.max_decel_mps2,
             max_accel_mps2=vehicle.max_accel_mps2,

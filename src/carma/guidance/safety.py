@@ -92,10 +92,13 @@ class GuardParams:
     stopped_speed_mps: float = 0.1
     object_accel_time_constant_s: float = 0.3
     object_timeout_s: float = 2.0
+    #: The actuator's first-order lag [s], part of ``response_time_s``: a braking command
+    #: already sent builds up through it during the response time.
+    actuator_lag_s: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("response_time_s", "standstill_m", "lateral_margin_m", "cut_in_horizon_s", "release_s",
-                     "contact_gap_m", "stopped_speed_mps", "object_accel_time_constant_s"):
+                     "contact_gap_m", "stopped_speed_mps", "object_accel_time_constant_s", "actuator_lag_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise GuardError(f"GuardParams.{name} must be finite and >= 0, got {value!r}")
@@ -344,12 +347,14 @@ class ForwardCollisionGuard:
         """The host's acceleration assumed during the response time.
 
         The acceleration moves from the present one toward the one the command asks for
-        (the speed loop's ``gain * (v_cmd - v)`` within the command's limits), so it stays at
-        or under the larger of the two: braking counts only when the host brakes now *and*
-        the command keeps braking (a platoon member that brakes on its predecessor's sent
-        deceleration before the radar sees it).  Anything else -- no command, a command that
-        releases the brake -- is taken as no braking, as before: the current acceleration
-        when positive, else zero.
+        (the speed loop's ``gain * (v_cmd - v)`` within the command's limits) through the
+        actuator's first-order lag; its mean over the response time ``rho`` is
+        ``a_cmd + (a_now - a_cmd) (tau / rho) (1 - exp(-rho / tau))``.  Braking counts only
+        when the host brakes now *and* the command keeps braking (a platoon member that brakes
+        on its predecessor's sent deceleration before the radar sees it), and never more than
+        the present braking plus what the lag builds.  Anything else -- no command, a command
+        that releases the brake -- is taken as no braking, as before: the current
+        acceleration when positive, else zero.
         """
         p = self.params
         now_accel = inputs.host_accel_mps2
@@ -357,8 +362,13 @@ class ForwardCollisionGuard:
         if command is not None and now_accel < 0.0:
             demand = p.speed_gain_per_s * (command.speed_mps - max(inputs.host_speed_mps, 0.0))
             commanded = min(max(demand, -command.decel_limit_mps2), command.max_accel_mps2)
+            if commanded < now_accel:
+                rho, tau = p.response_time_s, p.actuator_lag_s
+                if rho <= 0.0 or tau <= 0.0:
+                    return commanded
+                return commanded + (now_accel - commanded) * (tau / rho) * (1.0 - math.exp(-rho / tau))
             if commanded < 0.0:
-                return max(now_accel, commanded)
+                return now_accel  # releasing toward a lighter braking: the present one bounds it
         return min(max(now_accel, 0.0), p.max_accel_mps2)
 
     def _assess(self, inputs: GuardInput) -> tuple[_Assessment | None, GuardObject | None]:

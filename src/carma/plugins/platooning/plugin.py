@@ -216,6 +216,7 @@ class PlatooningPlugin(StrategicPlugin):
         self._target: tuple[str, str] | None = None   # candidate: (platoon id, rear BSM id)
         self._command: FollowerCommand | None = None
         self._command_at_s = -math.inf
+        self._previous_law_speed_mps = math.inf  # the law's command of the period before
         self._following_id = ""
         self._following = False  # following as of the last loop (a change asks for a replan)
         self._last_info_s = -math.inf
@@ -334,15 +335,21 @@ class PlatooningPlugin(StrategicPlugin):
     def _sent_command(self, speed_mps: float) -> tuple[float, float | None]:
         """The commanded speed and acceleration the host reports in STATUS."""
         command = self._command
-        if command is not None and not command.uses_acc and command.accel_mps2 is not None:
-            return max(command.speed_mps, 0.0), command.accel_mps2
         last = self.services.last_command
-        if last is None:
+        sent: tuple[float, float] | None = None
+        if last is not None:
+            demand = self.params.speed_gain_per_s * (last.speed_mps - speed_mps)
+            sent = max(last.speed_mps, 0.0), min(max(demand, -last.decel_limit_mps2), last.max_accel_mps2)
+        if command is not None and not command.uses_acc and command.accel_mps2 is not None:
+            law = max(command.speed_mps, 0.0), command.accel_mps2
+            # the forward-collision guard lowered the last command below the law's: the vehicle
+            # brakes as the guard says, and the members behind must hear that, not the law
+            if sent is not None and last.speed_mps < self._previous_law_speed_mps - 0.01 and sent[1] < law[1]:
+                return sent
+            return law
+        if sent is None:
             return max(speed_mps, 0.0), None
-        gain = self.params.speed_gain_per_s
-        demand = gain * (last.speed_mps - speed_mps)
-        accel = min(max(demand, -last.decel_limit_mps2), last.max_accel_mps2)
-        return max(last.speed_mps, 0.0), accel
+        return sent
 
     def _broadcast(self, now: float, cmd_speed: float, accel: float | None) -> None:
         negotiator = self.negotiator
@@ -463,6 +470,7 @@ class PlatooningPlugin(StrategicPlugin):
             self.services.log.warning(f"Platooning: falling back to ACC: {command.reason}")
         elif previous is FollowMode.FALLBACK and command.mode is not FollowMode.FALLBACK:
             self._event(now, "fallback_ended", self._following_id, "platoon data fresh again")
+        self._previous_law_speed_mps = self._command.speed_mps if self._command is not None else math.inf
         self._command = command
         self._command_at_s = now
 
