@@ -28,18 +28,20 @@ def test_at_the_policy_gap_the_law_holds_the_speed() -> None:
 
 def test_a_long_gap_is_closed_gently_then_the_full_law_takes_over() -> None:
     f = FollowerController()
-    out = f.step(10.0, V, 0.0, DESIRED + 20.0, fresh(10.0), 29.0, gap_rate_mps=0.0)
+    out = f.step(10.0, V, 0.0, DESIRED + 25.0, fresh(10.0), 29.0, gap_rate_mps=0.0)
     assert out.mode is FollowMode.CLOSING
     for k in range(1, 30):
         now = 10.0 + 0.1 * k
-        out = f.step(now, V, out.accel_mps2, DESIRED + 20.0, fresh(now), 29.0, gap_rate_mps=0.0)
+        out = f.step(now, V, out.accel_mps2, DESIRED + 25.0, fresh(now), 29.0, gap_rate_mps=0.0)
         assert out.speed_mps <= V + 3.0 + 1e-9        # closing speed window above the followed vehicle
-        assert out.accel_mps2 <= 1.0 + 1e-9            # and its gentle acceleration limit
-    assert out.speed_mps == pytest.approx(V + 1.0 / 1.0, abs=0.05)  # accelerating at the 1 m/s^2 limit
+        assert out.accel_mps2 <= 1.5 + 1e-9            # and its gentle acceleration limit
+    assert out.speed_mps == pytest.approx(V + 1.5 / 1.0, abs=0.05)  # accelerating at the 1.5 m/s^2 limit
     out = f.step(13.0, V, 0.0, DESIRED + 0.5, fresh(13.0), 29.0, gap_rate_mps=0.0)
     assert out.mode is FollowMode.CACC
-    # a large error again (a member left ahead): back to closing, not the 2.5 m/s^2 law
-    out = f.step(13.1, V, 0.0, DESIRED + 9.0, fresh(13.1), 29.0, gap_rate_mps=0.0)
+    # a moderate error (after a guard intervention) stays with the full law; a large one
+    # (a member left ahead) goes back to closing, not the 2.5 m/s^2 law
+    assert f.step(13.1, V, 0.0, DESIRED + 9.0, fresh(13.1), 29.0, gap_rate_mps=0.0).mode is FollowMode.CACC
+    out = f.step(13.2, V, 0.0, DESIRED + 16.0, fresh(13.2), 29.0, gap_rate_mps=0.0)
     assert out.mode is FollowMode.CLOSING
 
 
@@ -77,7 +79,7 @@ def test_braking_is_not_limited_by_the_closing_window() -> None:
 
 @pytest.mark.parametrize("kwargs, match", [
     ({"closing_speed_mps": 0.0}, "closing_speed_mps"),
-    ({"closing_exit_m": 9.0}, "closing_exit_m"),
+    ({"closing_exit_m": 16.0}, "closing_exit_m"),
     ({"rejoin_fresh_s": -1.0}, "rejoin_fresh_s"),
 ])
 def test_bad_config_is_refused(kwargs, match) -> None:
@@ -88,4 +90,4 @@ def test_bad_config_is_refused(kwargs, match) -> None:
 def test_closing_law_keeps_the_main_laws_gains() -> None:
     config = FollowerConfig(cacc=CaccParams(kp_per_s2=0.3))
     closing = config.closing_params()
-    assert closing.kp_per_s2 == 0.3 and closing.speed_window_mps == 3.0 and closing.max_accel_mps2 == 1.0
+    assert closing.kp_per_s2 == 0.3 and closing.speed_window_mps == 3.0 and closing.max_accel_mps2 == 1.5

@@ -487,3 +487,17 @@ def test_join_over_real_mobility_routers_and_messages():
     join_.deliver_to(lead, 12.0)
     assert lead.v.state is PlatoonState.LEADER and lead.v.roster.size == 2
     assert join_.router.pending_plan_ids() == []
+
+
+def test_waiting_leader_acks_the_joiner_asking_again_with_a_new_plan_id():
+    """The ACK was lost and the joiner timed out and asked again: it is not "busy"."""
+    leader = vehicle("lead", 300.0)
+    first = leader.on_join_request("j", "p1", format_join_params(1, 25.0, 260.0), 1.0)
+    assert first.accepted and leader.state is PlatoonState.LEADER_WAITING
+    again = leader.on_join_request("j", "p2", format_join_params(1, 25.0, 262.0), 6.5)
+    assert again.accepted and again.plan_id == "p2" and again.detail == "accepted (repeated request)"
+    other = leader.on_join_request("k", "p3", format_join_params(1, 25.0, 240.0), 6.6)
+    assert not other.accepted and other.reason == RESP.REASON_OTHERWISE_ENGAGED
+    # the wait counts from the repeated request: still waiting past the first deadline
+    leader.tick(31.5)
+    assert leader.state is PlatoonState.LEADER_WAITING

@@ -55,9 +55,10 @@ class FollowerConfig:
     #: CLOSING: at most this much faster than the followed vehicle's commanded speed [m/s].
     closing_speed_mps: float = 3.0
     #: CLOSING: acceleration limit [m/s^2].
-    closing_accel_mps2: float = 1.0
-    #: Spacing error above which the member closes instead of running the full law [m].
-    closing_enter_m: float = 8.0
+    closing_accel_mps2: float = 1.5
+    #: Spacing error above which the member closes instead of running the full law [m]
+    #: (a disturbance the guard had to help with can leave 5-10 m: the full law takes those).
+    closing_enter_m: float = 15.0
     #: Spacing error under which closing hands over to the full law [m].
     closing_exit_m: float = 1.0
     #: Data must be fresh (and the radar consistent) this long before a fallback ends [s].

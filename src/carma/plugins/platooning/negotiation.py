@@ -343,7 +343,11 @@ class PlatoonNegotiator:
     def on_join_request(self, sender_id: str, plan_id: str, params: str, now_s: float) -> OutgoingResponse:
         """Answer a joinPlatoonAtRear request by CARMA v2's rules (size fits; gap < 90 m or < 15 s)."""
         waiting = self._waiting
-        if waiting is not None and waiting.joiner_id == sender_id and waiting.plan_id == plan_id:
+        if waiting is not None and waiting.joiner_id == sender_id:
+            # the joiner asks again: our ACK was lost (or it timed out waiting for it); answer
+            # the new plan id too, and count the wait from now
+            waiting.plan_id = plan_id
+            waiting.deadline_s = now_s + self.config.join_completion_timeout_s
             return self._answer(sender_id, plan_id, True, _RESP.REASON_ACCEPTED, "accepted (repeated request)")
         if sender_id in self.roster and sender_id != self.host_static_id:
             return self._answer(sender_id, plan_id, True, _RESP.REASON_ACCEPTED, "already a member")

@@ -175,7 +175,7 @@ class PlatooningPlugin(StrategicPlugin):
         speed_gain_per_s: float = field(default=1.0, metadata={"min": _POSITIVE, "unit": "1/s"})
         #: Approach: at most this much faster than the vehicle followed [m/s], at this acceleration.
         closing_speed_mps: float = field(default=3.0, metadata={"min": _POSITIVE, "unit": "m/s"})
-        closing_accel_mps2: float = field(default=1.0, metadata={"min": _POSITIVE, "unit": "m/s^2"})
+        closing_accel_mps2: float = field(default=1.5, metadata={"min": _POSITIVE, "unit": "m/s^2"})
         #: Fresh data needed this long before a fallback ends [s].
         rejoin_fresh_s: float = field(default=1.0, metadata={"min": _POSITIVE, "unit": "s"})
         #: Join rules (CARMA v2): gap under this distance or this time gap.
