@@ -1,15 +1,11 @@
 """The guidance node: ``guidance`` in ``/<vehicle>/guidance``, a shell over guidance's parts.
 
 Subscribes
-    ``/<veh>/environment/host_state`` (HostState), ``.../route_state`` (RouteState),
-    ``.../route_event`` (RouteEvent), ``.../roadway_obstacles`` (RoadwayObstacleList),
-    ``.../active_route`` (ActiveRoute: the route and the overrides in force), ``/<veh>/system_alert`` (SystemAlert),
-    ``/<veh>/drivers/controller/robot_status`` (RobotStatus),
-    ``/<veh>/interface_manager/capabilities`` (SystemCapability),
-    ``/<veh>/ui/speed_limit`` (OperatorSpeedLimit: the operator's limit, for the plug-ins;
-    a change asks for a replan), and the Message node's
-    ``.../mobility_{request,response,path,operation}_inbound`` (Mobility*), routed by the
-    mobility router.
+    ``/<veh>/environment/{host_state,route_state,route_event,roadway_obstacles,active_route}``,
+    ``/<veh>/system_alert``, ``/<veh>/drivers/controller/robot_status``,
+    ``/<veh>/interface_manager/capabilities``, ``/<veh>/ui/speed_limit`` (the operator's limit
+    for the plug-ins; a change asks for a replan) and the Message node's
+    ``.../mobility_{request,response,path,operation}_inbound``, routed by the mobility router.
 Publishes
     ``state`` (GuidanceState), ``plan`` (TrajectoryPlan), ``safety_intervention``
     (SafetyIntervention, on every level change of the forward-collision guard),
@@ -131,13 +127,7 @@ class GuidanceNode(Node):
         self.ui_pub = self.create_publisher(carma_msgs.UiInstruction, topics.UI_INSTRUCTIONS.under(base))
         self.intervention_pub = self.create_publisher(carma_msgs.SafetyIntervention,
                                                       topics.SAFETY_INTERVENTION.under(base))
-        host = self.host
-        world = plugin_host.PluginWorld(p.plugin_params, lambda: host.route, lambda: host.vehicle, lambda: host.objects,
-                                        self.maneuver_planner, self.mobility_router, self.conflict_detector,
-                                        lambda other: self.plugin_manager.tactical(other),
-                                        lambda plugin, reason: self.cycle.request_replan(plugin, reason),
-                                        lambda: host.speed_limit, lambda: self.last_command,
-                                        lambda: self.state_machine.state is GuidanceState.ENGAGED)
+        world = plugin_host.node_world(self)
         # wall-time budgets, sim_budget_scale times longer on a simulated clock (load must not change a run)
         self.plugin_manager = PluginManager(lambda name: plugin_host.plugin_services(self, world, name),
                                             lambda level, text: plugin_host.plugin_alert(self, level, text),

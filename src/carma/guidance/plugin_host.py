@@ -28,7 +28,7 @@ from carma.guidance.plugins.services import (
 )
 from carma.msgs import carma_msgs
 
-__all__ = ["NodeLog", "HostNode", "PluginWorld", "plugin_services", "activation_response", "plugins_response",
+__all__ = ["NodeLog", "HostNode", "PluginWorld", "node_world", "plugin_services", "activation_response", "plugins_response",
            "plugin_alert"]
 
 
@@ -74,6 +74,18 @@ class PluginWorld:
     speed_limit: Callable[[], SpeedLimitCommand | None]
     command: Callable[[], Any] = lambda: None
     engaged: Callable[[], bool] = lambda: True
+
+
+def node_world(node: Any) -> PluginWorld:
+    """The :class:`PluginWorld` of a guidance node: its host view, planner, router and detector;
+    the plug-in manager and the planning cycle are looked up when called (built after this)."""
+    host = node.host
+    return PluginWorld(node.params.plugin_params, lambda: host.route, lambda: host.vehicle, lambda: host.objects,
+                       node.maneuver_planner, node.mobility_router, node.conflict_detector,
+                       lambda other: node.plugin_manager.tactical(other),
+                       lambda plugin, reason: node.cycle.request_replan(plugin, reason),
+                       lambda: host.speed_limit, lambda: node.last_command,
+                       lambda: node.state_machine.state.name == "ENGAGED")
 
 
 class _NodeUi:
