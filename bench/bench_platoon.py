@@ -6,7 +6,8 @@
     python bench/bench_platoon.py --seeds 1-20 --lag-s 0.8 --time-gap-s 1.0
 
 Runs ``platoon_disturbance`` (8 CARMA vehicles, REFERENCE "Standard platoon disturbance")
-once per seed, optionally changed: ``--vehicles N`` (leader + N-1 followers, 32 m apart),
+once per seed, optionally changed: ``--vehicles N`` (leader + N-1 followers, 32 m apart; above 10, CARMA v2's maximum
+platoon size, the plug-in's ``max_platoon_size`` is raised to N),
 ``--loss P`` (DSRC base loss), ``--lag-s T`` (every vehicle's actuator lag), ``--time-gap-s H``
 (the plug-in's time gap).  Prints per seed the platoon's size, formation time, steady gap
 error RMS and time gap, and the peak spacing error per follower during the disturbance,
@@ -104,6 +105,8 @@ def main(argv: list[str] | None = None) -> int:
         for k in range(args.vehicles):
             if args.lag_s is not None:
                 sets.append(f"veh{k}.characteristics.actuator_lag_s={args.lag_s}")
+            if args.vehicles > 10:  # CARMA v2's maximum platoon size is 10
+                sets.append(f"veh{k}.guidance.plugin_params.Platooning.max_platoon_size={args.vehicles}")
             if args.time_gap_s is not None:
                 sets.append(f"veh{k}.guidance.plugin_params.Platooning.time_gap_s={args.time_gap_s}")
         jobs = [(path, seed, tuple(sets), args.duration) for seed in _seeds(args.seeds)]

@@ -90,7 +90,7 @@ class GuardParams:
     brake_margin: float = 1.2
     contact_gap_m: float = 0.05
     stopped_speed_mps: float = 0.1
-    object_accel_time_constant_s: float = 0.3
+    object_accel_time_constant_s: float = 0.6
     object_timeout_s: float = 2.0
     #: The actuator's first-order lag [s], part of ``response_time_s``: a braking command
     #: already sent builds up through it during the response time.

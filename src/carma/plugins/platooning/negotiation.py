@@ -61,7 +61,11 @@ from carma.plugins.platooning.operations import (
     parse_join_params,
     parse_status,
 )
-from carma.plugins.platooning.roster import MAX_PLATOON_SIZE, MISSED_STATUS_PERIODS, PlatoonRoster
+from carma.plugins.platooning.roster import (
+    MAX_PLATOON_SIZE,
+    MISSED_STATUS_PERIODS,
+    PlatoonRoster,
+)
 from carma.plugins.platooning.states import (
     TRANSITIONS,
     PlatoonEvent,

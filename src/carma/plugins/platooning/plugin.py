@@ -30,10 +30,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
-from carma import msgs as _msgs
 from carma.guidance.plugins import (
     AlertLevel,
     ComplexManeuver,
@@ -46,7 +45,7 @@ from carma.guidance.plugins import (
     StrategicPlugin,
     Trajectory,
 )
-from carma.msgs import carma_msgs, std_msgs
+from carma.msgs import carma_msgs
 from carma.plugins.platooning.control import (
     CaccParams,
     GapPolicy,
@@ -78,6 +77,8 @@ from carma.plugins.platooning.operations import (
     parse_info,
     parse_status,
 )
+from carma.plugins.platooning.params import PlatooningParams
+from carma.plugins.platooning.reporting import EVENTS, PlatoonReporter
 
 __all__ = ["EVENTS", "PLATOONING_ALGORITHM", "SELF_REAR", "PlatoonFollowing", "PlatooningPlugin"]
 
@@ -86,17 +87,8 @@ SELF_REAR = "SELF"
 
 #: The route's name for this algorithm (``disabled_guidance_algorithms`` in route files).
 PLATOONING_ALGORITHM = "PLATOONING"
-#: Event names on the events topic.
-EVENTS = ("join_requested", "join_accepted", "join_rejected", "join_timed_out", "joined", "join_failed",
-          "joiner_accepted", "joiner_rejected", "joiner_arrived", "joiner_wait_ended", "left", "promoted",
-          "platoon_lost", "member_lost", "member_departed", "fallback_started", "fallback_ended")
-_TRANSITION_EVENTS = {"JOIN_FAILED": "join_failed", "JOINED": "joined", "ACCEPTED_JOINER": "joiner_accepted",
-                      "JOINER_ARRIVED": "joiner_arrived", "WAIT_ENDED": "joiner_wait_ended", "LEAVE": "left",
-                      "PROMOTED": "promoted", "PLATOON_LOST": "platoon_lost"}
 _OUTCOME_EVENTS = {OutcomeKind.ACCEPTED: "join_accepted", OutcomeKind.REJECTED: "join_rejected",
                    OutcomeKind.TIMED_OUT: "join_timed_out"}
-_STATE_CODES = {PlatoonState.STANDBY: 0, PlatoonState.LEADER: 1, PlatoonState.LEADER_WAITING: 2,
-                PlatoonState.CANDIDATE_FOLLOWER: 3, PlatoonState.FOLLOWER: 4}
 #: A follower command older than this is not used by the maneuver (the loop stopped) [s].
 _COMMAND_VALID_S = 0.35
 _POSITIVE = 1e-9
@@ -149,52 +141,7 @@ class PlatooningPlugin(StrategicPlugin):
     #: Platooning changes how the vehicle drives with others: the operator turns it on.
     active_by_default = False
 
-    @dataclass(frozen=True)
-    class Params:
-        """Platooning's parameters (``guidance.plugin_params.Platooning``)."""
-
-        #: Time gap of the gap policy [s] (docs/PLATOONING.md: stable down to 0.45 s at lag 0.5 s).
-        time_gap_s: float = field(default=0.6, metadata={"min": 0.1, "max": 5.0, "unit": "s"})
-        #: Gap at standstill [m].
-        standstill_m: float = field(default=2.0, metadata={"min": 0.0, "unit": "m"})
-        #: Which member a follower tracks: LF, PF or APF (CARMA v2).
-        leader_mode: str = field(default="PF", metadata={"choices": ("LF", "PF", "APF")})
-        #: Maximum platoon size (CARMA v2: 10).
-        max_platoon_size: int = field(default=10, metadata={"min": 2, "max": 32})
-        #: CACC gains (Ploeg) and the lead filter on the sent acceleration.
-        kp_per_s2: float = field(default=0.2, metadata={"min": _POSITIVE, "unit": "1/s^2"})
-        kd_per_s: float = field(default=0.7, metadata={"min": _POSITIVE, "unit": "1/s"})
-        ff_lead_s: float = field(default=0.4, metadata={"min": 0.0, "unit": "s"})
-        ff_lag_s: float = field(default=0.2, metadata={"min": _POSITIVE, "unit": "s"})
-        #: Limits of the commanded acceleration [m/s^2] (CARMA v2: 2.5).
-        max_accel_mps2: float = field(default=2.5, metadata={"min": _POSITIVE, "unit": "m/s^2"})
-        max_decel_mps2: float = field(default=2.5, metadata={"min": _POSITIVE, "unit": "m/s^2"})
-        #: Platoon data older than this are stale: the follower falls back to ACC [s].
-        max_data_age_s: float = field(default=0.5, metadata={"min": 0.05, "unit": "s"})
-        #: The controller's speed-loop gain the law converts accelerations with [1/s].
-        speed_gain_per_s: float = field(default=1.0, metadata={"min": _POSITIVE, "unit": "1/s"})
-        #: Approach: at most this much faster than the vehicle followed [m/s], at this acceleration.
-        closing_speed_mps: float = field(default=3.0, metadata={"min": _POSITIVE, "unit": "m/s"})
-        closing_accel_mps2: float = field(default=1.5, metadata={"min": _POSITIVE, "unit": "m/s^2"})
-        #: Fresh data needed this long before a fallback ends [s].
-        rejoin_fresh_s: float = field(default=1.0, metadata={"min": _POSITIVE, "unit": "s"})
-        #: Join rules (CARMA v2): gap under this distance or this time gap.
-        max_join_gap_m: float = field(default=90.0, metadata={"min": _POSITIVE, "unit": "m"})
-        max_join_time_gap_s: float = field(default=15.0, metadata={"min": _POSITIVE, "unit": "s"})
-        #: Negotiation timeout (CARMA v2: 5 s).
-        negotiation_timeout_s: float = field(default=5.0, metadata={"min": _POSITIVE, "unit": "s"})
-        #: A candidate that is not within ``join_gap_m`` of the rear after this gives up [s].
-        join_completion_timeout_s: float = field(default=40.0, metadata={"min": _POSITIVE, "unit": "s"})
-        #: A member unheard this long is lost (CARMA v2: 3 STATUS periods, 0.3 s; here 1 s, so
-        #: that the 0.5 s data-age fallback acts first and 20 % loss does not split platoons:
-        #: three losses in a row happen every 0.8 % of periods there) [s].
-        member_timeout_s: float = field(default=1.0, metadata={"min": 0.1, "unit": "s"})
-        #: A candidate becomes a follower within this gap of the platoon's rear [m].
-        join_gap_m: float = field(default=50.0, metadata={"min": _POSITIVE, "unit": "m"})
-        #: Radar and V2X gaps further apart than this mean another vehicle is in the gap [m].
-        cut_in_tolerance_m: float = field(default=6.0, metadata={"min": _POSITIVE, "unit": "m"})
-        #: Body length assumed for members (INFO's platoon length, gaps from V2X) [m].
-        vehicle_length_m: float = field(default=4.8, metadata={"min": _POSITIVE, "unit": "m"})
+    Params = PlatooningParams
 
     def __init__(self, services: PluginServices) -> None:
         super().__init__(services)
@@ -221,10 +168,7 @@ class PlatooningPlugin(StrategicPlugin):
         self._following = False  # following as of the last loop (a change asks for a replan)
         self._last_info_s = -math.inf
         self._behind_platoon_s = -math.inf  # last INFO of a platoon whose rear is just ahead
-        self._history_seen = 0
-        self._lost_seen = 0
-        self._info_pub: Any = None
-        self._event_pub: Any = None
+        self.reporter = PlatoonReporter(None, p.max_platoon_size, p.time_gap_s)
         #: Malformed platooning messages dropped (one log line each).
         self.malformed = 0
 
@@ -234,10 +178,7 @@ class PlatooningPlugin(StrategicPlugin):
         if router is not None:
             router.register_request_handler(PLATOONING_STRATEGY, self.on_request)
             router.register_operation_handler(PLATOONING_STRATEGY, self.on_operation)
-        pubsub = self.services.pubsub
-        if pubsub is not None:
-            self._info_pub = pubsub.publisher(carma_msgs.PlatooningInfo, "platooning/info")
-            self._event_pub = pubsub.publisher(carma_msgs.PlatoonEvent, "platooning/events")
+        self.reporter = PlatoonReporter(self.services.pubsub, self.params.max_platoon_size, self.params.time_gap_s)
 
     def suspend(self) -> None:
         self._stop("the plug-in was deactivated")
@@ -306,8 +247,7 @@ class PlatooningPlugin(StrategicPlugin):
             negotiator = self.negotiator = PlatoonNegotiator(router.config.host_static_id, router.config.host_bsm_id,
                                                              self._negotiation_config, router.new_plan_id)
             negotiator.activate(now)
-            self._history_seen = len(negotiator.machine.history)
-            self._lost_seen = 0
+            self.reporter.start(negotiator)
         vehicle = self.services.vehicle
         was_following = self._following
         for outcome in negotiator.tick(now):
@@ -632,58 +572,21 @@ class PlatooningPlugin(StrategicPlugin):
 
     # -- reporting ---------------------------------------------------------------------
     def _sync_events(self, now: float) -> None:
-        negotiator = self.negotiator
-        if negotiator is None:
-            return
-        history = negotiator.machine.history
-        for record in history[self._history_seen:]:
-            name = _TRANSITION_EVENTS.get(record.event.name)
-            if name is not None:
-                self._event(record.at_s, name, "", record.detail)
-        self._history_seen = len(history)
-        log = negotiator.log
-        for at_s, member in log.lost[self._lost_seen:]:
-            self._event(at_s, "member_lost", member, "no STATUS for 3 periods")
-            self._heard.pop(member, None)
-        self._lost_seen = len(log.lost)
+        if self.negotiator is not None:
+            for member in self.reporter.sync(self.negotiator):
+                self._heard.pop(member, None)
 
     def _event(self, at_s: float, event: str, other_id: str, detail: str) -> None:
-        if self._event_pub is None:
-            return
-        platoon_id = self.negotiator.platoon_id if self.negotiator is not None else ""
-        self._event_pub.publish(carma_msgs.PlatoonEvent(header=std_msgs.Header(stamp=_msgs.stamp(at_s)),
-                                                        event=event, platoon_id=platoon_id, other_id=other_id,
-                                                        detail=detail[:200]))
+        self.reporter.event(at_s, event, self.negotiator.platoon_id if self.negotiator is not None else "",
+                            other_id, detail)
 
     def _publish_info(self, now: float) -> None:
-        if self._info_pub is None:
-            return
-        negotiator = self.negotiator
         vehicle = self.services.vehicle
-        msg = carma_msgs.PlatooningInfo(header=std_msgs.Header(stamp=_msgs.stamp(now)))
-        msg.size_limit = self.params.max_platoon_size
-        msg.time_gap_s = self.policy.time_gap_s
-        msg.desired_gap_m = msg.actual_gap_m = msg.data_age_s = math.nan
         radar = self.services.leader()
-        if radar is not None and radar.gap_m is not None:
-            msg.actual_gap_m = radar.gap_m
-        if negotiator is not None:
-            roster = negotiator.roster
-            msg.state = _STATE_CODES[negotiator.state]
-            msg.platoon_id = negotiator.platoon_id
-            msg.leader_id = negotiator.leader_id
-            msg.members = [m.static_id for m in roster.members]
-            msg.size = roster.size
-            position = roster.position(negotiator.host_static_id)
-            msg.host_position = position or 0
-            cmd_speed, accel = self._sent_command(vehicle.speed_mps)
-            msg.host_cmd_speed_mps = cmd_speed
-            msg.host_accel_cmd_mps2 = accel if accel is not None else math.nan
         command = self._command
-        if command is not None:
-            msg.following_id = self._following_id
-            msg.cacc_active = not command.uses_acc
-            msg.fallback = command.uses_acc
-            msg.desired_gap_m = self.policy.desired_gap_m(vehicle.speed_mps)
-            msg.data_age_s = command.data_age_s if command.data_age_s is not None else math.nan
-        self._info_pub.publish(msg)
+        cmd_speed, accel = self._sent_command(vehicle.speed_mps)
+        self.reporter.info(now, self.negotiator, radar_gap_m=radar.gap_m if radar is not None else None,
+                           cmd_speed_mps=cmd_speed, accel_mps2=accel, following_id=self._following_id,
+                           cacc_active=None if command is None else not command.uses_acc,
+                           desired_gap_m=None if command is None else self.policy.desired_gap_m(vehicle.speed_mps),
+                           data_age_s=None if command is None else command.data_age_s)
