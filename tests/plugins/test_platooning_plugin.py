@@ -353,3 +353,28 @@ def test_request_of_an_unknown_plan_type_is_nacked() -> None:
         strategy_params="SIZE:1,SPEED:1.00,DTD:1.00")
     decision = w["A"].plugin.on_request(request, [])
     assert decision.answer.name == "NACK"
+
+
+def test_a_member_leaving_mid_platoon_splits_the_tail_which_forms_again() -> None:
+    w = World(("A", 200.0), ("B", 176.0), ("C", 152.0), ("D", 128.0))
+    w.run(4.0)
+    assert [m.static_id for m in w["A"].plugin.negotiator.roster.members] == ["A", "B", "C", "D"]
+    w["B"].plugin.suspend()  # B's operator turns platooning off; B stays in the lane
+    w["B"].active = False
+    w.run(0.3)
+    c, d = w["C"], w["D"]
+    assert c.events("left") and d.events("left")  # both behind B split off
+    assert any(e.other_id == "B" for e in c.events("member_departed"))
+    w.run(3.0)
+    # C leads the tail now, D joined it again behind; A's platoon is A alone
+    assert d.state_name is PlatoonState.FOLLOWER and d.plugin.negotiator.leader_id == "C"
+    assert w["A"].plugin.negotiator.roster.size == 1
+
+
+def test_a_host_outside_the_required_lane_does_not_platoon() -> None:
+    w = World(("A", 200.0), ("B", 176.0))
+    w["B"].route = PiecewiseRoute(20000.0, ((0.0, 30.0),), ((0.0, 2, 1),))  # the route wants lane 1
+    w.run(1.0)
+    assert w["B"].state_name is None and "requires lane 1" in w["B"].plugin.unavailable_reason
+    assert not w["B"].events() if "platooning/events" in w["B"].pubsub.pubs else True
+    assert w["A"].plugin.negotiator.roster.size == 1

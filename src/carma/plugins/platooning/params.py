@@ -45,7 +45,7 @@ class PlatooningParams:
     #: Negotiation timeout (CARMA v2: 5 s).
     negotiation_timeout_s: float = field(default=5.0, metadata={"min": _POSITIVE, "unit": "s"})
     #: A candidate that is not within ``join_gap_m`` of the rear after this gives up [s].
-    join_completion_timeout_s: float = field(default=40.0, metadata={"min": _POSITIVE, "unit": "s"})
+    join_completion_timeout_s: float = field(default=25.0, metadata={"min": _POSITIVE, "unit": "s"})
     #: A member unheard this long is lost (CARMA v2: 3 STATUS periods, 0.3 s; here 1 s, so
     #: that the 0.5 s data-age fallback acts first and 20 % loss does not split platoons:
     #: three losses in a row happen every 0.8 % of periods there) [s].

@@ -224,6 +224,10 @@ class PlatooningPlugin(StrategicPlugin):
             return "guidance is not engaged"
         if route.is_algorithm_disabled_at(vehicle.downtrack_m, PLATOONING_ALGORITHM):
             return "the route disables PLATOONING here"
+        required = route.required_lane_at(vehicle.downtrack_m)
+        if required is not None and vehicle.lane_index != required:
+            # a platoon member holds its lane: reach the lane the route requires first
+            return f"the route requires lane {required} here (the host is in lane {vehicle.lane_index})"
         if not vehicle.forward_sensing_ok:
             return "no forward sensing (radar): platooning needs it under the CACC"
         if self.services.mobility_router is None:
