@@ -227,3 +227,30 @@ def test_without_a_plan_command_the_guard_still_brakes() -> None:
 def test_bad_settings_are_refused(field, value) -> None:
     with pytest.raises(GuardError, match=field.split("_")[0]):
         GuardParams(**{field: value})
+
+
+def test_braking_under_way_and_commanded_counts_through_the_actuator_lag() -> None:
+    guard = ForwardCollisionGuard(GuardParams(response_time_s=0.8, actuator_lag_s=0.5))
+    brake = LongitudinalCommand(20.0, 2.5, max_decel_mps2=2.5)  # at 25 m/s: a 2.5 m/s^2 demand
+    a = guard.response_accel_mps2(inputs(0.0, 25.0, command=brake, accel=-1.0))
+    expected = -2.5 + (-1.0 + 2.5) * (0.5 / 0.8) * (1.0 - math.exp(-0.8 / 0.5))
+    assert a == pytest.approx(expected) and -2.5 < a < -1.0
+    # not yet braking, or a command that releases the brake: no credit (the old rule)
+    assert guard.response_accel_mps2(inputs(0.0, 25.0, command=brake, accel=0.3)) == pytest.approx(0.3)
+    release = LongitudinalCommand(25.5, 2.5)
+    assert guard.response_accel_mps2(inputs(0.0, 25.0, command=release, accel=-1.0)) == 0.0
+    lighter = LongitudinalCommand(24.5, 2.5, max_decel_mps2=2.5)  # 0.5 m/s^2 demand, braking 1.0 now
+    assert guard.response_accel_mps2(inputs(0.0, 25.0, command=lighter, accel=-1.0)) == -1.0
+    assert guard.response_accel_mps2(inputs(0.0, 25.0, command=None, accel=-1.0)) == 0.0
+
+
+def test_a_platoon_follower_braking_with_its_leader_needs_no_intervention() -> None:
+    """0.6 s + 2 m at 25 m/s behind a leader braking at 2.3 m/s^2, the follower already braking
+    at 2.0 and commanded 2.3: within the comfort envelope, where the old rule (no credit for
+    braking under way) asked for more than the LIMIT threshold."""
+    p = GuardParams(response_time_s=0.8, actuator_lag_s=0.5)
+    brake = LongitudinalCommand(25.0 - 2.3, 2.5, max_decel_mps2=2.5)
+    credited = ForwardCollisionGuard(p).response_accel_mps2(inputs(0.0, 25.0, command=brake, accel=-2.0))
+    need_new = required_decel_mps2(17.0, 25.0, credited, 24.6, 2.3, 0.8, 2.0, 8.0)
+    need_old = required_decel_mps2(17.0, 25.0, 0.0, 24.6, 2.3, 0.8, 2.0, 8.0)
+    assert need_new < p.limit_fraction * p.comfort_decel_mps2 < need_old

@@ -220,3 +220,18 @@ def test_outbound_mobility_is_never_mutated(codec: J2735Codec, watcher_first: bo
         assert msg is request and fields == ("", "", "", 0)
     h = request.m_header
     assert (h.sender_id, h.sender_bsm_id, h.plan_id, h.timestamp_ms) == ("", "", "", 0)
+
+
+def test_bsm_sec_mark_is_the_time_of_the_state_it_describes() -> None:
+    """A host state one step older than the send time is dated by its own stamp: a receiver
+    that dated it by the send time would place the sender speed x 0.1 s behind."""
+    from carma.msgs import stamp
+
+    gen = BsmGenerator(BsmConfig(), np.random.default_rng(3))
+    host = host_state(0.0)
+    host.header.stamp = stamp(125.4)
+    assert gen.bsm_msg(host, 125.5).sec_mark_ms == 5400
+    host.header.stamp = stamp(0.0)  # no stamp: the send time
+    assert gen.bsm_msg(host, 125.5).sec_mark_ms == 5500
+    host.header.stamp = stamp(126.0)  # a stamp after the send time is not believed
+    assert gen.bsm_msg(host, 125.5).sec_mark_ms == 5500
