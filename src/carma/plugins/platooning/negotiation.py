@@ -25,9 +25,9 @@ The join at the rear (REFERENCE "Platooning in CARMA v2"):
    A NACK (with the leader's reason) leaves it a lone leader; no answer in 5 s is a
    timeout.  A candidate that does not arrive within ``join_completion_timeout_s`` gives up
    (and the waiting leader stops waiting) -- this bound is this platform's, not v2's.
-   After a NACK or a timeout the joiner does not ask the same leader again for 5 s, 1 s after
-   a "busy" NACK (also this platform's choice: INFO arrives every 200 ms and would otherwise
-   re-trigger it).
+   After a NACK the joiner does not ask the same leader again for 5 s, after a "busy" NACK
+   or a timeout (most often a lost frame) for 1 s (also this platform's choice: INFO arrives
+   every 200 ms and would otherwise re-trigger it).
 
 The router assigns the request's plan id; the plug-in reports it with
 :meth:`PlatoonNegotiator.request_sent`.  Only the first answer from the asked leader under
@@ -115,8 +115,8 @@ class NegotiationConfig:
     join_gap_m: float = 30.0
     #: Below this speed the time-gap rule is not used (the gap rule alone decides).
     min_speed_for_time_gap_mps: float = 0.5
-    #: After a "busy" NACK (the leader waits for another joiner) ask that leader again after
-    #: this long; after other refusals and timeouts, after ``negotiation_timeout_s``.
+    #: After a "busy" NACK (the leader waits for another joiner) or a timeout (a lost frame)
+    #: ask that leader again after this long; after other refusals after ``negotiation_timeout_s``.
     busy_retry_s: float = 1.0
     #: A member is lost after this many missed STATUS periods (CARMA v2: 3).
     member_timeout_periods: int = MISSED_STATUS_PERIODS
@@ -449,7 +449,8 @@ class PlatoonNegotiator:
         own = self._own
         if own is not None and now_s >= own.deadline_s:
             self._own = None
-            self._blocked_until_s[own.leader_id] = now_s + self.config.negotiation_timeout_s
+            # no answer at all is most often a lost frame: ask again soon
+            self._blocked_until_s[own.leader_id] = now_s + self.config.busy_retry_s
             outcomes.append(self._outcome(OutcomeKind.TIMED_OUT, own, own.plan_id or "", now_s))
         if self._candidate is not None and now_s >= self._candidate.deadline_s:
             self._candidate = None
