@@ -58,3 +58,17 @@ def services(name: str = "plugin", route: Any = None, state: VehicleState | None
         alert=alerts or Alerts(),
         **kwargs,
     )
+
+
+def deliver(router: Any, msg: Any, now: float) -> None:
+    """Hand one received mobility message to ``router`` by its type (as the guidance node does)."""
+    from carma.msgs import carma_msgs
+
+    if isinstance(msg, carma_msgs.MobilityRequest):
+        router.handle_request(msg, now)
+    elif isinstance(msg, carma_msgs.MobilityResponse):
+        router.handle_response(msg, now)
+    elif isinstance(msg, carma_msgs.MobilityOperation):
+        router.handle_operation(msg, now)
+    elif isinstance(msg, carma_msgs.MobilityPath):
+        router.handle_path(msg, now)

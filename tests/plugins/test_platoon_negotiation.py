@@ -43,6 +43,8 @@ from carma.plugins.platooning.operations import (
 )
 from carma.plugins.platooning.roster import PlatoonRoster
 
+from .fakes import deliver
+
 REQ = carma_msgs.MobilityRequest
 RESP = carma_msgs.MobilityResponse
 
@@ -458,12 +460,7 @@ class RouterHost:
     def deliver_to(self, other: RouterHost, now_s: float) -> None:
         other.now_s = now_s
         for msg in self.sent:
-            if isinstance(msg, carma_msgs.MobilityRequest):
-                other.router.handle_request(msg, now_s)
-            elif isinstance(msg, carma_msgs.MobilityResponse):
-                other.router.handle_response(msg, now_s)
-            elif isinstance(msg, carma_msgs.MobilityOperation):
-                other.router.handle_operation(msg, now_s)
+            deliver(other.router, msg, now_s)
         self.sent.clear()
 
 

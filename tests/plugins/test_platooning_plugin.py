@@ -17,7 +17,12 @@ from dataclasses import replace
 import pytest
 
 from carma.guidance.conflict_detector import ConflictDetector
-from carma.guidance.mobility_router import CarmaMobilityMessages, MobilityOutbox, MobilityRouter, MobilityRouterConfig
+from carma.guidance.mobility_router import (
+    CarmaMobilityMessages,
+    MobilityOutbox,
+    MobilityRouter,
+    MobilityRouterConfig,
+)
 from carma.guidance.plugins import (
     Dimension,
     LongitudinalCommand,
@@ -34,7 +39,7 @@ from carma.msgs import carma_msgs
 from carma.plugins.platooning.negotiation import PlatoonState
 from carma.plugins.platooning.plugin import PlatoonFollowing, PlatooningPlugin
 
-from .fakes import Alerts, Clock
+from .fakes import Alerts, Clock, deliver
 
 LENGTH_M = 4.8
 
@@ -73,14 +78,8 @@ class Radio:
                              timestamp_ms=msg.m_header.timestamp_ms or int(round((now - 0.1) * 1000)))
             msg = replace(msg, m_header=header)
             for dst in self.hosts:
-                if dst is src or self.drop(src, dst, msg):
-                    continue
-                if isinstance(msg, carma_msgs.MobilityRequest):
-                    dst.router.handle_request(msg, now)
-                elif isinstance(msg, carma_msgs.MobilityResponse):
-                    dst.router.handle_response(msg, now)
-                elif isinstance(msg, carma_msgs.MobilityOperation):
-                    dst.router.handle_operation(msg, now)
+                if dst is not src and not self.drop(src, dst, msg):
+                    deliver(dst.router, msg, now)
 
 
 class Host:
