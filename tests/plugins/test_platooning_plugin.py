@@ -377,3 +377,22 @@ def test_a_host_outside_the_required_lane_does_not_platoon() -> None:
     assert w["B"].state_name is None and "requires lane 1" in w["B"].plugin.unavailable_reason
     assert not w["B"].events() if "platooning/events" in w["B"].pubsub.pubs else True
     assert w["A"].plugin.negotiator.roster.size == 1
+
+
+def test_a_lost_answer_is_recovered_by_resending_the_request() -> None:
+    w = World(("A", 200.0), ("B", 176.0))
+    lost = {"n": 0}
+
+    def drop_first_answer(src, dst, msg) -> bool:
+        if isinstance(msg, carma_msgs.MobilityResponse) and lost["n"] == 0:
+            lost["n"] += 1
+            return True
+        return False
+
+    w.radio.drop = drop_first_answer
+    w.run(2.0)
+    b = w["B"]
+    assert lost["n"] == 1 and b.state_name is PlatoonState.FOLLOWER  # well before the 5 s timeout
+    assert not b.events("join_timed_out") and len(b.events("join_requested")) == 1
+    answers = [a.detail for a in w["A"].plugin.negotiator.log.answered if a.recipient_id == "B"]
+    assert answers[0].startswith("accepted: gap") and answers[1] == "accepted (repeated request)"

@@ -187,6 +187,7 @@ class _Pending:
     acked_by: list[str] = field(default_factory=list)
     nacked_by: list[str] = field(default_factory=list)
     responses: list[Any] = field(default_factory=list)
+    message: Any = None
 
 
 @dataclass
@@ -415,9 +416,19 @@ class MobilityRouter:
         self._pending[plan_id] = _Pending(
             plan_id=plan_id, strategy=self.messages.strategy(request),
             broadcast=self.is_broadcast(self.messages.recipient(request)),
-            deadline_s=now + wait, on_outcome=on_outcome)
+            deadline_s=now + wait, on_outcome=on_outcome, message=request)
         self.outbox.request(request)
         return plan_id
+
+    def resend(self, plan_id: str) -> bool:
+        """Publish a pending unicast request again, unchanged (same plan id, same expiry): over
+        a lossy radio the request or its answer may have been lost, and the recipient answers
+        a repeat of the plan it already answered.  False when ``plan_id`` is not pending."""
+        pending = self._pending.get(plan_id)
+        if pending is None or pending.message is None:
+            return False
+        self.outbox.request(pending.message)
+        return True
 
     def request(self, strategy: str, plan_type: int, now: float,
                 path: Sequence[tuple[float, float, float]] | None = None, recipient_id: str | None = None,

@@ -265,6 +265,11 @@ class PlatoonNegotiator:
         return self.machine.platoon_id
 
     @property
+    def pending_request(self) -> str | None:
+        """Plan id of the host's join request still waiting for an answer (None: none)."""
+        return self._own.plan_id if self._own is not None else None
+
+    @property
     def leader_id(self) -> str:
         """Static id of the host's platoon leader (the host itself unless it follows)."""
         return self._leader_id

@@ -89,6 +89,8 @@ SELF_REAR = "SELF"
 PLATOONING_ALGORITHM = "PLATOONING"
 _OUTCOME_EVENTS = {OutcomeKind.ACCEPTED: "join_accepted", OutcomeKind.REJECTED: "join_rejected",
                    OutcomeKind.TIMED_OUT: "join_timed_out"}
+#: An unanswered join request is sent again this often until its 5 s timeout [s].
+REQUEST_RESEND_S = 1.0
 #: A follower command older than this is not used by the maneuver (the loop stopped) [s].
 _COMMAND_VALID_S = 0.35
 _POSITIVE = 1e-9
@@ -168,6 +170,7 @@ class PlatooningPlugin(StrategicPlugin):
         self._following = False  # following as of the last loop (a change asks for a replan)
         self._last_info_s = -math.inf
         self._behind_platoon_s = -math.inf  # last INFO of a platoon whose rear is just ahead
+        self._request_sent_s = -math.inf  # when the pending join request was last sent
         self.reporter = PlatoonReporter(None, p.max_platoon_size, p.time_gap_s)
         #: Malformed platooning messages dropped (one log line each).
         self.malformed = 0
@@ -256,6 +259,12 @@ class PlatooningPlugin(StrategicPlugin):
         was_following = self._following
         for outcome in negotiator.tick(now):
             self._event(now, _OUTCOME_EVENTS[outcome.kind], outcome.leader_id, f"plan {outcome.plan_id}")
+        pending = negotiator.pending_request
+        if pending is not None and now - self._request_sent_s >= REQUEST_RESEND_S - 1e-6:
+            # no answer yet: the request or the answer may have been lost (7 % at 200 m on the
+            # default DSRC model, 36 % at 20 % loss): send it again within the 5 s negotiation
+            if self.services.mobility_router.resend(pending):
+                self._request_sent_s = now
         if negotiator.state is PlatoonState.CANDIDATE_FOLLOWER and self._target is not None:
             rear = self._target_rear()
             if rear is not None:
@@ -519,6 +528,7 @@ class PlatooningPlugin(StrategicPlugin):
                               params=request.params, urgency=request.urgency, on_outcome=self._on_outcome,
                               timeout_s=request.timeout_s)
         negotiator.request_sent(plan, now)
+        self._request_sent_s = now
         self._target = (plan_id, info.rear_bsm_id)
         self._event(now, "join_requested", sender_id, f"platoon {plan_id} of {info.size}, plan {plan}")
 
