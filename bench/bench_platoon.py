@@ -6,7 +6,7 @@
     python bench/bench_platoon.py --seeds 1-20 --lag-s 0.8 --time-gap-s 1.0
 
 Runs ``platoon_disturbance`` (8 CARMA vehicles, REFERENCE "Standard platoon disturbance")
-once per seed, optionally changed: ``--vehicles N`` (leader + N-1 followers, 32 m apart; above 10, CARMA v2's maximum
+once per seed, optionally changed: ``--vehicles N`` (leader + N-1 followers, 22 m apart; above 10, CARMA v2's maximum
 platoon size, the plug-in's ``max_platoon_size`` is raised to N),
 ``--loss P`` (DSRC base loss), ``--lag-s T`` (every vehicle's actuator lag), ``--time-gap-s H``
 (the plug-in's time gap).  Prints per seed the platoon's size, formation time, steady gap
@@ -41,7 +41,7 @@ def scenario_file(directory: Path, vehicles: int, loss: float | None) -> Path:
     data = yaml.safe_load((SCENARIOS_DIR / "platoon_disturbance.yaml").read_text())
     template = data["vehicles"][1]
     lead = data["vehicles"][0]
-    spacing = 32.0
+    spacing = 22.0
     first = lead["downtrack_m"]
     if first - spacing * (vehicles - 1) < 20.0:
         first = 20.0 + spacing * (vehicles - 1)
