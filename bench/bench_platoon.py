@@ -6,8 +6,8 @@
     python bench/bench_platoon.py --seeds 1-20 --lag-s 0.8 --time-gap-s 1.0
 
 Runs ``platoon_disturbance`` (8 CARMA vehicles, REFERENCE "Standard platoon disturbance")
-once per seed, optionally changed: ``--vehicles N`` (leader + N-1 followers, 22 m apart; above 10, CARMA v2's maximum
-platoon size, the plug-in's ``max_platoon_size`` is raised to N),
+once per seed, optionally changed: ``--vehicles N`` (leader + N-1 followers, 22 m apart;
+above 10, CARMA v2's maximum platoon size, the plug-in's ``max_platoon_size`` is raised to N),
 ``--loss P`` (DSRC base loss), ``--lag-s T`` (every vehicle's actuator lag), ``--time-gap-s H``
 (the plug-in's time gap).  Prints per seed the platoon's size, formation time, steady gap
 error RMS and time gap, and the peak spacing error per follower during the disturbance,

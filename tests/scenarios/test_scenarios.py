@@ -149,3 +149,18 @@ def test_the_same_platform_runs_in_real_time_over_zenoh():
     assert "ENGAGED" in v["guidance_states"] and v["guidance_engaged_s"] > 1.0
     assert v["speed_tracking_rms_mps"] < 0.5
     assert report["callback_errors"] == [] and report["node_failures"] == []
+
+
+def test_platoon_disturbance_forms_one_platoon_at_the_policy_gap():
+    """Issue 11: the 8 CARMA vehicles join at the rear into one platoon, whose true gaps sit
+    at the 0.6 s + 2 m policy (the report measures them from ground truth)."""
+    report = run_session("platoon_disturbance", seed=3, duration_s=20.0)
+    assert report["collisions"] == 0
+    platoons = report["platoons"]
+    main = max(platoons, key=lambda p: p["max_size"])
+    assert main["max_size"] == 8 and main["formed_at_s"] < 10.0
+    assert [e["vehicle"] for e in main["joins"]] == [f"veh{k}" for k in range(1, 8)]
+    assert main["gap_error_rms_m"] < 0.5 and abs(main["time_gap_mean_s"] - 0.68) < 0.05
+    assert abs(main["measured_gap_bias_m"]) < 0.3  # the plug-in's own gap (radar / BSM) is the true one
+    states = {vid: v["platooning"]["final_state"] for vid, v in report["vehicles"].items()}
+    assert states == {"veh0": "leader", **{f"veh{k}": "follower" for k in range(1, 8)}}
