@@ -147,7 +147,7 @@ def test_one_parse_per_route_file_for_an_eight_vehicle_scenario(parses):
 
     session = Session("platoon_disturbance")
     session.runner.build()
-    assert len(session.stacks) == 7, "platoon_disturbance: 7 CARMA vehicles (+ the world's)"
+    assert len(session.stacks) == 8, "platoon_disturbance: 8 CARMA vehicles"
     assert parses, "no route file was parsed"
     assert max(parses.values()) == 1, {k: v for k, v in parses.items() if v > 1}
     # Every vehicle's route node, roadway, and the platform share one store and one route.

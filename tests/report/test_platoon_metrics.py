@@ -480,7 +480,7 @@ def test_true_gaps_agree_with_the_world_and_its_disturbance_sets_the_window():
     assert p["steady_window_s"] == [40.0, 60.0] and p["disturbance_window_s"][0] == 60.0
     assert p["steady_samples"] == 6 * 201
     assert p["gap_error_rms_m"] < 1e-3 and max(p["max_spacing_error_m"]) < 1e-3
-    assert p["disturbance_vehicle"] == "leader"
+    assert p["disturbance_vehicle"] == "veh0"  # the CARMA leader (its operator runs the profile)
 
 
 def test_a_session_without_platooning_has_no_platoon_keys():

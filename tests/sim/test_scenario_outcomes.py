@@ -14,8 +14,25 @@ def _run(world, until_s, probe=None):
     return out
 
 
-def test_platoon_disturbance_leader_follows_the_standard_profile():
-    world = build_world(load_scenario("platoon_disturbance"), seed=1)
+_PROFILE = """
+name: profile
+description: the reference's standard disturbance on a human-driven vehicle
+road: freeway_long
+duration_s: 200.0
+step_s: 0.1
+vehicles:
+  - {id: leader, type: human, lane: 0, downtrack_m: 260, speed_mps: 25, driver: {desired_speed_mps: 25},
+     dynamics: {actuator_lag_s: 0.0}}
+events:
+  - {type: speed_disturbance, vehicle: leader, at_s: 60, target_speed_mps: 20, change_rate_mps2: 2.0,
+     hold_s: 20, return_rate_mps2: 1.0, return_speed_mps: 25}
+"""
+
+
+def test_a_human_leader_follows_the_standard_disturbance_profile(tmp_path):
+    path = tmp_path / "profile.yaml"
+    path.write_text(_PROFILE)
+    world = build_world(load_scenario(path), seed=1)
     speeds = dict(_run(world, 200.0, lambda w: (round(w.time_s, 1), w.truth(["leader"])[0].speed_mps)))
     assert speeds[59.0] == pytest.approx(25.0, abs=0.05)
     assert speeds[61.0] == pytest.approx(23.0, abs=0.3)  # braking at 2 m/s^2
