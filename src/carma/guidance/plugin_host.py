@@ -26,6 +26,7 @@ from carma.guidance.plugins.services import (
     SpeedLimitCommand,
     VehicleState,
 )
+from carma.guidance.state_machine import GuidanceState
 from carma.msgs import carma_msgs
 
 __all__ = ["NodeLog", "HostNode", "PluginWorld", "node_world", "plugin_services", "activation_response", "plugins_response",
@@ -85,7 +86,7 @@ def node_world(node: Any) -> PluginWorld:
                        lambda other: node.plugin_manager.tactical(other),
                        lambda plugin, reason: node.cycle.request_replan(plugin, reason),
                        lambda: host.speed_limit, lambda: node.last_command,
-                       lambda: node.state_machine.state.name == "ENGAGED")
+                       lambda: node.state_machine.state is GuidanceState.ENGAGED)
 
 
 class _NodeUi:

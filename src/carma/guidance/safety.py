@@ -376,7 +376,7 @@ class ForwardCollisionGuard:
         now = inputs.now_s
         worst: _Assessment | None = None
         contact: GuardObject | None = None
-        accel = self.response_accel_mps2(inputs)
+        accel = self._response_accel = self.response_accel_mps2(inputs)  # _decide reports it too
         for obj in inputs.objects:
             b_obj = self._object_decel(obj, now)
             how = self._in_path(obj, inputs)
@@ -454,7 +454,7 @@ class ForwardCollisionGuard:
         if obj is not None:
             b_obj = worst.object_decel if worst is not None and worst.obj is obj else 0.0
             details = dict(object_id=obj.id, gap_m=obj.gap_m, object_speed_mps=obj.speed_mps,
-                           safe_gap_m=safe_gap_m(v, self.response_accel_mps2(inputs),
+                           safe_gap_m=safe_gap_m(v, self._response_accel,
                                                  obj.speed_mps, b_obj, p.response_time_s, p.standstill_m,
                                                  p.max_decel_mps2))
         if level is InterventionLevel.NONE:
