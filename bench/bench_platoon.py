@@ -95,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lag-s", type=float, default=None, help="every vehicle's actuator lag [s]")
     ap.add_argument("--time-gap-s", type=float, default=None, help="the plug-in's time gap [s]")
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's 200)")
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                    help="a Platooning plug-in parameter on every vehicle (repeatable), e.g. max_decel_mps2=3.5")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     if args.vehicles < 3:
@@ -109,6 +111,7 @@ def main(argv: list[str] | None = None) -> int:
                 sets.append(f"veh{k}.guidance.plugin_params.Platooning.max_platoon_size={args.vehicles}")
             if args.time_gap_s is not None:
                 sets.append(f"veh{k}.guidance.plugin_params.Platooning.time_gap_s={args.time_gap_s}")
+            sets.extend(f"veh{k}.guidance.plugin_params.Platooning.{item}" for item in args.param)
         jobs = [(path, seed, tuple(sets), args.duration) for seed in _seeds(args.seeds)]
         t0 = time.perf_counter()
         with ProcessPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
@@ -131,7 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     single = sum(1 for r in results if r["size"] == args.vehicles)
     stable = sum(1 for r in results if r["string_stable"])
     f1_ok = sum(1 for r in results if r["max_spacing_error_m"] and r["max_spacing_error_m"][0] <= 1.5)
-    print(f"\n{n} runs ({args.vehicles} vehicles, loss {args.loss}, lag {args.lag_s}, time gap {args.time_gap_s}); "
+    print(f"\n{n} runs ({args.vehicles} vehicles, loss {args.loss}, lag {args.lag_s}, time gap {args.time_gap_s}"
+          f"{''.join(', ' + item for item in args.param)}); "
           f"wall {wall:.0f} s")
     print("follower            " + " ".join(f"{k + 1:>6d}" for k in range(followers)))
     print("worst peak [m]      " + " ".join(f"{p:6.2f}" for p in worst))

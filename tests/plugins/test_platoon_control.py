@@ -24,6 +24,7 @@ from carma.plugins.platooning.control import (
     closed_loop_poles,
     gap_to_member_m,
     peak_string_gain,
+    predicted_accel_mps2,
     smallest_stable_time_gap_s,
     string_transfer,
 )
@@ -85,8 +86,9 @@ def test_inputs_refuse_non_finite_and_bad_gaps():
 
 
 # ---------------------------------------------------------------- the law
-def _inputs(t, *, v=25.0, a=0.0, gap=17.0, pred=None, rate=0.0):
-    return CaccInputs(time_s=t, speed_mps=v, accel_mps2=a, gap_m=gap, predecessor=pred, gap_rate_mps=rate)
+def _inputs(t, *, v=25.0, a=0.0, gap=17.0, pred=None, rate=0.0, upstream=None):
+    return CaccInputs(time_s=t, speed_mps=v, accel_mps2=a, gap_m=gap, predecessor=pred, gap_rate_mps=rate,
+                      upstream=upstream)
 
 
 def test_steady_state_holds_speed():
@@ -139,7 +141,7 @@ def test_stale_data_flagged_and_not_used():
     for k in range(10):
         t = 0.1 * k
         a = fresh.step(_inputs(t, pred=PredecessorData(25.0, -2.0, t - 0.1)))
-        b = old.step(_inputs(t, pred=PredecessorData(25.0, -2.0, t - 0.6)))
+        b = old.step(_inputs(t, pred=PredecessorData(25.0, -2.0, t - 0.8)))
     assert not a.stale and b.stale
     assert a.accel_mps2 < -0.5  # the sent braking is fed forward
     none = CaccLaw()
@@ -147,7 +149,35 @@ def test_stale_data_flagged_and_not_used():
         c = none.step(_inputs(0.1 * k, pred=None))
     assert c.stale and c.data_age_s is None
     assert b.accel_mps2 == pytest.approx(c.accel_mps2)  # old data change nothing: not extrapolated
-    assert b.data_age_s == pytest.approx(0.6)
+    assert b.data_age_s == pytest.approx(0.8)
+
+
+def test_lost_status_is_bridged_from_the_vehicle_ahead_of_the_followed_one():
+    """The followed vehicle's STATUS stops while the one ahead of it brakes: the feed-forward
+    moves toward that braking with the time gap's time constant instead of holding 0."""
+    h = 0.6
+    assert predicted_accel_mps2(0.0, 0.0, -2.0, h) == 0.0
+    assert predicted_accel_mps2(0.0, h, -2.0, h) == pytest.approx(-2.0 * (1.0 - math.exp(-1.0)))
+    assert predicted_accel_mps2(-1.0, 50.0, -2.0, h) == pytest.approx(-2.0)
+    bridged, held = CaccLaw(GapPolicy(h, 2.0)), CaccLaw(GapPolicy(h, 2.0))
+    last = PredecessorData(25.0, 0.0, 0.0)  # the followed vehicle's last STATUS, at t = 0
+    for k in range(1, 7):
+        t = 0.1 * k
+        up = PredecessorData(25.0, -2.0, t - 0.05)  # the vehicle ahead of it brakes, heard fresh
+        a = bridged.step(_inputs(t, pred=last, upstream=up))
+        b = held.step(_inputs(t, pred=last))
+    assert not a.stale and not b.stale
+    assert a.accel_mps2 < b.accel_mps2 - 0.3  # the bridge brakes; holding the old value does not
+    # within predict_after_s (no STATUS lost yet) the followed vehicle's own data are used as they are
+    one, two = CaccLaw(), CaccLaw()
+    x = one.step(_inputs(0.1, pred=PredecessorData(25.0, 0.0, 0.0), upstream=PredecessorData(25.0, -2.0, 0.09)))
+    y = two.step(_inputs(0.1, pred=PredecessorData(25.0, 0.0, 0.0)))
+    assert x.accel_mps2 == y.accel_mps2
+    # an upstream older than the followed vehicle's own data is no better: not used
+    old_up = PredecessorData(25.0, -2.0, -0.1)
+    z = CaccLaw().step(_inputs(0.3, pred=PredecessorData(25.0, 0.0, 0.0), upstream=old_up))
+    w = CaccLaw().step(_inputs(0.3, pred=PredecessorData(25.0, 0.0, 0.0)))
+    assert z.accel_mps2 == w.accel_mps2
 
 
 def test_stamp_from_the_future_is_stale():

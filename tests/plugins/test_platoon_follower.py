@@ -49,16 +49,17 @@ def test_stale_data_fall_back_to_acc_and_return_only_after_a_fresh_second() -> N
     f = FollowerController()
     f.step(10.0, V, 0.0, DESIRED, fresh(10.0), 29.0, gap_rate_mps=0.0)
     old = PredecessorData(V, 0.0, 10.0, V)
-    out = f.step(10.7, V, 0.0, DESIRED, old, 29.0, gap_rate_mps=0.0)  # 0.7 s old > 0.5 s
+    assert f.step(10.7, V, 0.0, DESIRED, old, 29.0, gap_rate_mps=0.0).mode is FollowMode.CACC  # 0.7 s: bridged
+    out = f.step(10.8, V, 0.0, DESIRED, old, 29.0, gap_rate_mps=0.0)  # 0.8 s old > 0.7 s
     assert out.mode is FollowMode.FALLBACK and out.uses_acc and out.speed_mps == 29.0 and out.accel_mps2 is None
-    assert "0.70 s old" in out.reason and f.fallback_reason == out.reason
+    assert "0.80 s old" in out.reason and f.fallback_reason == out.reason
     for k in range(1, 10):  # fresh again, but for less than rejoin_fresh_s
-        now = 10.7 + 0.1 * k
+        now = 10.8 + 0.1 * k
         out = f.step(now, V, 0.0, DESIRED, fresh(now), 29.0, gap_rate_mps=0.0)
         assert out.mode is FollowMode.FALLBACK
-    out = f.step(11.8, V, 0.0, DESIRED, fresh(11.8), 29.0, gap_rate_mps=0.0)
+    out = f.step(11.9, V, 0.0, DESIRED, fresh(11.9), 29.0, gap_rate_mps=0.0)
     assert out.mode is FollowMode.CACC and not out.uses_acc
-    assert f.step(11.9, V, 0.0, DESIRED, None, 29.0).mode is FollowMode.FALLBACK  # no data at all
+    assert f.step(12.0, V, 0.0, DESIRED, None, 29.0).mode is FollowMode.FALLBACK  # no data at all
 
 
 def test_a_vehicle_in_the_gap_means_acc() -> None:

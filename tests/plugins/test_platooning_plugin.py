@@ -240,7 +240,7 @@ def test_messages_stopping_fall_back_to_acc_then_rejoin() -> None:
     assert b.state_name is PlatoonState.FOLLOWER and not b.plugin.follower_uses_acc
     silent = {"on": True}
     w.radio.drop = lambda src, dst, msg: silent["on"] and src.name == "A"
-    w.run(0.8)  # data older than 0.5 s, the member timeout (1 s) not yet
+    w.run(0.9)  # data older than 0.7 s, the member timeout (1 s) not yet
     assert b.plugin.follower_uses_acc and b.events("fallback_started")
     assert b.state_name is PlatoonState.FOLLOWER
     trajectory = Trajectory(b.downtrack_m, b.downtrack_m + 200.0)

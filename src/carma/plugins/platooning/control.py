@@ -54,6 +54,7 @@ __all__ = [
     "closed_loop_poles",
     "gap_to_member_m",
     "peak_string_gain",
+    "predicted_accel_mps2",
     "smallest_stable_time_gap_s",
     "string_transfer",
 ]
@@ -252,10 +253,13 @@ class CaccParams:
     (``ff_lead_s == ff_lag_s``: Ploeg's plain feed-forward); ``max_accel_mps2`` /
     ``max_decel_mps2``: limits of the desired acceleration and of the command;
     ``speed_window_mps``: the commanded speed stays within this of the followed
-    vehicle's (commanded) speed; ``max_data_age_s``: older platoon data are stale (about
-    five 100 ms STATUS periods: one or two losses must not drop the feed-forward, see
-    docs/PLATOONING.md section 4); ``speed_gain_per_s``: the controller's speed-loop gain
-    the law converts its acceleration with (the vehicle's ``speed_gain_per_s``).
+    vehicle's (commanded) speed; ``max_data_age_s``: older platoon data are stale (seven
+    100 ms STATUS periods: losses in a row must not drop the feed-forward, see
+    docs/PLATOONING.md section 4); ``predict_after_s``: data older than this (a STATUS
+    lost) are bridged by a prediction of the followed vehicle's acceleration from the
+    data of the vehicle it follows itself (:func:`predicted_accel_mps2`);
+    ``speed_gain_per_s``: the controller's speed-loop gain the law converts its
+    acceleration with (the vehicle's ``speed_gain_per_s``).
     """
 
     kp_per_s2: float = 0.2
@@ -265,7 +269,8 @@ class CaccParams:
     max_accel_mps2: float = 2.5
     max_decel_mps2: float = 2.5
     speed_window_mps: float = 10.0
-    max_data_age_s: float = 0.5
+    max_data_age_s: float = 0.7
+    predict_after_s: float = 0.15
     speed_gain_per_s: float = 1.0
 
     def __post_init__(self) -> None:
@@ -273,7 +278,7 @@ class CaccParams:
                   max_accel_mps2=self.max_accel_mps2, max_decel_mps2=self.max_decel_mps2,
                   speed_window_mps=self.speed_window_mps, max_data_age_s=self.max_data_age_s,
                   speed_gain_per_s=self.speed_gain_per_s)
-        _non_negative("cacc", ff_lead_s=self.ff_lead_s)
+        _non_negative("cacc", ff_lead_s=self.ff_lead_s, predict_after_s=self.predict_after_s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -301,7 +306,8 @@ class CaccInputs:
     """One cycle's inputs: own speed and acceleration, the gap to the followed vehicle
     (radar, or V2X downtrack; bodies in between already removed, see
     :func:`gap_to_member_m`), how many gaps ahead it is, the radar range rate if there is
-    one, and the followed vehicle's platoon data (None: none received)."""
+    one, the followed vehicle's platoon data (None: none received) and those of the
+    vehicle ahead of it (``upstream``)."""
 
     time_s: float
     speed_mps: float
@@ -310,6 +316,9 @@ class CaccInputs:
     predecessor: PredecessorData | None
     gap_rate_mps: float | None = None
     gaps: int = 1
+    #: The platoon data of the vehicle the followed one follows itself (None: none, or the
+    #: followed vehicle is the leader); used only to bridge lost STATUS messages.
+    upstream: PredecessorData | None = None
 
     def __post_init__(self) -> None:
         _finite("cacc_inputs", time_s=self.time_s, speed_mps=self.speed_mps,
@@ -407,7 +416,12 @@ class CaccLaw:
             self._ff_state_mps2 = None  # never run the filter on old data
             u_ff = 0.0
         else:
-            u_ff = self._feedforward(pred.accel_mps2, dt)
+            u_p = pred.accel_mps2
+            up = inputs.upstream
+            if age > p.predict_after_s + 1e-9 and up is not None and up.stamp_s > pred.stamp_s \
+                    and inputs.time_s - up.stamp_s <= p.max_data_age_s + 1e-9:
+                u_p = predicted_accel_mps2(pred.accel_mps2, age, up.accel_mps2, pol.time_gap_s)
+            u_ff = self._feedforward(u_p, dt)
         target = p.kp_per_s2 * e + p.kd_per_s * e_rate + u_ff
         if first:
             self._u_mps2 = inputs.accel_mps2
@@ -433,6 +447,24 @@ class CaccLaw:
         return CaccOutput(speed_mps=v_clipped, max_accel_mps2=p.max_accel_mps2,
                           max_decel_mps2=p.max_decel_mps2, accel_mps2=u, spacing_error_m=e,
                           stale=stale, data_age_s=age, limited=limited)
+
+
+def predicted_accel_mps2(last_accel_mps2: float, age_s: float, upstream_accel_mps2: float,
+                         time_gap_s: float) -> float:
+    """The followed vehicle's acceleration ``age_s`` after its last STATUS, predicted from
+    the fresh acceleration of the vehicle it follows itself.
+
+    A member running this law moves its desired acceleration toward its own feed-forward
+    with the time constant of the platoon's time gap (``h du/dt = -u + ... + u_up``); near
+    steady state the feedback terms are small, so its acceleration relaxes from the last
+    value it sent toward the one its predecessor sends::
+
+        u(age) = u_up + (u_last - u_up) exp(-age / h)
+
+    This bridges lost messages during a disturbance (a held value would be a step late);
+    it never replaces data for longer than ``max_data_age_s``.
+    """
+    return upstream_accel_mps2 + (last_accel_mps2 - upstream_accel_mps2) * math.exp(-max(age_s, 0.0) / time_gap_s)
 
 
 # ---------------------------------------------------------------- string-stability analysis

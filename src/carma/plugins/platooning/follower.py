@@ -121,10 +121,12 @@ class FollowerController:
 
     def step(self, now_s: float, speed_mps: float, accel_mps2: float, gap_m: float,
              predecessor: PredecessorData | None, cruise_speed_mps: float, *,
-             gap_rate_mps: float | None = None, gaps: int = 1, radar_consistent: bool = True) -> FollowerCommand:
+             gap_rate_mps: float | None = None, gaps: int = 1, radar_consistent: bool = True,
+             upstream: PredecessorData | None = None) -> FollowerCommand:
         """Advance to ``now_s``: the command for the vehicle ``gaps`` ahead at ``gap_m``.
 
         ``predecessor``: the followed vehicle's latest platoon data (None: none);
+        ``upstream``: those of the vehicle it follows itself (bridges its lost messages);
         ``radar_consistent`` False when the radar's nearest object ahead is not the vehicle
         the data describe (a cut-in); ``cruise_speed_mps`` is what the member asks the ACC
         for in FALLBACK (the route's limit).
@@ -165,6 +167,6 @@ class FollowerController:
             self.mode = FollowMode.CACC
             self._law.reset()
         law = self._law if self.mode is FollowMode.CACC else self._closing
-        out = law.step(CaccInputs(now_s, speed_mps, accel_mps2, gap_m, predecessor, gap_rate_mps, gaps))
+        out = law.step(CaccInputs(now_s, speed_mps, accel_mps2, gap_m, predecessor, gap_rate_mps, gaps, upstream))
         return FollowerCommand(self.mode, out.speed_mps, out.max_accel_mps2, out.max_decel_mps2, out.accel_mps2,
                                False, out.spacing_error_m, desired, gap_m, age)

@@ -30,8 +30,12 @@ class PlatooningParams:
     #: Limits of the commanded acceleration [m/s^2] (CARMA v2: 2.5).
     max_accel_mps2: float = field(default=2.5, metadata={"min": _POSITIVE, "unit": "m/s^2"})
     max_decel_mps2: float = field(default=2.5, metadata={"min": _POSITIVE, "unit": "m/s^2"})
-    #: Platoon data older than this are stale: the follower falls back to ACC [s].
-    max_data_age_s: float = field(default=0.5, metadata={"min": 0.05, "unit": "s"})
+    #: Platoon data older than this are stale: the follower falls back to ACC [s]
+    #: (seven STATUS periods; at 20 % loss seven losses in a row come once in 80,000 periods).
+    max_data_age_s: float = field(default=0.7, metadata={"min": 0.05, "unit": "s"})
+    #: Data older than this (a STATUS lost) are bridged by predicting the followed vehicle's
+    #: acceleration from the STATUS of the vehicle it follows [s].
+    predict_after_s: float = field(default=0.15, metadata={"min": 0.0, "unit": "s"})
     #: The controller's speed-loop gain the law converts accelerations with [1/s].
     speed_gain_per_s: float = field(default=1.0, metadata={"min": _POSITIVE, "unit": "1/s"})
     #: Approach: at most this much faster than the vehicle followed [m/s], at this acceleration.
@@ -47,7 +51,7 @@ class PlatooningParams:
     #: A candidate that is not within ``join_gap_m`` of the rear after this gives up [s].
     join_completion_timeout_s: float = field(default=25.0, metadata={"min": _POSITIVE, "unit": "s"})
     #: A member unheard this long is lost (CARMA v2: 3 STATUS periods, 0.3 s; here 1 s, so
-    #: that the 0.5 s data-age fallback acts first and 20 % loss does not split platoons:
+    #: that the 0.7 s data-age fallback acts first and 20 % loss does not split platoons:
     #: three losses in a row happen every 0.8 % of periods there) [s].
     member_timeout_s: float = field(default=1.0, metadata={"min": 0.1, "unit": "s"})
     #: A candidate becomes a follower within this gap of the platoon's rear [m].
@@ -56,3 +60,9 @@ class PlatooningParams:
     cut_in_tolerance_m: float = field(default=6.0, metadata={"min": _POSITIVE, "unit": "m"})
     #: Body length assumed for members (INFO's platoon length, gaps from V2X) [m].
     vehicle_length_m: float = field(default=4.8, metadata={"min": _POSITIVE, "unit": "m"})
+
+    def __post_init__(self) -> None:
+        # a member must fall back to ACC before its predecessor is dropped from the roster
+        if not self.predict_after_s < self.max_data_age_s < self.member_timeout_s:
+            raise ValueError(f"need predict_after_s < max_data_age_s < member_timeout_s, got {self.predict_after_s}, "
+                             f"{self.max_data_age_s} and {self.member_timeout_s} s")

@@ -133,6 +133,13 @@ class _Heard:
     heard_s: float
 
 
+def _predecessor_data(heard: _Heard) -> PredecessorData | None:
+    """A member's STATUS as the law's input (None when it sent no acceleration)."""
+    if heard.accel_mps2 is None:
+        return None
+    return PredecessorData(heard.speed_mps, heard.accel_mps2, heard.sent_s, heard.cmd_speed_mps)
+
+
 class PlatooningPlugin(StrategicPlugin):
     """CARMA v2's platooning strategy (module docstring); parameters in :class:`Params`."""
 
@@ -151,7 +158,8 @@ class PlatooningPlugin(StrategicPlugin):
         self.policy = GapPolicy(p.time_gap_s, p.standstill_m)
         cacc = CaccParams(kp_per_s2=p.kp_per_s2, kd_per_s=p.kd_per_s, ff_lead_s=p.ff_lead_s, ff_lag_s=p.ff_lag_s,
                           max_accel_mps2=p.max_accel_mps2, max_decel_mps2=p.max_decel_mps2,
-                          max_data_age_s=p.max_data_age_s, speed_gain_per_s=p.speed_gain_per_s)
+                          max_data_age_s=p.max_data_age_s, predict_after_s=p.predict_after_s,
+                          speed_gain_per_s=p.speed_gain_per_s)
         self.follower = FollowerController(FollowerConfig(self.policy, cacc, closing_speed_mps=p.closing_speed_mps,
                                                           closing_accel_mps2=p.closing_accel_mps2,
                                                           rejoin_fresh_s=p.rejoin_fresh_s))
@@ -377,12 +385,13 @@ class PlatooningPlugin(StrategicPlugin):
                 consistent = False  # something is between the host and its predecessor
             elif matches and gaps == 1:
                 gap, gap_rate = radar.gap_m, radar.speed_mps - vehicle.speed_mps
-        data = None
-        if followed.accel_mps2 is not None:
-            data = PredecessorData(followed.speed_mps, followed.accel_mps2, followed.sent_s, followed.cmd_speed_mps)
+        data = _predecessor_data(followed)
+        # the vehicle the followed one follows (PF): its data bridge the followed one's lost STATUS
+        upstream = _predecessor_data(heard[index - 1][1]) if index >= 1 else None
         self._following_id = sid
         self._set_command(now, self.follower.step(now, vehicle.speed_mps, vehicle.accel_mps2, gap, data, cruise,
-                                                  gap_rate_mps=gap_rate, gaps=gaps, radar_consistent=consistent))
+                                                  gap_rate_mps=gap_rate, gaps=gaps, radar_consistent=consistent,
+                                                  upstream=upstream))
 
     def _is_ahead_follower(self, sender_id: str) -> bool:
         """True when ``sender_id`` is a follower (not the leader) ahead of the host."""
