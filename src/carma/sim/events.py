@@ -35,6 +35,7 @@ EVENT_KINDS = {
     "radio_degradation": 9,
     "speed_disturbance": 10,
     "acc_switch": 11,
+    "red_violation": 12,
 }
 
 

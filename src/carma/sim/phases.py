@@ -52,6 +52,7 @@ __all__ = [
     "departed",
     "overlapping",
     "halt",
+    "red_crossings",
 ]
 
 YELLOW_STOP_DECEL_MPS2 = 3.0  # a human stops at yellow if it needs no harder braking
@@ -425,3 +426,14 @@ def halt(f: Fleet, rows: tuple[int, ...]) -> None:
         f.crashed[k] = True
         f.v_mps[k] = 0.0
         f.a_mps2[k] = 0.0
+
+
+def red_crossings(f: Fleet, signals: list[SignalGroupState], s_before: np.ndarray) -> np.ndarray:
+    """Rows whose front bumper passed a stop line at red between ``s_before`` and now
+    (``s_before < stop_line <= s_m``, in a lane the group controls)."""
+    hit = np.zeros(len(f), dtype=bool)
+    for g in signals:
+        if g.state != SIGNAL_RED or not g.lanes:
+            continue
+        hit |= np.isin(f.lane, g.lanes) & (s_before < g.stop_line_m) & (f.s_m >= g.stop_line_m)
+    return np.nonzero(hit)[0]

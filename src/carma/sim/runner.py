@@ -5,6 +5,9 @@ Usage::
     from carma.sim.runner import ScenarioRunner, load_scenario
     report = ScenarioRunner(load_scenario("freeway_idm"), seed=1).run()
 
+Infrastructure nodes that list ``apps`` are started right after the world node, each in
+``/<infra id>/`` with its radios and applications (:mod:`carma.infrastructure.app`).
+
 ``vehicle_factory(ctx, vehicle_spec)`` (optional) adds the CARMA vehicle stack nodes of one
 CARMA vehicle (``vehicle_spec`` is a :class:`carma.sim.scenario.VehicleSpec`: ``id``,
 ``route``, ``lane``, ``downtrack_m``, ``speed_mps``, free-form ``config``).  Without it
@@ -68,6 +71,8 @@ class ScenarioRunner:
         self.realtime = realtime  # wall clock instead of the deterministic simulated clock
         self.ctx: Context | None = None
         self.world_node: WorldNode | None = None
+        #: Radio driver nodes of every launched infrastructure node, by id.
+        self.infrastructure: dict[str, dict[str, Any]] = {}
 
     def build(self) -> Context:
         """Create the context and every node (idempotent); returns the context."""
@@ -82,6 +87,7 @@ class ScenarioRunner:
                 params={"step_s": self.step_s,
                         "world_state_rate_hz": self.scenario.world.world_state_rate_hz,
                         "signal_rate_hz": self.scenario.world.signal_rate_hz})
+            self.launch_infrastructure(ctx)
             if self.vehicle_factory is not None:
                 for spec in self.scenario.carma_vehicles:
                     self.vehicle_factory(ctx, spec)
@@ -92,6 +98,19 @@ class ScenarioRunner:
             raise
         self.ctx = ctx
         return ctx
+
+    def launch_infrastructure(self, ctx: Context) -> None:
+        """Start every infrastructure node that runs applications, after the world node:
+        its radios bound to its radio id, then its apps, in ``/<infra id>/``
+        (:func:`carma.infrastructure.app.launch_infrastructure`).  A node without apps
+        stays a bare radio position of the channel model."""
+        nodes = [node for node in self.scenario.infrastructure if node.apps]
+        if not nodes:
+            return
+        from carma.infrastructure.app import launch_infrastructure
+
+        for node in nodes:
+            self.infrastructure[node.id] = launch_infrastructure(ctx, node, source=self.scenario.source)
 
     def run(self, duration_s: float | None = None) -> dict:
         """Run for ``duration_s`` (default: the scenario's) and return the report."""

@@ -24,8 +24,9 @@ Schema (every key but ``name`` and ``road`` optional)::
              jitter_s: 0.001}
       cellular: {setup_delay_s: 3.0, setup_jitter_s: 0.0, latency_s: 0.06, jitter_s: 0.02,
                  loss: 0.0}
-    infrastructure:                   # fixed radio nodes (RSUs)
-      - {id: rsu1, downtrack_m: 600, offset_m: 12}
+    infrastructure:                   # fixed radio nodes (RSUs) and the apps they run
+      - {id: rsu1, downtrack_m: 600, offset_m: 12,
+         apps: [{app: signal_controller, mode: actuated}]}   # carma.infrastructure.app
     vehicles:                         # CARMA vehicles and named human-driven ones
       - id: veh1
         type: carma                   # carma | human
@@ -160,11 +161,14 @@ class RadioSpec:
 
 @dataclass(frozen=True)
 class InfrastructureSpec:
-    """A fixed radio node at road coordinates (``offset_m`` left of the reference line)."""
+    """A fixed radio node at road coordinates (``offset_m`` left of the reference line)
+    and the infrastructure applications it runs (``apps``: ``{app: NAME, ...params}``
+    entries, see :mod:`carma.infrastructure.app`; none by default)."""
 
     id: str
     downtrack_m: float
     offset_m: float = 0.0
+    apps: list[dict[str, Any]] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -431,6 +435,13 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario
         if not node.id or "/" in node.id or node.id in ids or node.id in infra_ids:
             raise _fail(source, f"infrastructure[{k}].id", f"{node.id!r} is empty, has '/' or is taken")
         infra_ids.add(node.id)
+    if any(node.apps for node in raw.infrastructure):
+        from carma.infrastructure.app import InfrastructureAppError, check_infrastructure_apps
+
+        try:
+            check_infrastructure_apps(raw.infrastructure, source)
+        except InfrastructureAppError as exc:
+            raise ScenarioError(str(exc)) from exc
     for k, f in enumerate(raw.traffic.flows):
         if f.lane >= road.lane_count:
             raise _fail(source, f"traffic.flows[{k}].lane", f"road {road.name} has lanes 0..{road.lane_count - 1}")

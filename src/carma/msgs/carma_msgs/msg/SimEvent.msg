@@ -10,9 +10,11 @@ uint8 LANE_CHANGE_ABANDONED=8
 uint8 RADIO_DEGRADATION=9
 uint8 SPEED_DISTURBANCE=10
 uint8 ACC_SWITCH=11
+uint8 RED_VIOLATION=12
 std_msgs/Header header
 uint8 kind
 string kind_name           # the constant's name in lower case, e.g. "collision"
 string[] vehicle_ids       # the vehicles (or radio nodes) involved
 string detail              # one line for people
-float64 value              # kind-specific number: collision relative speed (m/s), fault duration (s)
+float64 value              # kind-specific number: collision relative speed (m/s), fault duration (s),
+                           # red violation speed (m/s)
