@@ -151,12 +151,17 @@ class Session:
         # Always attached with the platform; it reports nothing when no platooning data came.
         self.platoon_metrics = PlatoonMetrics(
             list(prepared), {vid: p.characteristics.length_m for vid, p in prepared.items()}) if platform else None
+        # Signal approaches (stops, time stopped, red violations): on roads with signals only.
+        from carma.report.signal import SignalMetrics
+
+        self.signal_metrics = SignalMetrics() if scenario.road.signals else None
+        collectors = [m for m in (self.platoon_metrics, self.signal_metrics) if m is not None]
         options: dict[str, Any] = {"transport": transport, "transport_options": transport_options or {}}
         if log_file:
             options["log_file"] = log_file
         self.runner = ScenarioRunner(scenario, seed, vehicle_factory=factory if platform else None,
                                      step_s=step_s, context_options=options, realtime=realtime,
-                                     metrics=() if self.platoon_metrics is None else [self.platoon_metrics])
+                                     metrics=collectors)
         self.runner.stacks = self.stacks
         self.runner.vehicle_metrics = self.vehicle_metrics
         self.scenario = scenario
@@ -215,8 +220,8 @@ class Session:
                 report = self._report(0.0)
                 raise StackConfigureError([self.failure_line(f) for f in startup], report)
             origin = ctx.now()
-            collectors = self.vehicle_metrics if self.platoon_metrics is None else [*self.vehicle_metrics,
-                                                                                     self.platoon_metrics]
+            collectors = [*self.vehicle_metrics, *(m for m in (self.platoon_metrics, self.signal_metrics)
+                                                   if m is not None)]
             for metric in collectors:
                 metric.time_origin_s = origin
             for operator in self.operators.values():
@@ -264,6 +269,8 @@ class Session:
                 v["operator"] = {"engage_requests": operator.requests, "last_answer": operator.last_answer}
         if self.platoon_metrics is not None:  # top-level "platoons", per-vehicle "platooning"
             self.platoon_metrics.merge_into(report, report["metrics"].pop(self.platoon_metrics.name, {}))
+        if self.signal_metrics is not None:  # top-level "signals", per-vehicle "signal_approaches"
+            self.signal_metrics.merge_into(report, report["metrics"].pop(self.signal_metrics.name, {}))
         report["node_failures"] = [[f["fqn"], f["what"], f["error"]] for f in failures]
         return report
 

@@ -117,6 +117,9 @@ class _NodePubSub:
     def publisher(self, msg_type: type, topic: str) -> _NodePublisher:
         return _NodePublisher(self._node.create_publisher(msg_type, topic))
 
+    def vehicle_topic(self, relative: str) -> str:
+        return f"{self._node.vehicle_ns}/{relative.lstrip('/')}"
+
     def subscribe(self, msg_type: type, topic: str, callback: Callable[[Any], None]) -> None:
         node, plugin = self._node, self._plugin
 

@@ -108,6 +108,14 @@ class RouteAdapter:
         return [LaneSpan(a, b, *layout(a, b))
                 for a, b in merge_equal(split_at(start_m, end_m, self._segment_edges(start_m, end_m)), layout)]
 
+    def locate_geodetic(self, latitude_deg: float, longitude_deg: float) -> tuple[float, float] | None:
+        """``(downtrack_m, crosstrack_m)`` of a WGS-84 point, None when it cannot be located."""
+        try:
+            pos = self.route.locate(float(latitude_deg), float(longitude_deg))
+        except (RouteError, ValueError):
+            return None
+        return pos.downtrack_m, pos.crosstrack_m
+
     # -- conversions for the mobility router -------------------------------------------
     def to_route_space(self, ecef_xyz: tuple[float, float, float]) -> tuple[float, float]:
         """``(downtrack_m, crosstrack_m)`` of an ECEF position [m]."""

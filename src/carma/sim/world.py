@@ -232,6 +232,11 @@ class World:
                 added += 1
         return added
 
+    @property
+    def infrastructure_ids(self) -> list[str]:
+        """Ids of the fixed radio nodes, in the order they were added."""
+        return list(self._infrastructure)
+
     def add_infrastructure(self, node_id: str, s_m: float, d_m: float) -> None:
         """A fixed radio node (RSU) at road coordinates ``(s_m, d_m)``."""
         if node_id in self._infrastructure or node_id in self._fleet:

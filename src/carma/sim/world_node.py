@@ -10,6 +10,9 @@ another process:
   ``/<vehicle>/ui/instructions`` (UiInstruction: lane-change prompts, take control);
 * subscribes ``/sim/radio/tx`` (SimRadioFrame) and publishes each surviving reception on
   ``/<receiver>/sim/radio/rx`` at its delivery time (exact, not rounded to the step);
+* subscribes ``/<infra>/sim/signal_heads`` (SimSignalState) of every infrastructure node:
+  a signal controller's command for the heads of its intersection (the world then shows
+  it instead of the road's fixed-time plan, and enforces it);
 * publishes ``/sim/events`` (SimEvent), ``/<vehicle>/sim/faults`` (SimFault),
   ``/sim/world_state`` (SimWorldState) and ``/sim/signals`` (SimSignalState, one message per
   intersection) at configurable rates.
@@ -136,6 +139,11 @@ class WorldNode(Node):
         self._rx_pub = {node: self.create_publisher(carma_msgs.SimRadioFrame, f"/{node}/sim/radio/rx")
                         for node in world.radio_positions()}
         self.create_subscription(carma_msgs.SimRadioFrame, "/sim/radio/tx", self._on_tx)
+        # An infrastructure node's signal controller drives the heads of its intersection
+        # through its device bus (as a vehicle's controller driver sends actuator commands).
+        for node in world.infrastructure_ids:
+            self.create_subscription(carma_msgs.SimSignalState, f"/{node}/sim/signal_heads",
+                                     lambda m, n=node: self._on_signal_heads(n, m))
         self._event_pub = self.create_publisher(carma_msgs.SimEvent, "/sim/events")
         self._state_pub = self.create_publisher(carma_msgs.SimWorldState, "/sim/world_state")
         self._signal_pub = self.create_publisher(carma_msgs.SimSignalState, "/sim/signals")
@@ -161,6 +169,15 @@ class WorldNode(Node):
         except SimError as exc:  # a bad command is logged; it must not stop the world
             self.stats["bad_commands"] += 1
             self.log.warn(f"actuator command for {vehicle_id} rejected: {exc}")
+
+    def _on_signal_heads(self, node_id: str, msg) -> None:
+        """A signal controller's command: show these states from the next step on."""
+        try:
+            self.world.set_signal_heads(int(msg.intersection_id), {
+                int(g.group_id): (int(g.state), float(g.time_to_change_s)) for g in msg.groups})
+        except SimError as exc:  # a bad command is logged; it must not stop the world
+            self.stats["bad_commands"] += 1
+            self.log.warn(f"signal heads command from {node_id} rejected: {exc}")
 
     def _on_instruction(self, vehicle_id: str, msg) -> None:
         if vehicle_id in self.world.carma_ids:

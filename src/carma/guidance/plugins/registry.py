@@ -35,6 +35,7 @@ BUILTIN_PLUGINS: Mapping[str, str] = {
     "LaneChange": "carma.plugins.lane_change:LaneChangePlugin",
     "Yield": "carma.plugins.yield_:YieldPlugin",
     "Platooning": "carma.plugins.platooning.plugin:PlatooningPlugin",
+    "TrafficSignal": "carma.plugins.traffic_signal.plugin:TrafficSignalPlugin",
 }
 
 

@@ -95,6 +95,11 @@ class RouteView(Protocol):
         lane, a lane drop -- or None when it runs to the end of the route."""
         ...
 
+    def locate_geodetic(self, latitude_deg: float, longitude_deg: float) -> tuple[float, float] | None:
+        """``(downtrack_m, crosstrack_m)`` of a WGS-84 point (e.g. a MAP's stop line), None
+        when it cannot be placed on the route."""
+        ...
+
     def is_algorithm_disabled_at(self, downtrack_m: float, algorithm: str) -> bool:
         """True when the route disables guidance ``algorithm`` (e.g. ``"PLATOONING"``,
         case-insensitive) on the segment at ``downtrack_m``."""

@@ -118,6 +118,11 @@ class PubSub(Protocol):
         """A publisher of ``msg_type`` on ``topic``."""
         ...
 
+    def vehicle_topic(self, relative: str) -> str:
+        """The absolute name of a topic of the host vehicle's stack (``relative`` as in
+        ``carma.msgs.topics``, e.g. ``environment/spat_inbound``)."""
+        ...
+
     def subscribe(self, msg_type: type, topic: str, callback: Callable[[Any], None]) -> None:
         """Call ``callback(msg)`` for every ``msg_type`` message on ``topic``."""
         ...
