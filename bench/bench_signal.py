@@ -14,7 +14,8 @@ For the fixed-time plan the controller's cycle offset is drawn per seed
 (``(13.7 * seed) mod cycle``), so the approach meets every part of the cycle over the
 seeds; every variant of one seed uses the same offset and traffic.
 
-    PYTHONPATH=src python bench/bench_signal.py [--seeds 1-20] [--json out.json]
+    PYTHONPATH=src python bench/bench_signal.py [--seeds 1-20] [--json out.json] [--duration 80]
+        [--resume rows.jsonl]
 """
 
 from __future__ import annotations
@@ -48,10 +49,10 @@ def variant(base: dict, name: str, seed: int, fixed: bool) -> dict:
     return d
 
 
-def run_one(scenario: str, name: str, seed: int) -> dict:
+def run_one(scenario: str, name: str, seed: int, duration_s: float | None = None) -> dict:
     sc = load_scenario(scenario)
     data = variant(load_yaml(sc.source, what="scenario file"), name, seed, "actuated" not in scenario)
-    report = run_session(parse_scenario(data, sc.source), seed=seed)
+    report = run_session(parse_scenario(data, sc.source), seed=seed, duration_s=duration_s)
     approaches = [a for a in report["signals"]["approaches"] if a["vehicle"] == "veh1"]
     return {"scenario": scenario, "variant": name, "seed": seed,
             "stops": sum(a["stops"] for a in approaches),
@@ -73,13 +74,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenarios", default="traffic-signal,traffic-signal-actuated")
     ap.add_argument("--variants", default="plugin,loss30,plugin_off,human")
     ap.add_argument("--json", default="")
+    ap.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
+    ap.add_argument("--resume", default="", help="JSON lines of rows already run (skipped, kept in the table)")
     args = ap.parse_args(argv)
     rows = []
+    if args.resume:
+        with open(args.resume) as fh:
+            rows = [json.loads(line) for line in fh if line.strip().startswith("{")]
+    done = {(r["scenario"], r["variant"], r["seed"]) for r in rows}
     t0 = time.monotonic()
-    for scenario in args.scenarios.split(","):
-        for seed in parse_seeds(args.seeds):
+    # seed by seed, so that a partial sweep covers every variant equally
+    for seed in parse_seeds(args.seeds):
+        for scenario in args.scenarios.split(","):
             for name in args.variants.split(","):
-                row = run_one(scenario, name, seed)
+                if (scenario, name, seed) in done:
+                    continue
+                row = run_one(scenario, name, seed, args.duration)
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     print(f"\n{'scenario':26s} {'variant':11s} {'runs':>4s} {'stops':>6s} {'stopped_s':>9s} {'red_viol':>8s} "
@@ -87,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     for scenario in args.scenarios.split(","):
         for name in args.variants.split(","):
             sel = [r for r in rows if r["scenario"] == scenario and r["variant"] == name]
+            if not sel:
+                continue
             print(f"{scenario:26s} {name:11s} {len(sel):4d} {sum(r['stops'] for r in sel):6d} "
                   f"{sum(r['time_stopped_s'] for r in sel):9.1f} {sum(r['red_violations'] for r in sel):8d} "
                   f"{sum(r['red_violations_world'] for r in sel):9d} {sum(r['collisions'] for r in sel):6d}")

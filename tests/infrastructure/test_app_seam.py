@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from carma.infrastructure import app as seam
-from carma.msgs import carma_msgs
 from carma.sim.errors import ScenarioError
 from carma.sim.runner import ScenarioRunner
 from carma.sim.scenario import parse_scenario

@@ -6,7 +6,13 @@ import math
 
 import pytest
 
-from carma.infrastructure.signal_controller.timing import GREEN, RED, YELLOW, PhaseSpec, SignalTiming
+from carma.infrastructure.signal_controller.timing import (
+    GREEN,
+    RED,
+    YELLOW,
+    PhaseSpec,
+    SignalTiming,
+)
 
 
 def _states(t: SignalTiming, now: float) -> dict[int, int]:

@@ -26,7 +26,11 @@ from carma.plugins.traffic_signal.planning import (
     decide,
     time_to_cover_s,
 )
-from carma.plugins.traffic_signal.plugin import TrafficSignalPlugin, offset_to_geodetic, phase_state
+from carma.plugins.traffic_signal.plugin import (
+    TrafficSignalPlugin,
+    offset_to_geodetic,
+    phase_state,
+)
 
 from .fakes import Clock, services
 

@@ -5,13 +5,12 @@ from __future__ import annotations
 import math
 
 import pytest
+from conftest import carma, human, run, state
 
 from carma.sim.errors import SimError
 from carma.sim.roads import SIGNAL_GREEN, SIGNAL_RED, SIGNAL_YELLOW
 from carma.sim.vehicles import VehicleDynamics
 from carma.sim.world import MODE_ACCEL
-
-from conftest import carma, human, run, state
 
 
 def _group2(world):

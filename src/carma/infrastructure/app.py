@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any, Protocol
 
 from carma.core.errors import ConfigError
@@ -47,21 +46,21 @@ from carma.drivers.health import StreamSpec
 from carma.drivers.sim.comms import SimCellularDriver, SimDsrcDriver
 
 __all__ = [
+    "BUILTIN_APPS",
     "COMMS_INBOUND",
     "COMMS_OUTBOUND",
     "ENTRY_POINT_GROUP",
-    "BUILTIN_APPS",
     "InfrastructureAppError",
     "InfrastructureAppFactory",
     "InfrastructureAppRegistry",
-    "InfrastructureNode",
-    "InfrastructureDsrcDriver",
     "InfrastructureCellularDriver",
-    "comms_topics",
+    "InfrastructureDsrcDriver",
+    "InfrastructureNode",
     "app_entries",
     "check_infrastructure_apps",
-    "load_app",
+    "comms_topics",
     "launch_infrastructure",
+    "load_app",
 ]
 
 #: Entry-point group third-party infrastructure applications register under.
@@ -142,7 +141,7 @@ def load_app(name: str, infra_id: str = "", registry: InfrastructureAppRegistry 
 
 
 def app_entries(apps: Sequence[Mapping[str, Any]], infra_id: str, source: str = "<scenario>",
-                where: str = "") -> list[tuple[str, dict[str, Any]]]:
+                where: str = "", registry: InfrastructureAppRegistry | None = None) -> list[tuple[str, dict[str, Any]]]:
     """``(name, params)`` of every entry of an infrastructure node's ``apps`` list.
 
     Each entry is ``{app: NAME, ...params}``; the name must be registered and the
@@ -158,7 +157,7 @@ def app_entries(apps: Sequence[Mapping[str, Any]], infra_id: str, source: str = 
             raise InfrastructureAppError(f"{source}: key '{at}.app': infrastructure {infra_id!r} needs an "
                                          "app name")
         try:
-            factory = load_app(name, infra_id)
+            factory = load_app(name, infra_id, registry)
         except InfrastructureAppError as exc:
             raise InfrastructureAppError(f"{source}: key '{at}.app': {exc}") from exc.__cause__
         params = {key: value for key, value in entry.items() if key != "app"}
@@ -210,7 +209,7 @@ def launch_infrastructure(ctx: Any, spec: Any, registry: InfrastructureAppRegist
         "cellular": ctx.add_node(InfrastructureCellularDriver, "cellular", namespace, {"vehicle_id": spec.id},
                                  params_source=f"infrastructure {spec.id!r} cellular link"),
     }
-    for name, params in app_entries(getattr(spec, "apps", ()) or (), spec.id, source):
+    for name, params in app_entries(getattr(spec, "apps", ()) or (), spec.id, source, registry=registry):
         factory = load_app(name, spec.id, registry)
         factory(ctx, spec, dict(params))
     return radios

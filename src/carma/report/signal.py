@@ -28,7 +28,7 @@ from carma import msgs
 from carma.core import Node
 from carma.msgs import carma_msgs
 
-__all__ = ["SignalMetrics", "ApproachRecord"]
+__all__ = ["ApproachRecord", "SignalMetrics"]
 
 KIND_TRAFFIC = 0  # carma.sim.vehicles.KIND_TRAFFIC (the world-state kind code of anonymous traffic)
 MAX_LISTED = 20

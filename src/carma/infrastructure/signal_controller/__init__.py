@@ -5,7 +5,15 @@ The infrastructure app ``signal_controller`` (:func:`add_signal_controller`); th
 logic :class:`~carma.infrastructure.signal_controller.timing.SignalTiming`.
 """
 
-from carma.infrastructure.signal_controller.node import LaneSpec, SignalControllerNode, add_signal_controller
-from carma.infrastructure.signal_controller.timing import GroupTiming, PhaseSpec, SignalTiming
+from carma.infrastructure.signal_controller.node import (
+    LaneSpec,
+    SignalControllerNode,
+    add_signal_controller,
+)
+from carma.infrastructure.signal_controller.timing import (
+    GroupTiming,
+    PhaseSpec,
+    SignalTiming,
+)
 
 __all__ = ["GroupTiming", "LaneSpec", "PhaseSpec", "SignalControllerNode", "SignalTiming", "add_signal_controller"]

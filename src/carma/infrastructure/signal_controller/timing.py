@@ -26,7 +26,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-__all__ = ["PhaseSpec", "GroupTiming", "SignalTiming", "GREEN", "YELLOW", "RED"]
+__all__ = ["GREEN", "RED", "YELLOW", "GroupTiming", "PhaseSpec", "SignalTiming"]
 
 #: Group states, numbered as J2735 MovementPhaseState.
 RED = 3

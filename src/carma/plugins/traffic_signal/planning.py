@@ -28,8 +28,18 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-__all__ = ["SignalView", "ApproachLimits", "Decision", "decide", "time_to_cover_s", "stop_decel_mps2",
-           "GREEN", "YELLOW", "RED", "UNKNOWN"]
+__all__ = [
+    "GREEN",
+    "RED",
+    "UNKNOWN",
+    "YELLOW",
+    "ApproachLimits",
+    "Decision",
+    "SignalView",
+    "decide",
+    "stop_decel_mps2",
+    "time_to_cover_s",
+]
 
 GREEN, YELLOW, RED, UNKNOWN = "green", "yellow", "red", "unknown"
 

@@ -43,7 +43,7 @@ from carma.plugins.traffic_signal.planning import (
     decide,
 )
 
-__all__ = ["TrafficSignalPlugin", "Approach", "phase_state"]
+__all__ = ["Approach", "TrafficSignalPlugin", "phase_state"]
 
 _POSITIVE = 1e-6
 _SPEED_EPS_MPS = 1e-3
@@ -201,7 +201,7 @@ class TrafficSignalPlugin(StrategicPlugin):
                 continue
             try:
                 centre = route.lane_center_crosstrack_m(a.stop_line_m, max(vehicle.lane_index, 0))
-            except Exception:  # the host's lane does not exist at the stop line
+            except Exception:  # noqa: BLE001, S112 - the host's lane does not exist at the stop line (a RouteError)
                 continue
             if abs(centre - a.crosstrack_m) <= self.params.lane_match_m and (best is None or
                                                                              a.stop_line_m < best.stop_line_m):
