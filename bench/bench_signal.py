@@ -11,8 +11,10 @@ scenarios in these variants and prints one table (and ``--json`` writes every ro
   (a plain driver who sees the lights but no SPAT: stops on red, goes on green).
 
 For the fixed-time plan the controller's cycle offset is drawn per seed
-(``(13.7 * seed) mod cycle``), so the approach meets every part of the cycle over the
-seeds; every variant of one seed uses the same offset and traffic.
+(``(13.7 * seed) mod cycle``); for the actuated one (whose cycle starts with the
+controller) veh1's start is (``60 + (29 * seed) mod 240`` m); so the approach meets every
+part of the cycle over the seeds.  Every variant of one seed uses the same offset, start
+and traffic.
 
     PYTHONPATH=src python bench/bench_signal.py [--seeds 1-20] [--json out.json] [--duration 80]
         [--resume rows.jsonl]
@@ -36,9 +38,11 @@ CYCLE_S = 62.0
 def variant(base: dict, name: str, seed: int, fixed: bool) -> dict:
     d = copy.deepcopy(base)
     app = d["infrastructure"][0]["apps"][0]
+    veh = d["vehicles"][0]
     if fixed:
         app["offset_s"] = round((13.7 * seed) % CYCLE_S, 1)
-    veh = d["vehicles"][0]
+    else:  # the actuated cycle starts with the controller: vary where veh1 starts instead
+        veh["downtrack_m"] = 60 + (29 * seed) % 240
     if name == "loss30":
         d.setdefault("radio", {}).setdefault("dsrc", {})["base_loss"] = 0.3
     elif name == "plugin_off":
