@@ -81,3 +81,13 @@ def test_bad_plans_are_refused():
     with pytest.raises(ValueError, match="mode"):
         SignalTiming([PhaseSpec([2])], "adaptive")
     assert math.isinf(SignalTiming([PhaseSpec([2], min_green_s=5)], "actuated").predict(100.0)[0].max_end_s)
+
+
+def test_a_phase_without_detectors_lasts_its_minimum_and_is_predicted_exactly():
+    t = SignalTiming([PhaseSpec([2], min_green_s=10, max_green_s=40), PhaseSpec([4], min_green_s=10, max_green_s=30)],
+                     "actuated", detected_groups={2})
+    assert _states(t, 10.0)[2] == YELLOW  # no detection: gap-out at the minimum
+    _states(t, 16.0)
+    g2 = {g.group_id: g for g in t.predict(16.0)}[2]
+    assert g2.state == RED and g2.min_end_s == g2.max_end_s == pytest.approx(32.0)  # 16 + 10 + 4 + 2
+    assert _states(t, 26.0)[4] == YELLOW

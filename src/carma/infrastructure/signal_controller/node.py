@@ -95,7 +95,9 @@ class SignalControllerNode(Node):
     def on_configure(self) -> None:
         p = self.params
         self.infra_id = self.namespace.strip("/").split("/")[0]
-        self.timing = SignalTiming(list(p.phases), p.mode, p.passage_s, start_s=self.now(), offset_s=p.offset_s)
+        # Only the MAP's ingress lanes are watched: a phase without one is never extended.
+        self.timing = SignalTiming(list(p.phases), p.mode, p.passage_s, start_s=self.now(), offset_s=p.offset_s,
+                                   detected_groups={lane.signal_group for lane in p.lanes})
         self.codec = default_codec()
         self.frame = LocalFrame(GeoPoint(p.ref_latitude_deg, p.ref_longitude_deg, p.ref_elevation_m))
         self._lanes = []

@@ -10,7 +10,8 @@ Phases are served in ring order; each phase gives green to its signal groups, th
   at most ``max_green_s``.  Between the two it is extended by detections: a detection at
   time ``t`` of a vehicle ``eta_s`` from the stop line holds green until
   ``t + eta_s + passage_s``; green ends (*gaps out*) once that has passed, if another phase
-  is waiting.  A phase is served when it has a call (a detection while it was not green)
+  is waiting; a phase without detectors (``detected_groups``) is never extended: its green
+  is exactly its minimum.  A phase is served when it has a call (a detection while it was not green)
   or ``recall`` (minimum recall: served every cycle); with no other phase waiting the
   green rests (it never ends).  The end of a green is never earlier than
   :meth:`SignalTiming.predict`'s minimum end time: what a SPAT promised holds.
@@ -70,7 +71,8 @@ class SignalTiming:
     """The controller's state machine (see the module docstring)."""
 
     def __init__(self, phases: list[PhaseSpec], mode: Literal["fixed_time", "actuated"] = "fixed_time",
-                 passage_s: float = 3.0, start_s: float = 0.0, offset_s: float = 0.0) -> None:
+                 passage_s: float = 3.0, start_s: float = 0.0, offset_s: float = 0.0,
+                 detected_groups: set[int] | None = None) -> None:
         if not phases:
             raise ValueError("a signal plan needs at least one phase")
         if mode not in ("fixed_time", "actuated"):
@@ -84,6 +86,10 @@ class SignalTiming:
         self.mode = mode
         self.passage_s = passage_s
         self.groups = sorted(seen)
+        # A phase none of whose groups has a detector can never be extended: its green is
+        # exactly its minimum (None: every group may be detected).
+        self._longest = [p.max_green_s if detected_groups is None or set(p.groups) & set(detected_groups)
+                         else p.min_green_s for p in phases]
         self._phase_of = {g: k for k, p in enumerate(phases) for g in p.groups}
         self.phase = 0
         self.interval = _GREEN
@@ -153,13 +159,14 @@ class SignalTiming:
             return t0 + p.all_red_s
         if self.mode == "fixed_time":
             return t0 + p.green_s
-        end = min(t0 + p.max_green_s, self._likely_green_end())
+        longest = t0 + self._longest[self.phase]
+        end = min(longest, self._likely_green_end())
         waiting = self._others_waiting()
         if which == "actual":
             return end if waiting else math.inf
         if which == "earliest":
             return end if waiting else max(end, now_s)
-        return t0 + p.max_green_s if waiting else math.inf
+        return longest if waiting else math.inf
 
     def _advance(self, at_s: float) -> None:
         if self.interval == _GREEN:
@@ -212,5 +219,5 @@ class SignalTiming:
             else:
                 lo += (q.min_green_s + q.yellow_s + q.all_red_s) if served else 0.0
                 # a phase without a call may still get one before its turn
-                hi += q.max_green_s + q.yellow_s + q.all_red_s
+                hi += self._longest[k] + q.yellow_s + q.all_red_s
         return lo, hi
