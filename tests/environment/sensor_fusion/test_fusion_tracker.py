@@ -508,7 +508,7 @@ def test_a_scan_covers_the_wide_near_range_beam_too():
 def test_the_cheap_gate_bound_never_skips_a_pair_the_gate_would_pass():
     """``_surely_outside_gate`` is a lower bound on the NIS: whenever it skips a pair, the
     full measurement model puts that pair outside the gate, so skipping changes nothing."""
-    from carma.environment.sensor_fusion import kalman
+    from carma.environment.sensor_fusion import cv_filter, kalman
     from carma.environment.sensor_fusion.inputs import HostPose, RadarMount
     from carma.environment.sensor_fusion.measurement import radar_geometry
     from carma.environment.sensor_fusion.gating import surely_outside_gate as _surely_outside_gate
@@ -529,15 +529,17 @@ def test_the_cheap_gate_bound_never_skips_a_pair_the_gate_would_pass():
         geom = radar_geometry(d, host, RadarMount())
         a = rng.normal(size=(4, 4))
         p = a @ a.T * float(rng.uniform(0.01, 4.0)) + 0.01 * np.eye(4)
-        x = np.concatenate([geom.reflection_xy + rng.normal(scale=float(rng.uniform(0.5, 15.0)), size=2),
+        x = np.concatenate([np.array(geom.reflection_xy)
+                            + rng.normal(scale=float(rng.uniform(0.5, 15.0)), size=2),
                             rng.normal(scale=10.0, size=2)])
-        track = Track(id=1, x=x, p=p, time_s=0.0, last_update_s=0.0, object_class=0)
+        xt = tuple(x.tolist())
+        track = Track(id=1, x=xt, p=cv_filter.pack(p), time_s=0.0, last_update_s=0.0, object_class=0)
         size, std = tracker._radar_size(track, geom.detection)
-        reach = (*geom.reflection_xy.tolist(),
-                 float(geom.position_covariance[0, 0] + geom.position_covariance[1, 1]))
+        reach = (*geom.reflection_xy, geom.position_covariance[0][0] + geom.position_covariance[1][1])
         if _surely_outside_gate(float(x[0]), float(x[1]), float(p[0, 0] + p[1, 1]), reach, size,
                                 std, gate):
             skipped += 1
-            z, h, r = tracker._radar_model(track, geom, x, host.yaw_rad)
-            assert kalman.innovation(x, p, z, h, r).nis > gate
+            z, r = tracker._radar_model(track, geom, xt, host.yaw_rad)
+            h = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, *geom.los_unit]])
+            assert kalman.innovation(x, p, np.array(z), h, np.array(r)).nis > gate
     assert skipped > 300      # the bound does skip most far pairs

@@ -62,8 +62,8 @@ def position_bound(track: Track, t: float, cfg: TrackerConfig) -> tuple[float, f
     position covariance (the propagated trace plus the largest process noise, padded for
     rounding), without building any matrix."""
     dt = t - track.time_s
-    x0, x1, v0, v1 = track.x.tolist()
-    (p00, _, p02, _), (_, p11, _, p13), (_, _, p22, _), (_, _, _, p33) = track.p.tolist()
+    x0, x1, v0, v1 = track.x
+    p00, _, p02, _, p11, _, p13, p22, _, p33 = track.p
     dt2 = dt * dt
     cross = 2.0 * dt * (p02 + p13)
     q_trace = 2.0 * max(cfg.accel_psd_m2ps3, cfg.lateral_accel_psd_m2ps3) * abs(dt) ** 3 / 3.0

@@ -7,6 +7,9 @@ fix) and ``carma_msgs/ExternalObjectList`` on ``tracked_objects`` (every
 ``publish_period_s``), both in the map frame: ENU at the map origin parameter, or at the
 first GNSS fix when the origin is not given.
 
+BSMs of senders farther than ``v2x_track_range_m`` from the host are dropped before any
+other work (see :class:`SensorFusionParams`); they are counted in ``out_of_range_bsms``.
+
 A malformed input message is dropped with a one-line warning (at most one per kind every
 ``warn_interval_s``); it never stops the node.  The host position filter's parameters are
 the ``host`` section (:class:`~carma.environment.sensor_fusion.host_filter.HostEstimatorConfig`);
@@ -38,7 +41,11 @@ from carma.environment.sensor_fusion.inputs import (
     RadarScan,
     stamp_to_s,
 )
-from carma.environment.sensor_fusion.measurement import V2xNoise, v2x_observation
+from carma.environment.sensor_fusion.measurement import (
+    V2xNoise,
+    metres_per_degree,
+    v2x_observation_at,
+)
 from carma.environment.sensor_fusion.tracker import (
     MultiObjectTracker,
     TrackedObject,
@@ -72,6 +79,18 @@ class SensorFusionParams:
     bsm_topic: str = field(default="", metadata={"help": "empty: the topic table's (carma.msgs.topics)"})
     max_bsm_latency_s: float = field(default=1.0, metadata={"min": 0.0, "unit": "s",
                                      "help": "secMark older than this: use the reception time"})
+    #: BSMs of senders farther than this from the host are not tracked.  What reads the
+    #: object list acts within about 250 m: the ACC's reach (the gap at which it starts
+    #: to close on a stopped vehicle: 5 m + 1.2 s x 35 m/s + (35 m/s)^2 / (2 x 3 m/s^2)
+    #: = 251 m for a car at 35 m/s), the forward-collision guard (its braking distance,
+    #: well inside that), lane-change conflicts (seconds of relative motion: tens of
+    #: metres) and the leader choice (the nearest object ahead in lane); the radar
+    #: sees 150 m.  300 m adds a margin; with every vehicle hearing every other one,
+    #: the senders beyond it would otherwise be most of the fusion's work in a long
+    #: column.  ``.inf`` tracks every sender (raise it for slower-braking vehicles:
+    #: a truck at 2 m/s^2 reaches 353 m).
+    v2x_track_range_m: float = field(default=300.0, metadata={
+        "min": 0.0, "unit": "m", "help": "BSM senders farther from the host are not tracked (.inf: all)"})
     host_state_topic: str = field(default="", metadata={"help": "empty: the topic table's"})
     tracked_objects_topic: str = field(default="", metadata={"help": "empty: the topic table's"})
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
@@ -81,6 +100,9 @@ class SensorFusionParams:
     def __post_init__(self) -> None:
         if (self.map_origin_latitude_deg is None) != (self.map_origin_longitude_deg is None):
             raise ValueError("map_origin_latitude_deg and map_origin_longitude_deg: give both or neither")
+        if not (isinstance(self.v2x_track_range_m, (int, float)) and self.v2x_track_range_m > 0.0):
+            raise ValueError(f"v2x_track_range_m: must be a distance > 0 m (.inf: no limit), "
+                             f"got {self.v2x_track_range_m!r}")
 
 
 def bsm_state_time_s(received_s: float, sec_mark_ms: int, max_latency_s: float = 1.0) -> float:
@@ -144,6 +166,11 @@ class SensorFusionNode(Node):
         self.mount = RadarMount(p.radar_mount_x_m, p.radar_mount_y_m, p.radar_mount_yaw_rad)
         self.dropped: dict[str, int] = {}
         self._last_warn_s: dict[str, float] = {}
+        self.out_of_range_bsms = 0
+        # the host's latitude, longitude and metres per degree there, from the last valid
+        # host state: the BSM range check's reference (see _beyond_range)
+        self._range_ref: tuple[float, float, float, float] | None = None
+        self._range2_m2 = p.v2x_track_range_m ** 2
 
         ns = self.vehicle_ns
         self.host_pub = self.create_publisher(carma_msgs.HostState, topics.resolve(topics.HOST_STATE, ns,
@@ -218,10 +245,44 @@ class SensorFusionNode(Node):
         if frame is None:
             self._drop("bsm", "no map origin yet (no origin parameter and no GNSS fix)")
             return
+        if self._beyond_range(report):
+            self.out_of_range_bsms += 1
+            return
         try:
-            self.tracker.update_v2x(v2x_observation(report, frame, self.params.v2x_noise))
+            report.validate()
+            east, north, _ = frame.to_enu(report.latitude_deg, report.longitude_deg,
+                                          report.elevation_m if report.elevation_m is not None
+                                          else frame.origin.altitude_m)
+            self.tracker.update_v2x(v2x_observation_at(report, float(east), float(north),
+                                                       self.params.v2x_noise))
         except SensorFusionError as exc:
             self._drop("bsm", str(exc))
+
+    def _beyond_range(self, report: BsmReport) -> bool:
+        """True when the sender is farther than ``v2x_track_range_m`` from the host.
+
+        The distance is taken on the plane tangent at the host's last published position
+        (metres per degree of latitude and longitude there): within a few hundred metres
+        that is the map-frame distance to a few millimetres, and it costs four
+        multiplications, no conversion.  The host moves at most one publish period
+        between reference updates (3.5 m at 35 m/s).  Without a valid host position, or a
+        BSM position that is not a number, nothing is dropped here (validation decides).
+        """
+        ref = self._range_ref
+        if ref is None:
+            return False
+        lat, lon = report.latitude_deg, report.longitude_deg
+        if type(lat) is not float or type(lon) is not float:
+            return False
+        lat0, lon0, k_north, k_east = ref
+        d_north = (lat - lat0) * k_north
+        d_lon = lon - lon0
+        if d_lon > 180.0:
+            d_lon -= 360.0
+        elif d_lon < -180.0:
+            d_lon += 360.0
+        d_east = d_lon * k_east
+        return d_north * d_north + d_east * d_east > self._range2_m2
 
     # ----------------------------------------------------------------- outputs
     def tick(self) -> None:
@@ -230,7 +291,11 @@ class SensorFusionNode(Node):
         self.publish_objects(now)
 
     def publish_host_state(self, now: float) -> None:
-        self.host_pub.publish(host_state_msg(self.host.estimate(now)))
+        est = self.host.estimate(now)
+        if est.position_valid and math.isfinite(self.params.v2x_track_range_m):
+            self._range_ref = (est.latitude_deg, est.longitude_deg,
+                               *metres_per_degree(est.latitude_deg))
+        self.host_pub.publish(host_state_msg(est))
 
     def publish_objects(self, now: float) -> None:
         objects = self.tracker.objects(now, include_tentative=self.params.publish_tentative)
@@ -260,11 +325,15 @@ def host_state_msg(est: HostEstimate) -> Any:
 
 
 def external_object_msg(obj: TrackedObject) -> Any:
-    """``carma_msgs/ExternalObject`` from a tracker snapshot."""
+    """``carma_msgs/ExternalObject`` from a tracker snapshot (its covariance is a
+    read-only view of the snapshot's: no copy)."""
+    cov = obj.covariance
+    if not (isinstance(cov, np.ndarray) and cov.dtype == np.float64 and not cov.flags.writeable):
+        cov = np.array(cov, dtype=float)       # a snapshot made elsewhere: copy it
     return carma_msgs.ExternalObject(
         id=obj.id, bsm_id=obj.bsm_id, static_id="", sources=obj.sources,
         object_class=obj.object_class, x_m=obj.x_m, y_m=obj.y_m, vx_mps=obj.vx_mps,
-        vy_mps=obj.vy_mps, covariance=obj.covariance.reshape(16).astype(float),
+        vy_mps=obj.vy_mps, covariance=cov.reshape(16),
         length_m=obj.length_m, width_m=obj.width_m, heading_deg=obj.heading_deg,
         speed_mps=obj.speed_mps, confidence=obj.confidence, last_update_s=obj.last_update_s,
     )

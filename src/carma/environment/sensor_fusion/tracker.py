@@ -32,11 +32,8 @@ import math
 
 import numpy as np
 
-from carma.environment.geometry.geodesy import (
-    enu_yaw_rad_to_heading_deg,
-    heading_deg_to_enu_yaw_rad,
-)
-from carma.environment.sensor_fusion import kalman
+from carma.environment.geometry.geodesy import heading_deg_to_enu_yaw_rad
+from carma.environment.sensor_fusion import cv_filter, kalman
 from carma.environment.sensor_fusion.gating import (
     chi2_quantile,
     position_bound,
@@ -54,12 +51,13 @@ from carma.environment.sensor_fusion.inputs import (
 )
 from carma.environment.sensor_fusion.measurement import (
     RadarGeometry,
+    RadarModel,
     V2xObservation,
     FootprintOffset,
-    box_radar_measurement,
+    box_radar_model,
     footprint_offset,
     radar_geometry,
-    radar_measurement,
+    radar_model,
 )
 from carma.environment.sensor_fusion.tracks import (
     DEFAULT_SIZES_M,
@@ -69,6 +67,7 @@ from carma.environment.sensor_fusion.tracks import (
     TrackedObject,
     TrackerConfig,
     TrackerStats,
+    snapshot,
 )
 
 __all__ = [
@@ -123,11 +122,12 @@ class MultiObjectTracker:
     def objects(self, now_s: float, *, include_tentative: bool = False) -> list[TrackedObject]:
         """Delete stale tracks, then return tracks predicted to ``now_s``, sorted by id."""
         self.prune(now_s)
+        cfg = self.config
         out = []
         for tid in sorted(self._tracks):
             track = self._tracks[tid]
             if track.confirmed or include_tentative:
-                out.append(self._snapshot(track, now_s))
+                out.append(snapshot(track, now_s, cfg))
         return out
 
     # ----------------------------------------------------------------- radar
@@ -157,12 +157,11 @@ class MultiObjectTracker:
         # per track: the predicted position (exactly the filter's: F x is exact in
         # scalars) and the full prediction, made only for tracks with a pair to gate
         positions: list[tuple[float, float]] = []
-        predictions: list[tuple[np.ndarray, np.ndarray] | None] = []
+        predictions: list[tuple[cv_filter.State, cv_filter.Packed] | None] = []
         boxes = cfg.radar_range_reference != "center"
         # per detection: the reflection and the trace of its position covariance, for the
         # cheap lower bound that skips pairs far outside the gate
-        reach = [(*geom.reflection_xy.tolist(),
-                  float(geom.position_covariance[0, 0] + geom.position_covariance[1, 1]))
+        reach = [(*geom.reflection_xy, geom.position_covariance[0][0] + geom.position_covariance[1][1])
                  for geom in geoms]
         for i, track in enumerate(tracks):
             if boxes:
@@ -177,20 +176,21 @@ class MultiObjectTracker:
                     continue
             xp, pp = track.predicted(t, cfg)
             predictions.append((xp, pp))
-            x0, y0 = float(xp[0]), float(xp[1])
+            x0, y0 = xp[0], xp[1]
             if not boxes:
                 positions.append((x0, y0))
-            p_trace = float(pp[0, 0] + pp[1, 1])
+            p_trace = pp[0] + pp[4]
             for j, geom in enumerate(geoms):
                 if boxes:
                     size, std = sizes[j]
                     if surely_outside_gate(x0, y0, p_trace, reach[j], size, std, gate):
                         continue
-                z, h, r = self._radar_model(track, geom, xp, host.yaw_rad)
-                innov = kalman.innovation(xp, pp, z, h, r)
+                z, r = self._radar_model(track, geom, xp, host.yaw_rad)
+                u0, u1 = geom.los_unit
+                innov = cv_filter.radar_innovation(xp, pp, z, u0, u1, r)
                 if innov.nis <= gate:
                     cost[i, j] = innov.nis + innov.log_det_s
-                    candidates[(i, j)] = (z, h, r, innov)
+                    candidates[(i, j)] = innov
 
         assigned_tracks: set[int] = set()
         assigned_dets: set[int] = set()
@@ -201,12 +201,12 @@ class MultiObjectTracker:
             for i, j in zip(rows.tolist(), cols.tolist()):
                 if (i, j) not in candidates:
                     continue
-                z, h, r, innov = candidates[(i, j)]
+                innov = candidates[(i, j)]
                 track = tracks[i]
                 prediction = predictions[i]
                 assert prediction is not None       # a candidate pair was predicted
                 xp, pp = prediction
-                track.x, track.p = kalman.update(xp, pp, z, h, r, innov)
+                track.x, track.p = cv_filter.update(xp, pp, innov)
                 track.time_s = t
                 det = geoms[j].detection
                 if det.length_m > 0.0 and det.width_m > 0.0:
@@ -236,12 +236,12 @@ class MultiObjectTracker:
                 self._birth_from_radar(geom, t, host)
         self._merge_duplicates(t, None)
 
-    def _radar_model(self, track: Track, geom: RadarGeometry, xp: np.ndarray,
-                     host_yaw_rad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(z, H, R)`` of ``geom`` as a measurement of this track's centre."""
+    def _radar_model(self, track: Track, geom: RadarGeometry, xp: cv_filter.State,
+                     host_yaw_rad: float) -> RadarModel:
+        """``(z, R)`` of ``geom`` as a measurement of this track's centre."""
         cfg = self.config
         if cfg.radar_range_reference == "center":
-            return radar_measurement(geom, FootprintOffset(0.0, 0.0), 0.0)
+            return radar_model(geom, FootprintOffset(0.0, 0.0), 0.0)
         size, std = self._radar_size(track, geom.detection)
         speed = math.hypot(xp[2], xp[3])
         if speed >= cfg.min_heading_speed_mps:
@@ -250,7 +250,8 @@ class MultiObjectTracker:
             yaw = track.heading_yaw_rad
         else:
             yaw = host_yaw_rad
-        return box_radar_measurement(geom, geom.sensor_xy - xp[:2], yaw, size[0], size[1], std)
+        sx, sy = geom.sensor_xy
+        return box_radar_model(geom, sx - xp[0], sy - xp[1], yaw, size[0], size[1], std)
 
     def _radar_size(self, track: Track, det: RadarDetection) -> tuple[tuple[float, float], float]:
         """The footprint ``(length, width)`` assumed for ``det`` as a return from ``track``
@@ -287,20 +288,24 @@ class MultiObjectTracker:
             footprint = footprint_offset(los, host.yaw_rad, size[0], size[1])
             offset_std = cfg.known_size_offset_std_m if known else \
                 cfg.offset_std_fraction * footprint.offset_m
-        z, _, r = radar_measurement(geom, footprint, offset_std)
-        across = np.array([-los[1], los[0]])
-        heading = np.array([math.cos(host.yaw_rad), math.sin(host.yaw_rad)])
-        cos_angle = float(heading @ los)
+        z, r = radar_model(geom, footprint, offset_std)
+        u0, u1 = los
+        c, s = math.cos(host.yaw_rad), math.sin(host.yaw_rad)
+        cos_angle = c * u0 + s * u1
         if abs(cos_angle) > 0.5:
             # Assume it moves parallel to the host (a lead, following or oncoming vehicle).
-            velocity = (geom.los_speed_mps / cos_angle) * heading
+            speed = geom.los_speed_mps / cos_angle
+            vx, vy = speed * c, speed * s
         else:
-            velocity = geom.los_speed_mps * los
-        x = np.array([z[0], z[1], velocity[0], velocity[1]])
-        p = np.zeros((4, 4))
-        p[:2, :2] = r[:2, :2]
-        p[2:, 2:] = (geom.los_speed_variance * np.outer(los, los)
-                     + cfg.init_tangential_speed_std_mps ** 2 * np.outer(across, across))
+            vx, vy = geom.los_speed_mps * u0, geom.los_speed_mps * u1
+        # velocity covariance: the line-of-sight speed's variance along u, the assumed
+        # tangential speed's across it (n = (-u1, u0))
+        var_u, var_n = geom.los_speed_variance, cfg.init_tangential_speed_std_mps ** 2
+        (r00, r01, _), (_, r11, _), _ = r
+        x = (z[0], z[1], vx, vy)
+        p = (r00, r01, 0.0, 0.0, r11, 0.0, 0.0,
+             var_u * (u0 * u0) + var_n * (u1 * u1), (var_u - var_n) * (u0 * u1),
+             var_u * (u1 * u1) + var_n * (u0 * u0))
         track = self._new_track(x, p, t, det.object_class, hits=1)
         if det.length_m > 0.0 and det.width_m > 0.0:
             track.radar_size_m = (det.length_m, det.width_m)
@@ -314,7 +319,7 @@ class MultiObjectTracker:
         bsm_id = obs.bsm_id.lower()
         self.prune(t)
         self.stats.v2x_reports += 1
-        z, _, r = obs.linear()       # H = [I 0]: the direct_* forms below
+        z, r = obs.measurement()       # H = [I 0]: the direct forms below
         dof = len(z)
         gate = self._gate[dof]
 
@@ -324,13 +329,13 @@ class MultiObjectTracker:
                 self.stats.late_dropped += 1
                 return
             xp, pp = track.predicted(t, cfg)
-            innov = kalman.direct_innovation(xp, pp, z, r)
+            innov = cv_filter.direct_innovation(xp, pp, z, r)
             if innov.nis > gate:
                 # The id names the vehicle: trust the report over a state that drifted away.
                 track.x, track.p = self._state_from_v2x(obs)
                 self.stats.v2x_resets += 1
             else:
-                track.x, track.p = kalman.direct_update(xp, pp, r, innov)
+                track.x, track.p = cv_filter.update(xp, pp, innov)
             track.time_s = t
             self._apply_v2x(track, obs, t)
             self._merge_duplicates(t, track.id)
@@ -338,8 +343,8 @@ class MultiObjectTracker:
 
         best: tuple[float, int] | None = None
         best_update = None
-        zx, zy = float(z[0]), float(z[1])
-        r_trace = float(r[0, 0] + r[1, 1])
+        zx, zy = z[0], z[1]
+        r_trace = r[0][0] + r[1][1]
         for tid in sorted(self._tracks):
             candidate = self._tracks[tid]
             if candidate.bsm_id is not None and self._binding_live(candidate, t):
@@ -349,7 +354,7 @@ class MultiObjectTracker:
             if position_surely_outside_gate(candidate, t, cfg, zx, zy, r_trace, gate):
                 continue           # far away: not even predicted
             xp, pp = candidate.predicted(t, cfg)
-            innov = kalman.direct_innovation(xp, pp, z, r)
+            innov = cv_filter.direct_innovation(xp, pp, z, r)
             if innov.nis > gate:
                 continue
             cost = innov.nis + innov.log_det_s
@@ -359,7 +364,7 @@ class MultiObjectTracker:
         if best is not None and best_update is not None:
             track = self._tracks[best[1]]
             xp, pp, innov = best_update
-            track.x, track.p = kalman.direct_update(xp, pp, r, innov)
+            track.x, track.p = cv_filter.update(xp, pp, innov)
             track.time_s = t
             if track.bsm_id is not None:
                 self._bindings.pop(track.bsm_id, None)
@@ -376,16 +381,18 @@ class MultiObjectTracker:
         return (track.last_v2x_s is not None
                 and t - track.last_v2x_s <= self.config.v2x_binding_timeout_s)
 
-    def _state_from_v2x(self, obs: V2xObservation) -> tuple[np.ndarray, np.ndarray]:
-        p = np.zeros((4, 4))
-        p[:2, :2] = obs.position_covariance
+    def _state_from_v2x(self, obs: V2xObservation) -> tuple[cv_filter.State, cv_filter.Packed]:
+        (a00, a01), (a10, a11) = obs.position_covariance
         if obs.velocity_xy is not None and obs.velocity_covariance is not None:
-            velocity = obs.velocity_xy
-            p[2:, 2:] = obs.velocity_covariance
+            vx, vy = obs.velocity_xy
+            (b00, b01), (b10, b11) = obs.velocity_covariance
         else:
-            velocity = np.zeros(2)
-            p[2:, 2:] = self.config.init_speed_std_mps ** 2 * np.eye(2)
-        return np.concatenate([obs.position_xy, velocity]), p
+            vx = vy = 0.0
+            b00 = b11 = self.config.init_speed_std_mps ** 2
+            b01 = b10 = 0.0
+        x, y = obs.position_xy
+        return (x, y, vx, vy), (a00, 0.5 * (a01 + a10), 0.0, 0.0, a11, 0.0, 0.0,
+                                b00, 0.5 * (b01 + b10), b11)
 
     def _apply_v2x(self, track: Track, obs: V2xObservation, t: float) -> None:
         track.last_v2x_s = t if track.last_v2x_s is None else max(track.last_v2x_s, t)
@@ -437,8 +444,9 @@ class MultiObjectTracker:
         if not pairs:
             return
         states = {tid: tracks[tid].predicted(t, cfg) for tid in sorted({i for ab in pairs for i in ab})}
-        diff = np.array([states[a][0] - states[b][0] for a, b in pairs])
-        cov = np.array([states[a][1] + states[b][1] for a, b in pairs])
+        diff = np.array([[u - v for u, v in zip(states[a][0], states[b][0])] for a, b in pairs])
+        cov = np.array([cv_filter.rows(tuple(u + v for u, v in zip(states[a][1], states[b][1])))
+                        for a, b in pairs])
         d2 = np.einsum("ni,ni->n", diff, np.linalg.solve(cov, diff[:, :, None])[:, :, 0])
         gate = self._gate[4]
         merged: set[int] = set()
@@ -448,10 +456,12 @@ class MultiObjectTracker:
             self._merge(self._tracks[a], self._tracks[b], states[a], states[b], t)
             merged.add(b)
 
-    def _merge(self, keep: Track, drop: Track, keep_state: tuple[np.ndarray, np.ndarray],
-               drop_state: tuple[np.ndarray, np.ndarray], t: float) -> None:
-        x, p = kalman.update(keep_state[0], keep_state[1], drop_state[0], np.eye(4), drop_state[1])
-        keep.x, keep.p, keep.time_s = x, p, t
+    def _merge(self, keep: Track, drop: Track, keep_state: tuple[cv_filter.State, cv_filter.Packed],
+               drop_state: tuple[cv_filter.State, cv_filter.Packed], t: float) -> None:
+        # rare (a temporary id change): the matrix form
+        x, p = kalman.update(np.array(keep_state[0]), cv_filter.unpack(keep_state[1]),
+                             np.array(drop_state[0]), np.eye(4), cv_filter.unpack(drop_state[1]))
+        keep.x, keep.p, keep.time_s = tuple(x.tolist()), cv_filter.pack(p), t
         if drop.bsm_id is not None and (keep.bsm_id is None or not self._binding_live(keep, t)):
             if keep.bsm_id is not None and self._bindings.get(keep.bsm_id) == keep.id:
                 del self._bindings[keep.bsm_id]
@@ -474,9 +484,9 @@ class MultiObjectTracker:
         self._delete(drop.id)
 
     # ----------------------------------------------------------------- lifecycle
-    def _new_track(self, x: np.ndarray, p: np.ndarray, t: float, object_class: int,
+    def _new_track(self, x: cv_filter.State, p: cv_filter.Packed, t: float, object_class: int,
                    hits: int) -> Track:
-        track = Track(id=self._next_id, x=x, p=0.5 * (p + p.T), time_s=t, last_update_s=t,
+        track = Track(id=self._next_id, x=x, p=p, time_s=t, last_update_s=t,
                        object_class=object_class, hits=hits, chances=hits)
         self._next_id += 1
         self._tracks[track.id] = track
@@ -561,35 +571,3 @@ class MultiObjectTracker:
         if track.bsm_id is not None and self._bindings.get(track.bsm_id) == tid:
             del self._bindings[track.bsm_id]
         self.stats.deletions += 1
-
-    # ----------------------------------------------------------------- output
-    def _snapshot(self, track: Track, now_s: float) -> TrackedObject:
-        cfg = self.config
-        if now_s > track.time_s:
-            x, p = track.predicted(now_s, cfg)
-        else:
-            x, p = track.x, track.p
-        speed = math.hypot(x[2], x[3])
-        if speed >= cfg.min_heading_speed_mps:
-            yaw = math.atan2(x[3], x[2])
-        elif track.heading_yaw_rad is not None:
-            yaw = track.heading_yaw_rad
-        else:
-            yaw = math.pi / 2.0   # unknown: report north
-        sources = 0
-        if track.last_radar_s is not None and now_s - track.last_radar_s <= cfg.source_recent_s:
-            sources |= SOURCE_RADAR
-        if track.last_v2x_s is not None and now_s - track.last_v2x_s <= cfg.source_recent_s:
-            sources |= SOURCE_V2X
-        size = track.v2x_size_m or track.radar_size_m or (0.0, 0.0)
-        position_var = 0.5 * (p[0, 0] + p[1, 1])
-        ref2 = cfg.confidence_reference_m ** 2
-        return TrackedObject(
-            id=track.id, stamp_s=float(now_s), bsm_id=track.bsm_id or "", sources=sources,
-            object_class=track.object_class, x_m=float(x[0]), y_m=float(x[1]),
-            vx_mps=float(x[2]), vy_mps=float(x[3]), covariance=p.copy(),
-            length_m=float(size[0]), width_m=float(size[1]),
-            heading_deg=enu_yaw_rad_to_heading_deg(yaw), speed_mps=float(speed),
-            confidence=float(ref2 / (ref2 + position_var)), last_update_s=track.last_update_s,
-            confirmed=track.confirmed,
-        )

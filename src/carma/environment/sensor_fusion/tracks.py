@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from carma.environment.sensor_fusion import kalman
+from carma.environment.geometry.geodesy import enu_yaw_rad_to_heading_deg
+from carma.environment.sensor_fusion import cv_filter
 from carma.environment.sensor_fusion.errors import FusionConfigError
 from carma.environment.sensor_fusion.inputs import (
     CLASS_CYCLIST,
@@ -32,6 +33,7 @@ __all__ = [
     "TrackerStats",
     "TrackedObject",
     "Track",
+    "snapshot",
 ]
 
 SOURCE_RADAR = 1   # equal to carma_msgs/ExternalObject.SOURCE_RADAR
@@ -159,11 +161,15 @@ class TrackedObject:
 @dataclass(slots=True)
 class Track:
     """One track's working state: its filter (``x``, ``p`` at ``time_s``), the counts that
-    decide confirmation and coasting, its sources and its BSM binding."""
+    decide confirmation and coasting, its sources and its BSM binding.
+
+    ``x`` is the state tuple ``(x_m, y_m, vx_mps, vy_mps)`` and ``p`` its covariance
+    packed as in :mod:`.cv_filter` (the ten entries of the upper triangle).
+    """
 
     id: int
-    x: np.ndarray
-    p: np.ndarray
+    x: cv_filter.State
+    p: cv_filter.Packed
     time_s: float
     last_update_s: float
     object_class: int
@@ -182,31 +188,66 @@ class Track:
     # the last prediction: (t_s, x, p, time_s, heading_yaw_rad, cfg, (x_pred, p_pred))
     _prediction: tuple | None = field(default=None, repr=False, compare=False)
 
-    def predicted(self, t_s: float, cfg: TrackerConfig) -> tuple[np.ndarray, np.ndarray]:
+    def predicted(self, t_s: float, cfg: TrackerConfig) -> tuple[cv_filter.State, cv_filter.Packed]:
         """State at ``t_s``: process noise along the track's heading (from its velocity, or
         its last known heading) at ``accel_psd_m2ps3`` and across it at
         ``lateral_accel_psd_m2ps3``; with no heading known (never moved), ``accel_psd_m2ps3`` on both.
 
-        The last result is kept (read-only arrays) and returned again while the inputs are
-        the same objects and values -- a radar scan, a BSM and the published snapshot often
-        ask for the same track at the same time.  ``x`` and ``p`` are replaced, never
-        written in place, so their identity names the filter state.
+        The last result is kept and returned again while the inputs are the same objects
+        and values -- a radar scan, a BSM and the published snapshot often ask for the
+        same track at the same time.  ``x`` and ``p`` are immutable tuples, replaced on
+        each update, so their identity names the filter state.
         """
         cached = self._prediction
         if (cached is not None and cached[0] == t_s and cached[1] is self.x and cached[2] is self.p
                 and cached[3] == self.time_s and cached[4] == self.heading_yaw_rad
                 and cached[5] is cfg):
             return cached[6]
-        if math.hypot(self.x[2], self.x[3]) >= cfg.min_heading_speed_mps:
-            yaw: float | None = math.atan2(self.x[3], self.x[2])
+        x = self.x
+        if math.hypot(x[2], x[3]) >= cfg.min_heading_speed_mps:
+            yaw: float | None = math.atan2(x[3], x[2])
         else:
             yaw = self.heading_yaw_rad
         if yaw is None:
-            result = kalman.predict(self.x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3)
+            result = cv_filter.predict(x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3)
         else:
-            result = kalman.predict(self.x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3,
-                                    cfg.lateral_accel_psd_m2ps3, yaw)
-        result[0].setflags(write=False)
-        result[1].setflags(write=False)
-        self._prediction = (t_s, self.x, self.p, self.time_s, self.heading_yaw_rad, cfg, result)
+            result = cv_filter.predict(x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3,
+                                       cfg.lateral_accel_psd_m2ps3, yaw)
+        self._prediction = (t_s, x, self.p, self.time_s, self.heading_yaw_rad, cfg, result)
         return result
+
+
+def snapshot(track: Track, now_s: float, cfg: TrackerConfig) -> TrackedObject:
+    """The :class:`TrackedObject` of ``track`` at ``now_s`` (predicted when ``now_s`` is
+    after the track's time)."""
+    if now_s > track.time_s:
+        x, p = track.predicted(now_s, cfg)
+    else:
+        x, p = track.x, track.p
+    vx, vy = x[2], x[3]
+    speed = math.hypot(vx, vy)
+    if speed >= cfg.min_heading_speed_mps:
+        yaw = math.atan2(vy, vx)
+    elif track.heading_yaw_rad is not None:
+        yaw = track.heading_yaw_rad
+    else:
+        yaw = math.pi / 2.0   # unknown: report north
+    sources = 0
+    if track.last_radar_s is not None and now_s - track.last_radar_s <= cfg.source_recent_s:
+        sources |= SOURCE_RADAR
+    if track.last_v2x_s is not None and now_s - track.last_v2x_s <= cfg.source_recent_s:
+        sources |= SOURCE_V2X
+    size = track.v2x_size_m or track.radar_size_m or (0.0, 0.0)
+    position_var = 0.5 * (p[0] + p[4])
+    ref2 = cfg.confidence_reference_m ** 2
+    covariance = cv_filter.unpack(p)
+    covariance.setflags(write=False)     # shared with the published message: read-only
+    return TrackedObject(
+        id=track.id, stamp_s=float(now_s), bsm_id=track.bsm_id or "", sources=sources,
+        object_class=track.object_class, x_m=float(x[0]), y_m=float(x[1]),
+        vx_mps=float(vx), vy_mps=float(vy), covariance=covariance,
+        length_m=float(size[0]), width_m=float(size[1]),
+        heading_deg=enu_yaw_rad_to_heading_deg(yaw), speed_mps=float(speed),
+        confidence=float(ref2 / (ref2 + position_var)), last_update_s=track.last_update_s,
+        confirmed=track.confirmed,
+    )
