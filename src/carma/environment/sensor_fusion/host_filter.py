@@ -418,26 +418,22 @@ class HostFilter:
     # ------------------------------------------------------------- updates
     @staticmethod
     def _update(s: FilterState, h: np.ndarray, residual: float, variance: float) -> None:
-        """Scalar EKF update (Joseph form) with measurement row ``h``."""
+        """Scalar EKF update with measurement row ``h``: ``P - (P h)(P h)^T / S``, which
+        for the optimal gain equals the Joseph form ``(I - k h) P (I - k h)^T + k r k^T``
+        (one outer product instead of two 7x7 products; exactly symmetric)."""
         ph = s.p @ h
         innovation_var = float(h @ ph) + variance
-        gain = ph / innovation_var
-        s.x += gain * residual
-        i_kh = _EYE - np.outer(gain, h)
-        p = i_kh @ s.p @ i_kh.T + np.outer(gain, gain) * variance
-        s.p = 0.5 * (p + p.T)
+        s.x += ph * (residual / innovation_var)
+        s.p = s.p - np.outer(ph, ph) / innovation_var
 
     @staticmethod
     def _update_component(s: FilterState, k: int, residual: float, variance: float) -> None:
-        """:meth:`_update` for a measurement of state component ``k`` alone (``h = e_k``):
-        the products with the one-hot row are exact, so this skips them (same floats)."""
+        """:meth:`_update` for a measurement of state component ``k`` alone (``h = e_k``,
+        so ``P h`` is column ``k``)."""
         ph = s.p[:, k].copy()
-        gain = ph / (float(ph[k]) + variance)
-        s.x += gain * residual
-        i_kh = _EYE.copy()
-        i_kh[:, k] = _EYE[:, k] - gain
-        p = i_kh @ s.p @ i_kh.T + np.outer(gain, gain) * variance
-        s.p = 0.5 * (p + p.T)
+        innovation_var = float(ph[k]) + variance
+        s.x += ph * (residual / innovation_var)
+        s.p = s.p - np.outer(ph, ph) / innovation_var
 
     @staticmethod
     def _init_block(s: FilterState, index: np.ndarray, values: Sequence[float],
@@ -520,11 +516,10 @@ class HostFilter:
                 s.position_resets += 1
                 self._reset_position(s, t_s, obs)
             return
-        gain = kalman.solve(innovation_cov, s.p[:2, :]).T      # P H^T S^-1
+        pht = s.p[:2, :]
+        gain = kalman.solve(innovation_cov, pht).T      # P H^T S^-1
         s.x += gain @ residual
-        i_kh = _EYE.copy()
-        i_kh[:, :2] -= gain
-        p = i_kh @ s.p @ i_kh.T + gain @ r @ gain.T
+        p = s.p - gain @ pht        # = the Joseph form for the optimal gain
         s.p = 0.5 * (p + p.T)
         s.x[HEADING] %= _TWO_PI
         s.fixes_accepted += 1

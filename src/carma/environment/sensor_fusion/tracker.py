@@ -67,7 +67,7 @@ from carma.environment.sensor_fusion.tracks import (
     TrackedObject,
     TrackerConfig,
     TrackerStats,
-    snapshot,
+    snapshots,
 )
 
 __all__ = [
@@ -103,6 +103,7 @@ class MultiObjectTracker:
         self._bindings: dict[str, int] = {}
         self._next_id = 1
         self._no_stale_before_s = math.inf     # see prune()
+        self._bindings_live_until_s = -math.inf  # see _bindings_live_bound_s()
         self._gate = {dof: chi2_quantile(self.config.gate_probability, dof) for dof in (2, 3, 4)}
 
     # ----------------------------------------------------------------- queries
@@ -122,13 +123,9 @@ class MultiObjectTracker:
     def objects(self, now_s: float, *, include_tentative: bool = False) -> list[TrackedObject]:
         """Delete stale tracks, then return tracks predicted to ``now_s``, sorted by id."""
         self.prune(now_s)
-        cfg = self.config
-        out = []
-        for tid in sorted(self._tracks):
-            track = self._tracks[tid]
-            if track.confirmed or include_tentative:
-                out.append(snapshot(track, now_s, cfg))
-        return out
+        tracks = self._tracks
+        return snapshots([tracks[tid] for tid in sorted(tracks)
+                          if include_tentative or tracks[tid].confirmed], now_s, self.config)
 
     # ----------------------------------------------------------------- radar
     def update_radar(self, scan: RadarScan, host: HostPose,
@@ -374,8 +371,23 @@ class MultiObjectTracker:
             track = self._new_track(x, p, t, CLASS_VEHICLE, hits=0)  # _apply_v2x counts the hit
         track.bsm_id = bsm_id
         self._bindings[bsm_id] = track.id
+        self._bindings_live_until_s = -math.inf      # a new binding: recompute the bound
         self._apply_v2x(track, obs, t)
         self._merge_duplicates(t, track.id)
+
+    def _bindings_live_bound_s(self) -> float:
+        """A time before which every track bound now stays live (its last BSM plus the
+        binding timeout, less a margin for rounding).  Later BSMs only move a bound track's
+        last BSM time later, so the bound holds until a binding is made or moved (which
+        resets it, see :meth:`update_v2x` and :meth:`_merge`)."""
+        timeout = self.config.v2x_binding_timeout_s
+        until = math.inf
+        for track in self._tracks.values():
+            if track.bsm_id is not None:
+                if track.last_v2x_s is None:
+                    return -math.inf
+                until = min(until, track.last_v2x_s + timeout - 1.0e-6 * (1.0 + abs(track.last_v2x_s)))
+        return until
 
     def _binding_live(self, track: Track, t: float) -> bool:
         return (track.last_v2x_s is not None
@@ -426,10 +438,14 @@ class MultiObjectTracker:
             if me is None or me.bsm_id is None or me.time_s - t > lateness:
                 return
             if self._binding_live(me, t):
+                if t < self._bindings_live_until_s:
+                    return          # every bound track is live: nothing to merge with
                 timeout = cfg.v2x_binding_timeout_s     # _binding_live, inlined
                 others = [tid for tid, other in tracks.items()
                           if other.bsm_id is not None and other.time_s - t <= lateness
                           and (other.last_v2x_s is None or t - other.last_v2x_s > timeout)]
+                if not others:
+                    self._bindings_live_until_s = self._bindings_live_bound_s()
             else:
                 others = [tid for tid, other in tracks.items()
                           if other.bsm_id is not None and other.time_s - t <= lateness]
@@ -468,6 +484,7 @@ class MultiObjectTracker:
             keep.bsm_id = drop.bsm_id
             self._bindings[drop.bsm_id] = keep.id
             drop.bsm_id = None
+        self._bindings_live_until_s = -math.inf      # a binding moved: recompute the bound
         keep.last_radar_s = max((v for v in (keep.last_radar_s, drop.last_radar_s) if v is not None),
                                 default=None)
         keep.last_v2x_s = max((v for v in (keep.last_v2x_s, drop.last_v2x_s) if v is not None),

@@ -34,6 +34,7 @@ __all__ = [
     "TrackedObject",
     "Track",
     "snapshot",
+    "snapshots",
 ]
 
 SOURCE_RADAR = 1   # equal to carma_msgs/ExternalObject.SOURCE_RADAR
@@ -217,13 +218,32 @@ class Track:
         return result
 
 
-def snapshot(track: Track, now_s: float, cfg: TrackerConfig) -> TrackedObject:
-    """The :class:`TrackedObject` of ``track`` at ``now_s`` (predicted when ``now_s`` is
-    after the track's time)."""
+def state_at(track: Track, now_s: float, cfg: TrackerConfig) -> tuple[cv_filter.State, cv_filter.Packed]:
+    """The filter state of ``track`` for a snapshot at ``now_s``: predicted when ``now_s``
+    is after the track's time, else as it is."""
     if now_s > track.time_s:
-        x, p = track.predicted(now_s, cfg)
-    else:
-        x, p = track.x, track.p
+        return track.predicted(now_s, cfg)
+    return track.x, track.p
+
+
+def snapshots(tracks: list[Track], now_s: float, cfg: TrackerConfig) -> list[TrackedObject]:
+    """:func:`snapshot` of each track, their covariances made by one array construction
+    (read-only views of one ``(n, 4, 4)`` array)."""
+    states = [state_at(track, now_s, cfg) for track in tracks]
+    if not states:
+        return []
+    covariances = np.array([cv_filter.rows(p) for _, p in states])
+    covariances.setflags(write=False)
+    return [snapshot(track, now_s, cfg, state, cov)
+            for track, state, cov in zip(tracks, states, covariances)]
+
+
+def snapshot(track: Track, now_s: float, cfg: TrackerConfig,
+             state: tuple[cv_filter.State, cv_filter.Packed] | None = None,
+             covariance: np.ndarray | None = None) -> TrackedObject:
+    """The :class:`TrackedObject` of ``track`` at ``now_s`` (see :func:`state_at`);
+    ``state`` and ``covariance`` (the 4x4 matrix of its ``p``), when given, are that state."""
+    x, p = state if state is not None else state_at(track, now_s, cfg)
     vx, vy = x[2], x[3]
     speed = math.hypot(vx, vy)
     if speed >= cfg.min_heading_speed_mps:
@@ -240,8 +260,9 @@ def snapshot(track: Track, now_s: float, cfg: TrackerConfig) -> TrackedObject:
     size = track.v2x_size_m or track.radar_size_m or (0.0, 0.0)
     position_var = 0.5 * (p[0] + p[4])
     ref2 = cfg.confidence_reference_m ** 2
-    covariance = cv_filter.unpack(p)
-    covariance.setflags(write=False)     # shared with the published message: read-only
+    if covariance is None:
+        covariance = cv_filter.unpack(p)
+        covariance.setflags(write=False)     # shared with the published message: read-only
     return TrackedObject(
         id=track.id, stamp_s=float(now_s), bsm_id=track.bsm_id or "", sources=sources,
         object_class=track.object_class, x_m=float(x[0]), y_m=float(x[1]),
