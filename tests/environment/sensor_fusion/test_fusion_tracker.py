@@ -543,3 +543,46 @@ def test_the_cheap_gate_bound_never_skips_a_pair_the_gate_would_pass():
             h = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, *geom.los_unit]])
             assert kalman.innovation(x, p, np.array(z), h, np.array(r)).nis > gate
     assert skipped > 300      # the bound does skip most far pairs
+
+
+def test_the_scan_wide_pair_bound_never_skips_a_pair_the_per_pair_bound_keeps():
+    """``radar_pairs_maybe_in_gate`` (all pairs at once, footprints as large as any the pair
+    could use) only skips pairs that the exact per-pair bound skips too."""
+    from carma.environment.sensor_fusion import cv_filter
+    from carma.environment.sensor_fusion.gating import (
+        position_bound, radar_pairs_maybe_in_gate, surely_outside_gate)
+    from carma.environment.sensor_fusion.inputs import HostPose, RadarMount
+    from carma.environment.sensor_fusion.measurement import radar_geometry
+    from carma.environment.sensor_fusion.tracks import Track
+
+    rng = np.random.default_rng(8)
+    tracker = MultiObjectTracker()
+    cfg, gate = tracker.config, tracker.gate_threshold(3)
+    skipped = 0
+    for _ in range(200):
+        host = HostPose(0.0, 0.0, 0.0, 0.0, 25.0, position_covariance=np.eye(2) * 0.1)
+        geoms = [radar_geometry(det(float(rng.uniform(2.0, 150.0)), float(rng.uniform(-0.3, 0.3)), 0.0,
+                                    length_m=float(rng.choice([0.0, 4.5, 12.0])), width_m=2.0),
+                                host, RadarMount()) for _ in range(int(rng.integers(1, 6)))]
+        tracks = []
+        for k in range(int(rng.integers(1, 12))):
+            a = rng.normal(size=(4, 4))
+            p = a @ a.T * float(rng.uniform(0.01, 4.0)) + 0.01 * np.eye(4)
+            x = (float(rng.uniform(-200, 200)), float(rng.uniform(-10, 10)), 25.0, 0.0)
+            track = Track(id=k + 1, x=x, p=cv_filter.pack(p), time_s=-0.1, last_update_s=-0.1,
+                          object_class=int(rng.integers(0, 5)))
+            if rng.uniform() < 0.3:
+                track.v2x_size_m = (float(rng.uniform(3.0, 20.0)), 2.5)
+            tracks.append(track)
+        reach = [(*g.reflection_xy, g.position_covariance[0][0] + g.position_covariance[1][1]) for g in geoms]
+        known = [(g.detection.length_m, g.detection.width_m) for g in geoms if g.detection.length_m > 0.0]
+        maybe, positions = radar_pairs_maybe_in_gate(tracks, 0.0, cfg, reach, known, gate)
+        for i, track in enumerate(tracks):
+            x0, y0, bound = position_bound(track, 0.0, cfg)
+            assert positions[i] == (x0, y0)
+            for j, g in enumerate(geoms):
+                if not maybe[i, j]:
+                    skipped += 1
+                    size, std = tracker._radar_size(track, g.detection)
+                    assert surely_outside_gate(x0, y0, bound, reach[j], size, std, gate)
+    assert skipped > 500

@@ -11,11 +11,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from carma.environment.sensor_fusion.inputs import HostPose, RadarMount, RadarScan
-from carma.environment.sensor_fusion.tracks import Track, TrackerConfig
+import numpy as np
+
+from carma.environment.sensor_fusion.inputs import CLASS_UNKNOWN, HostPose, RadarMount, RadarScan
+from carma.environment.sensor_fusion.tracks import DEFAULT_SIZES_M, Track, TrackerConfig
 
 __all__ = ["GATE_SLACK", "surely_outside_gate", "position_bound", "position_surely_outside_gate",
-           "radar_should_see", "chi2_quantile"]
+           "radar_pairs_maybe_in_gate", "radar_should_see", "chi2_quantile"]
 
 GATE_SLACK = 1.01
 """Pairs are skipped only when the bound exceeds the gate by this factor (rounding room)."""
@@ -57,7 +59,7 @@ def chi2_quantile(probability: float, dof: int) -> float:
 
 def position_bound(track: Track, t: float, cfg: TrackerConfig) -> tuple[float, float, float]:
     """``(x, y, trace bound)`` of ``track`` predicted to ``t``: the position exactly as
-    :func:`kalman.predict` computes it (``x + dt vx``: the products with the transition
+    :func:`cv_filter.predict` computes it (``x + dt vx``: the products with the transition
     matrix's zeros and ones are exact), and an upper bound on the trace of the predicted
     position covariance (the propagated trace plus the largest process noise, padded for
     rounding), without building any matrix."""
@@ -97,3 +99,49 @@ def radar_should_see(x: Sequence[float], scan: RadarScan, host: HostPose, mount:
     azimuth = math.atan2(dy, dx) - host.yaw_rad - mount.yaw_rad
     azimuth = (azimuth + math.pi) % (2.0 * math.pi) - math.pi
     return scan.covers(math.hypot(dx, dy), azimuth)
+
+
+def radar_pairs_maybe_in_gate(tracks: Sequence[Track], t: float, cfg: TrackerConfig,
+                              reach: Sequence[tuple[float, float, float]],
+                              detection_sizes_m: Sequence[tuple[float, float]],
+                              gate: float) -> tuple[np.ndarray, list[tuple[float, float]]]:
+    """For every track/detection pair of a radar scan, ``False`` where the pair surely
+    fails ``gate`` (so neither its model nor, for a track with no pair left, the track's
+    prediction need be built), and each track's predicted position.
+
+    One array evaluation of :func:`surely_outside_gate` for all pairs at once, with each
+    track's footprint taken as large as any the pair could use -- the reported sizes in
+    the scan (``detection_sizes_m``), the track's own, every class default -- and its
+    centre-offset sigma as large as any of those gives: a larger footprint only lowers
+    the bound, so a pair skipped here is skipped by the exact per-pair test too.
+    """
+    defaults = [*cfg.default_sizes_m.values(), DEFAULT_SIZES_M[CLASS_UNKNOWN]]   # see _default_size
+    scan_length = max([size[0] for size in detection_sizes_m] + [size[0] for size in defaults])
+    scan_width = max([size[1] for size in detection_sizes_m] + [size[1] for size in defaults])
+    n = len(tracks)
+    x0 = np.empty(n)
+    y0 = np.empty(n)
+    trace = np.empty(n)
+    length = np.empty(n)
+    width = np.empty(n)
+    positions = []
+    for i, track in enumerate(tracks):
+        xi, yi, bound = position_bound(track, t, cfg)
+        positions.append((xi, yi))
+        x0[i], y0[i], trace[i] = xi, yi, bound
+        lengths, widths = [scan_length], [scan_width]
+        for size in (track.v2x_size_m, track.radar_size_m):
+            if size is not None:
+                lengths.append(size[0])
+                widths.append(size[1])
+        length[i], width[i] = max(lengths), max(widths)
+    std = np.maximum(cfg.known_size_offset_std_m, cfg.offset_std_fraction * 0.5 * np.maximum(length, width))
+    var = std * std
+    var_bound = np.maximum(var, length * length / 12.0) + np.maximum(var, width * width / 12.0)
+    rx = np.array([r[0] for r in reach])
+    ry = np.array([r[1] for r in reach])
+    r_trace = np.array([r[2] for r in reach])
+    miss = np.hypot(rx[None, :] - x0[:, None], ry[None, :] - y0[:, None]) - 0.5 * np.hypot(length, width)[:, None]
+    s_trace = trace[:, None] + r_trace[None, :] + var_bound[:, None]
+    outside = (miss > 0.0) & (miss * miss > GATE_SLACK * gate * s_trace)
+    return ~outside, positions

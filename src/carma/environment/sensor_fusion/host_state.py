@@ -130,6 +130,8 @@ class HostStateEstimator:
         self.filter = HostFilter(self.config)
         self._frame = LocalFrame(map_origin) if map_origin is not None else None
         self.last_can: CanReading | None = None
+        # the last estimate per ``geodetic`` flag, with what it was computed from
+        self._last_estimates: dict[bool, tuple[float, object, object, HostEstimate]] = {}
 
     @property
     def frame(self) -> LocalFrame | None:
@@ -224,7 +226,21 @@ class HostStateEstimator:
 
     def _estimate(self, now_s: float, *, geodetic: bool) -> HostEstimate:
         """:meth:`estimate`; without ``geodetic`` latitude, longitude and altitude stay 0
-        (the tracker's pose needs only the map frame, and the conversion is not free)."""
+        (the tracker's pose needs only the map frame, and the conversion is not free).
+
+        The host state is published on each fix and on the timer, often at the same
+        time: an estimate is reused while the time, the filter's state (replaced by every
+        reading) and the frame are the same objects.
+        """
+        last = self._last_estimates.get(geodetic)
+        state = self.filter.state
+        if last is not None and last[0] == now_s and last[1] is state and last[2] is self._frame:
+            return last[3]
+        est = self._compute_estimate(now_s, geodetic=geodetic)
+        self._last_estimates[geodetic] = (now_s, state, self._frame, est)
+        return est
+
+    def _compute_estimate(self, now_s: float, *, geodetic: bool) -> HostEstimate:
         cfg = self.config
         s: FilterState = self.filter.state_at(now_s)
         speed_valid = s.last_speed_s is not None and now_s - s.last_speed_s <= cfg.speed_timeout_s

@@ -239,9 +239,13 @@ class BsmReport:
         optional = (self.elevation_m, self.speed_mps, self.heading_deg, self.accel_mps2,
                     self.length_m, self.width_m, self.position_semi_major_m,
                     self.position_semi_minor_m, self.position_orientation_deg)
-        for name, value in zip(_BSM_OPTIONAL_FIELDS, optional):
-            if value is not None and not _finite_float(value):
-                require_finite(value, f"{where}.{name}")
+        isfinite = math.isfinite
+        for value in optional:
+            if value is not None and not (type(value) is float and isfinite(value)):
+                for name, item in zip(_BSM_OPTIONAL_FIELDS, optional):   # name the field
+                    if item is not None and not _finite_float(item):
+                        require_finite(item, f"{where}.{name}")
+                break
         for name, value in (("speed_mps", self.speed_mps), ("length_m", self.length_m),
                             ("width_m", self.width_m)):
             if value is not None and value < 0.0:

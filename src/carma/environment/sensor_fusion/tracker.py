@@ -38,6 +38,7 @@ from carma.environment.sensor_fusion.gating import (
     chi2_quantile,
     position_bound,
     position_surely_outside_gate,
+    radar_pairs_maybe_in_gate,
     radar_should_see,
     surely_outside_gate,
 )
@@ -160,24 +161,30 @@ class MultiObjectTracker:
         # cheap lower bound that skips pairs far outside the gate
         reach = [(*geom.reflection_xy, geom.position_covariance[0][0] + geom.position_covariance[1][1])
                  for geom in geoms]
-        for i, track in enumerate(tracks):
+        if boxes and tracks and geoms:
+            maybe, positions = radar_pairs_maybe_in_gate(
+                tracks, t, cfg, reach, [(g.detection.length_m, g.detection.width_m) for g in geoms
+                                        if g.detection.length_m > 0.0 and g.detection.width_m > 0.0], gate)
+            maybe_rows = maybe.tolist()
+        else:
+            maybe_rows = [[True] * len(geoms) for _ in tracks]
             if boxes:
-                sizes = [self._radar_size(track, geom.detection) for geom in geoms]
-                x0, y0, p_bound = position_bound(track, t, cfg)
-                positions.append((x0, y0))
-                for j, (size, std) in enumerate(sizes):
-                    if not surely_outside_gate(x0, y0, p_bound, reach[j], size, std, gate):
-                        break
-                else:
+                positions = [position_bound(track, t, cfg)[:2] for track in tracks]
+        for i, track in enumerate(tracks):
+            pairs = [j for j, ok in enumerate(maybe_rows[i]) if ok]
+            if boxes:
+                if not pairs:
                     predictions.append(None)     # nothing to gate: no prediction needed
                     continue
+                sizes = {j: self._radar_size(track, geoms[j].detection) for j in pairs}
             xp, pp = track.predicted(t, cfg)
             predictions.append((xp, pp))
             x0, y0 = xp[0], xp[1]
             if not boxes:
                 positions.append((x0, y0))
             p_trace = pp[0] + pp[4]
-            for j, geom in enumerate(geoms):
+            for j in pairs:
+                geom = geoms[j]
                 if boxes:
                     size, std = sizes[j]
                     if surely_outside_gate(x0, y0, p_trace, reach[j], size, std, gate):
