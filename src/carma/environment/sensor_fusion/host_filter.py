@@ -359,60 +359,69 @@ class HostFilter:
         if dt == 0.0:
             return
         x, noise = s.x, self._noise
-        v, a, h, r = float(x[SPEED]), float(x[ACCEL]), float(x[HEADING]), float(x[RATE])
+        v, a, h, r = x[SPEED].item(), x[ACCEL].item(), x[HEADING].item(), x[RATE].item()
         ad = abs(dt)
-        f = _EYE.copy()
-        q = np.zeros((_DIM, _DIM))
+        # F and Q as rows of floats, made arrays once (element writes into arrays cost more)
+        f = [[1.0 if i == j else 0.0 for j in range(_DIM)] for i in range(_DIM)]
+        q = [[0.0] * _DIM for _ in range(_DIM)]
         d = v * dt + 0.5 * a * dt * dt
         if s.speed_init:
-            f[SPEED, ACCEL] = dt
+            f[SPEED][ACCEL] = dt
             x[SPEED] = v + a * dt
             qj = noise.jerk
-            q[SPEED, SPEED] = qj * ad ** 3 / 3.0
-            q[SPEED, ACCEL] = q[ACCEL, SPEED] = qj * ad ** 2 / 2.0
-            q[ACCEL, ACCEL] = qj * ad
+            q[SPEED][SPEED] = qj * ad ** 3 / 3.0
+            q[SPEED][ACCEL] = q[ACCEL][SPEED] = qj * ad ** 2 / 2.0
+            q[ACCEL][ACCEL] = qj * ad
         turn = 0.0                       # heading change over the step
+        turn_per_rate = 0.0
         if s.heading_init:
             decay, turn_per_rate, q_hh, q_hr, q_rr = _gauss_markov(
                 dt, noise.heading_tau_s, noise.heading)
-            f[HEADING, RATE] = turn_per_rate
-            f[RATE, RATE] = decay
+            f[HEADING][RATE] = turn_per_rate
+            f[RATE][RATE] = decay
             turn = r * turn_per_rate
             x[HEADING] = (h + turn) % _TWO_PI
             x[RATE] = r * decay
-            q[HEADING, HEADING], q[RATE, RATE] = q_hh, q_rr
-            q[HEADING, RATE] = q[RATE, HEADING] = q_hr
-        q[SCALE, SCALE] = noise.scale * ad
+            q[HEADING][HEADING], q[RATE][RATE] = q_hh, q_rr
+            q[HEADING][RATE] = q[RATE][HEADING] = q_hr
+        q[SCALE][SCALE] = noise.scale * ad
         if s.position_init:
-            q[EAST, EAST] = q[NORTH, NORTH] = noise.position * ad
+            q[EAST][EAST] = q[NORTH][NORTH] = noise.position * ad
             if s.speed_init and s.heading_init:
                 mid = h + 0.5 * turn
                 sh, ch = math.sin(mid), math.cos(mid)
                 x[EAST] += d * sh
                 x[NORTH] += d * ch
-                f[EAST, SPEED], f[NORTH, SPEED] = dt * sh, dt * ch
-                f[EAST, ACCEL], f[NORTH, ACCEL] = 0.5 * dt * dt * sh, 0.5 * dt * dt * ch
-                f[EAST, HEADING], f[NORTH, HEADING] = d * ch, -d * sh
-                half = 0.5 * f[HEADING, RATE]
-                f[EAST, RATE], f[NORTH, RATE] = half * d * ch, -half * d * sh
-                along = np.array([sh, ch])
-                across = np.array([ch, -sh])
+                fe, fn = f[EAST], f[NORTH]
+                fe[SPEED], fn[SPEED] = dt * sh, dt * ch
+                fe[ACCEL], fn[ACCEL] = 0.5 * dt * dt * sh, 0.5 * dt * dt * ch
+                fe[HEADING], fn[HEADING] = d * ch, -d * sh
+                half = 0.5 * turn_per_rate
+                fe[RATE], fn[RATE] = half * d * ch, -half * d * sh
                 qj = noise.jerk
-                # white jerk integrated three times along track ...
-                q[:2, :2] += qj * ad ** 5 / 20.0 * np.outer(along, along)
-                q[:2, SPEED] = q[SPEED, :2] = qj * ad ** 4 / 8.0 * along
-                q[:2, ACCEL] = q[ACCEL, :2] = qj * ad ** 3 / 6.0 * along
-                # ... and white heading acceleration integrated across track at speed v
-                # (steps are short against the rate's correlation time)
                 qh = noise.heading
-                q[:2, :2] += v * v * qh * ad ** 5 / 20.0 * np.outer(across, across)
-                q[:2, HEADING] = q[HEADING, :2] = v * qh * ad ** 4 / 8.0 * across
-                q[:2, RATE] = q[RATE, :2] = v * qh * ad ** 3 / 6.0 * across
+                # white jerk integrated three times along track (along = (sh, ch)) and
+                # white heading acceleration integrated across track at speed v
+                # (across = (ch, -sh); steps are short against the rate's correlation time)
+                j5, h5 = qj * ad ** 5 / 20.0, v * v * qh * ad ** 5 / 20.0
+                qe, qn = q[EAST], q[NORTH]
+                qe[EAST] += j5 * (sh * sh) + h5 * (ch * ch)
+                qn[NORTH] += j5 * (ch * ch) + h5 * (sh * sh)
+                qe[NORTH] = qn[EAST] = (j5 - h5) * (sh * ch)
+                j4, j3 = qj * ad ** 4 / 8.0, qj * ad ** 3 / 6.0
+                h4, h3 = v * qh * ad ** 4 / 8.0, v * qh * ad ** 3 / 6.0
+                for row, along, across in ((EAST, sh, ch), (NORTH, ch, -sh)):
+                    q[row][SPEED] = q[SPEED][row] = j4 * along
+                    q[row][ACCEL] = q[ACCEL][row] = j3 * along
+                    q[row][HEADING] = q[HEADING][row] = h4 * across
+                    q[row][RATE] = q[RATE][row] = h3 * across
             elif s.speed_init:
                 # moving in an unknown direction: the distance spreads evenly on both axes
-                q[EAST, EAST] += 0.5 * d * d
-                q[NORTH, NORTH] += 0.5 * d * d
-        p = f @ s.p @ f.T + q
+                q[EAST][EAST] += 0.5 * d * d
+                q[NORTH][NORTH] += 0.5 * d * d
+        fa = np.array(f)
+        p = fa @ s.p @ fa.T
+        p += np.array(q)
         s.p = 0.5 * (p + p.T)
 
     # ------------------------------------------------------------- updates

@@ -195,7 +195,7 @@ def _finite_float(value: object) -> bool:
     return type(value) is float and math.isfinite(value)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class BsmReport:
     """A neighbour's Basic Safety Message, decoded to SI; ``None`` means "not known".
 
@@ -203,6 +203,9 @@ class BsmReport:
     reference point, taken as its centre.  ``position_semi_major_m`` and ``_minor_m``
     are one-sigma axes of the sender's position error ellipse and
     ``position_orientation_deg`` the major axis' heading (clockwise from north).
+
+    Made per received BSM (not frozen: that costs several microseconds per BSM); treat
+    it as read-only.
     """
 
     bsm_id: str

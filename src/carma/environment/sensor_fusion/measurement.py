@@ -282,12 +282,15 @@ class V2xNoise:
 Matrix2 = tuple[tuple[float, float], tuple[float, float]]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class V2xObservation:
     """A BSM as a map-frame measurement of one neighbour, bound to its temporary id.
 
     Vectors and 2x2 covariances are tuples of floats (rows); ``np.asarray`` gives the
     matrices.
+
+    Made per BSM and read once by the tracker (not frozen: that costs several
+    microseconds per BSM); treat it as read-only.
     """
 
     bsm_id: str

@@ -131,22 +131,22 @@ def bsm_report_from_msg(msg: Any, max_latency_s: float = 1.0) -> BsmReport:
     stamp_s = (bsm_state_time_s(received_s, msg.sec_mark_ms, max_latency_s)
                if msg.sec_mark_known else received_s)
 
-    def known(value: float, flag: bool) -> float | None:
-        return float(value) if flag else None
-
-    ellipse = msg.semi_major_known and msg.semi_minor_known
+    m = msg
+    ellipse = m.semi_major_known and m.semi_minor_known
+    size = m.size_known
     return BsmReport(
         bsm_id=bsm_id, stamp_s=stamp_s,
-        latitude_deg=float(msg.latitude_deg), longitude_deg=float(msg.longitude_deg),
-        elevation_m=known(msg.elevation_m, msg.elevation_known),
-        speed_mps=known(msg.speed_mps, msg.speed_known),
-        heading_deg=known(msg.heading_deg, msg.heading_known),
-        accel_mps2=known(msg.accel_long_mps2, msg.accel_long_known),
-        length_m=known(msg.length_m, msg.size_known),
-        width_m=known(msg.width_m, msg.size_known),
-        position_semi_major_m=known(msg.semi_major_m, ellipse),
-        position_semi_minor_m=known(msg.semi_minor_m, ellipse),
-        position_orientation_deg=known(msg.orientation_deg, ellipse and msg.orientation_known),
+        latitude_deg=float(m.latitude_deg), longitude_deg=float(m.longitude_deg),
+        elevation_m=float(m.elevation_m) if m.elevation_known else None,
+        speed_mps=float(m.speed_mps) if m.speed_known else None,
+        heading_deg=float(m.heading_deg) if m.heading_known else None,
+        accel_mps2=float(m.accel_long_mps2) if m.accel_long_known else None,
+        length_m=float(m.length_m) if size else None,
+        width_m=float(m.width_m) if size else None,
+        position_semi_major_m=float(m.semi_major_m) if ellipse else None,
+        position_semi_minor_m=float(m.semi_minor_m) if ellipse else None,
+        position_orientation_deg=(float(m.orientation_deg) if ellipse and m.orientation_known
+                                  else None),
     )
 
 

@@ -130,7 +130,7 @@ class TrackerStats:
     merges: int = 0
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class TrackedObject:
     """A snapshot of one track, predicted to ``stamp_s`` (map frame, SI).
 
@@ -138,6 +138,10 @@ class TrackedObject:
     the position uncertainty to 0..1 (0.5 when the position sigma equals
     ``TrackerConfig.confidence_reference_m``).  ``sources`` is a bit set of
     :data:`SOURCE_RADAR` and :data:`SOURCE_V2X` that updated it recently.
+
+    Each call of :meth:`.MultiObjectTracker.objects` makes new records (not frozen: a
+    frozen dataclass costs several microseconds more to build, per object and tick);
+    treat them as read-only.  ``covariance`` is a read-only array.
     """
 
     id: int
