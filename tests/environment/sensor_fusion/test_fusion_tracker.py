@@ -581,7 +581,7 @@ def test_the_scan_wide_pair_bound_never_skips_a_pair_the_per_pair_bound_keeps():
             x0, y0, bound = position_bound(track, 0.0, cfg)
             assert positions[i] == (x0, y0)
             for j, g in enumerate(geoms):
-                if not maybe[i, j]:
+                if j not in maybe[i]:
                     skipped += 1
                     size, std = tracker._radar_size(track, g.detection)
                     assert surely_outside_gate(x0, y0, bound, reach[j], size, std, gate)

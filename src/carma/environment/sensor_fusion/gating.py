@@ -11,8 +11,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import numpy as np
-
 from carma.environment.sensor_fusion.inputs import CLASS_UNKNOWN, HostPose, RadarMount, RadarScan
 from carma.environment.sensor_fusion.tracks import DEFAULT_SIZES_M, Track, TrackerConfig
 
@@ -104,44 +102,41 @@ def radar_should_see(x: Sequence[float], scan: RadarScan, host: HostPose, mount:
 def radar_pairs_maybe_in_gate(tracks: Sequence[Track], t: float, cfg: TrackerConfig,
                               reach: Sequence[tuple[float, float, float]],
                               detection_sizes_m: Sequence[tuple[float, float]],
-                              gate: float) -> tuple[np.ndarray, list[tuple[float, float]]]:
-    """For every track/detection pair of a radar scan, ``False`` where the pair surely
-    fails ``gate`` (so neither its model nor, for a track with no pair left, the track's
-    prediction need be built), and each track's predicted position.
+                              gate: float) -> tuple[list[list[int]], list[tuple[float, float]]]:
+    """For each track of a radar scan, the detections it may pair with -- all but those
+    whose pair surely fails ``gate`` (so neither the pair's model nor, for a track with
+    none left, the track's prediction need be built) -- and its predicted position.
 
-    One array evaluation of :func:`surely_outside_gate` for all pairs at once, with each
-    track's footprint taken as large as any the pair could use -- the reported sizes in
-    the scan (``detection_sizes_m``), the track's own, every class default -- and its
-    centre-offset sigma as large as any of those gives: a larger footprint only lowers
-    the bound, so a pair skipped here is skipped by the exact per-pair test too.
+    :func:`surely_outside_gate` for every pair with the track's footprint taken as large
+    as any the pair could use -- the reported sizes in the scan (``detection_sizes_m``),
+    the track's own, every class default -- and its centre-offset sigma as large as any
+    of those gives: a larger footprint only lowers the bound, so a pair skipped here is
+    skipped by the exact per-pair test too.  The per-track part is computed once, the
+    per-pair part is a distance and a comparison.
     """
     defaults = [*cfg.default_sizes_m.values(), DEFAULT_SIZES_M[CLASS_UNKNOWN]]   # see _default_size
     scan_length = max([size[0] for size in detection_sizes_m] + [size[0] for size in defaults])
     scan_width = max([size[1] for size in detection_sizes_m] + [size[1] for size in defaults])
-    n = len(tracks)
-    x0 = np.empty(n)
-    y0 = np.empty(n)
-    trace = np.empty(n)
-    length = np.empty(n)
-    width = np.empty(n)
-    positions = []
-    for i, track in enumerate(tracks):
-        xi, yi, bound = position_bound(track, t, cfg)
-        positions.append((xi, yi))
-        x0[i], y0[i], trace[i] = xi, yi, bound
-        lengths, widths = [scan_length], [scan_width]
+    scaled_gate = GATE_SLACK * gate
+    known_std, fraction = cfg.known_size_offset_std_m, cfg.offset_std_fraction
+    hypot = math.hypot
+    candidates: list[list[int]] = []
+    positions: list[tuple[float, float]] = []
+    for track in tracks:
+        x0, y0, bound = position_bound(track, t, cfg)
+        positions.append((x0, y0))
+        length, width = scan_length, scan_width
         for size in (track.v2x_size_m, track.radar_size_m):
             if size is not None:
-                lengths.append(size[0])
-                widths.append(size[1])
-        length[i], width[i] = max(lengths), max(widths)
-    std = np.maximum(cfg.known_size_offset_std_m, cfg.offset_std_fraction * 0.5 * np.maximum(length, width))
-    var = std * std
-    var_bound = np.maximum(var, length * length / 12.0) + np.maximum(var, width * width / 12.0)
-    rx = np.array([r[0] for r in reach])
-    ry = np.array([r[1] for r in reach])
-    r_trace = np.array([r[2] for r in reach])
-    miss = np.hypot(rx[None, :] - x0[:, None], ry[None, :] - y0[:, None]) - 0.5 * np.hypot(length, width)[:, None]
-    s_trace = trace[:, None] + r_trace[None, :] + var_bound[:, None]
-    outside = (miss > 0.0) & (miss * miss > GATE_SLACK * gate * s_trace)
-    return ~outside, positions
+                length, width = max(length, size[0]), max(width, size[1])
+        std = max(known_std, fraction * 0.5 * max(length, width))
+        var = std * std
+        base = bound + max(var, length * length / 12.0) + max(var, width * width / 12.0)
+        half_diagonal = 0.5 * hypot(length, width)
+        pairs = []
+        for j, (rx, ry, r_trace) in enumerate(reach):
+            miss = hypot(rx - x0, ry - y0) - half_diagonal
+            if miss <= 0.0 or not miss * miss > scaled_gate * (base + r_trace):
+                pairs.append(j)
+        candidates.append(pairs)
+    return candidates, positions

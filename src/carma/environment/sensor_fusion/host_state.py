@@ -189,7 +189,8 @@ class HostStateEstimator:
         floor = self.config.min_position_std_m ** 2
         for axis in range(3):
             cov[axis, axis] = max(cov[axis, axis], floor)
-        if np.any(np.linalg.eigvalsh(cov[:2, :2]) <= 0.0):
+        (a, b), (_, d) = cov[:2, :2].tolist()     # symmetric: PD iff a > 0 and det > 0
+        if not (a > 0.0 and a * d - b * b > 0.0):
             raise FusionInputError("GnssFix.position_covariance: horizontal block is not "
                                    "positive definite")
         if self._frame is None:

@@ -36,7 +36,6 @@ from carma.environment.geometry.geodesy import heading_deg_to_enu_yaw_rad
 from carma.environment.sensor_fusion import cv_filter, kalman
 from carma.environment.sensor_fusion.gating import (
     chi2_quantile,
-    position_bound,
     position_surely_outside_gate,
     radar_pairs_maybe_in_gate,
     radar_should_see,
@@ -161,17 +160,14 @@ class MultiObjectTracker:
         # cheap lower bound that skips pairs far outside the gate
         reach = [(*geom.reflection_xy, geom.position_covariance[0][0] + geom.position_covariance[1][1])
                  for geom in geoms]
-        if boxes and tracks and geoms:
+        if boxes:
             maybe, positions = radar_pairs_maybe_in_gate(
                 tracks, t, cfg, reach, [(g.detection.length_m, g.detection.width_m) for g in geoms
                                         if g.detection.length_m > 0.0 and g.detection.width_m > 0.0], gate)
-            maybe_rows = maybe.tolist()
         else:
-            maybe_rows = [[True] * len(geoms) for _ in tracks]
-            if boxes:
-                positions = [position_bound(track, t, cfg)[:2] for track in tracks]
+            maybe = [list(range(len(geoms)))] * len(tracks)
         for i, track in enumerate(tracks):
-            pairs = [j for j, ok in enumerate(maybe_rows[i]) if ok]
+            pairs = maybe[i]
             if boxes:
                 if not pairs:
                     predictions.append(None)     # nothing to gate: no prediction needed
