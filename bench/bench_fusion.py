@@ -44,6 +44,8 @@ def main() -> None:
             f"v{i}", x0_m=15.0 + 12.0 * i + rng.uniform(-3, 3), y0_m=lane_y,
             vx_mps=lane_speed_mps[i % 3], vy_mps=0.0,
             bsm_id=f"{0x10000000 + i:08x}" if i % 2 == 0 else None))
+    import scipy.optimize  # noqa: F401  -- imported on the tracker's first scan: not part of its cost
+
     tracker = MultiObjectTracker()
     radar_wall = bsm_wall = 0.0
     n_bsm = 0

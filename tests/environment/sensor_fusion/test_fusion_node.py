@@ -193,3 +193,60 @@ def test_bsm_without_position_is_dropped():
     fusion.on_bsm(carma_msgs.BSM(temporary_id="0A0B0C0D"))
     assert fusion.dropped == {"bsm": 1}
     ctx.shutdown()
+
+
+def test_bsms_from_beyond_the_track_range_are_dropped_before_any_filter_work(system):
+    """A sender 400 m ahead (range 300 m) is never tracked, one 250 m ahead is."""
+    ctx, fusion, _, _ = system
+    ctx.spin_for(1.0)                   # host position known: the range reference is set
+    rng = np.random.default_rng(4)
+    far = synth.TruthTarget("far", 20.0 + 400.0, 3.7, 20.0, 0.0, bsm_id="0000f4f4")
+    near = synth.TruthTarget("near", 20.0 + 250.0, 3.7, 20.0, 0.0, bsm_id="0000e1e1")
+    reports_before = fusion.tracker.stats.v2x_reports
+    for k in range(10):
+        t = fusion.now()
+        fusion.on_bsm_report(synth.bsm(t, far, FRAME, rng, position_std_m=0.1))
+        fusion.on_bsm_report(synth.bsm(t, near, FRAME, rng, position_std_m=0.1))
+        ctx.spin_for(0.1)
+    assert fusion.tracker.track_for_bsm("0000f4f4") is None
+    assert fusion.tracker.track_for_bsm("0000e1e1") is not None
+    assert fusion.out_of_range_bsms == 10
+    # the far sender's BSMs never reached the tracker (the lead's and the near one's did)
+    assert fusion.tracker.stats.v2x_reports - reports_before >= 10
+    assert fusion.dropped.get("bsm", 0) == 0
+
+
+def test_an_unlimited_track_range_tracks_every_sender():
+    ctx = Context.simulated(seed=1)
+    fusion = ctx.add_node(SensorFusionNode, "sensor_fusion", namespace="/veh1/environment",
+                          params={"map_origin_latitude_deg": ORIGIN.latitude_deg,
+                                  "map_origin_longitude_deg": ORIGIN.longitude_deg,
+                                  "v2x_track_range_m": float("inf")})
+    ctx.add_node(Feeder, "feeder", namespace="/test")
+    ctx.spin_for(1.0)
+    far = synth.TruthTarget("far", 5000.0, 0.0, 20.0, 0.0, bsm_id="0000f4f4")
+    fusion.on_bsm_report(synth.bsm(fusion.now(), far, FRAME, np.random.default_rng(1)))
+    assert fusion.tracker.track_for_bsm("0000f4f4") is not None
+    assert fusion.out_of_range_bsms == 0
+    ctx.shutdown()
+
+
+@pytest.mark.parametrize("value", [0.0, -300.0, float("nan"), "far"])
+def test_a_bad_track_range_is_rejected_in_one_line_naming_the_key(value):
+    from carma.core.errors import ConfigError
+    ctx = Context.simulated(seed=1)
+    with pytest.raises(ConfigError, match="v2x_track_range_m") as info:
+        ctx.add_node(SensorFusionNode, "sensor_fusion", namespace="/veh1/environment",
+                     params={"v2x_track_range_m": value})
+    assert "\n" not in str(info.value)
+    ctx.shutdown()
+
+
+def test_metres_per_degree_match_the_map_frame_within_millimetres_at_the_track_range():
+    from carma.environment.sensor_fusion.measurement import metres_per_degree
+    k_north, k_east = metres_per_degree(ORIGIN.latitude_deg)
+    for east, north in ((300.0, 0.0), (0.0, 300.0), (-212.0, 212.0), (150.0, -260.0)):
+        lat, lon, _ = FRAME.to_geodetic(east, north, 0.0)
+        d_north = (float(lat) - ORIGIN.latitude_deg) * k_north
+        d_east = (float(lon) - ORIGIN.longitude_deg) * k_east
+        assert abs(np.hypot(d_east, d_north) - np.hypot(east, north)) < 0.01

@@ -6,6 +6,10 @@ white-acceleration model: acceleration is white noise with power spectral densit
 along the direction ``yaw_rad`` and ``cross_psd`` across it (a road vehicle's lateral
 manoeuvres -- a lane change -- are quicker than its along-track speed changes would let a
 single isotropic value follow).  Functions are pure: they return new arrays.
+
+These are the matrix forms: the tracker's per-track predictions and updates use the
+same algebra written out on floats (:mod:`.cv_filter`, tested against these), and these
+for what is rare or batched (merging two tracks, the host filter's position update).
 """
 
 from __future__ import annotations
