@@ -260,15 +260,15 @@ class HostStateEstimator:
 
         position_valid = False
         lat = lon = alt = x = y = 0.0
-        cov = np.diag([math.inf, math.inf, math.inf])
+        inf = math.inf
+        cov = np.array([[inf, 0.0, 0.0], [0.0, inf, 0.0], [0.0, 0.0, inf]])
         if s.position_init and self._frame is not None and s.last_fix_s is not None:
             position_valid = (abs(now_s - s.last_fix_s) <= cfg.position_timeout_s
                               and s.horizontal_std_m() <= cfg.max_position_std_m
                               and s.lateral_std_m() <= cfg.max_lateral_std_m)
             x, y = float(s.x[0]), float(s.x[1])
-            cov = np.zeros((3, 3))
-            cov[:2, :2] = s.p[:2, :2]
-            cov[2, 2] = s.up_variance
+            (p00, p01), (p10, p11) = s.p[:2, :2].tolist()
+            cov = np.array([[p00, p01, 0.0], [p10, p11, 0.0], [0.0, 0.0, s.up_variance]])
             if geodetic:
                 lat, lon, alt = (float(v) for v in self._frame.to_geodetic(x, y, s.up_m))
         return HostEstimate(

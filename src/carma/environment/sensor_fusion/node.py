@@ -312,11 +312,12 @@ def _finite_or_zero(value: float) -> float:
 def host_state_msg(est: HostEstimate) -> Any:
     """``carma_msgs/HostState`` from an estimate; unknown variances are published as 0 with
     the matching ``*_valid`` flag false."""
-    cov = np.where(np.isfinite(est.position_covariance), est.position_covariance, 0.0)
+    isfinite = math.isfinite
+    cov = np.array([v if isfinite(v) else 0.0 for v in est.position_covariance.reshape(9).tolist()])
     return carma_msgs.HostState(
         header=msgs.header(est.stamp_s, MAP_FRAME_ID),
         latitude_deg=est.latitude_deg, longitude_deg=est.longitude_deg, altitude_m=est.altitude_m,
-        position_covariance=cov.reshape(9).astype(float),
+        position_covariance=cov,
         heading_deg=est.heading_deg, heading_variance_deg2=est.heading_variance_deg2,
         speed_mps=est.speed_mps, speed_variance=_finite_or_zero(est.speed_variance),
         accel_mps2=est.accel_mps2, yaw_rate_rps=est.yaw_rate_rps, x_m=est.x_m, y_m=est.y_m,
