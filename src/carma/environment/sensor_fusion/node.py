@@ -85,10 +85,11 @@ class SensorFusionParams:
     #: = 251 m for a car at 35 m/s), the forward-collision guard (its braking distance,
     #: well inside that), lane-change conflicts (seconds of relative motion: tens of
     #: metres) and the leader choice (the nearest object ahead in lane); the radar
-    #: sees 150 m.  300 m adds a margin; with every vehicle hearing every other one,
-    #: the senders beyond it would otherwise be most of the fusion's work in a long
-    #: column.  ``.inf`` tracks every sender (raise it for slower-braking vehicles:
-    #: a truck at 2 m/s^2 reaches 353 m).
+    #: sees 150 m.  300 m adds a margin.  The simulated DSRC radio reaches 300 m, so
+    #: in simulation this cuts almost nothing; a real radio (C-V2X: up to about 1 km)
+    #: hears far more senders than anything reads, and each costs a filter update.
+    #: ``.inf`` tracks every sender (raise it for slower-braking vehicles: a truck at
+    #: 2 m/s^2 and 35 m/s reaches 353 m).
     v2x_track_range_m: float = field(default=300.0, metadata={
         "min": 0.0, "unit": "m", "help": "BSM senders farther from the host are not tracked (.inf: all)"})
     host_state_topic: str = field(default="", metadata={"help": "empty: the topic table's"})
