@@ -271,6 +271,7 @@ class HostStateEstimator:
             cov = np.array([[p00, p01, 0.0], [p10, p11, 0.0], [0.0, 0.0, s.up_variance]])
             if geodetic:
                 lat, lon, alt = (float(v) for v in self._frame.to_geodetic(x, y, s.up_m))
+        cov.setflags(write=False)      # the estimate may be handed out again (see _estimate)
         return HostEstimate(
             stamp_s=float(now_s), latitude_deg=lat, longitude_deg=lon, altitude_m=alt,
             position_covariance=cov, x_m=x, y_m=y, heading_deg=float(heading),

@@ -228,7 +228,7 @@ class SensorFusionNode(Node):
             self._drop("radar", "no valid host position and speed yet to place detections")
             return
         try:
-            self.tracker.update_radar(scan, pose, self.mount)
+            self.tracker.update_radar(scan, pose, self.mount, validated=True)
         except SensorFusionError as exc:
             self._drop("radar", str(exc))
 

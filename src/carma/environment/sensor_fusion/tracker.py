@@ -128,10 +128,12 @@ class MultiObjectTracker:
                           if include_tentative or tracks[tid].confirmed], now_s, self.config)
 
     # ----------------------------------------------------------------- radar
-    def update_radar(self, scan: RadarScan, host: HostPose,
-                     mount: RadarMount | None = None) -> None:
-        """Associate one radar frame; ``host`` is the host pose at ``scan.stamp_s``."""
-        scan.validate()
+    def update_radar(self, scan: RadarScan, host: HostPose, mount: RadarMount | None = None,
+                     *, validated: bool = False) -> None:
+        """Associate one radar frame; ``host`` is the host pose at ``scan.stamp_s``
+        (``validated``: the caller already ran ``scan.validate()``)."""
+        if not validated:
+            scan.validate()
         mount = mount if mount is not None else RadarMount()
         t = float(scan.stamp_s)
         cfg = self.config
