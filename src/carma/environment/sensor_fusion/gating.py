@@ -11,11 +11,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from carma.environment.sensor_fusion.inputs import HostPose, RadarMount, RadarScan
-from carma.environment.sensor_fusion.tracks import Track, TrackerConfig
+from carma.environment.sensor_fusion.inputs import CLASS_UNKNOWN, HostPose, RadarMount, RadarScan
+from carma.environment.sensor_fusion.tracks import DEFAULT_SIZES_M, Track, TrackerConfig
 
 __all__ = ["GATE_SLACK", "surely_outside_gate", "position_bound", "position_surely_outside_gate",
-           "radar_should_see", "chi2_quantile"]
+           "radar_pairs_maybe_in_gate", "radar_should_see", "chi2_quantile"]
 
 GATE_SLACK = 1.01
 """Pairs are skipped only when the bound exceeds the gate by this factor (rounding room)."""
@@ -57,13 +57,13 @@ def chi2_quantile(probability: float, dof: int) -> float:
 
 def position_bound(track: Track, t: float, cfg: TrackerConfig) -> tuple[float, float, float]:
     """``(x, y, trace bound)`` of ``track`` predicted to ``t``: the position exactly as
-    :func:`kalman.predict` computes it (``x + dt vx``: the products with the transition
+    :func:`cv_filter.predict` computes it (``x + dt vx``: the products with the transition
     matrix's zeros and ones are exact), and an upper bound on the trace of the predicted
     position covariance (the propagated trace plus the largest process noise, padded for
     rounding), without building any matrix."""
     dt = t - track.time_s
-    x0, x1, v0, v1 = track.x.tolist()
-    (p00, _, p02, _), (_, p11, _, p13), (_, _, p22, _), (_, _, _, p33) = track.p.tolist()
+    x0, x1, v0, v1 = track.x
+    p00, _, p02, _, p11, _, p13, p22, _, p33 = track.p
     dt2 = dt * dt
     cross = 2.0 * dt * (p02 + p13)
     q_trace = 2.0 * max(cfg.accel_psd_m2ps3, cfg.lateral_accel_psd_m2ps3) * abs(dt) ** 3 / 3.0
@@ -97,3 +97,46 @@ def radar_should_see(x: Sequence[float], scan: RadarScan, host: HostPose, mount:
     azimuth = math.atan2(dy, dx) - host.yaw_rad - mount.yaw_rad
     azimuth = (azimuth + math.pi) % (2.0 * math.pi) - math.pi
     return scan.covers(math.hypot(dx, dy), azimuth)
+
+
+def radar_pairs_maybe_in_gate(tracks: Sequence[Track], t: float, cfg: TrackerConfig,
+                              reach: Sequence[tuple[float, float, float]],
+                              detection_sizes_m: Sequence[tuple[float, float]],
+                              gate: float) -> tuple[list[list[int]], list[tuple[float, float]]]:
+    """For each track of a radar scan, the detections it may pair with -- all but those
+    whose pair surely fails ``gate`` (so neither the pair's model nor, for a track with
+    none left, the track's prediction need be built) -- and its predicted position.
+
+    :func:`surely_outside_gate` for every pair with the track's footprint taken as large
+    as any the pair could use -- the reported sizes in the scan (``detection_sizes_m``),
+    the track's own, every class default -- and its centre-offset sigma as large as any
+    of those gives: a larger footprint only lowers the bound, so a pair skipped here is
+    skipped by the exact per-pair test too.  The per-track part is computed once, the
+    per-pair part is a distance and a comparison.
+    """
+    defaults = [*cfg.default_sizes_m.values(), DEFAULT_SIZES_M[CLASS_UNKNOWN]]   # see _default_size
+    scan_length = max([size[0] for size in detection_sizes_m] + [size[0] for size in defaults])
+    scan_width = max([size[1] for size in detection_sizes_m] + [size[1] for size in defaults])
+    scaled_gate = GATE_SLACK * gate
+    known_std, fraction = cfg.known_size_offset_std_m, cfg.offset_std_fraction
+    hypot = math.hypot
+    candidates: list[list[int]] = []
+    positions: list[tuple[float, float]] = []
+    for track in tracks:
+        x0, y0, bound = position_bound(track, t, cfg)
+        positions.append((x0, y0))
+        length, width = scan_length, scan_width
+        for size in (track.v2x_size_m, track.radar_size_m):
+            if size is not None:
+                length, width = max(length, size[0]), max(width, size[1])
+        std = max(known_std, fraction * 0.5 * max(length, width))
+        var = std * std
+        base = bound + max(var, length * length / 12.0) + max(var, width * width / 12.0)
+        half_diagonal = 0.5 * hypot(length, width)
+        pairs = []
+        for j, (rx, ry, r_trace) in enumerate(reach):
+            miss = hypot(rx - x0, ry - y0) - half_diagonal
+            if miss <= 0.0 or not miss * miss > scaled_gate * (base + r_trace):
+                pairs.append(j)
+        candidates.append(pairs)
+    return candidates, positions

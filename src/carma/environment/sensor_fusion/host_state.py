@@ -130,6 +130,8 @@ class HostStateEstimator:
         self.filter = HostFilter(self.config)
         self._frame = LocalFrame(map_origin) if map_origin is not None else None
         self.last_can: CanReading | None = None
+        # the last estimate per ``geodetic`` flag, with what it was computed from
+        self._last_estimates: dict[bool, tuple[float, object, object, HostEstimate]] = {}
 
     @property
     def frame(self) -> LocalFrame | None:
@@ -187,7 +189,8 @@ class HostStateEstimator:
         floor = self.config.min_position_std_m ** 2
         for axis in range(3):
             cov[axis, axis] = max(cov[axis, axis], floor)
-        if np.any(np.linalg.eigvalsh(cov[:2, :2]) <= 0.0):
+        (a, b), (_, d) = cov[:2, :2].tolist()     # symmetric: PD iff a > 0 and det > 0
+        if not (a > 0.0 and a * d - b * b > 0.0):
             raise FusionInputError("GnssFix.position_covariance: horizontal block is not "
                                    "positive definite")
         if self._frame is None:
@@ -224,7 +227,21 @@ class HostStateEstimator:
 
     def _estimate(self, now_s: float, *, geodetic: bool) -> HostEstimate:
         """:meth:`estimate`; without ``geodetic`` latitude, longitude and altitude stay 0
-        (the tracker's pose needs only the map frame, and the conversion is not free)."""
+        (the tracker's pose needs only the map frame, and the conversion is not free).
+
+        The host state is published on each fix and on the timer, often at the same
+        time: an estimate is reused while the time, the filter's state (replaced by every
+        reading) and the frame are the same objects.
+        """
+        last = self._last_estimates.get(geodetic)
+        state = self.filter.state
+        if last is not None and last[0] == now_s and last[1] is state and last[2] is self._frame:
+            return last[3]
+        est = self._compute_estimate(now_s, geodetic=geodetic)
+        self._last_estimates[geodetic] = (now_s, state, self._frame, est)
+        return est
+
+    def _compute_estimate(self, now_s: float, *, geodetic: bool) -> HostEstimate:
         cfg = self.config
         s: FilterState = self.filter.state_at(now_s)
         speed_valid = s.last_speed_s is not None and now_s - s.last_speed_s <= cfg.speed_timeout_s
@@ -243,17 +260,18 @@ class HostStateEstimator:
 
         position_valid = False
         lat = lon = alt = x = y = 0.0
-        cov = np.diag([math.inf, math.inf, math.inf])
+        inf = math.inf
+        cov = np.array([[inf, 0.0, 0.0], [0.0, inf, 0.0], [0.0, 0.0, inf]])
         if s.position_init and self._frame is not None and s.last_fix_s is not None:
             position_valid = (abs(now_s - s.last_fix_s) <= cfg.position_timeout_s
                               and s.horizontal_std_m() <= cfg.max_position_std_m
                               and s.lateral_std_m() <= cfg.max_lateral_std_m)
             x, y = float(s.x[0]), float(s.x[1])
-            cov = np.zeros((3, 3))
-            cov[:2, :2] = s.p[:2, :2]
-            cov[2, 2] = s.up_variance
+            (p00, p01), (p10, p11) = s.p[:2, :2].tolist()
+            cov = np.array([[p00, p01, 0.0], [p10, p11, 0.0], [0.0, 0.0, s.up_variance]])
             if geodetic:
                 lat, lon, alt = (float(v) for v in self._frame.to_geodetic(x, y, s.up_m))
+        cov.setflags(write=False)      # the estimate may be handed out again (see _estimate)
         return HostEstimate(
             stamp_s=float(now_s), latitude_deg=lat, longitude_deg=lon, altitude_m=alt,
             position_covariance=cov, x_m=x, y_m=y, heading_deg=float(heading),

@@ -195,7 +195,7 @@ def _finite_float(value: object) -> bool:
     return type(value) is float and math.isfinite(value)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class BsmReport:
     """A neighbour's Basic Safety Message, decoded to SI; ``None`` means "not known".
 
@@ -203,6 +203,9 @@ class BsmReport:
     reference point, taken as its centre.  ``position_semi_major_m`` and ``_minor_m``
     are one-sigma axes of the sender's position error ellipse and
     ``position_orientation_deg`` the major axis' heading (clockwise from north).
+
+    Made per received BSM (not frozen: that costs several microseconds per BSM); treat
+    it as read-only.
     """
 
     bsm_id: str
@@ -239,9 +242,13 @@ class BsmReport:
         optional = (self.elevation_m, self.speed_mps, self.heading_deg, self.accel_mps2,
                     self.length_m, self.width_m, self.position_semi_major_m,
                     self.position_semi_minor_m, self.position_orientation_deg)
-        for name, value in zip(_BSM_OPTIONAL_FIELDS, optional):
-            if value is not None and not _finite_float(value):
-                require_finite(value, f"{where}.{name}")
+        isfinite = math.isfinite
+        for value in optional:
+            if value is not None and not (type(value) is float and isfinite(value)):
+                for name, item in zip(_BSM_OPTIONAL_FIELDS, optional):   # name the field
+                    if item is not None and not _finite_float(item):
+                        require_finite(item, f"{where}.{name}")
+                break
         for name, value in (("speed_mps", self.speed_mps), ("length_m", self.length_m),
                             ("width_m", self.width_m)):
             if value is not None and value < 0.0:
