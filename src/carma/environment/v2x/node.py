@@ -32,6 +32,7 @@ from carma.core import Node
 from carma.environment.v2x import convert, tables
 from carma.environment.v2x.codec import J2735Codec, default_codec
 from carma.environment.v2x.errors import CodecError, ConversionError
+from carma.environment.v2x.http_link import PSID_HTTP
 from carma.environment.v2x.inbound import InboundParser, Parsed  # noqa: F401 (Parsed: re-exported, it lived here)
 from carma.msgs import carma_msgs, stamp, topics
 
@@ -257,6 +258,9 @@ class MessageNode(Node):
         """
         now = self.now()
         self.counts["received"] += 1
+        if frame.psid == PSID_HTTP:  # HTTP on the cellular link (http_link): a plug-in's, not J2735
+            self.counts["ignored"] += 1
+            return
         payload = bytes(frame.payload)
         decoded = self._cached(payload) or self.parser.decode(payload)
         if decoded.recipient is not None and not self._recipient_is_us(decoded.recipient):
