@@ -125,6 +125,7 @@ def test_builtin_table_lists_the_shipped_plugins() -> None:
         "LaneChange": "carma.plugins.lane_change:LaneChangePlugin",
         "Yield": "carma.plugins.yield_:YieldPlugin",
         "Platooning": "carma.plugins.platooning.plugin:PlatooningPlugin",
+        "SpeedHarmonization": "carma.plugins.speed_harmonization.plugin:SpeedHarmonizationPlugin",
     }
 
 

@@ -15,6 +15,7 @@ EXPECTED = {
     "Plugin", "StrategicPlugin", "TacticalPlugin", "PlanResponse", "NO_REQUESTS",
     "PluginServices", "RouteView", "SpeedLimitSpan", "LaneSpan", "PiecewiseRoute", "VehicleState",
     "RoadwayObject", "SpeedLimitCommand", "UiInstructions", "InstructionType", "InstructionAction", "AlertLevel", "PubSub", "Publisher",
+    "HostPosition", "HttpClient", "HttpResult", "HttpResponse",
     "Trajectory", "Dimension", "ManeuverPlanner", "VehicleLimits", "LongitudinalManeuver", "SpeedUp", "SlowDown",
     "SteadySpeed", "LateralManeuver", "LaneKeeping", "LaneChange", "ComplexManeuver", "ManeuverInputs",
     "LongitudinalCommand",

@@ -10,6 +10,7 @@ from carma.plugins.cruising import CruisingPlugin
 from carma.plugins.lane_change import LaneChangePlugin
 from carma.plugins.platooning.plugin import PlatooningPlugin
 from carma.plugins.route_following import RouteFollowingPlugin
+from carma.plugins.speed_harmonization import SpeedHarmonizationPlugin
 from carma.plugins.yield_ import YieldPlugin
 
 from .contract import PluginCase, PluginContract
@@ -20,6 +21,7 @@ CASES = {
     "LaneChange": PluginCase(LaneChangePlugin, frozenset({Dimension.LATERAL})),
     "Yield": PluginCase(YieldPlugin, frozenset({Dimension.LONGITUDINAL})),
     "Platooning": PluginCase(PlatooningPlugin, frozenset({Dimension.COMPLEX})),
+    "SpeedHarmonization": PluginCase(SpeedHarmonizationPlugin, frozenset({Dimension.LONGITUDINAL})),
 }
 
 

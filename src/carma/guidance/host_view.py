@@ -18,7 +18,7 @@ from carma.environment.route.errors import RouteError
 from carma.guidance.host_path import WarnLog
 from carma.guidance.messages import roadway_objects, vehicle_state
 from carma.guidance.plugins.route import RouteView
-from carma.guidance.plugins.services import RoadwayObject, SpeedLimitCommand, VehicleState
+from carma.guidance.plugins.services import HostPosition, RoadwayObject, SpeedLimitCommand, VehicleState
 from carma.guidance.route_view import RouteAdapter
 
 __all__ = ["HostView"]
@@ -46,6 +46,7 @@ class HostView:
         self.vehicle = VehicleState()
         self.objects: tuple[RoadwayObject, ...] = ()
         self.speed_limit: SpeedLimitCommand | None = None
+        self.position: HostPosition | None = None  # the last valid fused WGS-84 fix
 
     def update(self, now: float, capabilities: Any) -> None:
         """Derive :attr:`vehicle` again (``capabilities``: the last SystemCapability, or None)."""
@@ -58,6 +59,8 @@ class HostView:
         if msg.speed_valid:
             self.speed_mps = max(float(msg.speed_mps), 0.0)
             self.accel_mps2 = float(msg.accel_mps2)
+        if msg.position_valid:
+            self.position = HostPosition(float(msg.latitude_deg), float(msg.longitude_deg), float(msg.heading_deg), now)
         self.update(now, capabilities)
 
     def on_route_state(self, msg: Any, now: float, capabilities: Any) -> None:

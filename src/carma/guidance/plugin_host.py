@@ -75,6 +75,8 @@ class PluginWorld:
     speed_limit: Callable[[], SpeedLimitCommand | None]
     command: Callable[[], Any] = lambda: None
     engaged: Callable[[], bool] = lambda: True
+    position: Callable[[], Any] = lambda: None
+    http_client: Callable[[str], Any] | None = None
 
 
 def node_world(node: Any) -> PluginWorld:
@@ -86,7 +88,18 @@ def node_world(node: Any) -> PluginWorld:
                        lambda other: node.plugin_manager.tactical(other),
                        lambda plugin, reason: node.cycle.request_replan(plugin, reason),
                        lambda: host.speed_limit, lambda: node.last_command,
-                       lambda: node.state_machine.state is GuidanceState.ENGAGED)
+                       lambda: node.state_machine.state is GuidanceState.ENGAGED,
+                       lambda: host.position, lambda url: node_http_client(node, url))
+
+
+def node_http_client(node: Any, url: str) -> Any:
+    """A plug-in's HTTP client over the guidance node (``http_link.make_http_client``):
+    cellular frames through the vehicle's comms topics, or httpx with its answers handed to
+    the node's executor."""
+    from carma.environment.v2x.http_link import make_http_client
+
+    executor = node.context.executor
+    return make_http_client(url, node, lambda callback, result: executor.call_soon_threadsafe(callback, result))
 
 
 class _NodeUi:
@@ -175,6 +188,8 @@ def plugin_services(node: HostNode, world: PluginWorld, name: str) -> PluginServ
         log=_PluginLog(node, name),
         command_provider=world.command,
         engaged_provider=world.engaged,
+        host_position_provider=world.position,
+        **({} if world.http_client is None else {"http_client_factory": world.http_client}),
     )
 
 

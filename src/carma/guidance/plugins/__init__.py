@@ -72,8 +72,11 @@ from carma.guidance.mobility_router import (
 from carma.guidance.plugins.api import NO_REQUESTS, PlanResponse, Plugin, StrategicPlugin, TacticalPlugin
 from carma.guidance.plugins.route import LaneSpan, PiecewiseRoute, RouteView, SpeedLimitSpan
 from carma.guidance.plugins.registry import ENTRY_POINT_GROUP
+from carma.environment.v2x.http_link import HttpResponse, HttpResult
 from carma.guidance.plugins.services import (
     AlertLevel,
+    HostPosition,
+    HttpClient,
     InstructionAction,
     InstructionType,
     PluginServices,
@@ -108,6 +111,10 @@ __all__ = [
     "AlertLevel",
     "PubSub",
     "Publisher",
+    "HostPosition",
+    "HttpClient",
+    "HttpResult",
+    "HttpResponse",
     # plan vocabulary: trajectory, maneuvers, the planner that builds them within the limits
     "Trajectory",
     "Dimension",

@@ -35,6 +35,7 @@ BUILTIN_PLUGINS: Mapping[str, str] = {
     "LaneChange": "carma.plugins.lane_change:LaneChangePlugin",
     "Yield": "carma.plugins.yield_:YieldPlugin",
     "Platooning": "carma.plugins.platooning.plugin:PlatooningPlugin",
+    "SpeedHarmonization": "carma.plugins.speed_harmonization.plugin:SpeedHarmonizationPlugin",
 }
 
 

@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
+from carma.environment.v2x.http_link import HttpClient
 from carma.guidance.planner import ManeuverPlanner
 from carma.guidance.plugins.route import RouteView
 
@@ -37,6 +38,17 @@ class VehicleState:
     forward_sensing_ok: bool = True
     #: Lateral control (the fake steering driver in v2) works: lane changes can be executed.
     lateral_control_ok: bool = True
+
+
+@dataclass(frozen=True)
+class HostPosition:
+    """The host's fused WGS-84 position and heading (``environment/host_state``), for plug-ins
+    that report where the vehicle is to infrastructure (speed harmonization)."""
+
+    latitude_deg: float
+    longitude_deg: float
+    heading_deg: float  # clockwise from north
+    time_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -166,6 +178,16 @@ def _no_speed_limit() -> SpeedLimitCommand | None:
     return None
 
 
+def _no_position() -> HostPosition | None:
+    return None
+
+
+def _no_http(url: str) -> HttpClient:
+    from carma.guidance.errors import PluginError
+
+    raise PluginError(f"no HTTP link in these plug-in services (asked for {url!r})")
+
+
 class _NullUi:
     def instruct(self, text: str, kind: InstructionType = InstructionType.INFO,
                  action: InstructionAction = InstructionAction.NONE) -> None:
@@ -199,6 +221,10 @@ class PluginServices:
         command_provider: returns the longitudinal command guidance last sent to the
             controller (after the forward-collision guard), None before the first.
         engaged_provider: returns whether guidance is ENGAGED (it commands the vehicle).
+        host_position_provider: returns the host's WGS-84 position and heading, None before
+            a valid fix.
+        http_client_factory: builds an :class:`HttpClient` for a server URL (see
+            :meth:`http_client`).
     """
 
     name: str = "plugin"
@@ -219,6 +245,8 @@ class PluginServices:
     log: logging.Logger | Any = None
     command_provider: Callable[[], Any] = _no_command
     engaged_provider: Callable[[], bool] = lambda: True
+    host_position_provider: Callable[[], HostPosition | None] = _no_position
+    http_client_factory: Callable[[str], HttpClient] = _no_http
 
     def __post_init__(self) -> None:
         if self.log is None:
@@ -258,6 +286,19 @@ class PluginServices:
         it (Cruising does) applies it at the next executor period."""
         return self.speed_limit_provider()
 
+    @property
+    def host_position(self) -> HostPosition | None:
+        """The host's WGS-84 position and heading from sensor fusion, or None before a valid fix."""
+        return self.host_position_provider()
+
+    def http_client(self, url: str) -> HttpClient:
+        """An asynchronous HTTP/JSON client to the server at ``url``: ``cellular://<node id>``
+        reaches an infrastructure node over the vehicle's cellular link (simulations: the
+        requests are HTTP/1.1 frames through the radio model), ``http://host:port`` a real
+        server.  Requests never block; answers come back through a callback on the executor.
+        Call it once (in ``initialize``) and ``close()`` the client in ``terminate``."""
+        return self.http_client_factory(url)
+
     def tracked_objects(self) -> Sequence[RoadwayObject]:
         """Objects around the host in route space."""
         return self.roadway_provider()
@@ -288,6 +329,8 @@ __all__ = [
     "RouteView",
     "VehicleState",
     "RoadwayObject",
+    "HostPosition",
+    "HttpClient",
     "SpeedLimitCommand",
     "InstructionType",
     "InstructionAction",
