@@ -103,3 +103,7 @@ def speed_harmonization_app(ctx: Any, spec: Any, params: dict[str, Any]) -> None
     source = f"infrastructure {spec.id!r} app {APP_NAME!r}"
     service = build_service(params, source)
     ctx.add_node(SpeedHarmonizationNode, APP_NAME, f"/{spec.id}", service=service)
+
+
+#: The seam validates a scenario's app parameters against this when the scenario loads.
+speed_harmonization_app.Params = ServiceParams  # type: ignore[attr-defined]

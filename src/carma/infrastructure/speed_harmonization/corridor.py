@@ -4,8 +4,8 @@ Vehicles report WGS-84 latitude and longitude; the server needs their position a
 road (downtrack) and the speed limit there.  A :class:`Corridor` is built from a route file
 (the same YAML the vehicles follow, ``data/routes``): its waypoints' latitude, longitude and
 upper speed limit.  Positions are projected on a local tangent plane at the first waypoint
-(equirectangular on the WGS-84 mean radius: over a few kilometres the error is centimetres,
-far below GNSS noise), then onto the polyline: downtrack = length of the earlier segments +
+(equirectangular with the WGS-84 meridian and prime-vertical radii of curvature at that
+point: over a few kilometres the error is centimetres, far below GNSS noise), then onto the polyline: downtrack = length of the earlier segments +
 the projection onto the nearest segment, as the route worker does.
 
 Only the route keys the server needs are read; the vehicle's route node validates the file
@@ -31,7 +31,8 @@ __all__ = ["Corridor", "ROUTES_DIR", "load_corridor", "corridor_from_points"]
 #: The shipped route files (``carma/data/routes``).
 ROUTES_DIR = Path(__file__).resolve().parents[2] / "data" / "routes"
 
-_EARTH_RADIUS_M = 6_371_008.8
+_WGS84_A_M = 6_378_137.0
+_WGS84_E2 = 6.694_379_990_14e-3
 _TO_MPS = {"mps": 1.0, "m/s": 1.0, "mph": 0.44704, "kph": 1.0 / 3.6, "km/h": 1.0 / 3.6}
 _LIMIT_TEXT = re.compile(r"^\s*([0-9]+(?:\.[0-9]*)?)\s*(mps|m/s|mph|kph|km/h)\s*$")
 
@@ -58,8 +59,12 @@ class Corridor:
         return float(self.cum_m[-1])
 
     def _local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        east = math.radians(lon_deg - self.lon0_deg) * _EARTH_RADIUS_M * math.cos(math.radians(self.lat0_deg))
-        north = math.radians(lat_deg - self.lat0_deg) * _EARTH_RADIUS_M
+        phi = math.radians(self.lat0_deg)
+        w2 = 1.0 - _WGS84_E2 * math.sin(phi) ** 2
+        meridian_m = _WGS84_A_M * (1.0 - _WGS84_E2) / w2**1.5
+        prime_vertical_m = _WGS84_A_M / math.sqrt(w2)
+        east = math.radians(lon_deg - self.lon0_deg) * prime_vertical_m * math.cos(phi)
+        north = math.radians(lat_deg - self.lat0_deg) * meridian_m
         return east, north
 
     def locate(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:

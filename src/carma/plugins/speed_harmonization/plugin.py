@@ -62,7 +62,8 @@ class SpeedHarmonizationParams:
     #: A command older than this many status periods is stale: the plug-in is unavailable.
     stale_periods: float = field(default=3.0, metadata={"min": 1.0, "max": 20.0})
     #: Each request waits this long for its answer [s].
-    request_timeout_s: float = field(default=2.0, metadata={"min": 0.1, "max": 30.0, "unit": "s"})
+    #: (longer than a cellular connection set-up, which the first request waits for).
+    request_timeout_s: float = field(default=5.0, metadata={"min": 0.1, "max": 30.0, "unit": "s"})
     #: Wait before registering again after a failure [s].
     retry_s: float = field(default=2.0, metadata={"min": 0.1, "unit": "s"})
     #: Commands with a lower ``commandConfidence`` are not followed.
