@@ -56,6 +56,10 @@ def test_ramp_decelerates_at_the_advisory_rate_and_stays_within_limit_and_floor(
     # on the ramp, v^2 falls by 2 * a per metre: the deceleration is advisory_decel_mps2
     v1, v2 = advisory_speed(2000.0, q, p, 99.0), advisory_speed(2100.0, q, p, 99.0)
     assert (v1**2 - v2**2) / (2.0 * 100.0) == pytest.approx(0.3)
+    # the limit drops right at the bottleneck's start (a waypoint a few cm off): the zone's limit counts
+    from carma.infrastructure.speed_harmonization.corridor import load_corridor as _load
+    corridor = _load("speed_harmonization_lane0")
+    assert estimate_queue([], 0.0, p, corridor.speed_limit_at).target_speed_mps == pytest.approx(17.88, abs=0.01)
     slow = AlgorithmParams(bottleneck_downtrack_m=2400.0, bottleneck_speed_mps=1.0, min_speed_mps=5.0)
     assert advisory_speed(2390.0, estimate_queue([], 0.0, slow, _limit), slow, 26.8) == 5.0  # the floor
     assert advisory_speed(3100.0, q, p, 17.9) == 17.9  # past the bottleneck's end: the limit

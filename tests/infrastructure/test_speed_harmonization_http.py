@@ -136,3 +136,39 @@ def test_cli_refuses_a_bad_configuration(tmp_path, capsys):
     assert "advisory_decel_mps2" in err and str(config) in err
     assert cli_main(["infra", "speed-harmonization", "--port", "0", "--set", "route=nowhere"]) != 0
     assert "no route file 'nowhere'" in capsys.readouterr().err
+
+
+def test_the_plugins_httpx_client_talks_to_the_real_server(server):
+    """``http_link.HttpxClient`` (what ``services.http_client("http://...")`` builds in a
+    real-time run): requests on its worker thread, answers handed to ``deliver``."""
+    from carma.environment.v2x.http_link import HttpxClient
+
+    url, service, _now = server
+    results = []
+    done = threading.Event()
+
+    def deliver(callback, result):
+        callback(result)
+        if len(results) == 4:
+            done.set()
+
+    client = HttpxClient(url, deliver, time.monotonic)
+    try:
+        client.request("POST", "/vehicles", {"name": "veh9"}, on_response=results.append)
+        client.request("POST", "/status/1", _status(1500.0, 24.0), on_response=results.append)
+        client.request("GET", "/commands/1", on_response=results.append)
+        client.request("GET", "/commands/5", on_response=results.append)
+        assert done.wait(10.0)
+    finally:
+        client.close()
+    assert [r.response.status for r in results] == [201, 204, 200, 404]
+    assert results[0].response.header("location") == "/vehicles/1"
+    assert results[2].response.json()["commandConfidence"] == pytest.approx(0.8)
+    assert all(r.round_trip_s > 0.0 for r in results)
+    assert service.sessions["1"].name == "veh9"
+    # a server that is not there: the error, never an exception
+    dead = HttpxClient(f"http://127.0.0.1:{_free_port()}", lambda cb, r: cb(r), time.monotonic)
+    failed = []
+    dead.request("GET", "/", on_response=failed.append, timeout_s=1.0)
+    dead.close(wait_s=5.0)
+    assert failed and failed[0].response is None and "ConnectError" in failed[0].error

@@ -15,8 +15,8 @@ its command.
    (``bottleneck_downtrack_m``, ``bottleneck_length_m``, ``bottleneck_speed_mps``: a lane drop,
    a work zone) is a slow zone even when nobody reports from it yet: its start is the tail
    when no slow report is further upstream, and the target speed is the lower of the
-   measured queue speed and ``bottleneck_speed_mps`` (default: the speed limit at the
-   bottleneck).  Confidence: 1.0 when the tail comes from reports, ``configured_confidence``
+   measured queue speed and ``bottleneck_speed_mps`` (default: the lowest speed limit inside
+   the bottleneck).  Confidence: 1.0 when the tail comes from reports, ``configured_confidence``
    when only from the configuration.  Without either, there is no advisory (the speed limit,
    confidence 0).
 
@@ -51,7 +51,8 @@ import statistics
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
-__all__ = ["AlgorithmParams", "Report", "QueueEstimate", "estimate_queue", "advisory_speed", "rate_limited"]
+__all__ = ["AlgorithmParams", "Report", "QueueEstimate", "estimate_queue", "bottleneck_limit", "advisory_speed",
+           "rate_limited"]
 
 
 @dataclass(frozen=True)
@@ -62,7 +63,7 @@ class AlgorithmParams:
     bottleneck_downtrack_m: float | None = field(default=None, metadata={"min": 0.0, "unit": "m"})
     #: Length of the bottleneck [m] (the advisory holds the target speed over it).
     bottleneck_length_m: float = field(default=300.0, metadata={"min": 0.0, "unit": "m"})
-    #: Speed through the bottleneck [m/s]; None: the corridor's speed limit at its start.
+    #: Speed through the bottleneck [m/s]; None: the lowest corridor speed limit inside it.
     bottleneck_speed_mps: float | None = field(default=None, metadata={"min": 0.0, "unit": "m/s"})
     #: Slow reports are looked for this far upstream of a configured bottleneck [m].
     detection_range_m: float = field(default=1500.0, metadata={"min": 0.0, "unit": "m"})
@@ -125,7 +126,7 @@ def estimate_queue(reports: Iterable[Report], now_s: float, params: AlgorithmPar
     configured_speed = math.inf
     if b0 is not None:
         configured_speed = (params.bottleneck_speed_mps if params.bottleneck_speed_mps is not None
-                            else speed_limit_at(b0))
+                            else bottleneck_limit(b0, params.bottleneck_length_m, speed_limit_at))
     if slow:
         tail = min(r.downtrack_m for r in slow)
         speed = statistics.median(r.speed_mps for r in slow)
@@ -136,6 +137,14 @@ def estimate_queue(reports: Iterable[Report], now_s: float, params: AlgorithmPar
     if b0 is not None:
         return QueueEstimate(b0, b_end, configured_speed, "configured")
     return NO_QUEUE
+
+
+def bottleneck_limit(start_m: float, length_m: float, speed_limit_at: Callable[[float], float]) -> float:
+    """The lowest speed limit inside the bottleneck (sampled every 10 m from 1 m past its start,
+    so a limit that changes right at the start is the bottleneck's, not the approach's)."""
+    points = [start_m + min(1.0, length_m)]
+    points += [start_m + x for x in range(10, int(length_m), 10)]
+    return min(speed_limit_at(x) for x in points)
 
 
 def advisory_speed(downtrack_m: float, queue: QueueEstimate, params: AlgorithmParams,

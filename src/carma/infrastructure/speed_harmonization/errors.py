@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+from carma.core.errors import ConfigError
 from carma.errors import CarmaError
 
 __all__ = ["SpeedHarmonizationError", "RequestError"]
 
 
-class SpeedHarmonizationError(CarmaError):
+class SpeedHarmonizationError(ConfigError):
     """The server's configuration (parameters, corridor file) is unusable."""
 
 
-class RequestError(SpeedHarmonizationError):
+class RequestError(CarmaError):
     """A client request the server refuses: ``status`` is the HTTP status (4xx) and the
     message names what is wrong.  The service's state is unchanged when it is raised."""
 
