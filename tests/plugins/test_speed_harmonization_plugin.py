@@ -215,3 +215,19 @@ def test_bad_server_url_is_refused_and_no_link_means_unavailable():
     plugin.initialize()  # the default services have no HTTP link
     plugin.loop()
     assert not plugin.available and plugin.unavailable_reason == "no HTTP link"
+
+
+def test_arbitrator_asks_speed_harmonization_before_cruising():
+    """Where it is available its plan comes first; Cruising fills what it leaves."""
+    from carma.guidance.arbitrator import DEFAULT_PRIORITY
+
+    order = list(DEFAULT_PRIORITY)
+    assert order.index("SpeedHarmonization") < order.index("RouteFollowing") < order.index("Cruising")
+    plugin, server, clock, _ = _plugin(downtrack_m=1000.0, speed_mps=22.0)
+    _registered(plugin, server, clock)
+    plugin.loop()
+    _command(plugin, server, 20.0)
+    traj = Trajectory(1000.0, 1600.0)
+    plugin.plan_trajectory(traj, 22.0)
+    assert all(m.planner == "SpeedHarmonization" for m in traj.longitudinal)
+    assert traj.free_spans(Dimension.LONGITUDINAL) == []  # nothing left for Cruising here
