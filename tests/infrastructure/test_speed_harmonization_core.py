@@ -237,3 +237,22 @@ def test_scenario_files_differ_only_by_the_server_and_the_plugin():
         on.pop(key), off.pop(key)
     assert on == off
     assert not math.isnan(on["duration_s"])
+
+
+def test_message_node_leaves_http_frames_alone():
+    """HTTP on the cellular link arrives on the same comms inbound topic as J2735: the Message
+    node counts it as ignored, never as a decode error."""
+    from carma.environment.v2x.node import MessageNode
+
+    ctx = Context.simulated(seed=7)
+    try:
+        node = ctx.add_node(MessageNode, "message", namespace="/veh1/environment")
+        feeder = ctx.add_node(Node, "feeder", "/test")
+        pub = feeder.create_publisher(carma_msgs.V2xFrame, "/veh1/drivers/comms/inbound")
+        raw = encode_response(HttpResponse(204, (("X-Carma-Request-Id", "1"),)))
+        pub.publish(carma_msgs.V2xFrame(psid=PSID_HTTP, channel="cellular", peer_id="sh_server",
+                                        payload=np.frombuffer(raw, dtype=np.uint8)))
+        ctx.spin_for(0.05)
+        assert node.counts["ignored"] == 1 and node.counts["decode_errors"] == 0
+    finally:
+        ctx.shutdown()
