@@ -40,13 +40,25 @@ def ensure_app_registered() -> None:
         seam._registry = seam.InfrastructureAppRegistry({**seam.BUILTIN_APPS, APP: APP_TARGET})
 
 
-def run_one(scenario: str, seed: int, duration_s: float | None) -> dict[str, Any]:
-    """One run: the metrics, collisions, server counters, plug-in counters, wall time."""
+def run_one(scenario: str, seed: int, duration_s: float | None, server_params: dict[str, Any] | None = None
+            ) -> dict[str, Any]:
+    """One run: the metrics, collisions, server counters, plug-in counters, wall time.
+    ``server_params`` change the server app's parameters (the "with" scenario only)."""
     ensure_app_registered()
     from carma.report.speed_harmonization import SpeedHarmonizationMetrics
     from carma.session import Session
+    from carma.sim.scenario import load_scenario
 
-    session = Session(scenario, seed=seed)
+    spec = load_scenario(scenario)
+    if server_params:
+        import dataclasses
+
+        nodes = []
+        for node in spec.infrastructure:
+            apps = [dict(a, **server_params) if a.get("app") == APP else a for a in node.apps]
+            nodes.append(dataclasses.replace(node, apps=apps))
+        spec = dataclasses.replace(spec, infrastructure=nodes)
+    session = Session(spec, seed=seed)
     metric = SpeedHarmonizationMetrics()
     session.runner.metrics.append(metric)
     ctx = session.runner.build()
@@ -98,9 +110,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=1, help="parallel processes (default 1)")
     parser.add_argument("--duration-s", type=float, default=None, help="run length (default: the scenario's)")
     parser.add_argument("--json", default=None, help="write every figure to this file")
+    parser.add_argument("--set", dest="server_set", action="append", default=[], metavar="KEY=VALUE",
+                        help="change one server parameter of the 'with' scenario (YAML value; repeatable)")
     args = parser.parse_args(argv)
     seeds = _seeds(args.seeds)
-    jobs = [(name, seed, args.duration_s) for seed in seeds for name in (WITH, WITHOUT)]
+    import yaml
+
+    server_params = {k.strip(): yaml.safe_load(v) for k, _, v in (item.partition("=") for item in args.server_set)}
+    jobs = [(name, seed, args.duration_s, server_params if name == WITH else None)
+            for seed in seeds for name in (WITH, WITHOUT)]
     t0 = time.monotonic()
     if args.jobs > 1:
         with ProcessPoolExecutor(args.jobs) as pool:
@@ -108,7 +126,9 @@ def main(argv: list[str] | None = None) -> int:
     else:
         results = [run_one(*job) for job in jobs]
     by = {(r["scenario"], r["seed"]): r for r in results}
-    print(f"{'seed':>4}  {'local var on/off [m2/s2]':>26}  {'pooled var on/off':>18}  {'mean v on/off':>14}  "
+    if server_params:
+        print(f"server parameters changed: {server_params}")
+    print(f"{'seed':>4}  {'local var on/off [m2/s2]':>26}  {'lane var on/off':>16}  {'pooled var on/off':>18}  {'mean v on/off':>14}  "
           f"{'travel on/off [s]':>18}  server req/err  lower")
     wins = 0
     collided = False
@@ -121,12 +141,16 @@ def main(argv: list[str] | None = None) -> int:
         collided |= bool(on["collisions"] or off["collisions"])
         srv = on["server"] or {}
         print(f"{seed:>4}  {m_on.get('local_speed_variance_m2ps2')!s:>12} / {m_off.get('local_speed_variance_m2ps2')!s:<11}"
+              f"  {m_on.get('lane_speed_variance_m2ps2')!s:>7} / {m_off.get('lane_speed_variance_m2ps2')!s:<7}"
               f"  {m_on.get('pooled_speed_variance_m2ps2')!s:>8} / {m_off.get('pooled_speed_variance_m2ps2')!s:<7}"
               f"  {m_on.get('mean_speed_mps')!s:>6} / {m_off.get('mean_speed_mps')!s:<5}"
               f"  {m_on.get('travel_time_s')!s:>8} / {m_off.get('travel_time_s')!s:<7}"
               f"  {srv.get('requests_total', 0):>6}/{srv.get('errors_total', 0):<5}"
               f"  {'yes' if lower else 'no'}"
               f"{'  COLLISION' if on['collisions'] or off['collisions'] else ''}")
+    lane_wins = sum(1 for seed in seeds
+                    if (by[(WITH, seed)]["metrics"].get("lane_speed_variance_m2ps2") or 1e9)
+                    < (by[(WITHOUT, seed)]["metrics"].get("lane_speed_variance_m2ps2") or -1.0))
     need = (8 * len(seeds) + 9) // 10
     ok = wins >= need and not collided
     wall = time.monotonic() - t0
@@ -137,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in results:
         for k, v in r["plugins"].items():
             plug[k] = plug.get(k, 0) + v
+    print(f"(per-lane cells: lower with the server on {lane_wins} of {len(seeds)} seeds; not the acceptance measure)")
     print(f"plug-in requests over the 'on' runs: {plug}")
     print(f"{len(results)} runs, {sim:.0f} s simulated in {wall:.0f} s wall ({sim / wall:.2f}x real time, "
           f"{args.jobs} job(s))")

@@ -12,6 +12,9 @@ the same collector measures a run with the speed harmonization server and its ba
     over every cell of every sample divided by (samples - cells), over cells holding at least two
     vehicles.  It is the spread of speeds among vehicles *at the same place and time* -- what
     harmonization reduces -- and leaves out the intended slow-down along the road.
+  - ``lane_speed_variance_m2ps2``: the same with cells per lane (vehicles in one lane and one
+    cell: a vehicle and those following it), the spread harmonization removes from a lane's
+    stream of traffic.
   - ``pooled_speed_variance_m2ps2``: the variance of every speed sample in the window, whatever
     its place and time (includes the deceleration profile itself).
   - ``mean_speed_mps`` in the window.
@@ -62,6 +65,8 @@ class SpeedHarmonizationMetrics:
         self._next_sample_s = -math.inf
         self._cell_ss = 0.0      # sum of squared deviations from cell means
         self._cell_dof = 0       # samples - cells, over cells with >= 2 vehicles
+        self._lane_ss = 0.0      # the same, with cells per lane
+        self._lane_dof = 0
         self._window_speeds: list[float] = []
         self._last: dict[str, tuple[float, float, int]] = {}  # vehicle -> (t, downtrack, kind)
         self._enter: dict[str, float] = {}
@@ -80,6 +85,7 @@ class SpeedHarmonizationMetrics:
         kinds = list(msg.kinds)
         ids = [v.vehicle_id for v in msg.vehicles]
         speeds = np.array([v.speed_mps for v in msg.vehicles], dtype=float)
+        lanes = np.array([v.lane_index for v in msg.vehicles], dtype=int)
         self._crossings(t, ids, s, kinds)
         if t - self._t0 < w.warmup_s or t + 1e-9 < self._next_sample_s:
             return
@@ -96,6 +102,12 @@ class SpeedHarmonizationMetrics:
             if v.size >= 2:
                 self._cell_ss += float(np.sum((v - v.mean()) ** 2))
                 self._cell_dof += int(v.size - 1)
+        lane_cells = cells * 64 + lanes[inside]
+        for cell in np.unique(lane_cells):
+            v = v_in[lane_cells == cell]
+            if v.size >= 2:
+                self._lane_ss += float(np.sum((v - v.mean()) ** 2))
+                self._lane_dof += int(v.size - 1)
 
     def _crossings(self, t: float, ids: list[str], s: np.ndarray, kinds: list[int]) -> None:
         w = self.window
@@ -129,6 +141,7 @@ class SpeedHarmonizationMetrics:
         return {
             "window_m": [w.bottleneck_m - w.upstream_m, w.bottleneck_m],
             "local_speed_variance_m2ps2": round(self._cell_ss / self._cell_dof, 4) if self._cell_dof else None,
+            "lane_speed_variance_m2ps2": round(self._lane_ss / self._lane_dof, 4) if self._lane_dof else None,
             "pooled_speed_variance_m2ps2": round(float(np.var(speeds, ddof=1)), 4) if speeds.size > 1 else None,
             "mean_speed_mps": round(float(speeds.mean()), 3) if speeds.size else None,
             "speed_samples": int(speeds.size),

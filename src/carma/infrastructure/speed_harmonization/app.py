@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from carma.core import Node
-from carma.core.params import validate_params
+from carma.core.params import to_plain, validate_params
 from carma.environment.v2x.http_link import (
     PSID_HTTP,
     REQUEST_ID_HEADER,
@@ -95,6 +95,7 @@ class SpeedHarmonizationNode(Node):
         """The server's counters and slow-zone estimate now (for scenario reports)."""
         out = self.service.snapshot(self.now())
         out["bad_frames"] = self.bad_frames
+        out["params"] = to_plain(self.service.params)
         return out
 
 
