@@ -36,6 +36,7 @@ BUILTIN_PLUGINS: Mapping[str, str] = {
     "Yield": "carma.plugins.yield_:YieldPlugin",
     "Platooning": "carma.plugins.platooning.plugin:PlatooningPlugin",
     "SpeedHarmonization": "carma.plugins.speed_harmonization.plugin:SpeedHarmonizationPlugin",
+    "TrafficSignal": "carma.plugins.traffic_signal.plugin:TrafficSignalPlugin",
 }
 
 
