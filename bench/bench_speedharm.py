@@ -110,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=1, help="parallel processes (default 1)")
     parser.add_argument("--duration-s", type=float, default=None, help="run length (default: the scenario's)")
     parser.add_argument("--json", default=None, help="write every figure to this file")
+    parser.add_argument("--with-scenario", default=WITH, help=f"the run with the server (default {WITH})")
+    parser.add_argument("--without-scenario", default=WITHOUT, help=f"its baseline (default {WITHOUT})")
     parser.add_argument("--set", dest="server_set", action="append", default=[], metavar="KEY=VALUE",
                         help="change one server parameter of the 'with' scenario (YAML value; repeatable)")
     args = parser.parse_args(argv)
@@ -117,8 +119,9 @@ def main(argv: list[str] | None = None) -> int:
     import yaml
 
     server_params = {k.strip(): yaml.safe_load(v) for k, _, v in (item.partition("=") for item in args.server_set)}
-    jobs = [(name, seed, args.duration_s, server_params if name == WITH else None)
-            for seed in seeds for name in (WITH, WITHOUT)]
+    on_name, off_name = args.with_scenario, args.without_scenario
+    jobs = [(name, seed, args.duration_s, server_params if name == on_name else None)
+            for seed in seeds for name in (on_name, off_name)]
     t0 = time.monotonic()
     if args.jobs > 1:
         with ProcessPoolExecutor(args.jobs) as pool:
@@ -133,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     wins = 0
     collided = False
     for seed in seeds:
-        on, off = by[(WITH, seed)], by[(WITHOUT, seed)]
+        on, off = by[(on_name, seed)], by[(off_name, seed)]
         m_on, m_off = on["metrics"], off["metrics"]
         lower = (m_on.get("local_speed_variance_m2ps2") is not None and m_off.get("local_speed_variance_m2ps2") is not None
                  and m_on["local_speed_variance_m2ps2"] < m_off["local_speed_variance_m2ps2"])
@@ -149,8 +152,8 @@ def main(argv: list[str] | None = None) -> int:
               f"  {'yes' if lower else 'no'}"
               f"{'  COLLISION' if on['collisions'] or off['collisions'] else ''}")
     lane_wins = sum(1 for seed in seeds
-                    if (by[(WITH, seed)]["metrics"].get("lane_speed_variance_m2ps2") or 1e9)
-                    < (by[(WITHOUT, seed)]["metrics"].get("lane_speed_variance_m2ps2") or -1.0))
+                    if (by[(on_name, seed)]["metrics"].get("lane_speed_variance_m2ps2") or 1e9)
+                    < (by[(off_name, seed)]["metrics"].get("lane_speed_variance_m2ps2") or -1.0))
     need = (8 * len(seeds) + 9) // 10
     ok = wins >= need and not collided
     wall = time.monotonic() - t0
