@@ -70,6 +70,7 @@ KIND = "infrastructure app"
 #: Applications shipped with carma.
 BUILTIN_APPS: Mapping[str, str] = {
     "signal_controller": "carma.infrastructure.signal_controller:add_signal_controller",
+    "speed_harmonization": "carma.infrastructure.speed_harmonization.app:speed_harmonization_app",
 }
 
 #: The node's radio topics, relative to ``/<infra id>``.
