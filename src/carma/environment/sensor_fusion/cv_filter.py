@@ -83,10 +83,19 @@ def position_of(x: State, dt_s: float) -> tuple[float, float]:
 
 
 def predict(x: State, c: Packed, dt_s: float, accel_psd: float, cross_psd: float | None = None,
-            yaw_rad: float = 0.0) -> tuple[State, Packed]:
-    """``F x`` and ``F P F^T + Q`` over ``dt_s`` seconds (negative retrodicts); ``Q`` is
+            yaw_rad: float = 0.0, accel_mps2: float = 0.0, accel_for_s: float | None = None
+            ) -> tuple[State, Packed]:
+    """``F x + B u`` and ``F P F^T + Q`` over ``dt_s`` seconds (negative retrodicts); ``Q`` is
     :func:`.kalman.process_noise`: white acceleration of spectral density ``accel_psd`` on
-    both axes, or ``accel_psd`` along ``yaw_rad`` and ``cross_psd`` across it."""
+    both axes, or ``accel_psd`` along ``yaw_rad`` and ``cross_psd`` across it.
+
+    ``accel_mps2`` is a known acceleration along ``yaw_rad`` (a BSM's longitudinal
+    acceleration), acting during the first ``accel_for_s`` seconds of the interval (all
+    of it when None; clamped to ``0 .. |dt_s|``): it moves the velocity by ``a d`` and the
+    position by ``a d (|dt| - d / 2)`` (the velocity change takes the sign of ``dt_s``),
+    the covariance not at all.
+    Without it a braking vehicle's predicted speed stays at its last measured value.
+    """
     p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = c
     d = dt_s
     dd = d * d
@@ -102,7 +111,17 @@ def predict(x: State, c: Packed, dt_s: float, accel_psd: float, cross_psd: float
     q3 = ad * ad * ad / 3.0
     q2 = 0.5 * ad * ad
     x0, x1, v0, v1 = x
-    return (x0 + d * v0, x1 + d * v1, v0, v1), (
+    if accel_mps2 != 0.0 and d != 0.0:
+        on = ad if accel_for_s is None else min(max(accel_for_s, 0.0), ad)
+        dv = accel_mps2 * on if d > 0.0 else -accel_mps2 * on
+        # the input's displacement, the same both ways: x(t + d) = x + v d + a d^2 / 2
+        dx = accel_mps2 * on * (ad - 0.5 * on)
+        cs, sn = math.cos(yaw_rad), math.sin(yaw_rad)
+        x0, x1, v0n, v1n = x0 + dx * cs, x1 + dx * sn, v0 + dv * cs, v1 + dv * sn
+        state = (x0 + d * v0, x1 + d * v1, v0n, v1n)
+    else:
+        state = (x0 + d * v0, x1 + d * v1, v0, v1)
+    return state, (
         p00 + 2.0 * d * p02 + dd * p22 + a00 * q3,
         p01 + d * (p03 + p12) + dd * p23 + a01 * q3,
         p02 + d * p22 + a00 * q2,

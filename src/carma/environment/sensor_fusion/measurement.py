@@ -303,6 +303,7 @@ class V2xObservation:
     length_m: float
     width_m: float
     object_class: int = CLASS_VEHICLE
+    accel_mps2: float | None = None     # longitudinal acceleration (BSM accelSet.long), m/s^2
 
     def measurement(self) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]:
         """``(z, R)`` of the measurement of the state's first ``len(z)`` components:
@@ -359,6 +360,7 @@ def v2x_observation_at(bsm: BsmReport, east_m: float, north_m: float, noise: V2x
         bsm_id=bsm.bsm_id.lower(), stamp_s=float(bsm.stamp_s), position_xy=(east_m, north_m),
         position_covariance=pos_cov, velocity_xy=velocity, velocity_covariance=vel_cov,
         heading_deg=bsm.heading_deg, length_m=bsm.length_m or 0.0, width_m=bsm.width_m or 0.0,
+        accel_mps2=bsm.accel_mps2,
     )
 
 

@@ -418,6 +418,10 @@ class MultiObjectTracker:
             track.v2x_size_m = (obs.length_m, obs.width_m)
         if obs.heading_deg is not None:
             track.heading_yaw_rad = heading_deg_to_enu_yaw_rad(obs.heading_deg)
+        hold = self.config.v2x_accel_hold_s
+        if obs.accel_mps2 is not None and hold > 0.0 and t >= track.accel_stamp_s:
+            # the newest report's acceleration drives the predictions until it is stale
+            track.accel_mps2, track.accel_stamp_s, track.accel_until_s = float(obs.accel_mps2), t, t + hold
         self._record_hit(track, t)
 
     # ----------------------------------------------------------------- duplicates
@@ -495,6 +499,9 @@ class MultiObjectTracker:
         keep.last_v2x_s = max((v for v in (keep.last_v2x_s, drop.last_v2x_s) if v is not None),
                               default=None)
         keep.last_update_s = max(keep.last_update_s, drop.last_update_s)
+        if drop.accel_stamp_s > keep.accel_stamp_s:
+            keep.accel_mps2, keep.accel_stamp_s, keep.accel_until_s = (
+                drop.accel_mps2, drop.accel_stamp_s, drop.accel_until_s)
         keep.v2x_size_m = keep.v2x_size_m or drop.v2x_size_m
         keep.radar_size_m = keep.radar_size_m or drop.radar_size_m
         if keep.object_class == CLASS_UNKNOWN:

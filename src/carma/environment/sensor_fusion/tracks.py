@@ -69,6 +69,7 @@ class TrackerConfig:
     max_coast_s: float = 4.0                 # ... and never later than this
     v2x_binding_timeout_s: float = 1.0       # a BSM binding is live this long after its last BSM
     source_recent_s: float = 0.5             # a source counts in ``sources`` this long
+    v2x_accel_hold_s: float = 0.5            # a BSM's acceleration drives predictions this long (0: never)
     max_lateness_s: float = 0.5              # measurements older than a track by more are dropped
     init_tangential_speed_std_mps: float = 3.0   # radar birth: speed across the line of sight
     init_speed_std_mps: float = 10.0         # V2X birth without speed/heading
@@ -93,6 +94,10 @@ class TrackerConfig:
                      "offset_std_fraction", "known_size_offset_std_m", "min_heading_speed_mps",
                      "confidence_reference_m"):
             _positive(name, getattr(self, name))
+        if not (isinstance(self.v2x_accel_hold_s, (int, float)) and math.isfinite(self.v2x_accel_hold_s)
+                and self.v2x_accel_hold_s >= 0.0):
+            raise FusionConfigError("TrackerConfig.v2x_accel_hold_s: must be a number >= 0 (0: "
+                                    f"BSM accelerations unused), got {self.v2x_accel_hold_s!r}")
         if not 0.0 < self.gate_probability < 1.0:
             raise FusionConfigError(
                 f"TrackerConfig.gate_probability: must be in (0, 1), got {self.gate_probability}")
@@ -190,7 +195,12 @@ class Track:
     radar_size_m: tuple[float, float] | None = None
     v2x_size_m: tuple[float, float] | None = None
     heading_yaw_rad: float | None = None
-    # the last prediction: (t_s, x, p, time_s, heading_yaw_rad, cfg, (x_pred, p_pred))
+    # the newest BSM's longitudinal acceleration (m/s^2, along the track's heading), its
+    # BSM time, and the time after which predictions no longer apply it
+    accel_mps2: float = 0.0
+    accel_stamp_s: float = -math.inf
+    accel_until_s: float = -math.inf
+    # the last prediction: (t_s, x, p, time_s, heading_yaw_rad, cfg, accel, (x_pred, p_pred))
     _prediction: tuple | None = field(default=None, repr=False, compare=False)
 
     def predicted(self, t_s: float, cfg: TrackerConfig) -> tuple[cv_filter.State, cv_filter.Packed]:
@@ -204,21 +214,30 @@ class Track:
         each update, so their identity names the filter state.
         """
         cached = self._prediction
+        accel = (self.accel_mps2, self.accel_until_s)
         if (cached is not None and cached[0] == t_s and cached[1] is self.x and cached[2] is self.p
                 and cached[3] == self.time_s and cached[4] == self.heading_yaw_rad
-                and cached[5] is cfg):
-            return cached[6]
+                and cached[5] is cfg and cached[6] == accel):
+            return cached[7]
         x = self.x
         if math.hypot(x[2], x[3]) >= cfg.min_heading_speed_mps:
             yaw: float | None = math.atan2(x[3], x[2])
         else:
             yaw = self.heading_yaw_rad
+        dt = t_s - self.time_s
         if yaw is None:
-            result = cv_filter.predict(x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3)
+            result = cv_filter.predict(x, self.p, dt, cfg.accel_psd_m2ps3)
         else:
-            result = cv_filter.predict(x, self.p, t_s - self.time_s, cfg.accel_psd_m2ps3,
-                                       cfg.lateral_accel_psd_m2ps3, yaw)
-        self._prediction = (t_s, x, self.p, self.time_s, self.heading_yaw_rad, cfg, result)
+            # The BSM's acceleration acts from the track's time until it expires (forward),
+            # or over the whole retrodiction when it is live at the track's time.
+            a, until = self.accel_mps2, self.accel_until_s
+            if a == 0.0 or self.time_s > until:
+                a, on = 0.0, 0.0
+            else:
+                on = min(dt, until - self.time_s) if dt > 0.0 else -dt
+            result = cv_filter.predict(x, self.p, dt, cfg.accel_psd_m2ps3,
+                                       cfg.lateral_accel_psd_m2ps3, yaw, a, on)
+        self._prediction = (t_s, x, self.p, self.time_s, self.heading_yaw_rad, cfg, accel, result)
         return result
 
 
