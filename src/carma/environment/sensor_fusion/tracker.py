@@ -5,7 +5,13 @@ Each track is a constant-velocity Kalman filter in the map frame (state
 (``accel_psd_m2ps3``, ``lateral_accel_psd_m2ps3``).  A higher lateral value follows a lane
 change sooner (12 instead of 3 flags a 0.5 s cut-in about 0.3 s earlier), but a radar-only
 leader, whose lateral position the nearest-point radar measures only to within its width,
-then drifts sideways while coasting through missed detections; the default keeps both equal.  Radar scans are associated to tracks by global nearest neighbour:
+then drifts sideways while coasting through missed detections; the default keeps both equal.
+A BSM's longitudinal acceleration (``accelSet.long``) is a known input of the track's
+predictions along its heading for ``v2x_accel_hold_s`` after that BSM: the objects are
+read 0.1-0.2 s after their last measurement (sensor latency, publish order), and without
+it a leader braking at 2 m/s^2 is reported 0.3-0.6 m/s too fast (and its deceleration
+too low, to the forward-collision guard).  Radar-only tracks have no such input and still
+lag by acceleration x age.  Radar scans are associated to tracks by global nearest neighbour:
 Mahalanobis gating (chi-square at ``gate_probability``), then the assignment that
 minimises the summed negative log-likelihood (``scipy.optimize.linear_sum_assignment``).
 A BSM binds its temporary id to a track: later BSMs with that id update that track
