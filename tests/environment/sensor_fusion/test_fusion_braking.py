@@ -164,3 +164,16 @@ def test_negative_hold_is_rejected():
     from carma.environment.sensor_fusion.errors import FusionConfigError
     with pytest.raises(FusionConfigError, match="v2x_accel_hold_s"):
         TrackerConfig(v2x_accel_hold_s=-0.1)
+
+
+def test_braking_input_stops_at_standstill():
+    """A BSM's deceleration held past the stop does not make the track reverse."""
+    c = cv_filter.pack(np.eye(4))
+    x = (0.0, 0.0, 1.0, 0.0)                 # 1 m/s east, braking at 4 m/s^2: stops in 0.25 s
+    xs, _ = cv_filter.predict(x, c, 0.5, 3.0, 3.0, 0.0, -4.0)
+    assert xs[2] == pytest.approx(0.0, abs=1e-12)
+    assert xs[0] == pytest.approx(1.0 * 0.25 - 0.5 * 4.0 * 0.25 ** 2)   # 0.125 m, then stopped
+    # retrodicting an accelerating vehicle back past its start does not reverse it either
+    xb, _ = cv_filter.predict(x, c, -0.5, 3.0, 3.0, 0.0, 4.0)
+    assert xb[2] == pytest.approx(0.0, abs=1e-12)
+    assert xb[0] == pytest.approx(-(1.0 * 0.25 - 0.5 * 4.0 * 0.25 ** 2))

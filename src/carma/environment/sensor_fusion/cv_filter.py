@@ -93,7 +93,8 @@ def predict(x: State, c: Packed, dt_s: float, accel_psd: float, cross_psd: float
     acceleration), acting during the first ``accel_for_s`` seconds of the interval (all
     of it when None; clamped to ``0 .. |dt_s|``): it moves the velocity by ``a d`` and the
     position by ``a d (|dt| - d / 2)`` (the velocity change takes the sign of ``dt_s``),
-    the covariance not at all.
+    the covariance not at all.  The input never reverses the velocity along ``yaw_rad``:
+    it stops acting when that speed reaches zero (a vehicle braking to a stop stays there).
     Without it a braking vehicle's predicted speed stays at its last measured value.
     """
     p00, p01, p02, p03, p11, p12, p13, p22, p23, p33 = c
@@ -113,10 +114,14 @@ def predict(x: State, c: Packed, dt_s: float, accel_psd: float, cross_psd: float
     x0, x1, v0, v1 = x
     if accel_mps2 != 0.0 and d != 0.0:
         on = ad if accel_for_s is None else min(max(accel_for_s, 0.0), ad)
-        dv = accel_mps2 * on if d > 0.0 else -accel_mps2 * on
+        cs, sn = math.cos(yaw_rad), math.sin(yaw_rad)
+        rate = accel_mps2 if d > 0.0 else -accel_mps2     # along-yaw speed change per second
+        along = v0 * cs + v1 * sn
+        if rate < 0.0 and along > 0.0:
+            on = min(on, along / -rate)       # a vehicle braking to a stop stays stopped
+        dv = rate * on
         # the input's displacement, the same both ways: x(t + d) = x + v d + a d^2 / 2
         dx = accel_mps2 * on * (ad - 0.5 * on)
-        cs, sn = math.cos(yaw_rad), math.sin(yaw_rad)
         x0, x1, v0n, v1n = x0 + dx * cs, x1 + dx * sn, v0 + dv * cs, v1 + dv * sn
         state = (x0 + d * v0, x1 + d * v1, v0n, v1n)
     else:
