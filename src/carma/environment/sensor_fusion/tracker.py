@@ -5,7 +5,13 @@ Each track is a constant-velocity Kalman filter in the map frame (state
 (``accel_psd_m2ps3``, ``lateral_accel_psd_m2ps3``).  A higher lateral value follows a lane
 change sooner (12 instead of 3 flags a 0.5 s cut-in about 0.3 s earlier), but a radar-only
 leader, whose lateral position the nearest-point radar measures only to within its width,
-then drifts sideways while coasting through missed detections; the default keeps both equal.  Radar scans are associated to tracks by global nearest neighbour:
+then drifts sideways while coasting through missed detections; the default keeps both equal.
+A BSM's longitudinal acceleration (``accelSet.long``) is a known input of the track's
+predictions along its heading for ``v2x_accel_hold_s`` after that BSM: the objects are
+read 0.1-0.2 s after their last measurement (sensor latency, publish order), and without
+it a leader braking at 2 m/s^2 is reported 0.3-0.6 m/s too fast (and its deceleration
+too low, to the forward-collision guard).  Radar-only tracks have no such input and still
+lag by acceleration x age.  Radar scans are associated to tracks by global nearest neighbour:
 Mahalanobis gating (chi-square at ``gate_probability``), then the assignment that
 minimises the summed negative log-likelihood (``scipy.optimize.linear_sum_assignment``).
 A BSM binds its temporary id to a track: later BSMs with that id update that track
@@ -418,6 +424,10 @@ class MultiObjectTracker:
             track.v2x_size_m = (obs.length_m, obs.width_m)
         if obs.heading_deg is not None:
             track.heading_yaw_rad = heading_deg_to_enu_yaw_rad(obs.heading_deg)
+        hold = self.config.v2x_accel_hold_s
+        if obs.accel_mps2 is not None and hold > 0.0 and t >= track.accel_stamp_s:
+            # the newest report's acceleration drives the predictions until it is stale
+            track.accel_mps2, track.accel_stamp_s, track.accel_until_s = float(obs.accel_mps2), t, t + hold
         self._record_hit(track, t)
 
     # ----------------------------------------------------------------- duplicates
@@ -495,6 +505,9 @@ class MultiObjectTracker:
         keep.last_v2x_s = max((v for v in (keep.last_v2x_s, drop.last_v2x_s) if v is not None),
                               default=None)
         keep.last_update_s = max(keep.last_update_s, drop.last_update_s)
+        if drop.accel_stamp_s > keep.accel_stamp_s:
+            keep.accel_mps2, keep.accel_stamp_s, keep.accel_until_s = (
+                drop.accel_mps2, drop.accel_stamp_s, drop.accel_until_s)
         keep.v2x_size_m = keep.v2x_size_m or drop.v2x_size_m
         keep.radar_size_m = keep.radar_size_m or drop.radar_size_m
         if keep.object_class == CLASS_UNKNOWN:
