@@ -189,3 +189,13 @@ def test_summary_marks_an_interrupted_run():
     report = {"scenario": "s", "seed": 1, "sim_time_s": 3.0, "wall_time_s": 1.0, "real_time_factor": 3.0,
               "collisions": 0, "interrupted": True, "vehicles": {}}
     assert summary_text(report, None).startswith("scenario s (seed 1): 3.0 s simulated (INTERRUPTED) in 1.0 s")
+
+
+def test_summary_shows_signal_approaches_and_red_violations() -> None:
+    from carma.cli.sim import vehicle_signal_line
+    line = vehicle_signal_line([{"intersection_id": 1001, "group_id": 2, "stops": 1, "time_stopped_s": 12.34,
+                                 "red_violations": 0, "passed": True},
+                                {"intersection_id": 1001, "group_id": 4, "stops": 0, "time_stopped_s": 0.0,
+                                 "red_violations": 1, "passed": False}])
+    assert line == ("signals: intersection 1001 group 2: 1 stops, stopped 12.3 s, passed; "
+                    "intersection 1001 group 4: 0 stops, stopped 0.0 s, RED VIOLATIONS 1, not passed")

@@ -213,7 +213,12 @@ def summary_text(report: dict, report_path: str | None) -> str:
         lines.extend(f"  {'':<10} {text}" for text in fault_lines(v))
         if v.get("platooning"):
             lines.append(f"  {'':<10} {vehicle_platooning_line(v['platooning'])}")
+        if v.get("signal_approaches"):
+            lines.append(f"  {'':<10} {vehicle_signal_line(v['signal_approaches'])}")
     lines.extend(platoon_lines(report.get("platoons")))
+    signals = report.get("signals")
+    if signals and signals.get("red_violations_total"):
+        lines.append(f"  signals: RED VIOLATIONS {signals['red_violations_total']} in the world (traffic included)")
     radio = report.get("radio", {})
     if radio.get("dsrc_sent"):
         lines.append(f"  radio: dsrc {radio['dsrc_received']} received / {radio['dsrc_sent']} sent")
@@ -296,6 +301,17 @@ def vehicle_platooning_line(p: dict) -> str:
     platoon = f" in {p['final_platoon_id'][:8]}" if p.get("final_platoon_id") else ""
     return (f"platooning: {p.get('final_state') or '?'}{platoon} ({states or 'no state reported'}), "
             f"fallback {p.get('fallback_time_s', 0.0):.1f} s, {_num(p.get('messages_per_s'), '.1f')} msg/s")
+
+
+def vehicle_signal_line(approaches: list[dict]) -> str:
+    """One vehicle's signal approaches: stops, time stopped, red violations, passed."""
+    parts = []
+    for a in approaches:
+        red = f", RED VIOLATIONS {a['red_violations']}" if a.get("red_violations") else ""
+        passed = "passed" if a.get("passed") else "not passed"
+        parts.append(f"intersection {a['intersection_id']} group {a['group_id']}: {a['stops']} stops, "
+                     f"stopped {a['time_stopped_s']:.1f} s{red}, {passed}")
+    return "signals: " + "; ".join(parts)
 
 
 def platoon_lines(platoons: list[dict] | None) -> list[str]:
