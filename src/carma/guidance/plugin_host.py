@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from carma.core import names
 from carma.guidance.errors import GuidanceError
 from carma.guidance.plugins.manager import PluginManager
 from carma.guidance.plugins.route import RouteView
@@ -131,7 +132,7 @@ class _NodePubSub:
         return _NodePublisher(self._node.create_publisher(msg_type, topic))
 
     def vehicle_topic(self, relative: str) -> str:
-        return f"{self._node.vehicle_ns}/{relative.lstrip('/')}"
+        return names.join(self._node.vehicle_ns, relative.lstrip("/"))
 
     def subscribe(self, msg_type: type, topic: str, callback: Callable[[Any], None]) -> None:
         node, plugin = self._node, self._plugin

@@ -31,7 +31,7 @@ from carma.guidance.plugins import (
     StrategicPlugin,
     Trajectory,
 )
-from carma.msgs import carma_msgs
+from carma.msgs import carma_msgs, topics
 from carma.plugins.traffic_signal.planning import (
     GREEN,
     RED,
@@ -137,8 +137,8 @@ class TrafficSignalPlugin(StrategicPlugin):
         pubsub = self.services.pubsub
         if pubsub is None:
             return
-        pubsub.subscribe(carma_msgs.Spat, pubsub.vehicle_topic("environment/spat_inbound"), self._on_spat)
-        pubsub.subscribe(carma_msgs.Map, pubsub.vehicle_topic("environment/map_inbound"), self._on_map)
+        pubsub.subscribe(carma_msgs.Spat, pubsub.vehicle_topic(topics.SPAT_INBOUND.name), self._on_spat)
+        pubsub.subscribe(carma_msgs.Map, pubsub.vehicle_topic(topics.MAP_INBOUND.name), self._on_map)
 
     def _on_map(self, msg: Any) -> None:
         for inter in msg.intersections:
