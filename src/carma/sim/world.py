@@ -5,7 +5,8 @@ everything by one fixed step.  It owns the scheduling (scripted events, entry fl
 cut-ins), the radio channel and the events; the vehicles live in one typed struct of
 arrays (:class:`carma.sim.fleet.Fleet`), the step's physics and traffic models are pure
 functions in :mod:`carma.sim.phases`, and the simulated humans of CARMA vehicles with
-their robotic commands are :class:`carma.sim.human.HumanDrivers`.
+their robotic commands are :class:`carma.sim.human.HumanDrivers`, and the signal heads
+with the red-light check are :class:`carma.sim.signals.SignalHeads`.
 
 Step order: scripted events -> take-overs -> entry flows -> leaders and accelerations
 (IDM, obstacles, disturbances of human-driven vehicles, robotic commands) -> cut-ins -> lane-change decisions
@@ -54,7 +55,8 @@ from carma.sim.radio import (
     RadioChannel,
 )
 from carma.sim.rng import RngStreams
-from carma.sim.roads import SIGNAL_DARK, SIGNAL_GREEN, SIGNAL_RED, SIGNAL_YELLOW, Road
+from carma.sim.roads import Road
+from carma.sim.signals import SignalHeads
 from carma.sim.traffic import LaneIndex
 from carma.sim.truth import ObjectTruth, SignalGroupState, VehicleTruth
 from carma.sim.vehicles import (
@@ -144,12 +146,7 @@ class World:
         # whole fleet in ENU); cleared whenever the fleet changes.
         self._radio_positions: dict[str, tuple[float, float]] | None = None
         self._fleet_enu: tuple[np.ndarray, ...] | None = None
-        # Signal heads driven by a controller (an RSU's signal controller app): intersection
-        # id -> {group id: (state, time to change [s], world time it was set [s])}.
-        self._signal_heads: dict[int, dict[int, tuple[int, float, float]]] = {}
-        #: Every stop line crossed on red: one dict per crossing (vehicle, kind, intersection,
-        #: group, lane, time_s, speed_mps); also a ``red_violation`` event.
-        self.red_violations: list[dict] = []
+        self._signals = SignalHeads(road)
 
     # ------------------------------------------------------------------ building
     def add_vehicle(self, spawn: VehicleSpawn) -> int:
@@ -380,55 +377,25 @@ class World:
                 for k, i in enumerate(idx.tolist())]
 
     def signal_states(self) -> list[SignalGroupState]:
-        """Every signal group's state now.
-
-        The signal heads show what their controller last set (:meth:`set_signal_heads`);
-        an intersection no controller drives runs the fixed-time plan of the road file.
-        The time to change of a controlled head counts down from when it was set."""
-        out = []
-        for plan in self.road.signals:
-            groups = {g.group_id: g for g in plan.groups}
-            heads = self._signal_heads.get(plan.intersection_id)
-            if heads is None:
-                states = plan.states_at(self.time_s)
-            else:
-                states = [(gid, *self._head(heads, gid)) for gid in groups]
-            for gid, state, ttc in states:
-                g = groups[gid]
-                out.append(SignalGroupState(plan.intersection_id, gid, state, ttc, g.lanes,
-                                            g.stop_line_m))
-        return out
-
-    def _head(self, heads: dict[int, tuple[int, float, float]], group_id: int) -> tuple[int, float]:
-        entry = heads.get(group_id)
-        if entry is None:  # a group the controller does not drive stays red
-            return SIGNAL_RED, math.inf
-        state, ttc, at = entry
-        return state, max(ttc - (self.time_s - at), 0.0)
+        """Every signal group's state now (:meth:`carma.sim.signals.SignalHeads.states`):
+        what its controller last set, or the road's fixed-time plan where none drives it."""
+        return self._signals.states(self.time_s)
 
     def signal_controlled(self, intersection_id: int) -> bool:
         """True once a controller drives the heads of ``intersection_id``."""
-        return intersection_id in self._signal_heads
+        return self._signals.controlled(intersection_id)
 
     def set_signal_heads(self, intersection_id: int, states: dict[int, tuple[int, float]]) -> None:
-        """Show ``{group id: (state, time to change [s])}`` at ``intersection_id`` from now on.
+        """Show ``{group id: (state, time to change [s])}`` at ``intersection_id`` from now on
+        (:meth:`carma.sim.signals.SignalHeads.set`: the controller decides, the world shows
+        and enforces)."""
+        self._signals.set(intersection_id, states, self.time_s)
 
-        The controller decides, the world only shows and enforces: from the first call the
-        road's fixed-time plan no longer runs at this intersection.  A group left out keeps
-        what it showed; a state must be one of the J2735 phase numbers the world knows."""
-        plan = next((p for p in self.road.signals if p.intersection_id == intersection_id), None)
-        if plan is None:
-            raise SimError(f"signal heads: road {self.road.name} has no intersection {intersection_id}")
-        known = {g.group_id for g in plan.groups}
-        heads = self._signal_heads.setdefault(intersection_id, {})
-        for gid, (state, ttc) in states.items():
-            if gid not in known:
-                raise SimError(f"signal heads: intersection {intersection_id} has no signal group {gid}")
-            if state not in (SIGNAL_DARK, SIGNAL_RED, SIGNAL_GREEN, SIGNAL_YELLOW):
-                raise SimError(f"signal heads: intersection {intersection_id} group {gid}: state {state} "
-                               "is not dark (1), red (3), green (6) or yellow (8)")
-            ttc = float(ttc)
-            heads[gid] = (int(state), ttc if math.isfinite(ttc) and ttc >= 0.0 else math.inf, self.time_s)
+    @property
+    def red_violations(self) -> list[dict]:
+        """Every stop line crossed on red: one dict per crossing (vehicle, kind, intersection,
+        group, lane, time_s, speed_mps); also a ``red_violation`` event."""
+        return self._signals.red_violations
 
     def distances(self) -> dict[str, tuple[float, float]]:
         """(distance_m, time_in_world_s) of every named (non-traffic) vehicle, present or gone."""
@@ -473,7 +440,8 @@ class World:
                     self._record(WorldEvent(now + dt, "lane_change_completed", (f.names[k],),
                                             f"now in lane {lane}"))
             if s_before is not None:
-                self._check_red_crossings(signals, s_before, now + dt)
+                for event in self._signals.red_crossings(f, signals, s_before, now + dt):
+                    self._record(event)
             self._remove_departed()
             self._check_collisions()
         self.time_s = round(self.time_s + dt, 9)
@@ -603,24 +571,6 @@ class World:
             self._humans.remove(name)
             self._disturbances.pop(name, None)
         f.keep(~gone)
-
-    def _check_red_crossings(self, signals: list[SignalGroupState], s_before: np.ndarray,
-                             t_s: float) -> None:
-        """Record every vehicle whose front bumper crossed a stop line this step while its
-        group showed red (the state at the step's start, what the driver saw)."""
-        f = self._fleet
-        for k in phases.red_crossings(f, signals, s_before).tolist():
-            g = next(g for g in signals if g.lanes and int(f.lane[k]) in g.lanes
-                     and s_before[k] < g.stop_line_m <= f.s_m[k] and g.state == SIGNAL_RED)
-            kind = {KIND_TRAFFIC: "traffic", KIND_CARMA: "carma"}.get(int(f.kind[k]), "human")
-            record = {"vehicle": f.names[k], "kind": kind, "intersection_id": g.intersection_id,
-                      "group_id": g.group_id, "lane": int(f.lane[k]), "time_s": round(t_s, 6),
-                      "speed_mps": round(float(f.v_mps[k]), 3)}
-            self.red_violations.append(record)
-            self._record(WorldEvent(t_s, "red_violation", (f.names[k],),
-                                    f"crossed the stop line of intersection {g.intersection_id} group "
-                                    f"{g.group_id} on red at {record['speed_mps']:.1f} m/s",
-                                    {"relative_speed_mps": record["speed_mps"]}))
 
     def _check_collisions(self) -> None:
         f = self._fleet
