@@ -7,7 +7,7 @@ from typing import Any
 
 import pytest
 
-from carma.environment.v2x import J2735Codec, convert
+from carma.environment.v2x import J2735Codec, convert, spat_map
 from carma.environment.v2x.errors import ConversionError
 from carma.msgs import carma_msgs
 
@@ -171,7 +171,7 @@ def test_spat_vector_converts(codec: J2735Codec) -> None:
     vectors = {v["type"]: v for v in load_vectors()}
     if "SPAT" not in vectors:
         pytest.skip("shared vectors not present")
-    spat = convert.spat_from_raw(codec.decode(bytes.fromhex(vectors["SPAT"]["hex"]))["value"], 0.0)
+    spat = spat_map.spat_from_raw(codec.decode(bytes.fromhex(vectors["SPAT"]["hex"]))["value"], 0.0)
     signal = spat.intersections[0].signals[0]
     assert spat.intersections[0].intersection_id == 5813
     assert (signal.signal_group, signal.event_state) == (7, "permissive-clearance")
@@ -185,7 +185,7 @@ def test_map_vector_converts_lanes_to_metres(codec: J2735Codec) -> None:
     if "MAP" not in vectors:
         pytest.skip("shared vectors not present")
     value = codec.decode(bytes.fromhex(vectors["MAP"]["hex"]))["value"]
-    msg = convert.map_from_raw(value, 0.0)
+    msg = spat_map.map_from_raw(value, 0.0)
     inter = msg.intersections[0]
     assert inter.intersection_id == 9709
     assert inter.ref_latitude_deg == pytest.approx(38.9549844)

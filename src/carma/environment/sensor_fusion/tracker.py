@@ -73,7 +73,9 @@ from carma.environment.sensor_fusion.tracks import (
     TrackedObject,
     TrackerConfig,
     TrackerStats,
+    is_stale,
     snapshots,
+    stale_deadline_s,
 )
 
 __all__ = [
@@ -525,7 +527,7 @@ class MultiObjectTracker:
                        object_class=object_class, hits=hits, chances=hits)
         self._next_id += 1
         self._tracks[track.id] = track
-        self._no_stale_before_s = min(self._no_stale_before_s, self._stale_deadline_s(track))
+        self._no_stale_before_s = min(self._no_stale_before_s, stale_deadline_s(track, self.config))
         self.stats.births += 1
         if hits:
             self._check_confirmation(track)
@@ -565,39 +567,12 @@ class MultiObjectTracker:
         if now_s < self._no_stale_before_s:
             return []
         cfg = self.config
-        stale = []
-        for tid, track in self._tracks.items():
-            silent_s = now_s - track.last_update_s
-            if not track.confirmed:
-                if silent_s > cfg.tentative_timeout_s:
-                    stale.append(tid)
-            elif silent_s > cfg.max_coast_s:
-                stale.append(tid)
-            elif silent_s > cfg.delete_after_s and not self._misses_explained(track):
-                stale.append(tid)
+        stale = [tid for tid, track in self._tracks.items() if is_stale(track, now_s, cfg)]
         for tid in stale:
             self._delete(tid)
-        self._no_stale_before_s = min((self._stale_deadline_s(track) for track in self._tracks.values()),
+        self._no_stale_before_s = min((stale_deadline_s(track, cfg) for track in self._tracks.values()),
                                       default=math.inf)
         return stale
-
-    def _stale_deadline_s(self, track: Track) -> float:
-        """A time before which ``track`` cannot be stale, with a margin for the rounding of
-        ``now - last_update`` against the timeout."""
-        cfg = self.config
-        timeout = cfg.delete_after_s if track.confirmed else cfg.tentative_timeout_s
-        return track.last_update_s + timeout - 1.0e-6 * (1.0 + abs(track.last_update_s))
-
-    def _misses_explained(self, track: Track) -> bool:
-        """True while the radar missing ``track`` this often in a row is still likely
-        (above ``coast_miss_probability``) at its own hit rate before this run of misses
-        (Laplace estimate), so an object that was seen every scan and then vanished is
-        not kept because of its own silence."""
-        misses = track.radar_misses_since_hit
-        if misses == 0:
-            return False          # silent without a scan that should have seen it
-        hit_rate = (track.radar_hits + 1) / (track.radar_chances - misses + 2)
-        return (1.0 - hit_rate) ** misses >= self.config.coast_miss_probability
 
     def _delete(self, tid: int) -> None:
         track = self._tracks.pop(tid, None)

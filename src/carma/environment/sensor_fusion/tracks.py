@@ -4,7 +4,9 @@ filter state of one track.
 :class:`Track` is the tracker's working state of one object (a constant-velocity Kalman
 filter in the map frame plus the bookkeeping for confirmation, coasting and BSM
 binding); :class:`TrackedObject` is the immutable snapshot the tracker hands out.
-The association and lifecycle logic is :mod:`.tracker`.
+The rules that say when a track is stale (:func:`is_stale`, :func:`stale_deadline_s`) are
+pure functions of a track and the configuration; the association, merging and the
+lifecycle's bookkeeping are :mod:`.tracker`.
 """
 
 from __future__ import annotations
@@ -35,6 +37,9 @@ __all__ = [
     "Track",
     "snapshot",
     "snapshots",
+    "is_stale",
+    "stale_deadline_s",
+    "misses_explained",
 ]
 
 SOURCE_RADAR = 1   # equal to carma_msgs/ExternalObject.SOURCE_RADAR
@@ -295,3 +300,36 @@ def snapshot(track: Track, now_s: float, cfg: TrackerConfig,
         confidence=float(ref2 / (ref2 + position_var)), last_update_s=track.last_update_s,
         confirmed=track.confirmed,
     )
+
+
+# ----------------------------------------------------------------- staleness rules
+def is_stale(track: Track, now_s: float, cfg: TrackerConfig) -> bool:
+    """True when ``track`` has gone without updates too long at ``now_s``: a tentative one
+    after ``tentative_timeout_s``; a confirmed one after ``max_coast_s``, or after
+    ``delete_after_s`` unless the radar's own record explains the silence
+    (:func:`misses_explained`)."""
+    silent_s = now_s - track.last_update_s
+    if not track.confirmed:
+        return silent_s > cfg.tentative_timeout_s
+    if silent_s > cfg.max_coast_s:
+        return True
+    return silent_s > cfg.delete_after_s and not misses_explained(track, cfg)
+
+
+def stale_deadline_s(track: Track, cfg: TrackerConfig) -> float:
+    """A time before which ``track`` cannot be stale, with a margin for the rounding of
+    ``now - last_update`` against the timeout."""
+    timeout = cfg.delete_after_s if track.confirmed else cfg.tentative_timeout_s
+    return track.last_update_s + timeout - 1.0e-6 * (1.0 + abs(track.last_update_s))
+
+
+def misses_explained(track: Track, cfg: TrackerConfig) -> bool:
+    """True while the radar missing ``track`` this often in a row is still likely
+    (above ``coast_miss_probability``) at its own hit rate before this run of misses
+    (Laplace estimate), so an object that was seen every scan and then vanished is
+    not kept because of its own silence."""
+    misses = track.radar_misses_since_hit
+    if misses == 0:
+        return False          # silent without a scan that should have seen it
+    hit_rate = (track.radar_hits + 1) / (track.radar_chances - misses + 2)
+    return (1.0 - hit_rate) ** misses >= cfg.coast_miss_probability

@@ -3,7 +3,7 @@
 Raw -> SI maps every "unavailable" code to an explicit ``*_known = False`` (or an absent
 optional), never to a number.  SI -> raw clamps to the J2735 saturation codes where the
 standard defines them (e.g. speed 8190 = 163.8 m/s or more) and rejects what cannot be
-represented with :class:`ConversionError`.
+represented with :class:`ConversionError`.  SPAT and MAP are :mod:`.spat_map`.
 
 Raw units: lat/long 1e-7 deg, elevation 0.1 m, speed 0.02 m/s, heading 0.0125 deg,
 steering 1.5 deg, acceleration 0.01 m/s^2, vertical acceleration 0.02 G, yaw rate
@@ -55,11 +55,15 @@ REPEATS = ["unknown", "requestAgain", "neverRequestAgain"]
 NO_EXPIRATION_MS = 2**63 - 1
 
 
-def _clamp(value: float, lo: int, hi: int) -> int:
+def clamp_code(value: float, lo: int, hi: int) -> int:
+    """``value`` rounded to the nearest raw code and clamped to ``[lo, hi]`` (J2735's
+    saturation codes sit at the ends of the ranges)."""
     return int(max(lo, min(hi, round(value))))
 
 
-def _finite(value: float, what: str) -> float:
+def require_finite(value: float, what: str) -> float:
+    """``value`` itself, or :class:`ConversionError` naming ``what`` when it is NaN or
+    infinite (nothing to encode)."""
     if not math.isfinite(value):
         raise ConversionError(f"{what} is not a finite number: {value!r}")
     return value
@@ -141,8 +145,8 @@ def bsm_core_to_raw(msg: Any) -> dict[str, Any]:
     if len(temp_id) != 8 or any(c not in "0123456789ABCDEF" for c in temp_id):
         raise ConversionError(f"temporary_id must be 8 hex characters, got {msg.temporary_id!r}")
     if msg.position_known:
-        lat = _clamp(_finite(msg.latitude_deg, "latitude_deg") * 1e7, -900000000, 900000000)
-        lon = _clamp(_finite(msg.longitude_deg, "longitude_deg") * 1e7, -1799999999, 1800000000)
+        lat = clamp_code(require_finite(msg.latitude_deg, "latitude_deg") * 1e7, -900000000, 900000000)
+        lon = clamp_code(require_finite(msg.longitude_deg, "longitude_deg") * 1e7, -1799999999, 1800000000)
     else:
         lat, lon = LAT_UNAVAILABLE, LONG_UNAVAILABLE
     core = {
@@ -151,23 +155,23 @@ def bsm_core_to_raw(msg: Any) -> dict[str, Any]:
         "secMark": int(msg.sec_mark_ms) if msg.sec_mark_known else SEC_MARK_UNAVAILABLE,
         "lat": lat,
         "long": lon,
-        "elev": _clamp(msg.elevation_m * 10, -4095, 61439) if msg.elevation_known else ELEVATION_UNAVAILABLE,
+        "elev": clamp_code(msg.elevation_m * 10, -4095, 61439) if msg.elevation_known else ELEVATION_UNAVAILABLE,
         "accuracy": {
-            "semiMajor": _clamp(msg.semi_major_m / 0.05, 0, 254) if msg.semi_major_known else AXIS_ACCURACY_UNAVAILABLE,
-            "semiMinor": _clamp(msg.semi_minor_m / 0.05, 0, 254) if msg.semi_minor_known else AXIS_ACCURACY_UNAVAILABLE,
-            "orientation": _clamp((msg.orientation_deg % 360.0) * 65535.0 / 360.0, 0, 65534)
+            "semiMajor": clamp_code(msg.semi_major_m / 0.05, 0, 254) if msg.semi_major_known else AXIS_ACCURACY_UNAVAILABLE,
+            "semiMinor": clamp_code(msg.semi_minor_m / 0.05, 0, 254) if msg.semi_minor_known else AXIS_ACCURACY_UNAVAILABLE,
+            "orientation": clamp_code((msg.orientation_deg % 360.0) * 65535.0 / 360.0, 0, 65534)
             if msg.orientation_known else ORIENTATION_UNAVAILABLE,
         },
         "transmission": TRANSMISSION_NAMES[msg.transmission] if msg.transmission < 8 else "unavailable",
-        "speed": _clamp(msg.speed_mps / 0.02, 0, 8190) if msg.speed_known else SPEED_UNAVAILABLE,
-        "heading": _clamp((msg.heading_deg % 360.0) / 0.0125, 0, 28799) if msg.heading_known else HEADING_UNAVAILABLE,
-        "angle": _clamp(msg.steering_wheel_angle_deg / 1.5, -126, 126) if msg.steering_wheel_angle_known else STEERING_UNAVAILABLE,
+        "speed": clamp_code(msg.speed_mps / 0.02, 0, 8190) if msg.speed_known else SPEED_UNAVAILABLE,
+        "heading": clamp_code((msg.heading_deg % 360.0) / 0.0125, 0, 28799) if msg.heading_known else HEADING_UNAVAILABLE,
+        "angle": clamp_code(msg.steering_wheel_angle_deg / 1.5, -126, 126) if msg.steering_wheel_angle_known else STEERING_UNAVAILABLE,
         "accelSet": {
-            "long": _clamp(msg.accel_long_mps2 / 0.01, -2000, 2000) if msg.accel_long_known else ACCEL_UNAVAILABLE,
-            "lat": _clamp(msg.accel_lat_mps2 / 0.01, -2000, 2000) if msg.accel_lat_known else ACCEL_UNAVAILABLE,
-            "vert": _clamp(msg.accel_vert_mps2 / (0.02 * STANDARD_GRAVITY_MPS2), -126, 127)
+            "long": clamp_code(msg.accel_long_mps2 / 0.01, -2000, 2000) if msg.accel_long_known else ACCEL_UNAVAILABLE,
+            "lat": clamp_code(msg.accel_lat_mps2 / 0.01, -2000, 2000) if msg.accel_lat_known else ACCEL_UNAVAILABLE,
+            "vert": clamp_code(msg.accel_vert_mps2 / (0.02 * STANDARD_GRAVITY_MPS2), -126, 127)
             if msg.accel_vert_known else VERT_ACCEL_UNAVAILABLE,
-            "yaw": _clamp(-math.degrees(_finite(msg.yaw_rate_rps, "yaw_rate_rps")) / 0.01, -32767, 32767),
+            "yaw": clamp_code(-math.degrees(require_finite(msg.yaw_rate_rps, "yaw_rate_rps")) / 0.01, -32767, 32767),
         },
         "brakes": {
             "wheelBrakes": {"value": f"{(int(msg.wheel_brakes) & 0x1F) << 3:02X}", "length": 5},
@@ -178,8 +182,8 @@ def bsm_core_to_raw(msg: Any) -> dict[str, Any]:
             "auxBrakes": "unavailable",
         },
         "size": {
-            "width": _clamp(msg.width_m / 0.01, 0, 1023) if msg.size_known else 0,
-            "length": _clamp(msg.length_m / 0.01, 0, 4095) if msg.size_known else 0,
+            "width": clamp_code(msg.width_m / 0.01, 0, 1023) if msg.size_known else 0,
+            "length": clamp_code(msg.length_m / 0.01, 0, 4095) if msg.size_known else 0,
         },
     }
     return core
@@ -269,7 +273,7 @@ def location_to_raw(loc: Any) -> dict[str, Any]:
 
 
 def _ecef_cm(value_m: float, axis: str) -> int:
-    cm = round(_finite(value_m, f"ecef_{axis}_m") * 100.0)
+    cm = round(require_finite(value_m, f"ecef_{axis}_m") * 100.0)
     if abs(cm) > ECEF_LIMIT_CM:
         raise ConversionError(f"ecef_{axis}_m {value_m} is outside +-{ECEF_LIMIT_CM / 100} m")
     return cm
@@ -432,98 +436,7 @@ def _index(names: list[str], name: str) -> int:
     return names.index(name) if name in names else 0
 
 
-# ------------------------------------------------------------------ SPAT, MAP, TIM
-
-
-def _time_mark(raw: dict[str, Any], key: str) -> tuple[float, bool]:
-    value = raw.get(key)
-    if value is None or value == TIME_MARK_UNAVAILABLE:
-        return 0.0, False
-    return value * 0.1, True
-
-
-def spat_from_raw(value: dict[str, Any], stamp_s: float) -> Any:
-    """A SPAT value -> ``carma_msgs.Spat`` (first movement event of each signal group)."""
-    try:
-        msg = carma_msgs.Spat()
-        msg.header.stamp = stamp(stamp_s)
-        for raw in value["intersections"]:
-            inter = carma_msgs.SpatIntersection()
-            inter.intersection_id = raw["id"]["id"]
-            inter.region = raw["id"].get("region", 0)
-            inter.revision = raw["revision"]
-            moy = raw.get("moy")
-            inter.minute_of_year_known = moy is not None and moy != MINUTE_OF_YEAR_INVALID
-            inter.minute_of_year = moy if inter.minute_of_year_known else 0
-            ts = raw.get("timeStamp")
-            inter.timestamp_known = ts is not None and ts < 60000
-            inter.timestamp_ms = ts if inter.timestamp_known else 0
-            for state in raw["states"]:
-                signal = carma_msgs.SpatSignal()
-                signal.signal_group = state["signalGroup"]
-                event = state["state-time-speed"][0]
-                signal.event_state = event["eventState"]
-                timing = event.get("timing", {})
-                signal.min_end_s, signal.min_end_known = _time_mark(timing, "minEndTime")
-                signal.max_end_s, signal.max_end_known = _time_mark(timing, "maxEndTime")
-                signal.likely_end_s, signal.likely_end_known = _time_mark(timing, "likelyTime")
-                inter.signals.append(signal)
-            msg.intersections.append(inter)
-    except (KeyError, TypeError, IndexError) as exc:
-        raise ConversionError(f"SPAT value lacks a field: {exc}") from exc
-    return msg
-
-
-_NODE_SCALE_M = 0.01
-
-
-def map_from_raw(value: dict[str, Any], stamp_s: float) -> Any:
-    """A MapData value -> ``carma_msgs.Map`` (XY node lanes; computed lanes are skipped)."""
-    import numpy as np
-
-    try:
-        msg = carma_msgs.Map()
-        msg.header.stamp = stamp(stamp_s)
-        for raw in value.get("intersections", []):
-            inter = carma_msgs.MapIntersection()
-            inter.intersection_id = raw["id"]["id"]
-            inter.region = raw["id"].get("region", 0)
-            inter.revision = raw["revision"]
-            ref = raw["refPoint"]
-            inter.ref_latitude_deg = ref["lat"] * 1e-7
-            inter.ref_longitude_deg = ref["long"] * 1e-7
-            elevation = ref.get("elevation", ELEVATION_UNAVAILABLE)
-            inter.ref_elevation_known = elevation != ELEVATION_UNAVAILABLE
-            inter.ref_elevation_m = elevation * 0.1 if inter.ref_elevation_known else 0.0
-            inter.lane_width_m = raw.get("laneWidth", 0) * 0.01
-            for lane_raw in raw["laneSet"]:
-                nodes = lane_raw["nodeList"].get("nodes")
-                if nodes is None:
-                    continue
-                lane = carma_msgs.MapLane()
-                lane.lane_id = lane_raw["laneID"]
-                lane.ingress_approach = lane_raw.get("ingressApproach", 0)
-                lane.egress_approach = lane_raw.get("egressApproach", 0)
-                lane.is_vehicle_lane = "vehicle" in lane_raw["laneAttributes"]["laneType"]
-                xs, ys = [], []
-                x = y = 0.0
-                for node in nodes:
-                    (kind, delta), = node["delta"].items()
-                    if kind.startswith("node-XY"):
-                        x += delta["x"] * _NODE_SCALE_M
-                        y += delta["y"] * _NODE_SCALE_M
-                        xs.append(x)
-                        ys.append(y)
-                lane.x_m = np.array(xs, dtype=np.float64)
-                lane.y_m = np.array(ys, dtype=np.float64)
-                connections = lane_raw.get("connectsTo", [])
-                lane.connecting_lanes = np.array([c["connectingLane"]["lane"] for c in connections], dtype=np.uint8)
-                lane.signal_groups = np.array([c.get("signalGroup", 0) for c in connections], dtype=np.uint8)
-                inter.lanes.append(lane)
-            msg.intersections.append(inter)
-    except (KeyError, TypeError) as exc:
-        raise ConversionError(f"MAP value lacks a field: {exc}") from exc
-    return msg
+# ------------------------------------------------------------------ TIM
 
 
 def tim_to_overrides(value: dict[str, Any], now_s: float, source: str = "TIM") -> list[Any]:
@@ -553,135 +466,3 @@ def tim_to_overrides(value: dict[str, Any], now_s: float, source: str = "TIM") -
         override.message = f"{kind}: " + "; ".join(words)
         overrides.append(override)
     return overrides
-
-
-# ------------------------------------------------------------------ SPAT, MAP encoding
-
-#: J2735 MovementPhaseState names by number (the enumeration's values, 0..9).
-MOVEMENT_PHASE_STATES = [
-    "unavailable", "dark", "stop-Then-Proceed", "stop-And-Remain", "pre-Movement",
-    "permissive-Movement-Allowed", "protected-Movement-Allowed", "permissive-clearance",
-    "protected-clearance", "caution-Conflicting-Traffic",
-]
-
-#: TimeMark: tenths of a second after the start of the UTC hour; 36000 is a leap second.
-_TIME_MARK_MAX = 36000
-
-
-def time_mark(seconds_of_hour: float) -> int:
-    """A TimeMark (0.1 s units in the hour) for ``seconds_of_hour`` (rounded, 0..36000)."""
-    value = _finite(seconds_of_hour, "TimeMark seconds")
-    return _clamp(round(value * 10.0) % 36000 if value >= 0.0 else 0, 0, _TIME_MARK_MAX)
-
-
-def _time_mark_out(seconds: float, known: bool) -> int:
-    return time_mark(seconds) if known else TIME_MARK_UNAVAILABLE
-
-
-def spat_to_raw(msg: Any) -> dict[str, Any]:
-    """``carma_msgs.Spat`` -> a SPAT value (one movement event per signal group).
-
-    The inverse of :func:`spat_from_raw`: ``event_state`` must be a MovementPhaseState
-    name; unknown times become TimeMark 36001 (the minimum end time is mandatory)."""
-    if not msg.intersections:
-        raise ConversionError("SPAT needs at least one intersection")
-    intersections = []
-    for inter in msg.intersections:
-        if not inter.signals:
-            raise ConversionError(f"SPAT intersection {inter.intersection_id}: no signal groups")
-        states = []
-        for signal in inter.signals:
-            if signal.event_state not in MOVEMENT_PHASE_STATES:
-                raise ConversionError(f"SPAT intersection {inter.intersection_id} group {signal.signal_group}: "
-                                      f"event_state {signal.event_state!r} is not a MovementPhaseState name")
-            timing: dict[str, Any] = {"minEndTime": _time_mark_out(signal.min_end_s, signal.min_end_known)}
-            if signal.max_end_known:
-                timing["maxEndTime"] = time_mark(signal.max_end_s)
-            if signal.likely_end_known:
-                timing["likelyTime"] = time_mark(signal.likely_end_s)
-            states.append({"signalGroup": int(signal.signal_group),
-                           "state-time-speed": [{"eventState": signal.event_state, "timing": timing}]})
-        raw: dict[str, Any] = {"id": {"id": int(inter.intersection_id)}, "revision": int(inter.revision) % 128,
-                               "status": {"value": "0000", "length": 16}}
-        if inter.region:
-            raw["id"]["region"] = int(inter.region)
-        if inter.minute_of_year_known:
-            raw["moy"] = _clamp(int(inter.minute_of_year), 0, MINUTE_OF_YEAR_INVALID - 1)
-        if inter.timestamp_known:
-            raw["timeStamp"] = _clamp(int(inter.timestamp_ms), 0, 59999)
-        raw["states"] = states
-        intersections.append(raw)
-    return {"intersections": intersections}
-
-
-def _node_xy(dx_m: float, dy_m: float) -> dict[str, Any]:
-    """The smallest NodeOffsetPointXY choice holding ``(dx, dy)`` (cm units)."""
-    x, y = round(_finite(dx_m, "MAP node x") / _NODE_SCALE_M), round(_finite(dy_m, "MAP node y") / _NODE_SCALE_M)
-    for name, bits in (("node-XY1", 10), ("node-XY2", 11), ("node-XY3", 12), ("node-XY4", 13),
-                       ("node-XY5", 14), ("node-XY6", 16)):
-        lim = 1 << (bits - 1)
-        if -lim <= x < lim and -lim <= y < lim:
-            return {name: {"x": x, "y": y}}
-    raise ConversionError(f"MAP node offset ({dx_m:.2f}, {dy_m:.2f}) m is beyond 327.67 m")
-
-
-def map_to_raw(msg: Any, msg_issue_revision: int = 0) -> dict[str, Any]:
-    """``carma_msgs.Map`` -> a MapData value (XY node lanes).
-
-    The inverse of :func:`map_from_raw`: each lane's ``x_m``/``y_m`` are its node points
-    in metres east/north of the intersection's reference point (at least two); the
-    offsets go out relative to the previous node, each in the smallest node-XY form."""
-    intersections = []
-    for inter in msg.intersections:
-        lanes = []
-        for lane in inter.lanes:
-            xs, ys = list(lane.x_m), list(lane.y_m)
-            if len(xs) < 2 or len(xs) != len(ys) or len(xs) > 63:
-                raise ConversionError(f"MAP intersection {inter.intersection_id} lane {lane.lane_id}: "
-                                      f"needs 2..63 node points, got {len(xs)} x / {len(ys)} y")
-            nodes, px, py = [], 0.0, 0.0
-            for x, y in zip(xs, ys):
-                nodes.append({"delta": _node_xy(x - px, y - py)})
-                px, py = x, y
-            ingress = bool(lane.ingress_approach)
-            raw_lane: dict[str, Any] = {"laneID": int(lane.lane_id)}
-            if lane.ingress_approach:
-                raw_lane["ingressApproach"] = int(lane.ingress_approach)
-            if lane.egress_approach:
-                raw_lane["egressApproach"] = int(lane.egress_approach)
-            raw_lane["laneAttributes"] = {
-                "directionalUse": {"value": "80" if ingress else "40", "length": 2},
-                "sharedWith": {"value": "0000", "length": 10},
-                "laneType": {"vehicle": {"value": "00", "length": 8}} if lane.is_vehicle_lane
-                else {"striping": {"value": "0000", "length": 16}},
-            }
-            raw_lane["nodeList"] = {"nodes": nodes}
-            connections = []
-            groups = list(lane.signal_groups)
-            for k, target in enumerate(lane.connecting_lanes):
-                conn: dict[str, Any] = {"connectingLane": {"lane": int(target)}}
-                if k < len(groups) and groups[k]:
-                    conn["signalGroup"] = int(groups[k])
-                connections.append(conn)
-            if connections:
-                raw_lane["connectsTo"] = connections
-            lanes.append(raw_lane)
-        if not lanes:
-            raise ConversionError(f"MAP intersection {inter.intersection_id}: no lanes")
-        raw: dict[str, Any] = {"id": {"id": int(inter.intersection_id)}, "revision": int(inter.revision) % 128}
-        if inter.region:
-            raw["id"]["region"] = int(inter.region)
-        ref: dict[str, Any] = {"lat": _clamp(round(_finite(inter.ref_latitude_deg, "MAP latitude") * 1e7),
-                                             -900000000, 900000000),
-                               "long": _clamp(round(_finite(inter.ref_longitude_deg, "MAP longitude") * 1e7),
-                                              -1799999999, 1800000000)}
-        if inter.ref_elevation_known:
-            ref["elevation"] = _clamp(round(inter.ref_elevation_m * 10.0), -4095, 61439)
-        raw["refPoint"] = ref
-        if inter.lane_width_m > 0.0:
-            raw["laneWidth"] = _clamp(round(inter.lane_width_m / _NODE_SCALE_M), 0, 32767)
-        raw["laneSet"] = lanes
-        intersections.append(raw)
-    if not intersections:
-        raise ConversionError("MAP needs at least one intersection")
-    return {"msgIssueRevision": int(msg_issue_revision) % 128, "intersections": intersections}

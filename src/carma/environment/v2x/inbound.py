@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from carma.environment.v2x import convert, tables
+from carma.environment.v2x import convert, spat_map, tables
 from carma.environment.v2x.codec import J2735Codec, default_codec
 from carma.environment.v2x.errors import CodecError, ConversionError
 from carma.msgs import get_type, is_message, stamp
@@ -49,8 +49,8 @@ CACHE_ENTRIES = 512
 #: (TIMs are handled apart: their conversion depends on the reception time).
 CONVERTERS: dict[int, tuple[str, Callable[[dict[str, Any], float], Any]]] = {
     tables.BASIC_SAFETY_MESSAGE: ("bsm", convert.bsm_from_raw),
-    tables.SPAT: ("spat", convert.spat_from_raw),
-    tables.MAP_DATA: ("map", convert.map_from_raw),
+    tables.SPAT: ("spat", spat_map.spat_from_raw),
+    tables.MAP_DATA: ("map", spat_map.map_from_raw),
     tables.MOBILITY_REQUEST: ("request", convert.request_from_raw),
     tables.MOBILITY_RESPONSE: ("response", convert.response_from_raw),
     tables.MOBILITY_PATH: ("path", convert.path_from_raw),

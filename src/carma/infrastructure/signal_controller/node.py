@@ -37,7 +37,7 @@ import numpy as np
 
 from carma.core import Node
 from carma.environment.geometry import GeoPoint, LocalFrame
-from carma.environment.v2x import convert, tables
+from carma.environment.v2x import convert, spat_map, tables
 from carma.environment.v2x.codec import default_codec
 from carma.environment.v2x.errors import CodecError, ConversionError
 from carma.infrastructure.app import comms_topics
@@ -148,14 +148,14 @@ class SignalControllerNode(Node):
         hour0 = now - (now % 3600.0)
         for g in prediction:
             signal = carma_msgs.SpatSignal(signal_group=g.group_id,
-                                           event_state=convert.MOVEMENT_PHASE_STATES[g.state])
+                                           event_state=spat_map.MOVEMENT_PHASE_STATES[g.state])
             # TimeMarks reach one hour ahead at most; beyond is "unknown"
             signal.min_end_s, signal.min_end_known = _mark(g.min_end_s, hour0, now)
             signal.max_end_s, signal.max_end_known = _mark(g.max_end_s, hour0, now)
             signal.likely_end_s, signal.likely_end_known = _mark(g.likely_end_s, hour0, now)
             inter.signals.append(signal)
         spat = carma_msgs.Spat(header=header(now), intersections=[inter])
-        payload = self.codec.encode({"messageId": tables.SPAT, "value": convert.spat_to_raw(spat)})
+        payload = self.codec.encode({"messageId": tables.SPAT, "value": spat_map.spat_to_raw(spat)})
         self._broadcast(tables.PSID_SPAT, payload)
         self.stats["spat_sent"] += 1
 
@@ -171,7 +171,7 @@ class SignalControllerNode(Node):
                 x_m=np.array([e0, e0 + ue * length]), y_m=np.array([n0, n0 + un * length]),
                 connecting_lanes=np.array([lane.connecting_lane], dtype=np.uint8),
                 signal_groups=np.array([lane.signal_group], dtype=np.uint8)))
-        value = convert.map_to_raw(carma_msgs.Map(intersections=[inter]), self.revision)
+        value = spat_map.map_to_raw(carma_msgs.Map(intersections=[inter]), self.revision)
         return self.codec.encode({"messageId": tables.MAP_DATA, "value": value})
 
     def _send_map(self) -> None:
