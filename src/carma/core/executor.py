@@ -363,8 +363,13 @@ class RealtimeExecutor(Executor):
         heapq.heappush(self._timers, (handle.due, next(self._seq), handle))
 
     def stop(self) -> None:
+        """Stop the spin within one wait slice (at most 50 ms).
+
+        Only a flag: no wake-up event is set, because ``stop`` is called from signal
+        handlers (Ctrl-C, SIGTERM), which run on the main thread between two bytecodes,
+        possibly while that same thread holds the wake-up event's internal lock inside
+        ``Event.wait``; setting the event there deadlocks the process for good."""
         super().stop()
-        self._wake.set()
 
     def _drain_inbox(self, block_s: float) -> None:
         inbox, ready = self._inbox, self._ready

@@ -25,6 +25,7 @@ Without ``duration_s`` a launch runs until Ctrl-C (or SIGTERM), which stops ever
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -162,9 +163,17 @@ class _StopSignals:
 
 def _watch_parent(ctx: Any, signals: _StopSignals) -> None:
     """A child process stops when its parent goes away (its stdin pipe reaches EOF)."""
+    # The raw descriptor, not sys.stdin: a daemon thread blocked in a buffered read holds
+    # the reader's lock, and the interpreter aborts at exit when it cannot take that lock
+    # to close stdin ("_enter_buffered_busy: could not acquire lock").
+    try:
+        fd = sys.stdin.fileno()
+    except (OSError, ValueError, AttributeError):  # no real stdin: nothing to watch
+        return
+
     def wait_for_eof() -> None:
         try:
-            while sys.stdin.buffer.read(4096):
+            while os.read(fd, 4096):
                 pass
         except (OSError, ValueError):
             pass
