@@ -202,3 +202,36 @@ def test_a_queued_trajectory_is_planned_from_the_lane_the_current_one_ends_in() 
     here = Trajectory(600.0, 800.0)  # starting where the host is: its own lane
     rf.plan_trajectory(here, 20.0)
     assert [(m.kind, m.start_lane) for m in here.lateral] == [("LaneKeeping", 0)]
+
+
+def _renumbered(route):
+    """The planning cycle's renumbering rule on ``route`` (PlanningCycle.renumbered_lane)."""
+    from types import SimpleNamespace
+
+    from carma.guidance.cycle import PlanningCycle
+    return lambda d, lane: PlanningCycle.renumbered_lane(SimpleNamespace(route=route), d, lane)
+
+
+def test_lane_keeping_across_the_end_of_a_lane_to_its_right_continues_in_the_renumbered_lane() -> None:
+    from carma.guidance.trajectory import IssueKind, verify_trajectory
+    route = onramp_route()
+    host = VehicleState(downtrack_m=100.0, speed_mps=20.0, lane_index=1, valid=True)
+    rf, _lc, _alerts, _ui = setup(host, route=route)
+    trajectory = Trajectory(100.0, 800.0)
+    rf.plan_trajectory(trajectory, 20.0)
+    pieces = [(m.kind, m.start_dist_m, m.end_dist_m, m.start_lane) for m in trajectory.lateral]
+    assert pieces == [("LaneKeeping", 100.0, LANE_END_M, 1), ("LaneKeeping", LANE_END_M, 800.0, 0)]
+    kinds = {i.kind for i in verify_trajectory(trajectory, entry_lane=1, lane_count_at=route.lane_count_at,
+                                               renumbered_lane=_renumbered(route))}
+    assert IssueKind.LANE_OUT_OF_RANGE not in kinds and IssueKind.LANE_DISCONTINUITY not in kinds
+    # without the route's renumbering the same join is a discontinuity
+    kinds = {i.kind for i in verify_trajectory(trajectory, entry_lane=1, lane_count_at=route.lane_count_at)}
+    assert IssueKind.LANE_DISCONTINUITY in kinds
+
+
+def test_the_renumbering_applies_only_at_a_lane_end_to_the_right() -> None:
+    renumber = _renumbered(onramp_route())
+    assert renumber(LANE_END_M, 1) == 0 and renumber(LANE_END_M, 2) == 1
+    assert renumber(LANE_END_M, 0) == 0          # nothing to its right
+    assert renumber(300.0, 1) == 1               # no lane ends there
+    assert _renumbered(None)(LANE_END_M, 1) == 1  # no route: unchanged

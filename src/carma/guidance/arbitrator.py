@@ -281,6 +281,9 @@ class Arbitrator:
         plugins.planning_budget_s = self.params.plugin_budget_s
         self.lane_count_at = lane_count_at
         self.speed_limit_at = speed_limit_at
+        #: ``(downtrack, lane) -> lane``: the route's renumbering where lanes to the right end
+        #: (see :func:`verify_trajectory`); set by the planning cycle with its route.
+        self.renumbered_lane: Callable[[float, int], int] | None = None
 
     @property
     def priority(self) -> tuple[str, ...]:
@@ -396,6 +399,7 @@ class Arbitrator:
                 self.params.limits,
                 entry_lane=entry_lane,
                 lane_count_at=self.lane_count_at,
+                renumbered_lane=self.renumbered_lane,
                 speed_limit_at=self.speed_limit_at,
             )
             if not found:

@@ -76,6 +76,9 @@ _TRACKING_TO_ARBITRATOR = {
 #: Nothing is planned when less than this much route is left ahead of the planning start [m].
 ROUTE_END_MARGIN_M = 0.5
 
+#: How close [m] a maneuver boundary must be to a lane's end for the renumbering there.
+_RENUMBER_TOLERANCE_M = 0.5
+
 
 class CycleLog(Protocol):
     """The logger the cycle writes to (the node's)."""
@@ -195,6 +198,7 @@ class PlanningCycle:
         self.command_lookahead_s = command_lookahead_s
         # the arbitrator verifies lane indices against the route the cycle follows
         arbitrator.lane_count_at = self.lane_count_at
+        arbitrator.renumbered_lane = self.renumbered_lane
         self.engaged = False
         self.route: RouteView | None = None
         self.route_name = ""
@@ -243,6 +247,24 @@ class PlanningCycle:
             return int(route.lane_count_at(downtrack_m))
         except Exception:
             return None
+
+    def renumbered_lane(self, downtrack_m: float, lane: int) -> int:
+        """The number just after ``downtrack_m`` of the lane numbered ``lane`` just before it:
+        lower by the lanes to its right that end there (lanes count from the rightmost
+        present).  Unchanged when the route is unknown or says nothing."""
+        route = self.route
+        if route is None or lane <= 0:
+            return lane
+        tol = _RENUMBER_TOLERANCE_M
+        ended = 0
+        for k in range(lane):
+            try:
+                end = route.lane_end_m(downtrack_m - tol, k)
+            except Exception:
+                return lane
+            if end is not None and abs(end - downtrack_m) <= tol:
+                ended += 1
+        return lane - ended
 
     def request_replan(self, plugin: str, reason: str) -> None:
         """A plug-in asks for a new plan now; kept only while engaged (the latest wins)."""

@@ -331,12 +331,17 @@ def verify_trajectory(
     entry_lane: int | None = None,
     lane_count_at: Callable[[float], int | None] | None = None,
     speed_limit_at: Callable[[float], float | None] | None = None,
+    renumbered_lane: Callable[[float, int], int] | None = None,
 ) -> list[TrajectoryIssue]:
     """Every problem that would make ``trajectory`` unrealistic; empty when it is valid.
 
     ``expected_entry_speed_mps`` / ``entry_lane`` check the first maneuvers against the
     vehicle's state; ``lane_count_at`` and ``speed_limit_at`` (route look-ups by
-    downtrack) are optional extra checks.
+    downtrack) are optional extra checks.  Lanes count from the rightmost present, so where
+    a lane to the right ends (an acceleration lane, a lane drop) the same physical lane
+    gets a lower number: ``renumbered_lane(d, lane)`` (the route's answer: the number just
+    after ``d`` of the lane numbered ``lane`` just before it) lets a lateral maneuver
+    continue there in the renumbered lane without a discontinuity.
     """
     lim = limits or VerificationLimits()
     tol = lim.join_tolerance_m
@@ -415,7 +420,8 @@ def verify_trajectory(
     previous_end = None
     for m in lat:
         if previous_lane is not None and (previous_end is None or abs(m.start_dist_m - previous_end) <= tol):
-            if m.start_lane != previous_lane:
+            if m.start_lane != previous_lane and (
+                    renumbered_lane is None or renumbered_lane(m.start_dist_m, previous_lane) != m.start_lane):
                 issues.append(TrajectoryIssue(IssueKind.LANE_DISCONTINUITY, m.start_dist_m,
                                               f"{m.kind} starts in lane {m.start_lane} after lane {previous_lane}"))
         if lane_count_at is not None:

@@ -224,7 +224,7 @@ class RouteFollowingPlugin(StrategicPlugin):
                     change = self._needed_change(route, lane, cursor, span_end, ending)
                 window_start = cursor if change is None else max(cursor, change[0] - self.lead_m)
                 if change is None or window_start >= span_end - 0.01:
-                    self._keep(trajectory, cursor, span_end, lane)
+                    self._keep(trajectory, cursor, span_end, lane, renumber=True)
                     break
                 window_end = min(change[0], span_end)
                 speed = trajectory.planned_speed_at(window_start)
@@ -241,7 +241,7 @@ class RouteFollowingPlugin(StrategicPlugin):
                     cursor, lane = planned.end_dist_m, planned.end_lane
                     continue
                 delay_ms = self._pending_delay(delay_ms)
-                self._keep(trajectory, cursor, span_end, lane)
+                self._keep(trajectory, cursor, span_end, lane, renumber=True)
                 break
         if ending is not None:
             merging = any(m.kind == "LaneChange" and m.start_lane == ending[0] for m in trajectory.lateral)
@@ -387,6 +387,19 @@ class RouteFollowingPlugin(StrategicPlugin):
     def _lane_before(self, trajectory: Trajectory, downtrack_m: float) -> int:
         return max(trajectory.lane_before(downtrack_m, self.services.vehicle.lane_index), 0)
 
-    def _keep(self, trajectory: Trajectory, start: float, end: float, lane: int) -> None:
+    def _keep(self, trajectory: Trajectory, start: float, end: float, lane: int, *, renumber: bool = False) -> None:
+        """Lane keeping in ``lane`` (numbered as at ``start``) over ``[start, end]``.
+
+        With ``renumber`` (the last lateral maneuver of a span) it is cut where a lane to its
+        right ends, and continues in the same physical lane under its new, lower number
+        (lanes count from the rightmost present), so every piece is in range of the route."""
+        lane = max(lane, 0)
+        route = self.services.route
+        if renumber and route is not None and lane > 0:
+            ends = sorted(e for e in (lane_end_ahead(route, start, k) for k in range(lane))
+                          if e is not None and start + 0.01 < e < end - 0.01)
+            for cut in ends:
+                trajectory.add_maneuver(LaneKeeping(start, cut, lane_index=lane, planner=self.name))
+                start, lane = cut, max(lane - 1, 0)
         if end - start > 0.01:
-            trajectory.add_maneuver(LaneKeeping(start, end, lane_index=max(lane, 0), planner=self.name))
+            trajectory.add_maneuver(LaneKeeping(start, end, lane_index=lane, planner=self.name))
