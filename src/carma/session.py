@@ -15,6 +15,7 @@ from a signal handler) ends a run at the next step; the report is then marked
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable
@@ -120,7 +121,8 @@ class Session:
     def __init__(self, scenario: Any, *, seed: int = 1, step_s: float | None = None,
                  overrides: Iterable[str] = (), platform: bool = True, log_file: str | None = None,
                  realtime: bool = False, transport: str = "inproc",
-                 transport_options: dict[str, Any] | None = None) -> None:
+                 transport_options: dict[str, Any] | None = None, record: str | None = None,
+                 record_topics: Iterable[str] | None = None) -> None:
         from carma.platform import add_vehicle_stack
         from carma.report.metrics import VehicleMetrics
         from carma.report.platoon import PlatoonMetrics
@@ -157,6 +159,26 @@ class Session:
         self.signal_metrics = SignalMetrics() if scenario.road.signals else None
         collectors = [m for m in (self.platoon_metrics, self.signal_metrics) if m is not None]
         options: dict[str, Any] = {"transport": transport, "transport_options": transport_options or {}}
+        self.recorder = None
+        self.recording = None  # the RecordingSummary once the run ended
+        if record:
+            # The recorder taps the transport before any node exists, so it sees every
+            # message from the first one (stamped with the context clock: simulated time,
+            # or the wall clock in a real-time run).
+            from carma.bag.recorder import Recorder
+            from carma.core.transport import create_transport
+
+            instance = create_transport(transport, **(transport_options or {}))
+            try:
+                self.recorder = Recorder(record, topics=record_topics, time_source="wall" if realtime else "sim",
+                                         metadata={"scenario": scenario.name, "seed": seed,
+                                                   "scenario_source": scenario.source or "",
+                                                   "overrides": json.dumps(list(overrides))})
+            except BaseException:
+                instance.close()
+                raise
+            self.recorder.attach(instance)
+            options = {"transport": instance}
         if log_file:
             options["log_file"] = log_file
         self.runner = ScenarioRunner(scenario, seed, vehicle_factory=factory if platform else None,
@@ -213,7 +235,14 @@ class Session:
         duration = self.scenario.duration_s if duration_s is None else duration_s
         if not duration > 0.0:
             raise SimError(f"runner: duration_s must be positive, got {duration}")
-        ctx = self.runner.build()  # a node class raising in its constructor propagates from here
+        try:
+            ctx = self.runner.build()  # a node class raising in its constructor propagates from here
+        except BaseException:
+            self._close_recorder()
+            raise
+        if self.recorder is not None:
+            self.recorder.add_metadata("clock", {"start_s": repr(ctx.now()), "step_s": repr(self.runner.world_node.step_s)})
+            self.recorder.record_nodes(ctx)
         try:
             startup = [f for f in self.node_failures() if f["what"] in ("configure", "activate")]
             if startup:
@@ -240,6 +269,11 @@ class Session:
             return self._report(time.monotonic() - wall0)
         finally:
             ctx.shutdown()
+            self._close_recorder()
+
+    def _close_recorder(self) -> None:
+        if self.recorder is not None and not self.recorder.closed:
+            self.recording = self.recorder.close()
 
     def _sim_time_s(self) -> float:
         world = self.runner.world_node.world

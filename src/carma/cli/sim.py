@@ -38,6 +38,16 @@ def register(sub) -> None:
                      help="inproc (default) or zenoh, so that other processes can tap the topics")
     run.add_argument("--zenoh-listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
                      help="with --transport zenoh: where this run listens (default %(default)s)")
+    run.add_argument("--record", metavar="FILE.mcap",
+                     help="record every topic to MCAP (sim timestamps; a path without .mcap is a rosbag2 "
+                          "bag directory); see 'carma bag'")
+    run.add_argument("--record-topics", nargs="+", metavar="PATTERN",
+                     help="with --record: only these topics or globs (default every topic)")
+    run.add_argument("--trace", metavar="DIR",
+                     help="write per-vehicle time series CSV at the world step to DIR (as 'carma bag export')")
+    run.add_argument("--plots", metavar="DIR",
+                     help="write report figures (PNG) and an HTML page with the metrics to DIR "
+                          "(as 'carma report')")
     run.set_defaults(func=run_scenario)
     lst = verbs.add_parser("list", help="list shipped scenarios")
     lst.set_defaults(func=list_scenarios)
@@ -159,13 +169,16 @@ def run_scenario(args) -> int:
 
     report_path = check_output_path("--report", args.report)
     check_output_path("--log", args.log)
+    record_path = _recording_path(args)
     options = {"listen": [args.zenoh_listen], "connect": []} if args.transport == "zenoh" else None
     progress = Progress()
     try:
         with _StopOnSignals() as stopper:
             session = Session(args.scenario, seed=args.seed, step_s=args.step, overrides=args.set,
                               platform=not args.no_platform, log_file=args.log, realtime=args.realtime,
-                              transport=args.transport, transport_options=options)
+                              transport=args.transport, transport_options=options,
+                              record=str(record_path) if record_path else None,
+                              record_topics=args.record_topics)
             stopper.attach(session)
             report = session.run(args.duration, progress)
     except StackConfigureError as exc:
@@ -176,11 +189,58 @@ def run_scenario(args) -> int:
         progress.clear()
     _write_report(report_path, report)
     print(summary_text(report, args.report))
+    _after_recording(args, record_path, report)
     if report.get("interrupted"):
         print(f"interrupted by {stopper.received or 'a stop request'} at {report['sim_time_s']:.1f} s simulated",
               file=sys.stderr)
         return 130 if stopper.received == "SIGINT" else 143
     return 0
+
+
+def _recording_path(args) -> Path | None:
+    """Where the run records: ``--record``, or a temporary file when only ``--trace`` or
+    ``--plots`` need one (removed after they are written)."""
+    for option in ("trace", "plots"):
+        value = getattr(args, option, None)
+        if value and Path(value).exists() and not Path(value).is_dir():
+            raise ConfigError(f"--{option} {value}: is a file, not a directory")
+    if args.record:
+        path = Path(args.record)
+        if path.suffix == ".mcap":
+            check_output_path("--record", args.record)
+        elif path.exists() and (not path.is_dir() or any(path.iterdir())):
+            raise ConfigError(f"--record {args.record}: exists and is not an empty directory "
+                              f"(a bag directory must be new; give FILE.mcap for one file)")
+        return path
+    if args.record_topics:
+        raise ConfigError("--record-topics needs --record FILE.mcap")
+    if args.trace or args.plots:
+        import tempfile
+        args._record_tmp = tempfile.TemporaryDirectory(prefix="carma-run-")
+        return Path(args._record_tmp.name) / "run.mcap"
+    return None
+
+
+def _after_recording(args, record_path: Path | None, report: dict) -> None:
+    if record_path is None:
+        return
+    try:
+        if args.record:
+            print(f"recording: {args.record}")
+        if args.trace:
+            from carma.bag.export import export_csv
+
+            written = export_csv(record_path, args.trace)
+            print(f"trace: {len(written)} vehicles in {args.trace}")
+        if args.plots:
+            from carma.report.html import write_report_page
+
+            page = write_report_page(record_path, args.plots, report=report)
+            print(f"plots: {page}")
+    finally:
+        tmp = getattr(args, "_record_tmp", None)
+        if tmp is not None:
+            tmp.cleanup()
 
 
 def summary_text(report: dict, report_path: str | None) -> str:

@@ -20,10 +20,22 @@ class InprocTransport:
         self._subs: dict[str, list[Callable[[Any], None]]] = {}
         self._servers: dict[str, Callable[[Any, Callable[[Any], None]], None]] = {}
         self._executor = None
+        self.clock: Any = None
+        # Called as tap(topic, msg) on every publish, after the subscribers' deliveries are
+        # queued: what a recorder sees.  A tap must not keep a message it will mutate.
         self.taps: list[Callable[[str, Any], None]] = []
 
     def attach(self, context: Any) -> None:
         self._executor = context.executor
+        self.clock = context.clock
+
+    def add_tap(self, tap: Callable[[str, Any], None]) -> None:
+        """See every message published in this context: ``tap(topic, msg)`` at publish time."""
+        self.taps.append(tap)
+
+    def remove_tap(self, tap: Callable[[str, Any], None]) -> None:
+        if tap in self.taps:
+            self.taps.remove(tap)
 
     # ------------------------------------------------------------------ topics
     def advertise(self, topic: str, msg_type: type) -> Callable[[Any], None]:

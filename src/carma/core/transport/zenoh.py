@@ -105,6 +105,10 @@ class ZenohTransport:
         self._tokens: dict[str, Any] = {}
         self._lock = threading.Lock()
         self._executor = None
+        self.clock: Any = None
+        # tap(topic, msg) on every publish of this process, after the payload is put: what
+        # an in-process recorder sees (other processes' topics: subscribe_raw).
+        self.taps: list[Callable[[str, Any], None]] = []
         self._closed = False
         # Samples received on Zenoh threads, waiting for the executor: (handle, sample).
         self._pending: deque[tuple[Callable[[Any], None], Any]] = deque()
@@ -137,7 +141,16 @@ class ZenohTransport:
 
     def attach(self, context: Any) -> None:
         self._executor = context.executor
+        self.clock = context.clock
         context.graph.add_listener(self._graph_changed)
+
+    def add_tap(self, tap: Callable[[str, Any], None]) -> None:
+        """See every message this process publishes: ``tap(topic, msg)`` at publish time."""
+        self.taps.append(tap)
+
+    def remove_tap(self, tap: Callable[[str, Any], None]) -> None:
+        if tap in self.taps:
+            self.taps.remove(tap)
 
     def key(self, name: str) -> str:
         key = name.strip("/")
@@ -175,9 +188,13 @@ class ZenohTransport:
         )
         put = publisher.put
         serialize = msgs.serialize
+        taps = self.taps
 
         def publish(msg: Any) -> None:
             put(serialize(msg))
+            if taps:
+                for tap in taps:
+                    tap(topic, msg)
 
         self._pubs[id(publish)] = publisher
         return publish
