@@ -296,7 +296,7 @@ class BagReader:
             if name.startswith("node:"):
                 out[name[5:]] = {"class": values.get("class", ""), "name": values.get("name", ""),
                                  "namespace": values.get("namespace", "/"),
-                                 "params": json.loads(values.get("params", "{}")),
+                                 "params": yaml.safe_load(values.get("params", "{}")) or {},
                                  "subscriptions": json.loads(values.get("subscriptions", "[]")),
                                  "publishers": json.loads(values.get("publishers", "[]"))}
         return out

@@ -269,13 +269,11 @@ class Recorder:
         """One Metadata record per node of ``context`` (``node:<fqn>``): its class, parameters
         and topics, so the recording documents its configuration and :mod:`carma.bag.replay`
         can rebuild a node from it."""
-        from carma.core.params import to_plain
-
         for fqn, node in sorted(context.nodes.items()):
             cls = type(node)
-            try:
-                params = json.dumps(to_plain(node.params), allow_nan=True, default=str)
-            except (TypeError, ValueError):
+            try:  # YAML keeps what JSON would not (integer keys, NaN)
+                params = yaml.safe_dump(_plain(node.params), sort_keys=False)
+            except yaml.YAMLError:
                 params = "{}"
             subs = sorted({s.topic for s in getattr(node, "_subscriptions", [])})
             pubs = sorted({p.topic for p in getattr(node, "_publishers", [])})
@@ -345,6 +343,29 @@ class Recorder:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def _plain(obj: Any) -> Any:
+    """Parameters as plain YAML data, keeping mapping keys as they are (a table keyed by
+    integers validates back only with integer keys)."""
+    import dataclasses
+    import enum
+
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, enum.Enum):
+        return obj.name
+    if isinstance(obj, dict):
+        return {(k if isinstance(k, (str, int, float, bool)) else str(k)): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, set, frozenset)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, (str, int, float, bool)) or obj is None:
+        return obj
+    if hasattr(obj, "item"):  # numpy scalars
+        return obj.item()
+    return str(obj)
 
 
 class _LateClock:
