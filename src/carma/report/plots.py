@@ -52,19 +52,39 @@ def _nan_none(values: list[float]) -> list[float]:
 
 
 def time_space(series: dict[str, VehicleSeries], path: Path, title: str = "") -> Path:
-    fig, ax = plt.subplots(figsize=(8, 5))
+    """Top: downtrack against time for every vehicle.  Bottom (when CARMA vehicles drive):
+    each CARMA vehicle's downtrack relative to the front one's, where a platoon's spacing
+    and a disturbance travelling down it are visible at any road length."""
+    carma = _carma(series)
+    rows = 2 if len(carma) > 1 else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 4.2 * rows), sharex=True, squeeze=False)
+    ax = axes[0][0]
     for _, s in sorted(series.items()):
         c = s.columns
         if s.kind == "carma":
             ax.plot(c["time_s"], c["downtrack_m"], linewidth=1.6, label=s.vehicle)
         else:
             ax.plot(c["time_s"], c["downtrack_m"], color="0.7", linewidth=0.7)
-    ax.set_xlabel("time [s]")
     ax.set_ylabel("downtrack [m]")
     ax.set_title(f"time-space diagram{': ' + title if title else ''}")
     ax.grid(True, alpha=0.3)
-    if _carma(series):
+    if carma:
         ax.legend(loc="upper left", fontsize="small")
+    if rows == 2:
+        front = max(carma, key=lambda s: s.columns["downtrack_m"][0] if s.columns["downtrack_m"] else -math.inf)
+        ref = dict(zip(front.columns["time_s"], front.columns["downtrack_m"]))
+        rel = axes[1][0]
+        for s in carma:
+            c = s.columns
+            pairs = [(t, x - ref[t]) for t, x in zip(c["time_s"], c["downtrack_m"]) if t in ref]
+            if pairs:
+                rel.plot([p[0] for p in pairs], [p[1] for p in pairs], linewidth=1.3, label=s.vehicle)
+        rel.set_ylabel(f"downtrack - {front.vehicle}'s [m]")
+        rel.set_title(f"relative to the front CARMA vehicle ({front.vehicle})")
+        rel.grid(True, alpha=0.3)
+        axes[-1][0].set_xlabel("time [s]")
+    else:
+        ax.set_xlabel("time [s]")
     return _save(fig, path)
 
 
