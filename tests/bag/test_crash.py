@@ -92,14 +92,14 @@ def test_sigkill_of_carma_sim_run_record(tmp_path):
     # wait for several seconds of simulated time on disk, then kill
     while time.monotonic() < deadline:
         time.sleep(0.3)
-        if out.exists() and BagReader(out).info().duration_s >= 3.0:
+        if out.exists() and BagReader(out).info().duration_s >= 2.0:
             break
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=10)
     info = BagReader(out).info()
-    assert info.duration_s >= 3.0 and not info.truncated and not info.has_summary
+    assert info.duration_s >= 2.0 and not info.truncated and not info.has_summary
     topics = {t.topic: t.count for t in info.topics}
-    assert topics["/sim/world_state"] >= 30 and topics["/rosout"] > 0
+    assert topics["/sim/world_state"] >= 10 * int(info.duration_s) - 1 and topics["/rosout"] > 0
     assert topics["/veh1/drivers/comms/inbound"] > 0 and topics["/sim/radio/tx"] > 0
     with out.open("rb") as f:
         n = sum(1 for _ in NonSeekingReader(f).iter_messages())

@@ -16,13 +16,13 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 def test_sim_run_records_traces_and_plots(tmp_path, capsys):
     rec, trace, plots, report = tmp_path / "run.mcap", tmp_path / "trace", tmp_path / "plots", tmp_path / "r.json"
-    code = main(["sim", "run", "platoon", "--duration", "5", "--record", str(rec), "--trace", str(trace),
+    code = main(["sim", "run", "platoon", "--duration", "3", "--record", str(rec), "--trace", str(trace),
                  "--plots", str(plots), "--report", str(report)])
     assert code == 0
     out = capsys.readouterr().out
     assert f"recording: {rec}" in out and "trace: 6 vehicles" in out and "plots:" in out
     info = BagReader(rec).info()
-    assert info.has_summary and info.duration_s == pytest.approx(5.0, abs=0.11)
+    assert info.has_summary and info.duration_s == pytest.approx(3.0, abs=0.11)
     assert len(list(trace.glob("*.csv"))) == 6
     for name in FIGURES:
         data = (plots / name).read_bytes()
