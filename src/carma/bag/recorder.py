@@ -30,7 +30,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable
 
 import yaml
 
@@ -380,11 +380,3 @@ class _LateClock:
         if clock is None:
             raise BagError("recorder: the transport is not attached to a context yet")
         return clock.now()
-
-
-def parse_topics(values: Sequence[str]) -> list[str]:
-    """Topic arguments as given (``a b`` or ``a,b``), flattened."""
-    out: list[str] = []
-    for value in values:
-        out.extend(v for v in value.split(",") if v.strip())
-    return out

@@ -7,6 +7,10 @@ see it: they use :class:`carma.core.node.Node`.  Two exist:
   context's executor, so delivery order is deterministic.
 - ``zenoh``: CDR payloads over eclipse-zenoh (services as queryables, the graph as
   liveliness tokens), for nodes in several processes or machines.
+
+Both also offer taps for recorders (``add_tap(tap)`` / ``remove_tap(tap)``: ``tap(topic,
+msg)`` on every publish in this process, after the subscribers' deliveries are queued) and
+the ``clock`` of the context they are attached to; subscribers see no difference.
 """
 
 from __future__ import annotations
