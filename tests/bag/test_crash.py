@@ -41,7 +41,12 @@ def _env() -> dict[str, str]:
 
 
 def _kill_after(proc: subprocess.Popen, seconds: float) -> list[tuple[int, int]]:
+    """Read the child's reports for ``seconds`` after its first one (start-up excluded), then SIGKILL it."""
     reported = []
+    first = proc.stdout.readline()
+    if first:
+        i, t = first.split()
+        reported.append((int(i), int(t)))
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         line = proc.stdout.readline()
@@ -56,10 +61,10 @@ def _kill_after(proc: subprocess.Popen, seconds: float) -> list[tuple[int, int]]
 
 def test_sigkill_loses_at_most_the_last_second(tmp_path):
     bag = tmp_path / "killed"  # a rosbag2 directory: rosbags opens it too
-    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(bag)], stdout=subprocess.PIPE, text=True,
-                            env=_env())
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(bag)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=_env())
     reported = _kill_after(proc, 3.0)
-    assert proc.returncode == -signal.SIGKILL
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.read()[-2000:]
     assert len(reported) > 20
     last_t = reported[-1][1]
     # every message written more than one second before the last report must be there

@@ -87,7 +87,6 @@ class _Channel:
     topic: str
     encoding: str
     metadata: dict[str, str] = field(default_factory=dict)
-    count: int = 0
 
 
 class McapWriter:
@@ -168,23 +167,24 @@ class McapWriter:
         return self._chunk_start
 
     def add_message(self, channel_id: int, log_time_ns: int, data: bytes,
-                    publish_time_ns: int | None = None) -> None:
+                    publish_time_ns: int | None = None, _pack=_MSG_HEAD.pack) -> None:
         """Append one message to the open chunk (log times must not decrease)."""
         n = len(data)
-        seq = self._seq = self._seq + 1
-        self._buf.append(_MSG_HEAD.pack(OP_MESSAGE, 22 + n, channel_id, seq & 0xFFFFFFFF, log_time_ns,
-                                        log_time_ns if publish_time_ns is None else publish_time_ns))
-        self._buf.append(data)
-        index = self._index.get(channel_id)
-        if index is None:
+        seq = self._seq = (self._seq + 1) & 0xFFFFFFFF
+        buf = self._buf
+        buf.append(_pack(OP_MESSAGE, 22 + n, channel_id, seq, log_time_ns,
+                         log_time_ns if publish_time_ns is None else publish_time_ns))
+        buf.append(data)
+        try:
+            index = self._index[channel_id]
+        except KeyError:
             index = self._index[channel_id] = []
-        index.append(log_time_ns)
-        index.append(self._size)
-        self._size += 31 + n
+        size = self._size
+        index.extend((log_time_ns, size))
+        self._size = size + 31 + n
         if self._chunk_start is None:
             self._chunk_start = log_time_ns
         self._chunk_end = log_time_ns
-        self._channels[channel_id].count += 1
 
     def flush_chunk(self) -> None:
         """Write the open chunk (and definitions added since the last one), then a new tail."""
@@ -251,8 +251,8 @@ class McapWriter:
         groups: list[tuple[int, bytes]] = []
         groups.append((OP_SCHEMA, b"".join(self._schema_record(i) for i in sorted(self._schemas))))
         groups.append((OP_CHANNEL, b"".join(self._channel_record(i) for i in sorted(self._channels))))
-        counts = b"".join(_U16.pack(c.id) + _U64.pack(c.count) for c in sorted(self._channels.values(),
-                                                                                key=lambda c: c.id))
+        counts = b"".join(_U16.pack(cid) + _U64.pack(self.written_counts.get(cid, 0))
+                          for cid in sorted(self._channels))
         stats = struct.pack("<QHIIIIQQ", self.message_count, len(self._schemas), len(self._channels), 0,
                             len(self._metadata_index), len(self._chunks), self.start_ns or 0,
                             self.end_ns or 0) + _U32.pack(len(counts)) + counts

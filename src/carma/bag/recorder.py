@@ -180,16 +180,17 @@ class Recorder:
             if self.closed:
                 return
             writer = self._writer
-            channel_id = self._channels.get((topic, typename))
-            if channel_id is None:
+            try:
+                channel_id = self._channels[(topic, typename)]
+            except KeyError:
                 channel_id = self._channel(topic, typename)
             if log_time_ns < self._last_ns:
                 log_time_ns = self._last_ns
             self._last_ns = log_time_ns
-            start = writer.chunk_start_ns
+            start = writer._chunk_start
             if start is None:
                 self._chunk_wall0 = time.monotonic()
-            elif log_time_ns - start >= self._chunk_ns or writer.chunk_bytes >= self._chunk_max_bytes:
+            elif log_time_ns - start >= self._chunk_ns or writer._size >= self._chunk_max_bytes:
                 self._flush_locked()
                 self._chunk_wall0 = time.monotonic()
             writer.add_message(channel_id, log_time_ns, data)
