@@ -56,3 +56,25 @@ def test_compare_values_tolerances():
     compare_values({"a": 1.0, "l": [1, 2], "s": "x"}, {"a": 1.1, "l": [1], "s": "y"}, "", atol=1e-6, rtol=0.0,
                    time_tol_s=1e-6, out=out)
     assert sorted(p for p, _a, _b in out) == ["a", "l (length)", "s"]
+
+
+def test_a_whole_vehicle_replays_identically_and_a_plugin_parameter_change_shows(platoon_recording, capsys):
+    from carma.bag.vehicle_replay import replay_vehicle
+
+    bag, _report, _summary = platoon_recording
+    same = replay_vehicle(bag, "veh2")
+    assert same.identical, same.text()
+    topics = {t.topic: t for t in same.topics}
+    for name in ("/veh2/guidance/state", "/veh2/guidance/platooning/info", "/veh2/drivers/controller/cmd",
+                 "/veh2/environment/host_state", "/veh2/drivers/comms/outbound", "/sim/radio/tx"):
+        assert topics[name].recorded > 0 and topics[name].replayed == topics[name].recorded, name
+    changed = replay_vehicle(bag, "veh2", overrides=["veh2.guidance.plugin_params.Platooning.time_gap_s=1.0"])
+    assert not changed.identical
+    info = next(t for t in changed.topics if t.topic == "/veh2/guidance/platooning/info")
+    assert info.differing > 0
+    assert any(d.field == "time_gap_s" and d.recorded == 0.6 and d.replayed == 1.0 for d in changed.differences)
+    assert main(["bag", "replay", str(bag), "--vehicle", "veh2", "--set",
+                 "veh2.guidance.plugin_params.Platooning.time_gap_s=1.0"]) == 4
+    assert "DIFFERENT" in capsys.readouterr().out
+    with pytest.raises(BagError, match="no CARMA vehicle 'veh9'"):
+        replay_vehicle(bag, "veh9")

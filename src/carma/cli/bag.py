@@ -51,15 +51,19 @@ def register(sub) -> None:
     exp.set_defaults(func=export_bag)
 
     rep = verbs.add_parser(
-        "replay", help="re-run recorded nodes on their recorded inputs and compare their outputs",
-        description="Rebuilds each node from the parameters the recording holds, feeds it its recorded "
-                    "inputs on a replay clock and compares what it publishes with what was recorded. "
-                    "Exit status 0: identical within tolerances; 4: differences.")
+        "replay", help="re-run recorded nodes (or a whole vehicle) on their recorded inputs and compare",
+        description="--node: rebuilds each node from the parameters the recording holds; --vehicle: rebuilds "
+                    "every node of a CARMA vehicle from the recorded scenario and overrides, as the run did. "
+                    "Feeds them their recorded inputs on a replay clock and compares what they publish with "
+                    "what was recorded. Exit status 0: identical within tolerances; 4: differences.")
     rep.add_argument("bag")
-    rep.add_argument("--node", action="append", required=True, metavar="FQN",
+    who = rep.add_mutually_exclusive_group(required=True)
+    who.add_argument("--node", action="append", metavar="FQN",
                      help="node to replay, e.g. /veh1/environment/sensor_fusion (repeatable)")
+    who.add_argument("--vehicle", metavar="ID", help="replay every node of this CARMA vehicle, e.g. veh1")
     rep.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                     help="change a parameter of the replayed node(s), e.g. host.gnss_sigma_m=2.0")
+                     help="change a parameter: with --node the node's (host.gnss_sigma_m=2.0), with --vehicle "
+                          "as 'carma sim run --set' (veh1.guidance.plugin_params.Platooning.time_gap_s=1.0)")
     rep.add_argument("--atol", type=float, default=1e-6, help="absolute tolerance for numbers")
     rep.add_argument("--rtol", type=float, default=1e-9, help="relative tolerance for numbers")
     rep.add_argument("--json", action="store_true", help="print the comparison as JSON")
@@ -148,9 +152,14 @@ def export_bag(args) -> int:
 
 
 def replay_bag(args) -> int:
-    from carma.bag.replay import replay
+    if args.vehicle:
+        from carma.bag.vehicle_replay import replay_vehicle
 
-    result = replay(args.bag, args.node, overrides=args.set, atol=args.atol, rtol=args.rtol)
+        result = replay_vehicle(args.bag, args.vehicle, overrides=args.set, atol=args.atol, rtol=args.rtol)
+    else:
+        from carma.bag.replay import replay
+
+        result = replay(args.bag, args.node, overrides=args.set, atol=args.atol, rtol=args.rtol)
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
     else:
