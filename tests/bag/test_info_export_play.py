@@ -16,8 +16,6 @@ from carma.cli import main
 from carma.msgs import carma_msgs
 
 
-
-
 def _known_recording(path):
     with Recorder(path, flush_thread=False, metadata={"scenario": "unit", "seed": 3}) as rec:
         events = [(1.0 + 0.1 * k, "/veh1/guidance/state", carma_msgs.GuidanceState(state_name="ENGAGED"))

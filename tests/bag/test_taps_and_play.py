@@ -22,7 +22,7 @@ def _free_endpoint() -> str:
 def test_inproc_tap_sees_every_publish_and_changes_no_delivery():
     ctx = Context.simulated(seed=1, rosout=False)
     seen, delivered = [], []
-    tap = lambda topic, msg: seen.append((topic, msg.state_name, ctx.now()))  # noqa: E731
+    tap = lambda topic, msg: seen.append((topic, msg.state_name, ctx.now()))
     ctx.transport.add_tap(tap)
     node = ctx.add_node(Node, "n", "/veh1")
     node.create_subscription(carma_msgs.GuidanceState, "a", lambda m: delivered.append(m.state_name))

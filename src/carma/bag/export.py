@@ -36,7 +36,7 @@ from typing import Any
 from carma.bag.errors import BagError
 from carma.bag.reader import BagReader
 
-__all__ = ["COLUMNS", "VehicleSeries", "build_series", "export_csv", "KIND_NAMES"]
+__all__ = ["COLUMNS", "KIND_NAMES", "VehicleSeries", "build_series", "export_csv"]
 
 COLUMNS = ("time_s", "vehicle", "kind", "downtrack_m", "lane", "speed_mps", "accel_mps2", "cmd_speed_mps",
            "leader", "gap_m", "time_gap_s", "guidance_state", "plugin", "platoon_state", "desired_gap_m",

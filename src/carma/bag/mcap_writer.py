@@ -23,11 +23,11 @@ from __future__ import annotations
 import os
 import struct
 import zlib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable
 
-__all__ = ["McapWriter", "MAGIC", "ChunkInfo", "available_compressions"]
+__all__ = ["MAGIC", "ChunkInfo", "McapWriter", "available_compressions"]
 
 MAGIC = b"\x89MCAP0\r\n"
 

@@ -11,7 +11,8 @@ real time the player paces itself on the wall clock (:meth:`BagPlayer.play_realt
 from __future__ import annotations
 
 import time
-from typing import Any, Callable, Iterable
+from collections.abc import Callable, Iterable
+from typing import Any
 
 from carma import msgs
 from carma.bag.errors import BagError

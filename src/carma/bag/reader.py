@@ -14,18 +14,26 @@ import json
 import math
 import struct
 import zlib
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any
 
 import yaml
 
 from carma import msgs
 from carma.bag.errors import BagError
-from carma.bag.mcap_writer import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_FOOTER, OP_MESSAGE, OP_METADATA,
-                                   OP_SCHEMA)
+from carma.bag.mcap_writer import (
+    MAGIC,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_FOOTER,
+    OP_MESSAGE,
+    OP_METADATA,
+    OP_SCHEMA,
+)
 
-__all__ = ["BagReader", "BagInfo", "TopicInfo", "RawMessage", "resolve_bag_file", "format_info"]
+__all__ = ["BagInfo", "BagReader", "RawMessage", "TopicInfo", "format_info", "resolve_bag_file"]
 
 _RECORD_HEAD = struct.Struct("<BQ")
 _MSG_FIXED = struct.Struct("<HIQQ")
@@ -336,7 +344,7 @@ def _fmt_time(ns: int | None) -> str:
     s = ns / 1e9
     if s > 1e8:  # wall clock
         import datetime
-        return datetime.datetime.fromtimestamp(s, datetime.timezone.utc).isoformat(timespec="milliseconds")
+        return datetime.datetime.fromtimestamp(s, datetime.UTC).isoformat(timespec="milliseconds")
     return f"{s:.3f} s"
 
 

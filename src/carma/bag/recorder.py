@@ -28,9 +28,10 @@ import json
 import os
 import threading
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import yaml
 
@@ -39,7 +40,7 @@ from carma.bag.errors import BagError
 from carma.bag.mcap_writer import McapWriter, available_compressions
 from carma.bag.schema import ros2msg_schema
 
-__all__ = ["Recorder", "RecordingSummary", "TopicFilter", "default_compression", "bag_files"]
+__all__ = ["Recorder", "RecordingSummary", "TopicFilter", "bag_files", "default_compression"]
 
 LIBRARY = "carma recorder"
 ENCODING_PREFIX = "application/cdr;"
@@ -184,8 +185,7 @@ class Recorder:
                 channel_id = self._channels[(topic, typename)]
             except KeyError:
                 channel_id = self._channel(topic, typename)
-            if log_time_ns < self._last_ns:
-                log_time_ns = self._last_ns
+            log_time_ns = max(log_time_ns, self._last_ns)
             self._last_ns = log_time_ns
             start = writer._chunk_start
             if start is None:
@@ -339,10 +339,10 @@ class Recorder:
         tmp.write_text(yaml.safe_dump(info, sort_keys=False))
         os.replace(tmp, target)
 
-    def __enter__(self) -> "Recorder":
+    def __enter__(self) -> Recorder:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 

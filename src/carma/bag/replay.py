@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import importlib
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import yaml
 
@@ -36,7 +37,7 @@ from carma import msgs
 from carma.bag.errors import BagError
 from carma.bag.reader import BagReader
 
-__all__ = ["replay", "replay_built", "ReplayResult", "TopicComparison", "Difference", "compare_values"]
+__all__ = ["Difference", "ReplayResult", "TopicComparison", "compare_values", "replay", "replay_built"]
 
 ROSOUT = "/rosout"
 MAX_DIFFERENCES = 20

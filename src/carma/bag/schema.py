@@ -10,12 +10,12 @@ so a recording documents its own fields and units; standard types (``std_msgs``,
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 
 from carma import msgs
 
-__all__ = ["ros2msg_schema", "SEPARATOR"]
+__all__ = ["SEPARATOR", "ros2msg_schema"]
 
 SEPARATOR = "=" * 80
 
@@ -37,7 +37,7 @@ def _full_name(short: str) -> str:
     return f"{package}/msg/{name}"
 
 
-@lru_cache(maxsize=None)
+@cache
 def ros2msg_schema(typename: str) -> str:
     """The schema text of ``typename`` (``pkg/msg/Name``) as MCAP ``ros2msg`` schemas carry it."""
     full = msgs.get_type(typename).__msgtype__

@@ -19,8 +19,9 @@ the session and platform modules when called, as a CLI verb would.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from carma.bag.errors import BagError
 from carma.bag.reader import BagReader

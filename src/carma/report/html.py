@@ -17,7 +17,7 @@ from typing import Any
 from carma.bag.reader import BagReader
 from carma.report.plots import write_figures
 
-__all__ = ["write_report_page", "render_page"]
+__all__ = ["render_page", "write_report_page"]
 
 _VEHICLE_KEYS = (("distance_m", "distance [m]", ".1f"), ("mean_speed_mps", "mean speed [m/s]", ".2f"),
                  ("guidance_engaged_s", "engaged [s]", ".1f"), ("speed_tracking_rms_mps", "speed rms [m/s]", ".2f"),

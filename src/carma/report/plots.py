@@ -23,14 +23,21 @@ from typing import Any
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (the backend is chosen before pyplot loads)
+matplotlib.use("Agg")  # before pyplot loads: no display is needed or touched
+import matplotlib.pyplot as plt
 
-from carma.bag.export import VehicleSeries, build_series  # noqa: E402
-from carma.bag.reader import BagReader  # noqa: E402
+from carma.bag.export import VehicleSeries, build_series
+from carma.bag.reader import BagReader
 
-__all__ = ["write_figures", "time_space", "speed_profiles", "platoon_gaps", "accelerations",
-           "message_counts", "FIGURES"]
+__all__ = [
+    "FIGURES",
+    "accelerations",
+    "message_counts",
+    "platoon_gaps",
+    "speed_profiles",
+    "time_space",
+    "write_figures",
+]
 
 FIGURES = ("time_space.png", "speed.png", "platoon_gaps.png", "acceleration.png", "message_counts.png")
 _DPI = 100
