@@ -66,3 +66,17 @@ def test_topic_groups():
     assert topic_group("/veh1/drivers/gnss/fix") == "drivers"
     assert topic_group("/veh1/guidance/state") == "guidance"
     assert topic_group("/sim/world_state") == "world / device bus"
+
+
+def test_a_recording_without_the_world_gives_message_counts(tmp_path):
+    from carma.bag import Recorder
+    from carma.msgs import carma_msgs
+    from carma.report.html import write_report_page
+
+    path = tmp_path / "live.mcap"
+    with Recorder(path, flush_thread=False) as rec:
+        for k in range(30):
+            rec.write("/veh1/guidance/state", carma_msgs.GuidanceState(state_name="ENGAGED"), 0.1 * k)
+    page = write_report_page(path, tmp_path / "out")
+    assert sorted(p.name for p in (tmp_path / "out").glob("*.png")) == ["message_counts.png"]
+    assert "message_counts.png" in page.read_text()

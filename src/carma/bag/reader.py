@@ -5,7 +5,8 @@ names the MCAP file) and reads it by one linear scan of its records, so it reads
 file, a file still being written and the file a crash left (it stops at the first
 incomplete record and says so in :attr:`BagReader.truncated`).  Chunks compressed with
 zstd (or lz4, when the ``lz4`` package is installed) or not at all are read; messages are
-CDR and decode to this platform's classes (:func:`carma.msgs.deserialize`).
+CDR and decode to this platform's classes (:func:`carma.msgs.deserialize`).  A scan reads
+the whole file into memory first (one read; a 200 s, 8-vehicle run is 80 MB).
 """
 
 from __future__ import annotations

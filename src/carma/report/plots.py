@@ -192,17 +192,25 @@ def message_counts(reader: BagReader, path: Path, bin_s: float = 1.0) -> Path:
 
 
 def write_figures(bag: str | Path | BagReader, out_dir: str | Path, title: str = "") -> dict[str, Path]:
-    """Write every figure of :data:`FIGURES` into ``out_dir``; returns name -> path."""
+    """Write the figures of :data:`FIGURES` into ``out_dir``; returns name -> path.  A
+    recording without the world's topics (``carma bag record`` of a system without a
+    simulated world) gives the message counts only."""
+    from carma.bag.errors import BagError
+
     reader = bag if isinstance(bag, BagReader) else BagReader(bag)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    series = build_series(reader)
+    try:
+        series = build_series(reader)
+    except BagError:
+        series = None
     if not title:
         title = reader.read_metadata().get("carma", {}).get("scenario", "")
-    return {
-        "time_space.png": time_space(series, out / "time_space.png", title),
-        "speed.png": speed_profiles(series, out / "speed.png"),
-        "platoon_gaps.png": platoon_gaps(series, out / "platoon_gaps.png"),
-        "acceleration.png": accelerations(series, out / "acceleration.png"),
-        "message_counts.png": message_counts(reader, out / "message_counts.png"),
-    }
+    figures: dict[str, Path] = {}
+    if series is not None:
+        figures["time_space.png"] = time_space(series, out / "time_space.png", title)
+        figures["speed.png"] = speed_profiles(series, out / "speed.png")
+        figures["platoon_gaps.png"] = platoon_gaps(series, out / "platoon_gaps.png")
+        figures["acceleration.png"] = accelerations(series, out / "acceleration.png")
+    figures["message_counts.png"] = message_counts(reader, out / "message_counts.png")
+    return figures
