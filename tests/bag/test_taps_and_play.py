@@ -86,3 +86,17 @@ def test_bag_play_publishes_over_zenoh(tmp_path, capsys):
     with lock:
         assert len(got) >= 30  # the first samples may go before the routes are known
         assert got[-1] == ("veh1/guidance/state", "application/cdr;carma_msgs/msg/GuidanceState")
+
+
+def test_playback_skips_types_it_does_not_know(tmp_path):
+    from carma.bag.player import BagPlayer
+
+    path = tmp_path / "foreign.mcap"
+    with Recorder(path, flush_thread=False) as rec:
+        rec.write("/ok", carma_msgs.GuidanceState(), 0.0)
+        rec.write_raw("/bad", "carma_msgs/msg/GuidanceState", b"\x00\x01\x00\x00\x07", 1)  # truncated CDR
+    ctx = Context.simulated(seed=1, rosout=False)
+    player = ctx.add_node(BagPlayer, "bag_player", "/", None, reader=BagReader(path))
+    ctx.spin_until(player.schedule() + 0.1)
+    assert player.result.published == 1 and player.result.skipped_undecodable == 1
+    ctx.shutdown()

@@ -60,12 +60,13 @@ class BagPlayer(Node):
                 yield m
 
     def _publish(self, m: RawMessage) -> None:
-        try:
+        try:  # a type this platform does not define, or bytes that do not decode: skipped, counted
             msg = msgs.deserialize(m.data, m.typename)
+            pub = self._publisher(m)
         except msgs.MessageError:
             self.result.skipped_undecodable += 1
             return
-        self._publisher(m).publish(msg)
+        pub.publish(msg)
         self.result.published += 1
         self.result.topics[m.topic] = self.result.topics.get(m.topic, 0) + 1
 

@@ -138,7 +138,8 @@ def play_bag(args) -> int:
         ctx.shutdown()
     print(f"published {result.published} messages on {len(result.topics)} topics: "
           f"{result.recorded_s:.1f} s of recording in {result.wall_s:.1f} s"
-          f"{' (stopped)' if stop.is_set() else ''}")
+          f"{' (stopped)' if stop.is_set() else ''}"
+          f"{f'; {result.skipped_undecodable} skipped (unknown type or bad bytes)' if result.skipped_undecodable else ''}")
     return 0
 
 
