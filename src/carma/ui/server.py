@@ -209,7 +209,7 @@ class BridgeServer:
         self._stopped = asyncio.Event()
         async with serve(self._handler, self.host, self.port, max_size=4 * self.max_frame_bytes,
                          max_queue=64, process_request=self._process_request, compression=None,
-                         ping_interval=self.ping_interval_s, logger=_log) as server:
+                         ping_interval=self.ping_interval_s, close_timeout=2.0, logger=_log) as server:
             self._server = server
             sockets = list(server.sockets)
             if sockets:

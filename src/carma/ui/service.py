@@ -10,6 +10,7 @@ stops when the context shuts down.
 from __future__ import annotations
 
 import sys
+import threading
 from typing import Any, Callable
 
 from carma.ui.auth import Authenticator
@@ -45,6 +46,8 @@ class UiService:
         self.bridge: Bridge | None = None
         self.server: BridgeServer | None = None
         self._final: dict[str, Any] | None = None
+        #: Set once the server listens (for code that starts a session on another thread).
+        self.ready = threading.Event()
 
     @property
     def token(self) -> str:
@@ -64,6 +67,7 @@ class UiService:
             self.bridge.node.shutdown()
             raise
         self.bridge.node.shutdown_hooks.append(self.stop)
+        self.ready.set()
         if self.announce is not None:
             self.announce(f"ui: rosbridge at {url}  operator token: {self.token}")
 
