@@ -1,20 +1,17 @@
 """Acceptance: roslibpy, a standard rosbridge client, against ``carma sim run cruise --ui
 --realtime`` (the same session objects, on an ephemeral loopback port).
 
-The simulated operator does not press engage (``operator.engage_at_s: null``), so the only
-way guidance engages is through the bridge.  The vehicle starts at 20 m/s on a 65 mph (29 m/s)
-zone and its simulated driver keeps 20 m/s (``driver.desired_speed_mps``): only once guidance
-is engaged does it speed up, to follow the route's limit.
+The scenario (``cruise_ui_scenario`` in conftest.py) is cruise where only the UI engages:
+the vehicle holds 20 m/s under its simulated driver and speeds up to the route's limit only
+once guidance is engaged.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from importlib import resources
 
 import pytest
-import yaml
 
 roslibpy = pytest.importorskip("roslibpy", reason="roslibpy is in the test extra (pip install -e '.[test]')")
 
@@ -28,15 +25,10 @@ ENGAGED = 3
 
 
 @pytest.fixture(scope="module")
-def cruise(tmp_path_factory):
-    """The cruise scenario in real time with the UI; stopped at the end of the module."""
-    scenario = yaml.safe_load(resources.files("carma.data").joinpath("scenarios/cruise.yaml").read_text())
-    (veh1,) = [v for v in scenario["vehicles"] if v["id"] == "veh1"]
-    veh1["driver"] = {"desired_speed_mps": 20.0}
-    veh1["config"]["operator"] = {"engage_at_s": None}
-    path = tmp_path_factory.mktemp("ui") / "cruise_ui.yaml"
-    path.write_text(yaml.safe_dump(scenario))
-    session = Session(str(path), seed=1, realtime=True)
+def cruise(cruise_ui_scenario):
+    """The scenario in real time with the UI, as ``carma sim run --ui --realtime`` runs it;
+    stopped at the end of the module."""
+    session = Session(cruise_ui_scenario, seed=1, realtime=True)
     ui = UiService(port=0, token=TOKEN, announce=None)
     session.runner.metrics.append(ui)
     reports: list = []

@@ -38,6 +38,11 @@ def register(sub) -> None:
                      help="inproc (default) or zenoh, so that other processes can tap the topics")
     run.add_argument("--zenoh-listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
                      help="with --transport zenoh: where this run listens (default %(default)s)")
+    run.add_argument("--ui", action="store_true",
+                     help="serve the rosbridge websocket (operator and observer UI) while the run lasts; "
+                          "prints its address and the operator token (CARMA_UI_TOKEN sets it); use with --realtime")
+    run.add_argument("--ui-port", type=int, default=9090, metavar="PORT",
+                     help="with --ui: the port on 127.0.0.1 (default %(default)s, 0 = any free port)")
     run.set_defaults(func=run_scenario)
     lst = verbs.add_parser("list", help="list shipped scenarios")
     lst.set_defaults(func=list_scenarios)
@@ -167,6 +172,8 @@ def run_scenario(args) -> int:
                               platform=not args.no_platform, log_file=args.log, realtime=args.realtime,
                               transport=args.transport, transport_options=options)
             stopper.attach(session)
+            if args.ui:
+                _add_ui(session, args)
             report = session.run(args.duration, progress)
     except StackConfigureError as exc:
         _write_report(report_path, exc.report)
@@ -181,6 +188,17 @@ def run_scenario(args) -> int:
               file=sys.stderr)
         return 130 if stopper.received == "SIGINT" else 143
     return 0
+
+
+def _add_ui(session, args) -> None:
+    """The rosbridge server starts with the session's nodes and stops with them (carma.ui);
+    its figures land in the report under metrics.ui."""
+    from carma.ui.service import UiService
+
+    if not args.realtime:
+        print("ui: without --realtime the simulation runs as fast as it can; clients see it only while it lasts",
+              file=sys.stderr)
+    session.runner.metrics.append(UiService(port=args.ui_port, token=os.environ.get("CARMA_UI_TOKEN") or None))
 
 
 def summary_text(report: dict, report_path: str | None) -> str:

@@ -27,6 +27,7 @@ import secrets
 import time
 from typing import Callable
 
+from carma.core.errors import ConfigError
 from carma.ui.protocol import Auth
 
 __all__ = ["Role", "Authenticator", "READ_ONLY_SERVICE_TYPES", "is_read_only_service", "generate_token",
@@ -73,10 +74,10 @@ class Authenticator:
         if token is None:
             token = generate_token()
         if not isinstance(token, str) or len(token) < MIN_TOKEN_LENGTH or token != token.strip():
-            raise ValueError(f"ui operator token: must be at least {MIN_TOKEN_LENGTH} characters without "
+            raise ConfigError(f"ui operator token (CARMA_UI_TOKEN or --token): must be at least {MIN_TOKEN_LENGTH} characters without "
                              f"surrounding spaces (got {len(token) if isinstance(token, str) else type(token).__name__})")
         if not allowed_time_delta_s > 0:
-            raise ValueError(f"ui allowed_time_delta_s must be > 0 s, got {allowed_time_delta_s!r}")
+            raise ConfigError(f"ui allowed_time_delta_s must be > 0 s, got {allowed_time_delta_s!r}")
         self.token = token
         self.allowed_time_delta_s = float(allowed_time_delta_s)
         self._wall = wall_clock

@@ -199,7 +199,10 @@ class Bridge:
         self.ctx = ctx
         self.auth = authenticator
         self.node: BridgeNode = ctx.add_node(BridgeNode, name, namespace)
-        self.rosapi = Rosapi(graph if graph is not None else LocalGraphView(ctx.graph), ctx.clock.now)
+        #: What the bridge knows of the system: the context's own graph, or (``carma ui
+        #: --connect``) the graph every process announces over Zenoh.
+        self.graph = graph if graph is not None else LocalGraphView(ctx.graph)
+        self.rosapi = Rosapi(self.graph, ctx.clock.now)
         self.service_timeout_s = float(service_timeout_s)
         self.max_calls_per_client = int(max_calls_per_client)
         self.stats = BridgeStats()
@@ -245,7 +248,7 @@ class Bridge:
         except P.ProtocolError as exc:
             self._error(client, str(exc), exc.op_id)
             return
-        kind = type(op).__name__
+        kind = op.op if isinstance(op, P.Unsupported) else _OP_NAMES[type(op)]
         self.stats.ops[kind] = self.stats.ops.get(kind, 0) + 1
         try:
             self._HANDLERS[type(op)](self, client, op)
@@ -265,8 +268,7 @@ class Bridge:
 
     # -------------------------------------------------------------- topics
     def _topic_type(self, topic: str) -> str:
-        entry = self.ctx.graph.topics.get(topic)
-        return entry.type if entry is not None else ""
+        return self.graph.topics().get(topic, "")
 
     def _subscribe(self, client: _Client, op: P.Subscribe) -> None:
         known = self._topic_type(op.topic)
@@ -387,10 +389,9 @@ class Bridge:
                 raise CarmaError(str(exc)) from None
             self._deliver(client, P.service_response_frame(op.service, op.id, values, True))
             return
-        entry = self.ctx.graph.services.get(op.service)
-        if entry is None or not entry.servers:
+        type_name = self.graph.services().get(op.service)
+        if not type_name:
             raise CarmaError(f"no service {op.service} (see /rosapi/services)")
-        type_name = entry.type
         self._check_type(op, type_name)
         if not is_read_only_service(type_name):
             self._require_operator(client, f"call {op.service} ({type_name})")
@@ -481,13 +482,14 @@ class _Refused(CarmaError):
     """An operation the client's role does not allow (counted apart from errors)."""
 
 
+_OP_NAMES = {P.Subscribe: "subscribe", P.Unsubscribe: "unsubscribe", P.Advertise: "advertise",
+             P.Unadvertise: "unadvertise", P.Publish: "publish", P.CallService: "call_service",
+             P.ServiceResponse: "service_response", P.Auth: "auth", P.SetLevel: "set_level"}
+
+
 def _op_text(op: P.Op, text: str) -> str:
     """Prefix an error with the op and its topic or service, unless it already names them."""
-    name = {P.Subscribe: "subscribe", P.Unsubscribe: "unsubscribe", P.Advertise: "advertise",
-            P.Unadvertise: "unadvertise", P.Publish: "publish", P.CallService: "call_service",
-            P.ServiceResponse: "service_response", P.Auth: "auth", P.SetLevel: "set_level"}.get(type(op))
-    if isinstance(op, P.Unsupported):
-        name = op.op
+    name = op.op if isinstance(op, P.Unsupported) else _OP_NAMES[type(op)]
     target = getattr(op, "topic", None) or getattr(op, "service", None) or ""
     prefix = f"{name} {target}".strip()
     return text if text.startswith(prefix) else f"{prefix}: {text}"

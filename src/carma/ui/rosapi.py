@@ -22,13 +22,18 @@ field is refused naming the field.
 
 from __future__ import annotations
 
+import logging
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
 
 from carma.errors import CarmaError
 
-__all__ = ["GraphView", "LocalGraphView", "NodeDetails", "Rosapi", "RosapiError", "ROSAPI_TYPES"]
+__all__ = ["GraphView", "LocalGraphView", "SnapshotGraphView", "NodeDetails", "Rosapi", "RosapiError",
+           "ROSAPI_TYPES"]
+
+_log = logging.getLogger("carma.ui.rosapi")
 
 
 class RosapiError(CarmaError):
@@ -68,6 +73,62 @@ class LocalGraphView:
     def nodes(self) -> dict[str, NodeDetails]:
         return {name: NodeDetails(sorted(e.publishers), sorted(e.subscriptions), sorted(e.services))
                 for name, e in self.graph.nodes.items()}
+
+
+class SnapshotGraphView:
+    """The graph of a system in other processes, from ``snapshot()``: (kind, node, name, type)
+    tuples as the Zenoh transport's ``graph_snapshot`` gives them (kinds ``node``,
+    ``publisher``, ``subscription``, ``service``, ``client``).  A background thread refreshes
+    it every ``refresh_s`` (the snapshot blocks for its timeout, so never on the executor);
+    readers get the latest complete copy."""
+
+    def __init__(self, snapshot: Callable[[], list[tuple[str, str, str, str]]], refresh_s: float = 1.0) -> None:
+        if not refresh_s > 0:
+            raise ValueError(f"refresh_s must be > 0 s, got {refresh_s!r}")
+        self._snapshot = snapshot
+        self.refresh_s = float(refresh_s)
+        self._state: tuple[dict[str, str], dict[str, str], dict[str, NodeDetails]] = ({}, {}, {})
+        self._stop = threading.Event()
+        self.refresh()
+        self._thread = threading.Thread(target=self._run, name="carma-ui-graph", daemon=True)
+        self._thread.start()
+
+    def refresh(self) -> None:
+        topics: dict[str, str] = {}
+        services: dict[str, str] = {}
+        nodes: dict[str, NodeDetails] = {}
+        for kind, node, name, type_ in self._snapshot():
+            details = nodes.setdefault(node, NodeDetails())
+            if kind in ("publisher", "subscription"):
+                topics.setdefault(name, type_)
+                (details.publishing if kind == "publisher" else details.subscribing).append(name)
+            elif kind == "service":
+                services[name] = type_
+                details.services.append(name)
+        for details in nodes.values():
+            details.publishing.sort()
+            details.subscribing.sort()
+            details.services.sort()
+        self._state = (topics, services, nodes)  # one reference swap: readers see a whole copy
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.refresh_s):
+            try:
+                self.refresh()
+            except Exception as exc:  # noqa: BLE001 - keep the last copy, try again
+                _log.warning("graph refresh failed: %s: %s", type(exc).__name__, exc)
+
+    def close(self) -> None:
+        self._stop.set()
+
+    def topics(self) -> dict[str, str]:
+        return self._state[0]
+
+    def services(self) -> dict[str, str]:
+        return self._state[1]
+
+    def nodes(self) -> dict[str, NodeDetails]:
+        return self._state[2]
 
 
 #: service name -> (type, request fields)
