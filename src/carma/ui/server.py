@@ -32,6 +32,7 @@ from collections import deque
 from http import HTTPStatus
 from pathlib import Path
 from typing import Any
+from urllib.parse import unquote
 
 from carma.core.errors import ConfigError, EndpointInUse
 from carma.ui import protocol as P
@@ -231,9 +232,9 @@ class BridgeServer:
         return self._static(connection, request.path)
 
     def _static(self, connection: Any, path: str) -> Any:
-        relative = path.split("?", 1)[0].lstrip("/") or "index.html"
+        relative = unquote(path.split("?", 1)[0]).lstrip("/") or "index.html"
         target = (self.static_dir / relative).resolve()
-        if self.static_dir not in target.parents and target != self.static_dir or not target.is_file():
+        if self.static_dir not in target.parents or not target.is_file():  # never outside static_dir
             return connection.respond(HTTPStatus.NOT_FOUND, f"not found: /{relative}\n")
         response = connection.respond(HTTPStatus.OK, "")
         body = target.read_bytes()
