@@ -269,3 +269,17 @@ def test_status_level_filters(setup):
     assert link.frames == []
     bridge.handle(link, {"op": "set_level", "level": "loud"})  # itself an error, but level is none
     assert link.status_level == "none"
+
+
+def test_a_throttled_stream_converts_only_what_it_sends(setup, monkeypatch):
+    ctx, vehicle, bridge = setup
+    calls = []
+    real = msgs.to_dict
+    monkeypatch.setattr(msgs, "to_dict", lambda m: calls.append(m) or real(m))
+    a, b = connect(bridge), connect(bridge)
+    for link in (a, b):
+        bridge.handle(link, {"op": "subscribe", "topic": "/veh1/guidance/state", "throttle_rate": 500})
+    ctx.spin_for(2.05)
+    assert len(a.ops("publish")) == len(b.ops("publish")) == 4
+    converted = [m for m in calls if isinstance(m, carma_msgs.GuidanceState)]  # to_dict recurses into fields
+    assert len(converted) == 4  # 20 messages came, 4 were sent, each converted once for both clients

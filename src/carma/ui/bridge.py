@@ -9,9 +9,10 @@ publishers and service clients made on demand, shared by every client that needs
 destroyed when the last one is done.
 
 A client is anything with ``send(text)`` that never blocks (:class:`ClientLink`); the
-server's connections queue frames for their websocket with a bounded queue.  Each
-subscription message is converted to its JSON form once (:func:`carma.msgs.to_dict`) and
-the frame encoded once, whatever the number of clients.
+server's connections queue frames for their websocket with a bounded queue.  A message is
+converted to its JSON form (:func:`carma.msgs.to_dict`) and its frame encoded once, whatever
+the number of clients, and only when some client is sent it (a throttled stream keeps the
+message, not its frame, while it waits).
 
 Roles (:mod:`carma.ui.auth`): an observer may subscribe and call read-only services; an
 operator, after ``auth``, may also advertise, publish and call every service.  A refused,
@@ -115,18 +116,21 @@ class _Client:
 
 
 class _ClientSub:
-    """One client's stream of one topic: its subscription ids, throttle and buffer."""
+    """One client's stream of one topic: its subscription ids, throttle and buffer.  The
+    buffer holds messages, not frames: a message that waits is converted only if it is sent."""
 
-    __slots__ = ("client", "ids", "throttle_s", "queue_length", "last_sent_s", "pending", "timer", "bridge")
+    __slots__ = ("client", "ids", "throttle_s", "queue_length", "last_sent_s", "pending", "timer", "tap",
+                 "bridge")
 
-    def __init__(self, bridge: "Bridge", client: _Client) -> None:
+    def __init__(self, bridge: "Bridge", tap: "_Tap", client: _Client) -> None:
         self.bridge = bridge
+        self.tap = tap
         self.client = client
         self.ids: dict[Any, tuple[int, int]] = {}
         self.throttle_s = 0.0
         self.queue_length = 1
         self.last_sent_s = -float("inf")
-        self.pending: deque[str] = deque(maxlen=1)
+        self.pending: deque[Any] = deque(maxlen=1)
         self.timer: Any = None
 
     def update(self) -> None:
@@ -137,15 +141,15 @@ class _ClientSub:
         if self.pending.maxlen != self.queue_length:
             self.pending = deque(self.pending, maxlen=self.queue_length)
 
-    def offer(self, frame: str, now: float) -> None:
+    def offer(self, msg: Any, now: float) -> None:
         if self.throttle_s <= 0.0:
-            self.bridge._deliver(self.client, frame)
+            self.bridge._deliver(self.client, self.tap.frame(msg))
             return
         if not self.pending and now - self.last_sent_s >= self.throttle_s:
             self.last_sent_s = now
-            self.bridge._deliver(self.client, frame)
+            self.bridge._deliver(self.client, self.tap.frame(msg))
             return
-        self.pending.append(frame)
+        self.pending.append(msg)
         if self.timer is None:
             delay = max(0.0, self.last_sent_s + self.throttle_s - now)
             self.timer = self.bridge.node.context.executor.call_later(delay, self.flush)
@@ -155,7 +159,7 @@ class _ClientSub:
         if self.client.closed or not self.pending:
             return
         self.last_sent_s = self.bridge.node.now()
-        self.bridge._deliver(self.client, self.pending.popleft())
+        self.bridge._deliver(self.client, self.tap.frame(self.pending.popleft()))
         if self.pending:
             self.timer = self.bridge.node.context.executor.call_later(self.throttle_s, self.flush)
 
@@ -167,15 +171,24 @@ class _ClientSub:
 
 
 class _Tap:
-    """The bridge's one subscription to a topic, shared by every client streaming it."""
+    """The bridge's one subscription to a topic, shared by every client streaming it.  The
+    frame of the latest message is kept, so each message is converted once."""
 
-    __slots__ = ("topic", "type_name", "subscription", "clients")
+    __slots__ = ("topic", "type_name", "subscription", "clients", "_msg", "_frame")
 
     def __init__(self, topic: str, type_name: str) -> None:
         self.topic = topic
         self.type_name = type_name
         self.subscription: Any = None
         self.clients: dict[int, _ClientSub] = {}
+        self._msg: Any = None
+        self._frame = ""
+
+    def frame(self, msg: Any) -> str:
+        if msg is not self._msg:
+            self._frame = P.publish_frame(self.topic, msgs.to_dict(msg))
+            self._msg = msg
+        return self._frame
 
 
 class _Advert:
@@ -289,7 +302,7 @@ class Bridge:
             self._taps[op.topic] = tap
         stream = tap.clients.get(id(client))
         if stream is None:
-            stream = tap.clients[id(client)] = _ClientSub(self, client)
+            stream = tap.clients[id(client)] = _ClientSub(self, tap, client)
             client.subs[op.topic] = stream
         stream.ids[_NO_ID if op.id is None else op.id] = (op.throttle_rate_ms, op.queue_length)
         stream.update()
@@ -314,16 +327,16 @@ class Bridge:
             return
         tap.clients.pop(id(client), None)
         if not tap.clients:
+            tap._msg = None
             self.node.destroy_subscription(tap.subscription)
             del self._taps[topic]
 
     def _on_message(self, tap: _Tap, msg: Any) -> None:
         if not tap.clients:
             return
-        frame = P.publish_frame(tap.topic, msgs.to_dict(msg))
         now = self.node.now()
         for stream in list(tap.clients.values()):
-            stream.offer(frame, now)
+            stream.offer(msg, now)
 
     def _deliver(self, client: _Client, frame: str) -> None:
         if not client.closed:
