@@ -70,3 +70,28 @@ def test_bad_server_options_are_one_line(ctx, tmp_path):
         BridgeServer(bridge, max_queue=0)
     with pytest.raises(ConfigError, match="not a directory"):
         BridgeServer(bridge, static_dir=tmp_path / "nope")
+
+
+def test_a_connection_queue_drops_the_oldest_frames_and_counts_them():
+    import asyncio
+
+    from carma.ui.server import Connection
+
+    loop = asyncio.new_event_loop()
+    try:
+        conn = Connection(1, "test", loop, max_queue=3, max_queue_chars=1000)
+        for k in range(5):
+            conn.send(f"frame{k}")
+        assert conn.dropped == 2 and conn.pending() == 3
+        assert [conn._pop() for _ in range(4)] == ["frame2", "frame3", "frame4", None]
+        small = Connection(2, "test", loop, max_queue=100, max_queue_chars=10)
+        for text in ("aaaa", "bbbb", "cccc"):
+            small.send(text)
+        assert small.dropped == 1 and [small._pop(), small._pop()] == ["bbbb", "cccc"]
+        small.send("x" * 50)  # one frame larger than the bound still goes (alone)
+        assert small.pending() == 1
+        small.close()
+        small.send("after")
+        assert small.pending() == 0
+    finally:
+        loop.close()

@@ -9,8 +9,9 @@ nodes, carries the operation out and queues the answers on the connection.  So:
 - a malformed, binary or oversized frame is answered with a status error on the loop and
   never reaches the platform (a frame over ``max_frame_bytes`` is refused, one over four
   times that closes the connection, code 1009);
-- each connection has a bounded outgoing queue (``max_queue`` frames): when a client reads
-  too slowly the oldest frames are dropped and counted (:attr:`Connection.dropped`; the
+- each connection has a bounded outgoing queue (``max_queue`` frames and
+  ``max_queue_chars`` characters): when a client reads too slowly the oldest frames are
+  dropped and counted (:attr:`Connection.dropped`; the
   client is told once with a status warning when it catches up), and neither the executor
   nor any other client ever waits for it;
 - each connection may have at most ``max_in_flight`` operations waiting for the executor;
@@ -50,13 +51,16 @@ class Connection:
     """One websocket client: the bounded queue of frames the executor (or the loop) has for
     it and the counters of what was dropped.  :meth:`send` is thread-safe and never blocks."""
 
-    def __init__(self, number: int, peer: str, loop: asyncio.AbstractEventLoop, max_queue: int) -> None:
+    def __init__(self, number: int, peer: str, loop: asyncio.AbstractEventLoop, max_queue: int,
+                 max_queue_chars: int = 16_000_000) -> None:
         self.number = number
         self.peer = peer
         self.status_level = "error"
         self._loop = loop
         self._queue: deque[str] = deque()
         self._max_queue = max_queue
+        self._max_chars = max_queue_chars
+        self._chars = 0
         self._lock = threading.Lock()
         self._wake_pending = False
         self._ready = asyncio.Event()
@@ -76,10 +80,11 @@ class Connection:
             if self.closed:
                 return
             queue = self._queue
-            if len(queue) >= self._max_queue:
-                queue.popleft()
-                self.dropped += 1
             queue.append(text)
+            self._chars += len(text)
+            while len(queue) > self._max_queue or (self._chars > self._max_chars and len(queue) > 1):
+                self._chars -= len(queue.popleft())
+                self.dropped += 1
             if self._wake_pending:
                 return
             self._wake_pending = True
@@ -96,7 +101,9 @@ class Connection:
     def _pop(self) -> str | None:
         with self._lock:
             if self._queue:
-                return self._queue.popleft()
+                text = self._queue.popleft()
+                self._chars -= len(text)
+                return text
             self._ready.clear()
             return None
 
@@ -107,6 +114,7 @@ class Connection:
         with self._lock:
             self.closed = True
             self._queue.clear()
+            self._chars = 0
         self._ready.set()
 
     def status(self, level: str, text: str, op_id: Any = None) -> None:
@@ -125,12 +133,13 @@ class BridgeServer:
     from any thread (the bridge's executor must be spinning for operations to be carried out)."""
 
     def __init__(self, bridge: Bridge, *, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
-                 max_frame_bytes: int = 1_000_000, max_queue: int = 1000, max_in_flight: int = 256,
+                 max_frame_bytes: int = 1_000_000, max_queue: int = 1000, max_queue_chars: int = 16_000_000,
+                 max_in_flight: int = 256,
                  static_dir: str | Path | None = None, ping_interval_s: float | None = 20.0) -> None:
         if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
             raise ConfigError(f"ui port: must be an integer in 0..65535 (0 = any free port), got {port!r}")
         for name, value in (("max_frame_bytes", max_frame_bytes), ("max_queue", max_queue),
-                            ("max_in_flight", max_in_flight)):
+                            ("max_queue_chars", max_queue_chars), ("max_in_flight", max_in_flight)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"ui {name}: must be a positive integer, got {value!r}")
         if static_dir is not None and not Path(static_dir).is_dir():
@@ -140,6 +149,7 @@ class BridgeServer:
         self.port = port
         self.max_frame_bytes = max_frame_bytes
         self.max_queue = max_queue
+        self.max_queue_chars = max_queue_chars
         self.max_in_flight = max_in_flight
         self.static_dir = Path(static_dir).resolve() if static_dir is not None else None
         self.ping_interval_s = ping_interval_s
@@ -251,7 +261,7 @@ class BridgeServer:
         self._count += 1
         remote = ws.remote_address
         peer = f"{remote[0]}:{remote[1]}" if isinstance(remote, tuple) and len(remote) >= 2 else str(remote)
-        conn = Connection(self._count, peer, asyncio.get_running_loop(), self.max_queue)
+        conn = Connection(self._count, peer, asyncio.get_running_loop(), self.max_queue, self.max_queue_chars)
         self._connections[conn.number] = conn
         bridge, executor = self.bridge, self._executor
         executor.call_soon_threadsafe(bridge.connect, conn)
