@@ -283,3 +283,29 @@ def test_a_throttled_stream_converts_only_what_it_sends(setup, monkeypatch):
     assert len(a.ops("publish")) == len(b.ops("publish")) == 4
     converted = [m for m in calls if isinstance(m, carma_msgs.GuidanceState)]  # to_dict recurses into fields
     assert len(converted) == 4  # 20 messages came, 4 were sent, each converted once for both clients
+
+
+class Instructor(Node):
+    """An event topic (operator instructions) at 10 Hz beside the periodic guidance state."""
+
+    def on_configure(self) -> None:
+        pub = self.create_publisher(carma_msgs.UiInstruction, "/veh1/ui/instructions")
+        self.create_timer(0.1, lambda: pub.publish(carma_msgs.UiInstruction(msg="take over")))
+
+
+def test_over_its_budget_the_bridge_sheds_periodic_messages_never_events():
+    ctx = Context.simulated(seed=1)
+    try:
+        ctx.add_node(Vehicle, "guidance", "/veh1/guidance")
+        ctx.add_node(Instructor, "instructor", "/veh1/test")
+        bridge = Bridge(ctx, Authenticator(TOKEN), max_busy_fraction=1e-9)  # any work is over budget
+        link = connect(bridge)
+        for topic in ("/veh1/guidance/state", "/veh1/ui/instructions"):
+            bridge.handle(link, {"op": "subscribe", "topic": topic})
+        ctx.spin_for(1.05)
+        got = [f["topic"] for f in link.ops("publish")]
+        assert got.count("/veh1/ui/instructions") == 10
+        assert got.count("/veh1/guidance/state") < 10 and bridge.stats.shed > 0
+        assert got.count("/veh1/guidance/state") + bridge.stats.shed == 10
+    finally:
+        ctx.shutdown()

@@ -14,6 +14,11 @@ converted to its JSON form (:func:`carma.msgs.to_dict`) and its frame encoded on
 the number of clients, and only when some client is sent it (a throttled stream keeps the
 message, not its frame, while it waits).
 
+The bridge bounds its own cost: it spends at most ``max_busy_fraction`` (25 %) of each
+second of wall time streaming on the executor thread; beyond that, new messages of periodic
+topics (those the platform's topic table lists with a rate) are shed until the next second
+and counted (``stats.shed``); events (alerts, instructions, plans) are always sent.
+
 Roles (:mod:`carma.ui.auth`): an observer may subscribe and call read-only services; an
 operator, after ``auth``, may also advertise, publish and call every service.  A refused,
 malformed or failing operation is answered with a status message (level ``error``, the
@@ -33,11 +38,13 @@ in rosbridge; ``unsubscribe`` with an ``id`` ends that one, without one every on
 from __future__ import annotations
 
 import logging
+import time
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
 
 from carma import msgs
+from carma.msgs import topics as topic_table
 from carma.core.errors import ServiceError
 from carma.core.node import Node
 from carma.errors import CarmaError
@@ -95,12 +102,14 @@ class BridgeStats:
     messages_sent: int = 0
     service_calls: int = 0
     authenticated: int = 0
+    #: Messages of periodic topics not sent because the bridge was over its time budget.
+    shed: int = 0
 
     def as_dict(self) -> dict[str, Any]:
         return {"clients_connected": self.clients_connected, "clients_total": self.clients_total,
                 "ops": dict(sorted(self.ops.items())), "errors": self.errors, "refused": self.refused,
                 "messages_sent": self.messages_sent, "service_calls": self.service_calls,
-                "authenticated": self.authenticated}
+                "authenticated": self.authenticated, "shed": self.shed}
 
 
 class _Client:
@@ -159,7 +168,9 @@ class _ClientSub:
         if self.client.closed or not self.pending:
             return
         self.last_sent_s = self.bridge.node.now()
+        t0 = time.perf_counter()
         self.bridge._deliver(self.client, self.tap.frame(self.pending.popleft()))
+        self.bridge._busy_s += time.perf_counter() - t0
         if self.pending:
             self.timer = self.bridge.node.context.executor.call_later(self.throttle_s, self.flush)
 
@@ -174,11 +185,12 @@ class _Tap:
     """The bridge's one subscription to a topic, shared by every client streaming it.  The
     frame of the latest message is kept, so each message is converted once."""
 
-    __slots__ = ("topic", "type_name", "subscription", "clients", "_msg", "_frame")
+    __slots__ = ("topic", "type_name", "subscription", "clients", "periodic", "_msg", "_frame")
 
     def __init__(self, topic: str, type_name: str) -> None:
         self.topic = topic
         self.type_name = type_name
+        self.periodic = _is_periodic(topic)
         self.subscription: Any = None
         self.clients: dict[int, _ClientSub] = {}
         self._msg: Any = None
@@ -206,9 +218,11 @@ class Bridge:
 
     def __init__(self, ctx: Any, authenticator: Authenticator, *, graph: GraphView | None = None,
                  name: str = "rosbridge", namespace: str = "/ui", service_timeout_s: float = 5.0,
-                 max_calls_per_client: int = 64) -> None:
+                 max_calls_per_client: int = 64, max_busy_fraction: float = 0.25) -> None:
         if not service_timeout_s > 0:
             raise ValueError(f"ui service_timeout_s must be > 0 s, got {service_timeout_s!r}")
+        if not 0.0 < max_busy_fraction <= 1.0:
+            raise ValueError(f"ui max_busy_fraction must be in (0, 1], got {max_busy_fraction!r}")
         self.ctx = ctx
         self.auth = authenticator
         self.node: BridgeNode = ctx.add_node(BridgeNode, name, namespace)
@@ -223,6 +237,12 @@ class Bridge:
         self._taps: dict[str, _Tap] = {}
         self._adverts: dict[str, _Advert] = {}
         self._service_clients: dict[str, Any] = {}
+        #: The executor time [s] the bridge may spend streaming per second of wall time;
+        #: beyond it, new messages of periodic topics are shed (events are always sent).
+        self.busy_budget_s = float(max_busy_fraction)
+        self._window_end = 0.0
+        self._busy_s = 0.0
+        self._shedding = False
 
     # ------------------------------------------------------------------ clients
     def connect(self, link: ClientLink) -> None:
@@ -334,9 +354,21 @@ class Bridge:
     def _on_message(self, tap: _Tap, msg: Any) -> None:
         if not tap.clients:
             return
+        t0 = time.perf_counter()
+        if t0 >= self._window_end:
+            self._window_end, self._busy_s, self._shedding = t0 + 1.0, 0.0, False
+        elif tap.periodic and self._busy_s > self.busy_budget_s:
+            self.stats.shed += 1
+            if not self._shedding:
+                self._shedding = True
+                _log.warning("ui bridge over its budget (%.0f ms of executor time per second): shedding "
+                             "periodic messages for the rest of the second (%d so far)",
+                             self.busy_budget_s * 1000, self.stats.shed)
+            return
         now = self.node.now()
         for stream in list(tap.clients.values()):
             stream.offer(msg, now)
+        self._busy_s += time.perf_counter() - t0
 
     def _deliver(self, client: _Client, frame: str) -> None:
         if not client.closed:
@@ -506,6 +538,18 @@ def _op_text(op: P.Op, text: str) -> str:
     target = getattr(op, "topic", None) or getattr(op, "service", None) or ""
     prefix = f"{name} {target}".strip()
     return text if text.startswith(prefix) else f"{prefix}: {text}"
+
+
+def _is_periodic(topic: str) -> bool:
+    """True for a topic the platform's topic table lists with a rate (a stream whose next
+    message replaces this one); events (rate 0) and topics outside the table are not."""
+    parts = topic.strip("/").split("/", 1)
+    for name in (topic, parts[1] if len(parts) == 2 else ""):
+        try:
+            return topic_table.by_name(name).rate_hz > 0.0
+        except KeyError:
+            continue
+    return False
 
 
 def _full_type(name: str, kind: str) -> str:
