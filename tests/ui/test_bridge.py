@@ -309,3 +309,21 @@ def test_over_its_budget_the_bridge_sheds_periodic_messages_never_events():
         assert got.count("/veh1/guidance/state") + bridge.stats.shed == 10
     finally:
         ctx.shutdown()
+
+
+def test_limits_per_client_and_bad_options():
+    from carma.core.errors import ConfigError
+
+    ctx = Context.simulated(seed=1)
+    try:
+        ctx.add_node(Vehicle, "guidance", "/veh1/guidance")
+        bridge = Bridge(ctx, Authenticator(TOKEN), max_topics_per_client=2)
+        link = connect(bridge)
+        for k in range(3):
+            bridge.handle(link, {"op": "subscribe", "topic": f"/ui/test/t{k}", "type": "std_msgs/String"})
+        assert len(link.errors()) == 1 and "limit 2" in link.errors()[0]
+        assert "/ui/test/t2" not in ctx.graph.topics
+        with pytest.raises(ConfigError, match="ui max_busy_fraction: must be in"):
+            Bridge(ctx, Authenticator(TOKEN), name="other", max_busy_fraction=0)
+    finally:
+        ctx.shutdown()

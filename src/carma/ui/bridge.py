@@ -45,7 +45,7 @@ from typing import Any, Callable, Protocol
 
 from carma import msgs
 from carma.msgs import topics as topic_table
-from carma.core.errors import ServiceError
+from carma.core.errors import ConfigError, ServiceError
 from carma.core.node import Node
 from carma.errors import CarmaError
 from carma.ui import protocol as P
@@ -218,11 +218,16 @@ class Bridge:
 
     def __init__(self, ctx: Any, authenticator: Authenticator, *, graph: GraphView | None = None,
                  name: str = "rosbridge", namespace: str = "/ui", service_timeout_s: float = 5.0,
-                 max_calls_per_client: int = 64, max_busy_fraction: float = 0.25) -> None:
+                 max_calls_per_client: int = 64, max_topics_per_client: int = 1000,
+                 max_busy_fraction: float = 0.25) -> None:
         if not service_timeout_s > 0:
-            raise ValueError(f"ui service_timeout_s must be > 0 s, got {service_timeout_s!r}")
+            raise ConfigError(f"ui service_timeout_s: must be > 0 s, got {service_timeout_s!r}")
         if not 0.0 < max_busy_fraction <= 1.0:
-            raise ValueError(f"ui max_busy_fraction must be in (0, 1], got {max_busy_fraction!r}")
+            raise ConfigError(f"ui max_busy_fraction: must be in (0, 1], got {max_busy_fraction!r}")
+        for option, value in (("max_calls_per_client", max_calls_per_client),
+                              ("max_topics_per_client", max_topics_per_client)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"ui {option}: must be a positive integer, got {value!r}")
         self.ctx = ctx
         self.auth = authenticator
         self.node: BridgeNode = ctx.add_node(BridgeNode, name, namespace)
@@ -232,6 +237,7 @@ class Bridge:
         self.rosapi = Rosapi(self.graph, ctx.clock.now)
         self.service_timeout_s = float(service_timeout_s)
         self.max_calls_per_client = int(max_calls_per_client)
+        self.max_topics_per_client = int(max_topics_per_client)
         self.stats = BridgeStats()
         self._clients: dict[int, _Client] = {}
         self._taps: dict[str, _Tap] = {}
@@ -314,6 +320,9 @@ class Bridge:
         tap = self._taps.get(op.topic)
         if tap is not None and tap.type_name != type_name:
             raise CarmaError(f"topic {op.topic} is streamed with type {tap.type_name}, not {type_name}")
+        if op.topic not in client.subs and len(client.subs) >= self.max_topics_per_client:
+            raise _Refused(f"subscribe {op.topic}: this client already streams {len(client.subs)} topics "
+                           f"(limit {self.max_topics_per_client})")
         if tap is None:
             tap = _Tap(op.topic, type_name)
             msg_type = msgs.get_type(type_name)
