@@ -4,6 +4,7 @@ timers from running on time."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import socket
 import threading
@@ -53,7 +54,7 @@ def never_reading_client(url: str):
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     host, port = url.removeprefix("ws://").split(":")
     sock.connect((host, int(port)))
-    return connect(url, sock=sock, max_queue=1, open_timeout=5, close_timeout=0.5, legacy=True)
+    return connect(url, sock=sock, max_queue=1, open_timeout=5, close_timeout=0.5)
 
 
 def test_bad_frames_and_a_stalled_client_do_not_disturb_others(live):
@@ -61,15 +62,16 @@ def test_bad_frames_and_a_stalled_client_do_not_disturb_others(live):
     url = ui.url
     good = roslibpy.Ros("127.0.0.1", ui.server.port, transport="asyncio")
     good.run(timeout=10)
-    try:
+    with contextlib.ExitStack() as clients:
+        clients.callback(good.close)
         got: list[float] = []
         roslibpy.Topic(good, "/veh1/guidance/state", "carma_msgs/GuidanceState").subscribe(
             lambda m: got.append(time.monotonic()))
 
-        stalled = never_reading_client(url)
+        stalled = clients.enter_context(never_reading_client(url))
         stalled.send(json.dumps({"op": "subscribe", "topic": "/test/blast"}))
 
-        bad = connect(url, open_timeout=5, close_timeout=0.5, legacy=True)
+        bad = clients.enter_context(connect(url, open_timeout=5, close_timeout=0.5))
         bad.send("{not json")  # answered with a status error naming the problem
         first = json.loads(bad.recv(timeout=5))
         assert first["op"] == "status" and first["level"] == "error" and "not JSON" in first["msg"]
@@ -97,7 +99,7 @@ def test_bad_frames_and_a_stalled_client_do_not_disturb_others(live):
         assert vehicle.engaged is False  # the refused call never reached the service
 
         # a frame over four times the limit closes that connection only
-        huge = connect(url, open_timeout=5, close_timeout=0.5, legacy=True)
+        huge = clients.enter_context(connect(url, open_timeout=5, close_timeout=0.5))
         huge.send('{"op": "x", "pad": "' + "z" * (5 * MAX_FRAME_BYTES) + '"}')
         with pytest.raises(ConnectionClosed) as closed:
             for _ in range(10):
@@ -119,7 +121,4 @@ def test_bad_frames_and_a_stalled_client_do_not_disturb_others(live):
         print(f"flood: good client {rate_hz:.1f} Hz; frames received {figures['frames_received']}, "
               f"bad {figures['bad_frames']}, bridge errors {figures['errors']}, dropped {figures['dropped']}; "
               f"worst timer lag {ctx.executor.worst_timer_lag_s * 1000:.1f} ms")
-        stalled.close()
-        bad.close()
-    finally:
-        good.close()
+
