@@ -124,11 +124,11 @@ def test_a_short_token_is_refused(capsys, monkeypatch):
 def test_carma_ui_bridges_a_system_over_zenoh():
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     system = Proc("sim", "run", "cruise", "--realtime", "--transport", "zenoh", "--zenoh-listen", endpoint,
-                  "--duration", "14")
+                  "--duration", "12")
     ui = None
     try:
         time.sleep(3.0)  # the hub listens once the session is built
-        ui = Proc("ui", "--connect", endpoint, "--port", "0", "--duration", "8",
+        ui = Proc("ui", "--connect", endpoint, "--port", "0", "--duration", "6",
                   env={"CARMA_UI_TOKEN": "zenoh-bridge-token-0123"})
         port, token = ui.wait_line(ANNOUNCE, 20.0).groups()
         assert token == "zenoh-bridge-token-0123"
@@ -147,7 +147,9 @@ def test_carma_ui_bridges_a_system_over_zenoh():
             with pytest.raises(roslibpy.core.ServiceException, match="refused"):
                 roslibpy.Service(ros, "/veh1/guidance/engage", "carma_msgs/SetGuidanceEngaged").call(
                     roslibpy.ServiceRequest({"engage": False}), timeout=5)
-            time.sleep(1.5)
+            deadline = time.monotonic() + 3.0
+            while len(hosts) < 10 and time.monotonic() < deadline:
+                time.sleep(0.1)
             assert len(hosts) >= 10 and hosts[-1]["speed_mps"] > 10.0
         finally:
             ros.close()
