@@ -26,6 +26,7 @@ the same port (``static_dir``), so one address serves the UI and its bridge.
 from __future__ import annotations
 
 import asyncio
+import errno
 import logging
 import mimetypes
 import threading
@@ -183,8 +184,11 @@ class BridgeServer:
             self._thread = None
             error = self._start_error
             if isinstance(error, OSError):
-                raise EndpointInUse(f"ui server: cannot listen on {self.host}:{self.port}: "
-                                    f"{error.strerror or error} (pass another --ui-port)") from None
+                reason = (error.strerror or str(error)).lower()
+                if error.errno == errno.EADDRINUSE:
+                    raise EndpointInUse(f"ui server: cannot listen on {self.host}:{self.port}: {reason} "
+                                        f"(pass another port)") from None
+                raise ConfigError(f"ui server: cannot listen on {self.host}:{self.port}: {reason}") from None
             raise ConfigError(f"ui server: {type(error).__name__}: {error}") from None
         return self.url
 
