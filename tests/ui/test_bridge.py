@@ -226,7 +226,8 @@ def test_rosapi_from_the_graph(setup):
     for service, args in (("/rosapi/topics", {}), ("/rosapi/topic_type", {"topic": "/veh1/guidance/state"}),
                           ("/rosapi/services", {}), ("/rosapi/service_type", {"service": "/veh1/guidance/engage"}),
                           ("/rosapi/nodes", {}), ("/rosapi/node_details", {"node": "/veh1/guidance/guidance"}),
-                          ("/rosapi/topics_for_type", {"type": "carma_msgs/GuidanceState"})):
+                          ("/rosapi/topics_for_type", {"type": "carma_msgs/GuidanceState"}),
+                          ("/rosapi/topics_and_raw_types", {}), ("/rosapi/get_time", {})):
         bridge.handle(link, {"op": "call_service", "service": service, "args": args, "id": service})
     answers = {f["id"]: f["values"] for f in link.ops("service_response")}
     topics = answers["/rosapi/topics"]
@@ -238,6 +239,10 @@ def test_rosapi_from_the_graph(setup):
     assert {"/veh1/guidance/guidance", "/ui/rosbridge"} <= set(answers["/rosapi/nodes"]["nodes"])
     assert "/veh1/guidance/state" in answers["/rosapi/node_details"]["publishing"]
     assert answers["/rosapi/topics_for_type"] == {"topics": ["/veh1/guidance/state"]}
+    raw = answers["/rosapi/topics_and_raw_types"]
+    text = raw["typedefs_full_text"][raw["topics"].index("/veh1/guidance/state")]
+    assert text.startswith("uint8 STARTUP=0") and "MSG: std_msgs/Header" in text
+    assert answers["/rosapi/get_time"]["time"]["sec"] == int(ctx.now())
     bridge.handle(link, {"op": "call_service", "service": "/rosapi/topic_type", "args": {"topik": "/x"}})
     assert "topik" in link.errors()[-1]
 

@@ -13,6 +13,11 @@ ROS 2 rosapi's (``rosapi_msgs/srv/*``)::
     /rosapi/nodes              {}                -> {"nodes": [...]}
     /rosapi/node_details       {"node": N}       -> {"subscribing": [...], "publishing": [...], "services": [...]}
     /rosapi/get_time           {}                -> {"time": {"sec", "nanosec", "secs", "nsecs"}}
+    /rosapi/topics_and_raw_types {}              -> {"topics", "types", "typedefs_full_text"}
+
+``topics_and_raw_types`` gives each type's full ros2msg definition (dependencies after
+``MSG:`` separators, as in MCAP schemas): what tools that decode messages generically
+(Foxglove's rosbridge connection) ask for first.
 
 Names are sorted.  ``get_time`` gives the platform clock (simulated time in a simulation),
 with both ROS 2 field names and the ROS 1 ones roslibpy's ``get_time`` reads.  Every rosapi
@@ -142,6 +147,7 @@ ROSAPI_TYPES: dict[str, tuple[str, tuple[str, ...]]] = {
     "/rosapi/nodes": ("rosapi_msgs/srv/Nodes", ()),
     "/rosapi/node_details": ("rosapi_msgs/srv/NodeDetails", ("node",)),
     "/rosapi/get_time": ("rosapi_msgs/srv/GetTime", ()),
+    "/rosapi/topics_and_raw_types": ("rosapi_msgs/srv/TopicsAndRawTypes", ()),
 }
 
 
@@ -210,6 +216,20 @@ class Rosapi:
     def _node_details(self, args: dict) -> dict[str, Any]:
         details = self.graph.nodes().get(_absolute(args.get("node", "")), NodeDetails())
         return {"subscribing": details.subscribing, "publishing": details.publishing, "services": details.services}
+
+    def _topics_and_raw_types(self, args: dict) -> dict[str, Any]:
+        from carma import msgs
+
+        topics = sorted(self.graph.topics().items())
+        texts: dict[str, str] = {}
+        for _, type_ in topics:
+            if type_ not in texts:
+                try:
+                    texts[type_] = msgs.definition_text(type_)
+                except Exception:  # noqa: BLE001 - a type this process cannot describe: no text
+                    texts[type_] = ""
+        return {"topics": [n for n, _ in topics], "types": [t for _, t in topics],
+                "typedefs_full_text": [texts[t] for _, t in topics]}
 
     def _get_time(self, args: dict) -> dict[str, Any]:
         t = self.now()
