@@ -157,6 +157,7 @@ class Rosapi:
     def __init__(self, graph: GraphView, now: Callable[[], float]) -> None:
         self.graph = graph
         self.now = now
+        self._definitions: dict[str, str] = {}  # type -> full definition text (they never change)
 
     @staticmethod
     def provides(service: str) -> bool:
@@ -221,7 +222,7 @@ class Rosapi:
         from carma import msgs
 
         topics = sorted(self.graph.topics().items())
-        texts: dict[str, str] = {}
+        texts = self._definitions
         for _, type_ in topics:
             if type_ not in texts:
                 try:
