@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from carma import msgs
 from carma.core import Context, Node
@@ -332,3 +334,51 @@ def test_limits_per_client_and_bad_options():
             Bridge(ctx, Authenticator(TOKEN), name="other", max_busy_fraction=0)
     finally:
         ctx.shutdown()
+
+
+_json = st.recursive(st.none() | st.booleans() | st.integers(-2**40, 2**40) | st.floats(allow_nan=False)
+                     | st.text(max_size=12), lambda inner: st.lists(inner, max_size=3)
+                     | st.dictionaries(st.text(max_size=8), inner, max_size=3), max_leaves=8)
+_ops = st.sampled_from(["subscribe", "unsubscribe", "advertise", "unadvertise", "publish", "call_service",
+                        "service_response", "auth", "set_level", "advertise_service", "nonsense"])
+_keys = st.sampled_from(["topic", "type", "msg", "args", "service", "throttle_rate", "queue_length", "id",
+                         "compression", "fragment_size", "timeout", "level", "mac", "t", "end", "values"])
+_values = _json | st.sampled_from(["/veh1/guidance/state", "/veh1/guidance/engage", "/veh1/ui/speed_limit",
+                                   "carma_msgs/GuidanceState", "carma_msgs/OperatorSpeedLimit", TOKEN,
+                                   "/rosapi/topics", "std_msgs/String", {"speed_mps": 3.0}, {"engage": True}])
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(frames=st.lists(st.builds(lambda op, extra: {"op": op, **extra}, _ops,
+                                 st.dictionaries(_keys, _values, max_size=5)), min_size=1, max_size=6))
+def test_no_frame_raises_into_the_executor(setup, frames):
+    """Random operations: the bridge answers or ignores each one, never raises, and an
+    observer's frames never engage or publish."""
+    ctx, vehicle, bridge = setup
+    link = connect(bridge)
+    before = len(ctx.callback_errors)
+    for frame in frames:
+        frame = {k: v for k, v in frame.items() if not (k == "mac" and v == TOKEN)}  # stays an observer
+        bridge.handle(link, frame)
+    ctx.spin_for(0.05)
+    bridge.disconnect(link)
+    assert len(ctx.callback_errors) == before
+    assert vehicle.engaged is False and vehicle.commands == []
+    assert not [f for f in link.frames if f["op"] == "status" and "internal error" in f["msg"]]
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(frames=st.lists(st.builds(lambda op, extra: {"op": op, **extra}, _ops,
+                                 st.dictionaries(_keys, _values, max_size=5)), min_size=1, max_size=6))
+def test_no_operator_frame_raises_into_the_executor(setup, frames):
+    ctx, vehicle, bridge = setup
+    link = connect(bridge)
+    bridge.handle(link, {"op": "auth", "mac": TOKEN, "client": "", "dest": "", "rand": "", "t": 0,
+                         "level": "operator", "end": 0})
+    before = len(ctx.callback_errors)
+    for frame in frames:
+        bridge.handle(link, frame)
+    ctx.spin_for(0.05)
+    bridge.disconnect(link)
+    assert len(ctx.callback_errors) == before
+    assert not [f for f in link.frames if f["op"] == "status" and "internal error" in f["msg"]]

@@ -297,9 +297,15 @@ class Bridge:
             if isinstance(op, P.CallService):
                 self._deliver(client, P.service_response_frame(op.service, op.id, str(exc), False))
         except CarmaError as exc:  # bad names, message fields, types: one line naming what and where
-            self._error(client, _op_text(op, str(exc)), op.id)
-            if isinstance(op, P.CallService):
-                self._deliver(client, P.service_response_frame(op.service, op.id, _op_text(op, str(exc)), False))
+            self._fail(client, op, _op_text(op, str(exc)))
+        except Exception as exc:  # noqa: BLE001 - a bug here must not become a platform callback error
+            _log.exception("ui bridge: %s from %s failed", kind, client.link.peer)
+            self._fail(client, op, _op_text(op, f"internal error {type(exc).__name__}: {exc}"))
+
+    def _fail(self, client: _Client, op: P.Op, text: str) -> None:
+        self._error(client, text, op.id)
+        if isinstance(op, P.CallService):
+            self._deliver(client, P.service_response_frame(op.service, op.id, text, False))
 
     def protocol_error(self, link: ClientLink, exc: P.ProtocolError) -> None:
         """Count a frame the server could not decode (the server answers it itself)."""
