@@ -220,13 +220,14 @@ def test_lost_requests_time_out_once():
         ctx.shutdown()
 
 
-def test_scenario_files_differ_only_by_the_server_and_the_plugin():
+@pytest.mark.parametrize("name", ["speed-harmonization", "speed-harmonization-lane-drop"])
+def test_scenario_files_differ_only_by_the_server_and_the_plugin(name):
     import yaml
 
     from carma.sim.scenario import SCENARIOS_DIR
 
-    on = yaml.safe_load((SCENARIOS_DIR / "speed-harmonization.yaml").read_text())
-    off = yaml.safe_load((SCENARIOS_DIR / "speed-harmonization-baseline.yaml").read_text())
+    on = yaml.safe_load((SCENARIOS_DIR / f"{name}.yaml").read_text())
+    off = yaml.safe_load((SCENARIOS_DIR / f"{name}-baseline.yaml").read_text())
     assert [a["app"] for a in on["infrastructure"][0].pop("apps")] == ["speed_harmonization"]
     for v in on["vehicles"]:
         v["config"] = copy.deepcopy(v["config"])  # the files share one config through a YAML anchor

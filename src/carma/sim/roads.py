@@ -539,6 +539,23 @@ FREEWAY_LONG = Road(
     route_lane=0,
 )
 
+# A congested bottleneck (speed harmonization): the right lane closes at a work zone.
+FREEWAY_LANE_DROP = Road(
+    name="freeway_lane_drop",
+    description="Straight two-lane freeway, 3.3 km, heading 045, 65 mph; the right lane (0) closes "
+                "at 2400 m where a 45 mph work zone starts; the shipped "
+                "route (lane 1) ends at 3 km",
+    road_type="freeway",
+    reference=(GeoPoint(38.9750000, -77.0950000, 70.0), GeoPoint(38.9960100, -77.0680500, 70.0)),
+    lane_width_m=3.7,
+    lanes=(
+        Lane(0, 0.0, 2400.0, _FREEWAY_LIMIT, change_from_m=0.0),
+        Lane(1, 0.0, 3300.0, _FREEWAY_LIMIT, speed_zones=((2400.0, 45 * MPH_TO_MPS),)),
+    ),
+    route_lane=1,
+    route_end_m=3000.0,
+)
+
 # A closed test track for the rear-end matrix: straight, 3 lanes, 80 mph (35.8 m/s), so
 # host speeds up to the car's 35 m/s can be run (the freeways stop at 65 mph = 29 m/s).
 TEST_TRACK = Road(
@@ -552,7 +569,8 @@ TEST_TRACK = Road(
 )
 
 ROADS: dict[str, Road] = {r.name: r for r in (FREEWAY_STRAIGHT, FREEWAY_SPEED_ZONES, FREEWAY_ONRAMP,
-                                              ARTERIAL_SIGNAL, FREEWAY_LONG, TEST_TRACK)}
+                                              ARTERIAL_SIGNAL, FREEWAY_LONG, FREEWAY_LANE_DROP,
+                                              TEST_TRACK)}
 
 
 def get_road(name: str) -> Road:
