@@ -155,7 +155,12 @@ class Session:
         from carma.report.signal import SignalMetrics
 
         self.signal_metrics = SignalMetrics() if scenario.road.signals else None
-        collectors = [m for m in (self.platoon_metrics, self.signal_metrics) if m is not None]
+        # Ramp merges (success, time, min TTC, platoon joined): on scenarios with a ramp meter only.
+        from carma.report.merge import MergeMetrics, ramp_lanes
+
+        metered = any(app.get("app") == "ramp_meter" for node in scenario.infrastructure for app in (node.apps or ()))
+        self.merge_metrics = MergeMetrics(ramp_lanes(scenario.road)) if platform and metered else None
+        collectors = [m for m in (self.platoon_metrics, self.signal_metrics, self.merge_metrics) if m is not None]
         options: dict[str, Any] = {"transport": transport, "transport_options": transport_options or {}}
         if log_file:
             options["log_file"] = log_file
@@ -220,8 +225,8 @@ class Session:
                 report = self._report(0.0)
                 raise StackConfigureError([self.failure_line(f) for f in startup], report)
             origin = ctx.now()
-            collectors = [*self.vehicle_metrics, *(m for m in (self.platoon_metrics, self.signal_metrics)
-                                                   if m is not None)]
+            collectors = [*self.vehicle_metrics, *(m for m in (self.platoon_metrics, self.signal_metrics,
+                                                                self.merge_metrics) if m is not None)]
             for metric in collectors:
                 metric.time_origin_s = origin
             for operator in self.operators.values():
@@ -271,6 +276,8 @@ class Session:
             self.platoon_metrics.merge_into(report, report["metrics"].pop(self.platoon_metrics.name, {}))
         if self.signal_metrics is not None:  # top-level "signals", per-vehicle "signal_approaches"
             self.signal_metrics.merge_into(report, report["metrics"].pop(self.signal_metrics.name, {}))
+        if self.merge_metrics is not None:  # top-level "merges", per-vehicle "merge" (after "platooning")
+            self.merge_metrics.merge_into(report, report["metrics"].pop(self.merge_metrics.name, {}))
         report["node_failures"] = [[f["fqn"], f["what"], f["error"]] for f in failures]
         return report
 

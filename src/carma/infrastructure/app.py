@@ -71,6 +71,7 @@ KIND = "infrastructure app"
 BUILTIN_APPS: Mapping[str, str] = {
     "signal_controller": "carma.infrastructure.signal_controller:add_signal_controller",
     "speed_harmonization": "carma.infrastructure.speed_harmonization.app:speed_harmonization_app",
+    "ramp_meter": "carma.infrastructure.ramp_meter:add_ramp_meter",
 }
 
 #: The node's radio topics, relative to ``/<infra id>``.

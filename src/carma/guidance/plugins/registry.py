@@ -37,6 +37,7 @@ BUILTIN_PLUGINS: Mapping[str, str] = {
     "Platooning": "carma.plugins.platooning.plugin:PlatooningPlugin",
     "SpeedHarmonization": "carma.plugins.speed_harmonization.plugin:SpeedHarmonizationPlugin",
     "TrafficSignal": "carma.plugins.traffic_signal.plugin:TrafficSignalPlugin",
+    "CooperativeMerge": "carma.plugins.cooperative_merge.plugin:CooperativeMergePlugin",
 }
 
 
