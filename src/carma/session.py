@@ -159,7 +159,9 @@ class Session:
         from carma.report.merge import MergeMetrics, ramp_lanes
 
         metered = any(app.get("app") == "ramp_meter" for node in scenario.infrastructure for app in (node.apps or ()))
-        self.merge_metrics = MergeMetrics(ramp_lanes(scenario.road)) if platform and metered else None
+        ramps = ramp_lanes(scenario.road)
+        self.merge_metrics = MergeMetrics(ramps, {v.id: v.lane for v in scenario.carma_vehicles if v.lane in ramps}
+                                          ) if platform and metered else None
         collectors = [m for m in (self.platoon_metrics, self.signal_metrics, self.merge_metrics) if m is not None]
         options: dict[str, Any] = {"transport": transport, "transport_options": transport_options or {}}
         if log_file:

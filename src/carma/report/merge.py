@@ -1,8 +1,8 @@
 """Ramp merge metrics, measured from the world's topics.
 
 :class:`MergeMetrics` follows every CARMA vehicle that starts in a ramp lane (a lane of the
-road that ends before the road does: an on-ramp and its acceleration lane) and reports, per
-merge,
+road that ends before the road does: an on-ramp and its acceleration lane; the scenario says
+which lane each vehicle starts in) and reports, per merge,
 
 * ``vehicle``;
 * ``success``: the vehicle reached a mainline lane before its lane ended and was in no
@@ -81,10 +81,12 @@ class _MergeMetricsNode(Node):
 
 @dataclass
 class MergeMetrics:
-    """See the module docstring.  ``lanes``: :func:`ramp_lanes` of the road."""
+    """See the module docstring.  ``lanes``: :func:`ramp_lanes` of the road; ``vehicles``: the
+    CARMA vehicles that start in one of them (their scenario lane), with that lane."""
 
     lanes: dict[int, float]
-    after_merge_s: float = 10.0
+    vehicles: dict[str, int] = field(default_factory=dict)
+    after_merge_s: float = 5.0
     stop_speed_mps: float = 0.5
     name: str = "merges"
     time_origin_s: float = 0.0
@@ -118,9 +120,10 @@ class MergeMetrics:
                 if vid in self._seen:
                     continue
                 self._seen.add(vid)
-                if int(v.lane_index) not in self.lanes:
+                if vid not in self.vehicles or self.vehicles[vid] not in self.lanes:
                     continue
-                rec = self._records[vid] = MergeRecord(vid, int(v.lane_index), self.lanes[int(v.lane_index)])
+                # the lane as the vehicle reports it (numbered from the rightmost lane present)
+                rec = self._records[vid] = MergeRecord(vid, int(v.lane_index), self.lanes[self.vehicles[vid]])
             lane = int(lanes[k])
             if rec.merged_s is None:
                 if lane == rec.ramp_lane:
@@ -171,7 +174,8 @@ class MergeMetrics:
         for m in merges:
             v = report["vehicles"].setdefault(m["vehicle"], {})
             states = (v.get("platooning") or {}).get("time_in_state_s") or {}
-            m["joined_platoon"] = bool(states.get("FOLLOWER", 0.0) > 0.0 and m.get("time_s") is not None)
+            follower_s = sum(t for state, t in states.items() if str(state).lower() == "follower")
+            m["joined_platoon"] = bool(follower_s > 0.0 and m.get("time_s") is not None)
             v["merge"] = {k: val for k, val in m.items() if k != "vehicle"}
         report["merges"] = merges
         if result.get("ramp_meters"):

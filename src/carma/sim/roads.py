@@ -11,9 +11,10 @@ Lane 0 is the rightmost lane.  The reference line is the right edge of the mainl
 lowest lane; lane ``i``'s centre is at ``d = (i + 0.5) * lane_width_m`` except where a
 lane is tapered in from the right (an on-ramp), when its centre is further right.
 
-Four roads ship (:data:`ROADS`): a straight three-lane freeway, a freeway with an on-ramp
-and a merge zone, an arterial approach to a signalized intersection with a fixed phase
-plan, and a long straight two-lane freeway for platoon runs.  :func:`write_route_files` writes the route file of each into
+The shipped roads (:data:`ROADS`) include a straight three-lane freeway, a freeway with an
+on-ramp and a merge zone, an arterial approach to a signalized intersection with a fixed phase
+plan, a long straight two-lane freeway for platoon runs, and the Integrated Highway
+Prototype's freeway (an on-ramp and a work zone downstream, ``freeway_ihp``).  :func:`write_route_files` writes the route file of each into
 ``src/carma/data/routes`` so they stay in sync with these definitions (regenerate with
 ``python -m carma.sim.make_routes``; a test checks the shipped files match).
 """
@@ -319,6 +320,13 @@ class Road:
             rank = rank - ((ln.index < lane) & absent)
         return np.where(self.on_ramp(lane, s_m), 0, rank)
 
+    def _behind_barrier(self, lane: int, s_m: float) -> bool:
+        """True where ``lane`` is a ramp running beside the road (on the roadbed, no
+        ``ramp_offset_m``, its own ``ramp_speed_limit_mps``) that may not be left yet."""
+        ln = self.lane(lane)
+        return (ln.ramp_offset_m == 0.0 and ln.ramp_speed_limit_mps is not None and not ln.enter_allowed
+                and s_m < ln.change_from_m)
+
     def lanes_present(self, s_m: float) -> int:
         """Number of lanes on the roadbed at ``s_m``."""
         return sum(1 for ln in self.lanes if self.joined_from_m(ln.index) <= s_m < ln.end_m
@@ -388,6 +396,9 @@ class Road:
             count = 1 if ramp else self.lanes_present(min(s, self.length_m))
             ref = int(self.lane_rank(leg_lane, here))
             required = 0 if ramp else int(self.lane_rank(target, here))
+            barrier = self._behind_barrier(leg_lane, s)
+            if barrier:  # a ramp beside the road: stay in it until it may be left
+                required = ref
             limit_mph = int(round(self.lane(leg_lane).speed_limit_at(float(s)) / MPH_TO_MPS))
             extra: dict = {}
             if k + 1 < len(points):
@@ -413,7 +424,7 @@ class Road:
                 **extra,
                 "min_crosstrack_m": round(-(ref + 0.5) * w, 3),
                 "max_crosstrack_m": round((count - ref - 0.5) * w, 3),
-                "road_type": "ramp" if ramp else self.road_type,
+                "road_type": "ramp" if ramp or barrier else self.road_type,
             })
         return out
 
@@ -441,7 +452,8 @@ def shipped_routes() -> list[tuple[Road, int | None]]:
     out: list[tuple[Road, int | None]] = []
     for road in ROADS.values():
         out.append((road, None))
-        out.extend((road, ln.index) for ln in road.lanes if ln.ramp_offset_m > 0.0)
+        out.extend((road, ln.index) for ln in road.lanes
+                   if ln.ramp_offset_m > 0.0 or (ln.ramp_speed_limit_mps is not None and ln.end_m < road.length_m))
     return out
 
 
@@ -551,8 +563,32 @@ TEST_TRACK = Road(
     route_lane=1,
 )
 
+# The Integrated Highway Prototype (issue 12, scenario ihp): a two-lane freeway with an on-ramp
+# and a 40 mph work zone from 2200 m that a speed harmonization server manages.  The ramp (lane
+# 0) runs beside the freeway behind a barrier until 1000 m (45 mph to 900 m; no lane change out
+# of it before 1000 m, none into it ever), then is an acceleration lane to 1400 m.  Unlike freeway_onramp's
+# ramp it is on the roadbed from the start, so the freeway's lanes keep their numbers (1 and 2)
+# up to the ramp's end: the platform numbers lanes from the rightmost one present, and a lane
+# appearing on the right would renumber them under a CARMA platoon's feet.  The shipped route
+# follows lane 1.
+FREEWAY_IHP = Road(
+    name="freeway_ihp",
+    description="Two-lane freeway, 3 km, heading 090, with an on-ramp beside it (lane 0, behind a "
+                "barrier until 1000 m, then an acceleration lane to 1400 m) and a 40 mph work zone from 2200 m",
+    road_type="freeway",
+    reference=(GeoPoint(38.9200000, -77.2200000, 75.0), GeoPoint(38.9200000, -77.1854079, 75.0)),
+    lane_width_m=3.7,
+    lanes=(
+        Lane(0, 0.0, 1400.0, _FREEWAY_LIMIT, taper_end_m=900.0, change_from_m=1000.0, enter_allowed=False,
+             ramp_speed_limit_mps=45 * MPH_TO_MPS),
+        Lane(1, 0.0, 3000.0, _FREEWAY_LIMIT, speed_zones=((2200.0, 40 * MPH_TO_MPS),)),
+        Lane(2, 0.0, 3000.0, _FREEWAY_LIMIT, speed_zones=((2200.0, 40 * MPH_TO_MPS),)),
+    ),
+    route_lane=1,
+)
+
 ROADS: dict[str, Road] = {r.name: r for r in (FREEWAY_STRAIGHT, FREEWAY_SPEED_ZONES, FREEWAY_ONRAMP,
-                                              ARTERIAL_SIGNAL, FREEWAY_LONG, TEST_TRACK)}
+                                              ARTERIAL_SIGNAL, FREEWAY_LONG, TEST_TRACK, FREEWAY_IHP)}
 
 
 def get_road(name: str) -> Road:

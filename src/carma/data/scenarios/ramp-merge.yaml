@@ -17,7 +17,7 @@ infrastructure:
     apps:
       - {app: ramp_meter, ramp_route: freeway_onramp_lane0, mainline_route: freeway_onramp,
          meter_downtrack_m: 250.0, merge_downtrack_m: 470.0, merge_length_m: 230.0, ramp_speed_limit_mps: 20.1,
-         ramp_limit_end_downtrack_m: 400.0, detector_lane: 1}
+         ramp_limit_end_downtrack_m: 400.0}
 vehicles:
   - id: veh1
     type: carma

@@ -15,7 +15,8 @@ one vehicle at a time through three states (CARMA v2):
     the merge point?  ``arrival = now + comms_lag_s + travel_time`` (:func:`travel_time_s`:
     from the vehicle's last STATUS, accelerating at ``min(MAX_ACCEL, release_accel_mps2)``
     to the merge speed, within the ramp's speed limit).  It releases when that arrival is
-    a safe one (:meth:`RampMeter.gap_is_safe`) and, when a platoon is passing, inside
+    a safe one (:meth:`RampMeter.gap_is_safe`; also for an arrival ``arrival_slack_s`` later and
+``arrival_slack_mps`` slower, the vehicle may not quite follow) and, when a platoon is passing, inside
     ``[platoon ETA, ETA + arrival_window_s]``.
 ``COMMANDING``
     released: the RSU commands the merge speed and the acceleration to reach it with until
@@ -82,6 +83,8 @@ class MeterConfig:
     timeout_s: float = 10.0
     max_platoon_wait_s: float = 60.0
     stale_track_s: float = 2.0
+    arrival_slack_s: float = 1.0           # a gap must also suit an arrival this much later ...
+    arrival_slack_mps: float = 2.0         # ... and this much slower
     follower_time_gap_s: float = 1.5       # the RSU's IDM model of a human follower
     follower_accel_mps2: float = 1.0
     follower_decel_mps2: float = 1.67
@@ -289,7 +292,10 @@ class RampMeter:
                 return False
             if arrival > eta + cfg.arrival_window_s:
                 eta = None  # missed this platoon: any safe gap will do
-        if not self.gap_is_safe(arrival, v_arr, fresh):
+        # Safe as planned, and still safe if the vehicle comes late and slow (it may not quite
+        # follow the commanded acceleration, a command may be lost).
+        if not (self.gap_is_safe(arrival, v_arr, fresh) and self.gap_is_safe(
+                arrival + cfg.arrival_slack_s, max(v_arr - cfg.arrival_slack_mps, cfg.hold_speed_mps), fresh)):
             return False
         s.target_speed_mps = speed
         s.accel_mps2 = accel

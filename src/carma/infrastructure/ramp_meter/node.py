@@ -27,8 +27,8 @@ id; the INFO carries the RSU's own), timestamp = the clock in ms.
 The roadside detector.  A real meter has loops or a camera on the mainline.  The simulation
 has no roadside sensor driver, so the detector reads the world's observer topic
 ``/sim/world_state`` and keeps only what such a sensor would see: vehicles in the mainline
-lane (``detector_lane``, the world's lane index) from ``detector_upstream_m`` before the merge
-point to ``detector_downstream_m`` after it, with their speed and length.
+lane (within half a lane of ``mainline_route``'s line) from ``detector_upstream_m`` before the
+merge point to ``detector_downstream_m`` after it, with their speed and length.
 """
 
 from __future__ import annotations
@@ -106,10 +106,13 @@ class RampMeterParams:
     command_rate_hz: float = field(default=10.0, metadata={"min": 1.0, "max": 50.0, "unit": "Hz"})
     lane_width_m: float = field(default=3.7, metadata={"min": 1.0, "unit": "m"})
     roadside_detector: bool = True
-    detector_lane: int = field(default=1, metadata={"min": 0})
     detector_upstream_m: float = field(default=500.0, metadata={"min": 0.0, "unit": "m"})
     detector_downstream_m: float = field(default=200.0, metadata={"min": 0.0, "unit": "m"})
     stale_track_s: float = field(default=1.0, metadata={"min": 0.1, "unit": "s"})
+    arrival_slack_s: float = field(default=1.0, metadata={"min": 0.0, "unit": "s",
+                                   "help": "a gap must also suit an arrival this much later..."})
+    arrival_slack_mps: float = field(default=2.0, metadata={"min": 0.0, "unit": "m/s",
+                                     "help": "... and this much slower"})
     follower_time_gap_s: float = field(default=1.5, metadata={"min": 0.0, "unit": "s",
                                        "help": "the RSU's IDM model of a human follower"})
     follower_accel_mps2: float = field(default=1.0, metadata={"min": 0.1, "unit": "m/s^2"})
@@ -167,7 +170,8 @@ class RampMeterNode(Node):
             comms_lag_s=p.comms_lag_s, arrival_window_s=p.arrival_window_s, lane_change_s=p.lane_change_s,
             min_gap_m=p.min_gap_m, time_gap_s=p.time_gap_s, join_time_gap_s=p.join_time_gap_s,
             vehicle_length_m=p.vehicle_length_m, timeout_s=p.timeout_s, max_platoon_wait_s=p.max_platoon_wait_s,
-            stale_track_s=p.stale_track_s, follower_time_gap_s=p.follower_time_gap_s,
+            stale_track_s=p.stale_track_s, arrival_slack_s=p.arrival_slack_s, arrival_slack_mps=p.arrival_slack_mps,
+            follower_time_gap_s=p.follower_time_gap_s,
             follower_accel_mps2=p.follower_accel_mps2, follower_decel_mps2=p.follower_decel_mps2,
             follower_safe_decel_mps2=p.follower_safe_decel_mps2)
         self.meter = RampMeter(self.config, p.merge_downtrack_m)
@@ -334,7 +338,12 @@ class RampMeterNode(Node):
         s = np.asarray(msg.downtrack_m, dtype=float)
         out = []
         for k, v in enumerate(msg.vehicles):
-            if k < len(s) and int(v.lane_index) == p.detector_lane and lo <= s[k] <= hi:
+            if k >= len(s) or not lo <= s[k] <= hi:
+                continue
+            # In the mainline lane: within half a lane of its line (the lane index a vehicle
+            # reports counts from the rightmost lane present, which a ramp changes).
+            along, off = self.mainline.locate(v.latitude_deg, v.longitude_deg)
+            if off <= 0.5 * p.lane_width_m:
                 out.append(MainlineVehicle(v.vehicle_id, float(s[k]), float(v.speed_mps), float(v.length_m), now))
         self._detected = out
 

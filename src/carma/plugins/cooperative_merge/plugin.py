@@ -23,7 +23,9 @@ location = the meter).  This plug-in, in the vehicle, goes through
     ACC override and the forward-collision guard stay under it;
 ``MERGING``
     at the merge point: the plug-in plans the lane change into the mainline (a LaneChange
-    over the planner's lane-change length, at steady speed) and keeps reporting;
+    over the planner's lane-change length, speeding on toward the commanded speed) and keeps
+    reporting; if the driver has not started it within ``lane_change_start_s`` (no gap after
+    all), it falls back;
 ``MERGED``
     out of the ramp lane: a last STATUS tells the RSU; the plug-in is done (Cruising,
     RouteFollowing and, in a platoon scenario, Platooning take over);
@@ -91,7 +93,7 @@ class CooperativeMergeParams:
     #: INFO is answered from this far before the meter [m].
     accept_range_m: float = field(default=150.0, metadata={"min": 1.0, "unit": "m"})
     #: Acceleration the vehicle offers the RSU [m/s^2] (at most the vehicle's limit).
-    max_accel_mps2: float = field(default=2.0, metadata={"min": 0.1, "unit": "m/s^2"})
+    max_accel_mps2: float = field(default=1.5, metadata={"min": 0.1, "unit": "m/s^2"})
     #: The driver's lag in starting a prompted lane change [s] (the MERGE request's LAG).
     driver_lag_s: float = field(default=1.3, metadata={"min": 0.0, "unit": "s"})
     #: How long to wait for the RSU's answer to MERGE [s].
@@ -428,17 +430,24 @@ class CooperativeMergePlugin(StrategicPlugin):
             trajectory.set_complex_maneuver(RampMeterManeuver(
                 self, start, end, min(entry, top), max(top, _POSITIVE), lane, limits.max_accel_mps2))
             return None
-        # MERGING (or commanded at the merge point already): the lane change into the mainline.
+        # MERGING (or commanded at the merge point already): the lane change into the mainline,
+        # still speeding toward the RSU's merge speed (the gap it chose moves at that speed).
         if lane != self.params.ramp_lane:
             return None
-        speed = entry
-        if route is not None:
-            speed = min(speed, route.speed_limit_at(start, now))
-        length = planner.lane_change_length_m(speed)
+        limit = route.speed_limit_at(start, now) if route is not None else limits.speed_cap_mps
+        entry = min(entry, limit)
+        target = min(self.command.speed_mps, limit) if self.command is not None else entry
+        length = planner.lane_change_length_m(max(entry, target))
         end = start + length
         if not trajectory.is_free(Dimension.LATERAL, start, end) or not trajectory.is_free(
                 Dimension.LONGITUDINAL, start, end):
             return None
         trajectory.add_maneuver(LaneChange(start, end, from_lane=lane, to_lane=lane + 1, planner=self.name))
-        trajectory.add_maneuver(planner.steady_speed(start, end, speed, planner=self.name))
+        at = start
+        if abs(target - entry) > 0.05:
+            change = planner.speed_change_within(start, end, entry, target, planner=self.name)
+            trajectory.add_maneuver(change)
+            at, entry = change.end_dist_m, change.end_speed_mps
+        if end - at > 0.05:
+            trajectory.add_maneuver(planner.steady_speed(at, end, entry, planner=self.name))
         return None
