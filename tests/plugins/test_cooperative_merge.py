@@ -144,7 +144,7 @@ def test_an_unanswered_request_is_repeated_then_times_out_into_the_fallback():
     for _ in range(6):
         host.loop()
     assert len(host.requests) >= 2 and len({r.m_header.plan_id for r in host.requests}) == 1
-    for _ in range(20):
+    for _ in range(30):
         host.loop()
         host.router.tick(host.clock.t)
     assert host.plugin.state is MergeState.FALLBACK and "no answer" in host.plugin.fallback_reason
@@ -226,7 +226,7 @@ def test_no_gap_the_lane_change_does_not_start_and_the_plugin_falls_back():
     host.command(25.0)
     host.loop(downtrack_m=470.0, speed_mps=25.0)
     assert host.plugin.state is MergeState.MERGING
-    for _ in range(31):  # the driver never finds the gap: no lateral motion for 3 s
+    for _ in range(41):  # the driver never finds the gap: no lateral motion for 4 s
         host.command(25.0)
         host.loop(downtrack_m=host.state.downtrack_m + 2.5)
     assert host.plugin.state is MergeState.FALLBACK and "did not start" in host.plugin.fallback_reason

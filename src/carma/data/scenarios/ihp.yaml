@@ -31,7 +31,7 @@ infrastructure:
     apps:
       - {app: ramp_meter, ramp_route: freeway_ihp_lane0, mainline_route: freeway_ihp, meter_downtrack_m: 800.0,
          merge_downtrack_m: 1100.0, merge_length_m: 300.0, ramp_speed_limit_mps: 20.1,
-         ramp_limit_end_downtrack_m: 900.0, time_gap_s: 0.8, join_time_gap_s: 0.8}
+         ramp_limit_end_downtrack_m: 900.0, detector_upstream_m: 1100.0, time_gap_s: 0.8, join_time_gap_s: 0.8}
 vehicles:
   - {id: veh0, type: carma, lane: 1, downtrack_m: 260.0, speed_mps: 25, route: freeway_ihp,
      config: {operator: {engage_at_s: 1.0, plugins_on: [Platooning, SpeedHarmonization]},

@@ -97,7 +97,7 @@ class CooperativeMergeParams:
     #: The driver's lag in starting a prompted lane change [s] (the MERGE request's LAG).
     driver_lag_s: float = field(default=1.3, metadata={"min": 0.0, "unit": "s"})
     #: How long to wait for the RSU's answer to MERGE [s].
-    response_timeout_s: float = field(default=2.0, metadata={"min": 0.1, "unit": "s"})
+    response_timeout_s: float = field(default=3.0, metadata={"min": 0.1, "unit": "s"})
     #: While waiting, the same request is sent again this often (a lost frame is not a refusal) [s].
     request_repeat_s: float = field(default=0.5, metadata={"min": 0.05, "unit": "s"})
     #: STATUS period [s].
@@ -112,11 +112,11 @@ class CooperativeMergeParams:
     default_accel_mps2: float = field(default=1.0, metadata={"min": 0.1, "unit": "m/s^2"})
     #: A lane change not started this long after the merge point: fall back [s] (the driver's
     #: lag and a margin: later, stopping before the lane end may no longer be gentle).
-    lane_change_start_s: float = field(default=3.0, metadata={"min": 0.5, "unit": "s"})
+    lane_change_start_s: float = field(default=4.0, metadata={"min": 0.5, "unit": "s"})
     #: A lane change not made this long after the merge point: fall back [s].
     max_merge_s: float = field(default=8.0, metadata={"min": 1.0, "unit": "s"})
     #: The host has started its lane change once this far toward the target lane [m].
-    lane_change_started_m: float = field(default=0.5, metadata={"min": 0.05, "unit": "m"})
+    lane_change_started_m: float = field(default=0.3, metadata={"min": 0.05, "unit": "m"})
     #: Time before the merge point at which MERGING starts (covers the replan latency) [s].
     merge_lead_s: float = field(default=0.2, metadata={"min": 0.0, "max": 2.0, "unit": "s"})
     #: After a NACK or a timeout, ignore the same RSU's INFO for this long [s].
