@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
-RUN_ARGS ?= lane-change --seed 1 --report out/report.json
+RUN_ARGS ?= ihp --seed 1 --report out/report.json
 
 .PHONY: run test bench venv clean
 

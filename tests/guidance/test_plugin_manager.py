@@ -127,6 +127,7 @@ def test_builtin_table_lists_the_shipped_plugins() -> None:
         "Platooning": "carma.plugins.platooning.plugin:PlatooningPlugin",
         "SpeedHarmonization": "carma.plugins.speed_harmonization.plugin:SpeedHarmonizationPlugin",
         "TrafficSignal": "carma.plugins.traffic_signal.plugin:TrafficSignalPlugin",
+        "CooperativeMerge": "carma.plugins.cooperative_merge.plugin:CooperativeMergePlugin",
     }
 
 

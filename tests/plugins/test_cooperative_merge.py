@@ -207,6 +207,10 @@ def test_at_the_merge_point_it_plans_the_lane_change_then_reports_the_merge():
     host.loop(downtrack_m=540.0, lane_index=1, crosstrack_m=3.7)
     assert host.plugin.state is MergeState.MERGED and host.statuses()[-1].lane == 1
     assert not host.plugin.available and host.plan().is_empty
+    sent = len(host.statuses())
+    for _ in range(15):  # a second more of STATUS, so the RSU hears the merge, then silence
+        host.loop(downtrack_m=host.state.downtrack_m + 2.5)
+    assert 9 <= len(host.statuses()) - sent <= 10 and all(st.lane == 1 for st in host.statuses()[sent:])
 
 
 def test_stale_commands_fall_back():

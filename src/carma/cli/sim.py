@@ -215,6 +215,8 @@ def summary_text(report: dict, report_path: str | None) -> str:
             lines.append(f"  {'':<10} {vehicle_platooning_line(v['platooning'])}")
         if v.get("signal_approaches"):
             lines.append(f"  {'':<10} {vehicle_signal_line(v['signal_approaches'])}")
+        if v.get("merge"):
+            lines.append(f"  {'':<10} {vehicle_merge_line(v['merge'])}")
     lines.extend(platoon_lines(report.get("platoons")))
     signals = report.get("signals")
     if signals and signals.get("red_violations_total"):
@@ -312,6 +314,14 @@ def vehicle_signal_line(approaches: list[dict]) -> str:
         parts.append(f"intersection {a['intersection_id']} group {a['group_id']}: {a['stops']} stops, "
                      f"stopped {a['time_stopped_s']:.1f} s{red}, {passed}")
     return "signals: " + "; ".join(parts)
+
+
+def vehicle_merge_line(m: dict) -> str:
+    """One vehicle's ramp merge: merged or not and when, min time to collision, held, platoon joined."""
+    when = f"merged at {m['time_s']:.1f} s" if m.get("success") and m.get("time_s") is not None else "NOT MERGED"
+    joined = ", joined the platoon" if m.get("joined_platoon") else ""
+    return (f"merge: {when}, min ttc {_num(m.get('min_time_to_collision_s'), '.1f')} s, "
+            f"held {m.get('held_s', 0.0):.1f} s at the meter{joined}")
 
 
 def platoon_lines(platoons: list[dict] | None) -> list[str]:

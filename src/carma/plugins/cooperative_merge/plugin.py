@@ -27,7 +27,7 @@ location = the meter).  This plug-in, in the vehicle, goes through
     reporting; if the driver has not started it within ``lane_change_start_s`` (no gap after
     all), it falls back;
 ``MERGED``
-    out of the ramp lane: a last STATUS tells the RSU; the plug-in is done (Cruising,
+    out of the ramp lane: STATUS for ``final_status_s`` more tells the RSU; the plug-in is done (Cruising,
     RouteFollowing and, in a platoon scenario, Platooning take over);
 ``FALLBACK``
     a NACK, no answer, stale commands (none for ``stale_command_s``) or a lane change not
@@ -119,6 +119,8 @@ class CooperativeMergeParams:
     lane_change_started_m: float = field(default=0.3, metadata={"min": 0.05, "unit": "m"})
     #: Time before the merge point at which MERGING starts (covers the replan latency) [s].
     merge_lead_s: float = field(default=0.2, metadata={"min": 0.0, "max": 2.0, "unit": "s"})
+    #: After the merge, STATUS (with the new lane) goes on this long, so the RSU hears it [s].
+    final_status_s: float = field(default=1.0, metadata={"min": 0.0, "unit": "s"})
     #: After a NACK or a timeout, ignore the same RSU's INFO for this long [s].
     retry_after_s: float = field(default=30.0, metadata={"min": 0.0, "unit": "s"})
 
@@ -179,6 +181,7 @@ class CooperativeMergePlugin(StrategicPlugin):
         self.command_s = -math.inf
         self.accepted_s = -math.inf
         self.merging_since_s = -math.inf
+        self.merged_s: float | None = None
         self._next_status_s = -math.inf
         self._next_repeat_s = math.inf
         self._retry_rsu: dict[str, float] = {}
@@ -356,6 +359,7 @@ class CooperativeMergePlugin(StrategicPlugin):
         if state in (MergeState.COMMANDED, MergeState.MERGING):
             if self._merged():
                 self._to(MergeState.MERGED, f"in lane {self.services.vehicle.lane_index}")
+                self.merged_s = now
                 self._send_status(now)
                 self.services.request_replan("cooperative merge: merged")
             elif now - max(self.command_s, self.accepted_s) > self.params.stale_command_s:
@@ -376,6 +380,9 @@ class CooperativeMergePlugin(StrategicPlugin):
                         self._fall_back(f"no lane change {self.params.max_merge_s:.0f} s after the merge point")
                     elif waited > self.params.lane_change_start_s and not self._lane_change_started():
                         self._fall_back(f"the lane change did not start within {self.params.lane_change_start_s:.1f} s")
+        elif state is MergeState.MERGED and self.merged_s is not None and \
+                now < self.merged_s + self.params.final_status_s and now >= self._next_status_s:
+            self._send_status(now)  # a few more, so the RSU hears the merge even if one is lost
         elif state is MergeState.FALLBACK and self._merged():
             self._to(MergeState.MERGED, f"on its own ({self.fallback_reason})")
         if self.state in (MergeState.COMMANDED, MergeState.MERGING):
