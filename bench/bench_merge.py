@@ -63,10 +63,11 @@ def main() -> int:
     a = ap.parse_args()
     done: dict[tuple[str, int], dict] = {}
     if a.json and os.path.exists(a.json):
-        for line in open(a.json, encoding="utf-8"):
-            if line.strip():
-                r = json.loads(line)
-                done[(r["scenario"], r["seed"])] = r
+        with open(a.json, encoding="utf-8") as f:
+            for line in f:
+                if line.strip():
+                    r = json.loads(line)
+                    done[(r["scenario"], r["seed"])] = r
     rows = []
     for scenario in a.scenarios.split(","):
         for seed in seeds_of(a.seeds):

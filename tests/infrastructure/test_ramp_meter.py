@@ -14,8 +14,15 @@ import math
 
 import pytest
 
-from carma.infrastructure.app import app_entries, InfrastructureAppError
-from carma.infrastructure.ramp_meter import MainlineVehicle, MeterConfig, MeterState, PlatoonRear, RampMeter, travel_time_s
+from carma.infrastructure.app import InfrastructureAppError, app_entries
+from carma.infrastructure.ramp_meter import (
+    MainlineVehicle,
+    MeterConfig,
+    MeterState,
+    PlatoonRear,
+    RampMeter,
+    travel_time_s,
+)
 from carma.infrastructure.ramp_meter.protocol import (
     Command,
     MergeProtocolError,
@@ -188,7 +195,7 @@ def test_app_params_are_checked_when_the_scenario_loads():
 def test_ramp_merge_scenario_meters_and_merges_the_vehicle():
     from carma.session import run_session
 
-    rep = run_session("ramp-merge", seed=1, duration_s=40.0)
+    rep = run_session("ramp-merge", seed=1, duration_s=50.0)
     meter_report = rep["ramp_meters"]["rsu_ramp"]
     events = [e["event"] for e in meter_report["events"]]
     assert events[:2] == ["accepted", "released"] and "merged" in events

@@ -16,7 +16,12 @@ import pytest
 
 from carma.environment.geometry import geodetic_to_ecef
 from carma.guidance.conflict_detector import ConflictDetector
-from carma.guidance.mobility_router import CarmaMobilityMessages, MobilityOutbox, MobilityRouter, MobilityRouterConfig
+from carma.guidance.mobility_router import (
+    CarmaMobilityMessages,
+    MobilityOutbox,
+    MobilityRouter,
+    MobilityRouterConfig,
+)
 from carma.guidance.plugins import (
     Dimension,
     LaneChange,
@@ -28,9 +33,12 @@ from carma.guidance.plugins import (
 )
 from carma.infrastructure.ramp_meter import protocol as rsu_protocol
 from carma.msgs import carma_msgs, std_msgs
-from carma.plugins.cooperative_merge import CooperativeMergePlugin, MergeState, RampMeterManeuver
+from carma.plugins.cooperative_merge import (
+    CooperativeMergePlugin,
+    MergeState,
+    RampMeterManeuver,
+)
 from carma.plugins.cooperative_merge import messages as veh_messages
-
 from tests.plugins.fakes import Clock, services
 
 METER_LAT, METER_LON = 38.94, -77.165
@@ -200,7 +208,11 @@ def test_at_the_merge_point_it_plans_the_lane_change_then_reports_the_merge():
     trajectory = host.plan()
     (change,) = [m for m in trajectory.lateral if isinstance(m, LaneChange)]
     assert (change.from_lane, change.to_lane) == (0, 1) and change.start_dist_m == pytest.approx(469.0)
-    assert trajectory.longitudinal and not trajectory.free_spans(Dimension.LONGITUDINAL)[:1] == [(469.0, 769.0)]
+    # the longitudinal plan covers the change, from the entry speed toward the commanded 25 m/s
+    assert trajectory.longitudinal[0].start_dist_m == pytest.approx(469.0)
+    assert trajectory.longitudinal[-1].end_dist_m == pytest.approx(change.end_dist_m)
+    assert not trajectory.free_spans(Dimension.LONGITUDINAL) or \
+        trajectory.free_spans(Dimension.LONGITUDINAL)[0][0] >= change.end_dist_m - 1e-6
     host.command(25.0, 2.0)
     host.loop(downtrack_m=520.0, crosstrack_m=2.0)
     host.command(25.0, 2.0)

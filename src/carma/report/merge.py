@@ -37,7 +37,7 @@ from carma import msgs
 from carma.core import Node
 from carma.msgs import carma_msgs
 
-__all__ = ["MergeRecord", "MergeMetrics", "ramp_lanes"]
+__all__ = ["MergeMetrics", "MergeRecord", "ramp_lanes"]
 
 KIND_CARMA = 2  # carma.sim.vehicles: the world-state kind code of CARMA vehicles
 

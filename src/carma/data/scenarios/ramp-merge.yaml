@@ -10,8 +10,10 @@ name: ramp-merge
 description: An RSU ramp meter holds the CARMA vehicle veh1 at the meter on the ramp and releases it
   into a safe gap of the human mainline traffic (merge point 1100 m, acceleration lane to 1400 m).
 road: freeway_ihp
-duration_s: 80.0
+duration_s: 90.0
 step_s: 0.1
+radio:
+  dsrc: {range_m: 500.0}  # the RSU hears the vehicle from before the meter to the end of the merge zone
 infrastructure:
   - id: rsu_ramp
     downtrack_m: 900.0

@@ -14,7 +14,11 @@ from carma.infrastructure.ramp_meter.meter import (
     RampMeter,
     travel_time_s,
 )
-from carma.infrastructure.ramp_meter.node import RampMeterNode, RampMeterParams, add_ramp_meter
+from carma.infrastructure.ramp_meter.node import (
+    RampMeterNode,
+    RampMeterParams,
+    add_ramp_meter,
+)
 
 __all__ = ["MainlineVehicle", "MeterConfig", "MeterState", "PlatoonRear", "RampMeter", "RampMeterNode",
            "RampMeterParams", "add_ramp_meter", "travel_time_s"]

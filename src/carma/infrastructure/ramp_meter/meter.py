@@ -49,7 +49,7 @@ from typing import Any
 
 from carma.infrastructure.ramp_meter.protocol import Command, MergeRequest, Status
 
-__all__ = ["MeterState", "MeterConfig", "MainlineVehicle", "PlatoonRear", "Session", "RampMeter", "travel_time_s"]
+__all__ = ["MainlineVehicle", "MeterConfig", "MeterState", "PlatoonRear", "RampMeter", "Session", "travel_time_s"]
 
 
 class MeterState(enum.Enum):
@@ -329,7 +329,7 @@ class RampMeter:
         follower -- a human driver, modelled as IDM (``follower_*``) -- must not need to brake
         harder than ``follower_safe_decel_mps2``, and keep ``min_gap_m + time_gap_s * v``."""
         cfg = self.config
-        n = int(math.ceil((cfg.driver_lag_s + cfg.lane_change_s) / step_s)) + 1
+        n = math.ceil((cfg.driver_lag_s + cfg.lane_change_s) / step_s) + 1
         for v in mainline:
             for k in range(n):
                 t = arrival_s + k * step_s

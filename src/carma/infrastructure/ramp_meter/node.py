@@ -40,14 +40,18 @@ from typing import Any
 
 import numpy as np
 
-from carma import msgs
 from carma.core import Node
 from carma.environment.geometry import geodetic_to_ecef
 from carma.environment.v2x import convert, tables
 from carma.environment.v2x.codec import default_codec
 from carma.environment.v2x.errors import CodecError, ConversionError
 from carma.infrastructure.app import comms_topics
-from carma.infrastructure.ramp_meter.meter import MainlineVehicle, MeterConfig, PlatoonRear, RampMeter
+from carma.infrastructure.ramp_meter.meter import (
+    MainlineVehicle,
+    MeterConfig,
+    PlatoonRear,
+    RampMeter,
+)
 from carma.infrastructure.ramp_meter.protocol import (
     STRATEGY,
     MergeProtocolError,
@@ -198,7 +202,7 @@ class RampMeterNode(Node):
     def _mheader(self, recipient: str, plan_id: str, now: float) -> Any:
         return carma_msgs.MobilityHeader(header=header(now), sender_id=self.infra_id, recipient_id=recipient,
                                          sender_bsm_id="00000000", plan_id=plan_id,
-                                         timestamp_ms=int(round(now * 1000.0)))
+                                         timestamp_ms=round(now * 1000.0))
 
     def _send(self, message_id: int, value: dict[str, Any]) -> None:
         try:
@@ -212,7 +216,7 @@ class RampMeterNode(Node):
     def _send_info(self) -> None:
         now = self.now()
         cfg = self.config
-        ms = int(round(now * 1000.0))
+        ms = round(now * 1000.0)
         x, y, z = self._meter_ecef
         loc = carma_msgs.MobilityLocation(ecef_x_m=x, ecef_y_m=y, ecef_z_m=z, known=True, timestamp_ms=ms)
         msg = carma_msgs.MobilityRequest(
@@ -220,7 +224,7 @@ class RampMeterNode(Node):
             plan_type=carma_msgs.MobilityRequest.PLAN_UNKNOWN, urgency=0, location=loc,
             strategy_params=format_info(cfg.radius_m, cfg.merge_dist_m, cfg.merge_length_m),
             has_trajectory=False, has_expiration=True,
-            expiration_ms=ms + int(round(1000.0 / self.params.info_rate_hz)))
+            expiration_ms=ms + round(1000.0 / self.params.info_rate_hz))
         self._send(tables.MOBILITY_REQUEST, convert.request_to_raw(msg))
         self.stats["info_sent"] += 1
 
@@ -342,7 +346,7 @@ class RampMeterNode(Node):
                 continue
             # In the mainline lane: within half a lane of its line (the lane index a vehicle
             # reports counts from the rightmost lane present, which a ramp changes).
-            along, off = self.mainline.locate(v.latitude_deg, v.longitude_deg)
+            _, off = self.mainline.locate(v.latitude_deg, v.longitude_deg)
             if off <= 0.5 * p.lane_width_m:
                 out.append(MainlineVehicle(v.vehicle_id, float(s[k]), float(v.speed_mps), float(v.length_m), now))
         self._detected = out

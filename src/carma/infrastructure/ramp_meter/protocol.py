@@ -31,18 +31,18 @@ from dataclasses import dataclass
 
 __all__ = [
     "STRATEGY",
-    "MergeProtocolError",
-    "Info",
-    "MergeRequest",
     "Command",
+    "Info",
+    "MergeProtocolError",
+    "MergeRequest",
     "Status",
+    "format_command",
     "format_info",
     "format_merge",
-    "format_command",
     "format_status",
+    "parse_command",
     "parse_info",
     "parse_merge",
-    "parse_command",
     "parse_status",
 ]
 

@@ -12,8 +12,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["STRATEGY", "Info", "Command", "MergeMessageError", "parse_info", "parse_command", "format_merge",
-           "format_status", "ecef_to_geodetic"]
+__all__ = [
+    "STRATEGY",
+    "Command",
+    "Info",
+    "MergeMessageError",
+    "ecef_to_geodetic",
+    "format_merge",
+    "format_status",
+    "parse_command",
+    "parse_info",
+]
 
 STRATEGY = "Carma/CooperativeMerge"
 

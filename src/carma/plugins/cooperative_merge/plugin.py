@@ -70,7 +70,7 @@ from carma.plugins.cooperative_merge.messages import (
     parse_info,
 )
 
-__all__ = ["CooperativeMergePlugin", "CooperativeMergeParams", "MergeState", "RampMeterManeuver"]
+__all__ = ["CooperativeMergeParams", "CooperativeMergePlugin", "MergeState", "RampMeterManeuver"]
 
 _POSITIVE = 1e-9
 
@@ -233,16 +233,16 @@ class CooperativeMergePlugin(StrategicPlugin):
         (a broadcast needs no answer); the MERGE request goes out on its own."""
         params = getattr(request, "strategy_params", "")
         if not params.startswith("INFO|"):
-            return None
+            return
         try:
             info = parse_info(params)
         except MergeMessageError as exc:
             self.counts["bad_messages"] += 1
             self.services.log.debug(f"CooperativeMerge: {exc}")
-            return None
+            return
         self.counts["info_heard"] += 1
         self._on_info(request.m_header.sender_id, info, request.location)
-        return None
+        return
 
     def _on_info(self, rsu_id: str, info: Info, location: Any) -> None:
         now = self.services.now()
