@@ -139,6 +139,21 @@ def _point_at(corridor: Corridor, downtrack_m: float) -> tuple[float, float]:
     return lat0 + math.degrees(north / meridian), lon0 + math.degrees(east / (prime * math.cos(phi)))
 
 
+def _offsets_m(corridor: Corridor, lat_deg: np.ndarray, lon_deg: np.ndarray) -> np.ndarray:
+    """Distance [m] of each WGS-84 point from the corridor's line (the projection
+    :meth:`Corridor.locate` uses, for many points at once)."""
+    phi = math.radians(corridor.lat0_deg)
+    e2 = 6.694_379_990_14e-3
+    w2 = 1.0 - e2 * math.sin(phi) ** 2
+    x = np.radians(lon_deg - corridor.lon0_deg) * (6_378_137.0 / math.sqrt(w2)) * math.cos(phi)
+    y = np.radians(lat_deg - corridor.lat0_deg) * (6_378_137.0 * (1.0 - e2) / w2**1.5)
+    e0, n0 = corridor.east_m[:-1], corridor.north_m[:-1]
+    de, dn = np.diff(corridor.east_m), np.diff(corridor.north_m)
+    seg2 = de * de + dn * dn
+    t = np.clip(((x[:, None] - e0) * de + (y[:, None] - n0) * dn) / seg2, 0.0, 1.0)
+    return np.min(np.hypot(e0 + t * de - x[:, None], n0 + t * dn - y[:, None]), axis=1)
+
+
 class RampMeterNode(Node):
     """See the module docstring."""
 
@@ -340,16 +355,18 @@ class RampMeterNode(Node):
         lo = p.merge_downtrack_m - p.detector_upstream_m
         hi = p.merge_downtrack_m + p.detector_downstream_m
         s = np.asarray(msg.downtrack_m, dtype=float)
-        out = []
-        for k, v in enumerate(msg.vehicles):
-            if k >= len(s) or not lo <= s[k] <= hi:
-                continue
-            # In the mainline lane: within half a lane of its line (the lane index a vehicle
-            # reports counts from the rightmost lane present, which a ramp changes).
-            _, off = self.mainline.locate(v.latitude_deg, v.longitude_deg)
-            if off <= 0.5 * p.lane_width_m:
-                out.append(MainlineVehicle(v.vehicle_id, float(s[k]), float(v.speed_mps), float(v.length_m), now))
-        self._detected = out
+        vehicles = msg.vehicles
+        rows = [k for k in range(min(len(s), len(vehicles))) if lo <= s[k] <= hi]
+        if not rows:
+            self._detected = []
+            return
+        # In the mainline lane: within half a lane of its line (the lane index a vehicle
+        # reports counts from the rightmost lane present, which a ramp changes).
+        off = _offsets_m(self.mainline, np.array([vehicles[k].latitude_deg for k in rows]),
+                         np.array([vehicles[k].longitude_deg for k in rows]))
+        self._detected = [MainlineVehicle(vehicles[k].vehicle_id, float(s[k]), float(vehicles[k].speed_mps),
+                                          float(vehicles[k].length_m), now)
+                          for k, d in zip(rows, off) if d <= 0.5 * p.lane_width_m]
 
     def report(self) -> dict[str, Any]:
         """Counters and session events (for the scenario report)."""
