@@ -125,14 +125,14 @@ def test_release_only_at_the_meter_and_into_a_safe_gap():
     s = m.session
     # 150 m capped at 20 m/s then on to 29 m/s: the arrival it planned is what the model gives
     t, _ = travel_time_s(220.0, 0.0, 2.0, 29.0, 150.0, 20.0)
-    assert s.planned_arrival_s == pytest.approx(20.0 + 0.5 + t)
+    assert s.planned_arrival_s == pytest.approx(20.0 + 0.5 + 0.8 + t)  # comms and response lags
 
 
 def test_a_vehicle_that_would_be_cut_off_keeps_the_meter_closed():
     m = opened(meter())
     m.on_status("veh1", Status(0.0, 220.0, 0.0, 0), 20.0)
     t, v = travel_time_s(220.0, 0.0, 2.0, 27.0, 150.0, 20.0)
-    arrival = 20.0 + 0.5 + t
+    arrival = 20.0 + 1.3 + t
     # a mainline car that reaches the merge point 1 s after the merging one
     follower = MainlineVehicle("f", MERGE_M - 27.0 * (arrival + 1.0 - 20.0), 27.0, 4.8, 20.0)
     assert not m.gap_is_safe(arrival, v, [follower])
@@ -162,7 +162,7 @@ def test_a_passing_platoon_is_joined_within_eta_and_eta_plus_one_second():
     eta = 10.0 + (900.0 + gap) / speed  # when the slot behind the rear reaches the merge point
     assert s.platoon_id == "p1" and s.eta_s == pytest.approx(eta, abs=0.15)
     assert eta - 1e-6 <= s.planned_arrival_s <= eta + 1.0
-    assert s.planned_arrival_s == pytest.approx(releases[0] + 0.5 + t_run)
+    assert s.planned_arrival_s == pytest.approx(releases[0] + 1.3 + t_run)
     assert s.target_speed_mps == pytest.approx(speed)
 
 

@@ -12,7 +12,7 @@ one vehicle at a time through three states (CARMA v2):
     that a ``approach_decel_mps2`` deceleration can follow), then holds it there (speed 0)
     until the release.  From the moment the vehicle is within ``radius_m`` of the meter,
     every tick it asks: if released *now*, when would the vehicle reach
-    the merge point?  ``arrival = now + comms_lag_s + travel_time`` (:func:`travel_time_s`:
+    the merge point?  ``arrival = now + comms_lag_s + response_lag_s + travel_time`` (:func:`travel_time_s`:
     from the vehicle's last STATUS, accelerating at ``min(MAX_ACCEL, release_accel_mps2)``
     to the merge speed, within the ramp's speed limit).  It releases when that arrival is
     a safe one (:meth:`RampMeter.gap_is_safe`; also for an arrival ``arrival_slack_s`` later and
@@ -28,8 +28,8 @@ Every state but STANDBY sends COMMAND at 10 Hz.  A NACK, or no STATUS for ``time
 COMMANDs stop).
 
 The gap.  The platoon ETA is when the slot ``join_gap`` behind the platoon's rear reaches
-the merge point (rear position and speed from the leader's INFO broadcasts,
-``DTD - LENGTH``), with ``join_gap = min_gap_m + join_time_gap_s * speed``.  Without a
+the merge point (rear position and speed from the BSM of the rear vehicle the leader's
+INFO names, else from the INFO itself, ``DTD - LENGTH``), with ``join_gap = min_gap_m + join_time_gap_s * speed``.  Without a
 platoon to join, any arrival for which every known mainline vehicle keeps its distance is
 taken: from the arrival until the lane change is done (``driver_lag_s + lane_change_s``),
 the merging vehicle (at the merge speed from the merge point) and each mainline vehicle (at
@@ -74,6 +74,7 @@ class MeterConfig:
     ramp_limit_end_m: float = 0.0  # from the meter: where the ramp's speed limit ends
     driver_lag_s: float = 1.3
     comms_lag_s: float = 0.5
+    response_lag_s: float = 0.8    # the vehicle's speed-control lag after a new command
     arrival_window_s: float = 1.0
     lane_change_s: float = 4.0
     min_gap_m: float = 5.0
@@ -281,7 +282,7 @@ class RampMeter:
         t, v_arr = travel_time_s(dist, st.speed_mps, accel, speed, cap_until, cfg.ramp_speed_limit_mps)
         if not math.isfinite(t):
             return False
-        arrival = now + cfg.comms_lag_s + t
+        arrival = now + cfg.comms_lag_s + cfg.response_lag_s + t
         eta = None
         if platoon is not None:
             gap = cfg.min_gap_m + cfg.join_time_gap_s * platoon.speed_mps

@@ -98,6 +98,8 @@ class RampMeterParams:
                                               "help": "where the ramp's speed limit ends (along the ramp)"})
     driver_lag_s: float = field(default=1.3, metadata={"min": 0.0, "unit": "s"})
     comms_lag_s: float = field(default=0.5, metadata={"min": 0.0, "unit": "s"})
+    response_lag_s: float = field(default=0.8, metadata={"min": 0.0, "unit": "s",
+                                  "help": "the vehicle's speed-control lag after a release"})
     arrival_window_s: float = field(default=1.0, metadata={"min": 0.1, "unit": "s"})
     lane_change_s: float = field(default=4.0, metadata={"min": 0.5, "unit": "s"})
     min_gap_m: float = field(default=5.0, metadata={"min": 0.0, "unit": "m"})
@@ -186,7 +188,7 @@ class RampMeterNode(Node):
             approach_decel_mps2=p.approach_decel_mps2, release_accel_mps2=p.release_accel_mps2,
             max_merge_speed_mps=p.max_merge_speed_mps, ramp_speed_limit_mps=p.ramp_speed_limit_mps,
             ramp_limit_end_m=max(p.ramp_limit_end_downtrack_m - meter_m, 0.0), driver_lag_s=p.driver_lag_s,
-            comms_lag_s=p.comms_lag_s, arrival_window_s=p.arrival_window_s, lane_change_s=p.lane_change_s,
+            comms_lag_s=p.comms_lag_s, response_lag_s=p.response_lag_s, arrival_window_s=p.arrival_window_s, lane_change_s=p.lane_change_s,
             min_gap_m=p.min_gap_m, time_gap_s=p.time_gap_s, join_time_gap_s=p.join_time_gap_s,
             vehicle_length_m=p.vehicle_length_m, timeout_s=p.timeout_s, max_platoon_wait_s=p.max_platoon_wait_s,
             stale_track_s=p.stale_track_s, arrival_slack_s=p.arrival_slack_s, arrival_slack_mps=p.arrival_slack_mps,
@@ -203,6 +205,7 @@ class RampMeterNode(Node):
         self._bsm: dict[str, MainlineVehicle] = {}
         self._detected: list[MainlineVehicle] = []
         self._platoons: dict[str, PlatoonRear] = {}
+        self._rear_ids: dict[str, str] = {}  # platoon id -> the BSM id of its rear vehicle
         self.stats = {"info_sent": 0, "commands_sent": 0, "responses_sent": 0, "status_heard": 0,
                       "bsm_heard": 0, "platoon_info_heard": 0, "bad_frames": 0}
         outbound, inbound = comms_topics(self.infra_id)
@@ -254,7 +257,7 @@ class RampMeterNode(Node):
     def _tick(self) -> None:
         now = self.now()
         mainline = list(self._bsm.values()) + self._detected
-        platoons = list(self._platoons.values())
+        platoons = [self._rear_from_bsm(p, now) for p in self._platoons.values()]
         session = self.meter.session
         command = self.meter.step(now, mainline, platoons)
         if command is None or session is None or self.meter.session is not session:
@@ -264,6 +267,14 @@ class RampMeterNode(Node):
             operation_params=format_command(command.speed_mps, command.accel_mps2, command.steering_angle_deg))
         self._send(tables.MOBILITY_OPERATION, convert.operation_to_raw(msg))
         self.stats["commands_sent"] += 1
+
+    def _rear_from_bsm(self, platoon: PlatoonRear, now: float) -> PlatoonRear:
+        """The platoon's rear from the rear vehicle's own BSM when the RSU hears it (the INFO's
+        ``DTD - LENGTH`` is the leader's estimate, metres off on another vehicle's route axis)."""
+        v = self._bsm.get(self._rear_ids.get(platoon.platoon_id, ""))
+        if v is None or now - v.stamp_s > self.params.stale_track_s:
+            return platoon
+        return PlatoonRear(platoon.platoon_id, v.downtrack_m - v.length_m, v.speed_mps, platoon.size, v.stamp_s)
 
     # ------------------------------------------------------------------ incoming
     def _for_us(self, recipient: str) -> bool:
@@ -332,6 +343,7 @@ class RampMeterNode(Node):
             if rear is not None:
                 self.stats["platoon_info_heard"] += 1
                 self._platoons[rear.platoon_id] = rear
+                self._rear_ids[rear.platoon_id] = _rear_bsm_id(op.operation_params) or op.m_header.sender_bsm_id
 
     def _on_bsm(self, bsm: Any, now: float) -> None:
         self.stats["bsm_heard"] += 1
@@ -386,6 +398,15 @@ def _platoon_rear(platoon_id: str, text: str, now: float) -> PlatoonRear | None:
     if not all(math.isfinite(x) for x in (length, speed, dtd)):
         return None
     return PlatoonRear(platoon_id, dtd - length, speed, size, now)
+
+
+def _rear_bsm_id(text: str) -> str:
+    """The ``REAR:<bsm id>`` of a platooning INFO (upper case), "" when absent."""
+    for item in text[len("INFO|"):].split(","):
+        key, _, value = item.partition(":")
+        if key == "REAR":
+            return value.strip().upper()
+    return ""
 
 
 def add_ramp_meter(ctx: Any, spec: Any, params: dict) -> None:
