@@ -260,8 +260,9 @@ def test_builtin_plugins_cruise(world) -> None:
     ctx, vehicle, recorder, start, alerts, plans, _ = world
     guidance = start({"plugins": [], "required_plugins": ["Cruising", "RouteFollowing", "LaneChange"],
                       "extra_plugins": {}, "priority": ["Yield", "RouteFollowing", "Cruising"]})
-    assert sorted(guidance.plugin_manager.names()) == ["Cruising", "LaneChange", "Platooning", "RouteFollowing",
-                                                       "SpeedHarmonization", "TrafficSignal", "Yield"]
+    assert sorted(guidance.plugin_manager.names()) == ["CooperativeMerge", "Cruising", "LaneChange", "Platooning",
+                                                       "RouteFollowing", "SpeedHarmonization", "TrafficSignal",
+                                                       "Yield"]
     assert guidance.plugin_manager.handle("Platooning").state.value not in ("RESUMED", "LOOPING")
     assert _engage(ctx, recorder).success
     ctx.spin_for(60.0)
