@@ -108,6 +108,9 @@ class GuidanceParams:
     guard_emergency_fraction: float = field(default=0.9, metadata={
         "min": 0.1, "max": 1.0,
         "help": "needed braking above this fraction of the vehicle's max_decel_mps2 is an emergency stop"})
+    guard_cooperative_max_age_s: float = field(default=0.3, metadata=_pos(
+        "s", "a plug-in's cooperative-following declaration (a platoon member's CACC) counts while the "
+             "data it rests on are at most this old; 0: never (docs/SAFETY.md)", 0.0))
     guard_release_s: float = field(default=1.0, metadata=_pos(
         "s", "the guard releases after this long with no need to brake", 0.0))
     guard_speed_gain_per_s: float = field(default=1.0, metadata=_pos(

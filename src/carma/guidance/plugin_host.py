@@ -78,6 +78,7 @@ class PluginWorld:
     engaged: Callable[[], bool] = lambda: True
     position: Callable[[], Any] = lambda: None
     http_client: Callable[[str], Any] | None = None
+    cooperative: Callable[[str, float], None] = lambda bsm_id, data_stamp_s: None
 
 
 def node_world(node: Any) -> PluginWorld:
@@ -90,7 +91,8 @@ def node_world(node: Any) -> PluginWorld:
                        lambda plugin, reason: node.cycle.request_replan(plugin, reason),
                        lambda: host.speed_limit, lambda: node.last_command,
                        lambda: node.state_machine.state is GuidanceState.ENGAGED,
-                       lambda: host.position, lambda url: node_http_client(node, url))
+                       lambda: host.position, lambda url: node_http_client(node, url),
+                       lambda bsm_id, stamp: node.safety.declare_cooperative(bsm_id, stamp))
 
 
 def node_http_client(node: Any, url: str) -> Any:
@@ -193,6 +195,7 @@ def plugin_services(node: HostNode, world: PluginWorld, name: str) -> PluginServ
         command_provider=world.command,
         engaged_provider=world.engaged,
         host_position_provider=world.position,
+        cooperative_sink=world.cooperative,
         **({} if world.http_client is None else {"http_client_factory": world.http_client}),
     )
 

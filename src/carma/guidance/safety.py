@@ -24,11 +24,27 @@ match, which the guard evaluates exactly (piecewise-constant accelerations).
 
 Levels (hysteresis: a level is held ``release_s`` after its need goes away)::
 
+    b_plan >= b_req                                NONE: the plan already brakes enough
     b_req <= limit_fraction * comfort              NONE: the plan's command goes through
+    cooperative and b_plan >= limit_fraction*b_req and b_req <= comfort
+                                                   NONE: a CACC plan braking on fresh data
     b_req <= comfort                               LIMIT: speed lowered, comfort braking
     b_req <= emergency_fraction * max_decel        BRAKE: up to the vehicle's full braking
     more (or not avoidable)                        EMERGENCY_STOP: full braking to a stop
     gap <= contact_gap_m to an object in path      COLLISION
+
+The plan is judged, not only the state: ``b_plan`` (:meth:`ForwardCollisionGuard.plan_decel_mps2`)
+is the braking the command about to be sent is sure to have built through the actuator lag
+by the end of the response time, and keeps while it is held.  When it covers ``b_req`` the
+plan is inside the envelope and passes; the guard acts only on a shortfall, and while a level
+is held after its need fell it adds no braking to a plan that covers the need.
+
+An object the guidance plug-in follows cooperatively on fresh data (``GuardInput.cooperative_ids``:
+a platoon member's CACC, whose plan brakes on its predecessor's *sent* acceleration before
+the radar sees the deceleration) has the comfort band as a plan-quality band, not an
+override: the guard passes a plan that covers at least ``limit_fraction`` of the need up to
+comfort.  Above comfort no plan can answer (plans are capped below it) and BRAKE and
+EMERGENCY_STOP act exactly as for any object.  Why: docs/SAFETY.md, "Plans that already brake".
 """
 
 from __future__ import annotations
@@ -144,6 +160,9 @@ class GuardInput:
     path_lanes: frozenset[int]
     objects: tuple[GuardObject, ...]
     command: LongitudinalCommand | None
+    #: Ids of objects the host follows cooperatively on fresh data (a platoon member's CACC);
+    #: empty for every other vehicle, which keeps the standard envelope.
+    cooperative_ids: frozenset[int] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -161,6 +180,10 @@ class GuardDecision:
     needed_decel_mps2: float = 0.0
     decel_mps2: float = 0.0
     stopped: bool = False
+    #: The braking the plan's command is sure to reach by the end of the response time [m/s^2].
+    plan_decel_mps2: float = 0.0
+    #: The deciding object is followed cooperatively (the cooperative envelope applied).
+    cooperative: bool = False
 
 
 # --------------------------------------------------------------------------- the model
@@ -288,6 +311,7 @@ class _Assessment:
     obj: GuardObject
     object_decel: float
     reason: str
+    cooperative: bool = False
 
 
 @dataclass
@@ -371,11 +395,41 @@ class ForwardCollisionGuard:
                 return now_accel  # releasing toward a lighter braking: the present one bounds it
         return min(max(now_accel, 0.0), p.max_accel_mps2)
 
+    def plan_decel_mps2(self, inputs: GuardInput) -> float:
+        """The braking [m/s^2, >= 0] the plan's command is sure of after the response time.
+
+        The command asks the speed loop for ``a_cmd = gain * (v_cmd - v)`` within its limits;
+        the acceleration moves there from the present one through the actuator lag ``tau``,
+        reaching ``a_rho = a_cmd + (a_now - a_cmd) exp(-rho / tau)`` at the end of the response
+        time.  Braking harder (``a_cmd < a_now``) it keeps building after ``rho``, so ``-a_rho``
+        is sure while the command holds; releasing, it keeps falling to ``-a_cmd``.  No command,
+        or one that does not brake: 0.  Nothing is credited during the response time that
+        :meth:`response_accel_mps2` does not credit, so a plan with ``b_plan >= b_req`` keeps
+        the envelope's gap if held; the guard checks again every period.
+        """
+        p = self.params
+        command = inputs.command
+        if command is None:
+            return 0.0
+        demand = p.speed_gain_per_s * (command.speed_mps - max(inputs.host_speed_mps, 0.0))
+        commanded = min(max(demand, -command.decel_limit_mps2), command.max_accel_mps2)
+        if commanded >= 0.0:
+            return 0.0
+        rho, tau = p.response_time_s, p.actuator_lag_s
+        reached = commanded if rho <= 0.0 or tau <= 0.0 else \
+            commanded + (inputs.host_accel_mps2 - commanded) * math.exp(-rho / tau)
+        return max(-max(commanded, reached), 0.0)
+
     def _assess(self, inputs: GuardInput) -> tuple[_Assessment | None, GuardObject | None]:
+        """The deciding object and any contact.  Objects followed cooperatively and the others
+        are ranked separately (their levels have different thresholds); the one whose level is
+        higher decides, the need breaking ties."""
         p = self.params
         now = inputs.now_s
         worst: _Assessment | None = None
+        worst_coop: _Assessment | None = None
         contact: GuardObject | None = None
+        plan = self._plan_decel = self.plan_decel_mps2(inputs)
         accel = self._response_accel = self.response_accel_mps2(inputs)  # _decide reports it too
         for obj in inputs.objects:
             b_obj = self._object_decel(obj, now)
@@ -391,22 +445,36 @@ class ForwardCollisionGuard:
             # already closer than standstill_m (stopped close behind): keep at least half of it
             margin = min(p.standstill_m, max(0.5 * obj.gap_m, p.contact_gap_m))
             future = _Future(inputs.host_speed_mps, accel, obj.speed_mps, b_obj, p.response_time_s)
-            if worst is not None and (worst.need == math.inf or future.min_gap_m(obj.gap_m, worst.need) >= margin):
+            coop = obj.id in inputs.cooperative_ids
+            best = worst_coop if coop else worst
+            if best is not None and (best.need == math.inf or future.min_gap_m(obj.gap_m, best.need) >= margin):
                 continue  # braking as hard as for the worst so far is enough: it stays the worst
             need = _required_decel(future, obj.gap_m, margin, p.max_decel_mps2)
-            if worst is None or need > worst.need:
-                worst = _Assessment(need, obj, b_obj, how)
+            if best is None or need > best.need:
+                if coop:
+                    worst_coop = _Assessment(need, obj, b_obj, how, True)
+                else:
+                    worst = _Assessment(need, obj, b_obj, how)
         for stale in [k for k, t in self._tracks.items() if now - t.time_s > p.object_timeout_s]:
             del self._tracks[stale]
+        if worst_coop is not None:
+            key_coop = (self._raw_level(worst_coop.need, plan, True), worst_coop.need)
+            if worst is None or key_coop > (self._raw_level(worst.need, plan, False), worst.need):
+                worst = worst_coop
         return worst, contact
 
     # ----------------------------------------------------------------- decision
-    def _raw_level(self, need: float) -> InterventionLevel:
+    def _raw_level(self, need: float, plan_decel: float = 0.0, cooperative: bool = False) -> InterventionLevel:
+        """The level a need asks for, given the plan's sure braking (module docstring)."""
         p = self.params
+        if plan_decel >= need:
+            return InterventionLevel.NONE  # the plan covers the need: inside the envelope
         if need > p.emergency_fraction * p.max_decel_mps2:
             return InterventionLevel.EMERGENCY_STOP
         if need > p.comfort_decel_mps2:
             return InterventionLevel.BRAKE
+        if cooperative and plan_decel >= p.limit_fraction * need:
+            return InterventionLevel.NONE  # a CACC plan braking on fresh data: comfort is its band
         if need > p.limit_fraction * p.comfort_decel_mps2:
             return InterventionLevel.LIMIT
         return InterventionLevel.NONE
@@ -420,7 +488,7 @@ class ForwardCollisionGuard:
         need = worst.need if worst is not None else 0.0
         if contact is not None:
             self._latched = InterventionLevel.COLLISION
-        raw = self._raw_level(need)
+        raw = self._raw_level(need, self._plan_decel, worst is not None and worst.cooperative)
         if raw >= InterventionLevel.EMERGENCY_STOP and self._latched is None:
             self._latched = InterventionLevel.EMERGENCY_STOP
         if raw > InterventionLevel.NONE:
@@ -438,17 +506,21 @@ class ForwardCollisionGuard:
         if level != self._level:
             self._level_since_s = now
         self._level = level
-        decision = self._decide(inputs, level, need, worst, contact, stopped)
+        decision = self._decide(inputs, level, need, worst, contact, stopped,
+                                passes=raw is InterventionLevel.NONE and self._latched is None)
         if finished:  # no hysteresis after a completed emergency stop
             self._level = InterventionLevel.NONE
             self._last_need_s = -math.inf
         return decision
 
     def _decide(self, inputs: GuardInput, level: InterventionLevel, need: float, worst: _Assessment | None,
-                contact: GuardObject | None, stopped: bool) -> GuardDecision:
+                contact: GuardObject | None, stopped: bool, passes: bool = False) -> GuardDecision:
+        """``passes``: the current need alone asks for no level (a held level)."""
         p = self.params
         v = max(inputs.host_speed_mps, 0.0)
         candidate = inputs.command
+        plan = self._plan_decel
+        cooperative = worst is not None and worst.cooperative and contact is None
         obj = contact if contact is not None else (worst.obj if worst is not None else None)
         details: dict = {}
         if obj is not None:
@@ -458,9 +530,14 @@ class ForwardCollisionGuard:
                                                  obj.speed_mps, b_obj, p.response_time_s, p.standstill_m,
                                                  p.max_decel_mps2))
         if level is InterventionLevel.NONE:
-            return GuardDecision(candidate, level, False, "", needed_decel_mps2=need, stopped=stopped, **details)
+            return GuardDecision(candidate, level, False, "", needed_decel_mps2=need, stopped=stopped,
+                                 plan_decel_mps2=plan, cooperative=cooperative, **details)
         if level >= InterventionLevel.EMERGENCY_STOP:
             decel = p.max_decel_mps2
+        elif passes and (plan >= need or cooperative):
+            # a held level whose need the plan now answers: keep the level (no acceleration)
+            # but add no braking to the plan's -- the guard acts only on a shortfall
+            decel = 0.0
         elif level is InterventionLevel.BRAKE:
             decel = min(need * p.brake_margin, p.max_decel_mps2)
         else:
@@ -485,4 +562,4 @@ class ForwardCollisionGuard:
         else:
             reason = f"{level.name}: holding the stop"
         return GuardDecision(command, level, True, reason, needed_decel_mps2=need, decel_mps2=decel,
-                             stopped=stopped, **details)
+                             stopped=stopped, plan_decel_mps2=plan, cooperative=cooperative, **details)

@@ -111,6 +111,9 @@ class SafetySupervisor:
         self.capability_fault_since_s: float | None = None
         self.capability_fault = ""
         self._lateral_takeover_sent = False
+        # cooperative following declared by a plug-in: (BSM id of the vehicle followed, the
+        # time its data were measured)
+        self._cooperative: tuple[str, float] | None = None
 
     # ------------------------------------------------------------------ engagement
     def engaged(self) -> None:
@@ -178,6 +181,25 @@ class SafetySupervisor:
         return LongitudinalCommand(target, accel, False, decel)
 
     # ------------------------------------------------------------------ the guard
+    def declare_cooperative(self, bsm_id: str, data_stamp_s: float) -> None:
+        """A plug-in follows the vehicle with BSM id ``bsm_id`` cooperatively on data measured
+        at ``data_stamp_s`` (its CACC feeds that vehicle's sent acceleration forward).  The
+        guard treats that object with the cooperative envelope while the data are at most
+        ``guard_cooperative_max_age_s`` old; an empty id withdraws the declaration."""
+        self._cooperative = (bsm_id.upper(), float(data_stamp_s)) if bsm_id else None
+
+    def cooperative_ids(self, now: float, objects: Sequence[RoadwayObject]) -> frozenset[int]:
+        """Ids of the objects the declared cooperative following covers at ``now`` (empty
+        once its data are older than ``guard_cooperative_max_age_s``)."""
+        declared = self._cooperative
+        max_age = self.params.guard_cooperative_max_age_s
+        if declared is None or max_age <= 0.0:
+            return frozenset()
+        bsm, stamp = declared
+        if not -0.05 <= now - stamp <= max_age + 1e-9:
+            return frozenset()
+        return frozenset(o.id for o in objects if o.bsm_id and o.bsm_id.upper() == bsm)
+
     def guarded(self, now: float, out: ExecutorOutput | None, vehicle: VehicleState,
                 objects: Sequence[RoadwayObject]) -> GuardDecision | None:
         """Run the forward-collision guard on the cycle's command (None: guard disabled)."""
@@ -192,7 +214,8 @@ class SafetySupervisor:
         decision = self.guard.step(GuardInput(
             now_s=now, host_speed_mps=vehicle.speed_mps, host_accel_mps2=vehicle.accel_mps2,
             host_crosstrack_m=vehicle.crosstrack_m, path_lanes=frozenset(lanes),
-            objects=guard_objects(vehicle, objects), command=command))
+            objects=guard_objects(vehicle, objects), command=command,
+            cooperative_ids=self.cooperative_ids(now, objects)))
         previous = self.last_decision.level if self.last_decision is not None else InterventionLevel.NONE
         self.last_decision = decision
         if decision.level != previous:

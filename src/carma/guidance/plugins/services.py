@@ -187,6 +187,10 @@ def _no_position() -> HostPosition | None:
     return None
 
 
+def _drop_cooperative(bsm_id: str, data_stamp_s: float) -> None:
+    return None
+
+
 def _no_http(url: str) -> HttpClient:
     from carma.guidance.errors import PluginError
 
@@ -230,6 +234,8 @@ class PluginServices:
             a valid fix.
         http_client_factory: builds an :class:`HttpClient` for a server URL (see
             :meth:`http_client`).
+        cooperative_sink: tells the forward-collision guard which vehicle the host follows
+            cooperatively (see :meth:`declare_cooperative_following`).
     """
 
     name: str = "plugin"
@@ -252,6 +258,7 @@ class PluginServices:
     engaged_provider: Callable[[], bool] = lambda: True
     host_position_provider: Callable[[], HostPosition | None] = _no_position
     http_client_factory: Callable[[str], HttpClient] = _no_http
+    cooperative_sink: Callable[[str, float], None] = _drop_cooperative
 
     def __post_init__(self) -> None:
         if self.log is None:
@@ -303,6 +310,15 @@ class PluginServices:
         server.  Requests never block; answers come back through a callback on the executor.
         Call it once (in ``initialize``) and ``close()`` the client in ``terminate``."""
         return self.http_client_factory(url)
+
+    def declare_cooperative_following(self, bsm_id: str, data_stamp_s: float) -> None:
+        """Tell the forward-collision guard that this period's command follows the vehicle
+        with BSM id ``bsm_id`` on its V2X data measured at ``data_stamp_s`` (a platoon
+        member's CACC).  The guard then judges that vehicle with its cooperative envelope
+        (docs/SAFETY.md) until the data are ``guard_cooperative_max_age_s`` old; declare
+        every period, and ``""`` to withdraw.  Never a way around the guard: BRAKE and
+        EMERGENCY_STOP are the same for every object."""
+        self.cooperative_sink(bsm_id, data_stamp_s)
 
     def tracked_objects(self) -> Sequence[RoadwayObject]:
         """Objects around the host in route space."""

@@ -222,6 +222,7 @@ class PlatooningPlugin(StrategicPlugin):
         self._command = None
         self._following_id = ""
         self._target = None
+        self.services.declare_cooperative_following("", 0.0)
 
     # -- the loop ----------------------------------------------------------------------
     def _why_unavailable(self) -> str:
@@ -389,9 +390,16 @@ class PlatooningPlugin(StrategicPlugin):
         # the vehicle the followed one follows (PF): its data bridge the followed one's lost STATUS
         upstream = _predecessor_data(heard[index - 1][1]) if index >= 1 else None
         self._following_id = sid
-        self._set_command(now, self.follower.step(now, vehicle.speed_mps, vehicle.accel_mps2, gap, data, cruise,
-                                                  gap_rate_mps=gap_rate, gaps=gaps, radar_consistent=consistent,
-                                                  upstream=upstream))
+        command = self.follower.step(now, vehicle.speed_mps, vehicle.accel_mps2, gap, data, cruise,
+                                     gap_rate_mps=gap_rate, gaps=gaps, radar_consistent=consistent,
+                                     upstream=upstream)
+        self._set_command(now, command)
+        # the guard's cooperative envelope covers the radar object directly ahead only when the
+        # law feeds forward that very vehicle's fresh data (PF, matched by BSM id)
+        cooperative = (not command.uses_acc and gap_rate is not None and data is not None and radar is not None
+                       and bool(pred.bsm_id) and radar.bsm_id.upper() == pred.bsm_id.upper())
+        self.services.declare_cooperative_following(radar.bsm_id if cooperative else "",
+                                                    data.stamp_s if cooperative else 0.0)
 
     def _is_ahead_follower(self, sender_id: str) -> bool:
         """True when ``sender_id`` is a follower (not the leader) ahead of the host."""
