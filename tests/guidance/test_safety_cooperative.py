@@ -99,7 +99,7 @@ def test_a_plan_that_covers_the_need_passes_for_any_vehicle() -> None:
     # no cooperation: an ACC plan asking for its comfort 3 m/s^2 (2.77 sure by the end of the
     # response time) covers a need in the LIMIT band; one that asks for 2 m/s^2 does not
     plan = LongitudinalCommand(22.85 - 3.0, 2.5, max_decel_mps2=3.0)
-    guard, decision = _seed1(False, -3.0, final_gap=13.0)
+    _, decision = _seed1(False, -3.0, final_gap=13.0)
     assert decision.command == plan
     assert 2.4 < decision.needed_decel_mps2 <= decision.plan_decel_mps2
     assert decision.level is InterventionLevel.NONE and not decision.safety_override

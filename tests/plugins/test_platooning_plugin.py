@@ -196,7 +196,7 @@ def test_follower_plans_a_platoon_following_maneuver_with_the_laws_command() -> 
     assert not trajectory.free_spans(Dimension.LONGITUDINAL)
     inputs = ManeuverInputs(b.downtrack_m, b.speed_mps, w.clock.t)
     command = maneuver.command_at(inputs)
-    assert command.speed_mps == pytest.approx(b.plugin._command.speed_mps)
+    assert command.speed_mps == pytest.approx(b.plugin.following.command.speed_mps)
     assert not b.plugin.follower_uses_acc
     # the leader plans nothing itself
     lead = Trajectory(w["A"].downtrack_m, w["A"].downtrack_m + 200.0)

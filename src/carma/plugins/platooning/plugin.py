@@ -6,10 +6,13 @@ It binds the pure pieces of this package to guidance:
   join-at-rear negotiation -- gets every ``Carma/Platooning`` message and the clock; what it
   returns is sent through the mobility router (requests, answers, operations whose header
   plan id is the platoon id);
-* :class:`~carma.plugins.platooning.follower.FollowerController` -- CACC, closing, ACC
-  fallback -- runs every loop (10 Hz) while the host is a candidate or a follower, and the
-  plug-in plans a :class:`PlatoonFollowing` complex maneuver that hands its command to the
-  executor in the same period (so the acceleration sent in STATUS is the one commanded).
+* :class:`~carma.plugins.platooning.following.MemberFollowing` -- whom to follow, the radar
+  check, the :class:`~carma.plugins.platooning.follower.FollowerController` (CACC, closing,
+  ACC fallback) and the guard's cooperative envelope -- runs every loop (10 Hz) while the host
+  is a candidate or a follower, and the plug-in plans a
+  :class:`~carma.plugins.platooning.following.PlatoonFollowing` complex maneuver that hands its
+  command to the executor in the same period (so the acceleration sent in STATUS is the one
+  commanded).
 
 Every period the host broadcasts ``STATUS`` (with ``ACCEL``: the commanded acceleration) under
 its platoon id; a leader also broadcasts ``INFO`` every 200 ms.  The plug-in publishes its view
@@ -30,12 +33,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 from typing import Any
 
 from carma.guidance.plugins import (
     AlertLevel,
-    ComplexManeuver,
     LongitudinalCommand,
     ManeuverInputs,
     PlanResponse,
@@ -51,16 +52,9 @@ from carma.plugins.platooning.control import (
     GapPolicy,
     LeaderMode,
     LeaderSelector,
-    MemberView,
-    PredecessorData,
-    gap_to_member_m,
 )
-from carma.plugins.platooning.follower import (
-    FollowerCommand,
-    FollowerConfig,
-    FollowerController,
-    FollowMode,
-)
+from carma.plugins.platooning.follower import FollowerConfig, FollowerController
+from carma.plugins.platooning.following import Heard, MemberFollowing, PlatoonFollowing
 from carma.plugins.platooning.negotiation import (
     NegotiationConfig,
     OutcomeKind,
@@ -91,53 +85,7 @@ _OUTCOME_EVENTS = {OutcomeKind.ACCEPTED: "join_accepted", OutcomeKind.REJECTED: 
                    OutcomeKind.TIMED_OUT: "join_timed_out"}
 #: An unanswered join request is sent again this often until its 5 s timeout [s].
 REQUEST_RESEND_S = 1.0
-#: A follower command older than this is not used by the maneuver (the loop stopped) [s].
-_COMMAND_VALID_S = 0.35
 _POSITIVE = 1e-9
-
-
-class PlatoonFollowing(ComplexManeuver):
-    """The follower's reservation of the road ahead: each executor period it returns the
-    command the plug-in's loop computed in that period.  The platform's ACC applies only in
-    FALLBACK (CACC keeps a gap ACC would widen); the guard applies always, after it."""
-
-    def __init__(self, plugin: PlatooningPlugin, start_dist_m: float, end_dist_m: float, start_speed_mps: float,
-                 max_expected_speed_mps: float, lane_index: int, max_accel_mps2: float) -> None:
-        super().__init__(start_dist_m, end_dist_m, start_speed_mps, 0.0, max_expected_speed_mps, lane_index,
-                         planner=plugin.plugin_name(), max_accel_mps2=max_accel_mps2)
-        self._plugin = plugin
-
-    def compute_command(self, inputs: ManeuverInputs) -> LongitudinalCommand:
-        return self._plugin.follower_command(inputs)
-
-    def command_at(self, inputs: ManeuverInputs, acc: Any = None) -> LongitudinalCommand:
-        command = self.compute_command(inputs)
-        speed = min(max(command.speed_mps, 0.0), self.max_expected_speed_mps)
-        command = LongitudinalCommand(speed, command.max_accel_mps2, max_decel_mps2=command.max_decel_mps2)
-        if acc is not None and self._plugin.follower_uses_acc:
-            return acc.apply(command, inputs)
-        return command
-
-
-@dataclass(slots=True)
-class _Heard:
-    """The newest STATUS of a vehicle: its data and when it was sent (sender's stamp)."""
-
-    bsm_id: str
-    platoon_id: str
-    downtrack_m: float
-    speed_mps: float
-    cmd_speed_mps: float
-    accel_mps2: float | None
-    sent_s: float
-    heard_s: float
-
-
-def _predecessor_data(heard: _Heard) -> PredecessorData | None:
-    """A member's STATUS as the law's input (None when it sent no acceleration)."""
-    if heard.accel_mps2 is None:
-        return None
-    return PredecessorData(heard.speed_mps, heard.accel_mps2, heard.sent_s, heard.cmd_speed_mps)
 
 
 class PlatooningPlugin(StrategicPlugin):
@@ -169,12 +117,9 @@ class PlatooningPlugin(StrategicPlugin):
             negotiation_timeout_s=p.negotiation_timeout_s, join_completion_timeout_s=p.join_completion_timeout_s,
             join_gap_m=p.join_gap_m, member_timeout_periods=max(int(round(p.member_timeout_s / STATUS_PERIOD_S)), 1))
         self.negotiator: PlatoonNegotiator | None = None
-        self._heard: dict[str, _Heard] = {}
+        self._heard: dict[str, Heard] = {}
         self._target: tuple[str, str] | None = None   # candidate: (platoon id, rear BSM id)
-        self._command: FollowerCommand | None = None
-        self._command_at_s = -math.inf
-        self._previous_law_speed_mps = math.inf  # the law's command of the period before
-        self._following_id = ""
+        self.following = MemberFollowing(services, p, self.policy, self.follower, self.selector, self._event)
         self._following = False  # following as of the last loop (a change asks for a replan)
         self._last_info_s = -math.inf
         self._behind_platoon_s = -math.inf  # last INFO of a platoon whose rear is just ahead
@@ -217,12 +162,8 @@ class PlatooningPlugin(StrategicPlugin):
             self.services.request_replan("platooning: stopped")
 
     def _reset_following(self) -> None:
-        self.follower.reset()
-        self.selector.reset()
-        self._command = None
-        self._following_id = ""
+        self.following.reset()
         self._target = None
-        self.services.declare_cooperative_following("", 0.0)
 
     # -- the loop ----------------------------------------------------------------------
     def _why_unavailable(self) -> str:
@@ -289,29 +230,10 @@ class PlatooningPlugin(StrategicPlugin):
         if following != was_following:
             self.services.request_replan("platooning: " + ("following" if following else "leading"))
         self._following = following
-        cmd_speed, accel = self._sent_command(vehicle.speed_mps)
+        cmd_speed, accel = self.following.sent_command(vehicle.speed_mps)
         negotiator.update_host(vehicle.downtrack_m, vehicle.speed_mps, cmd_speed, now, accel)
         self._broadcast(now, cmd_speed, accel)
         self._publish_info(now)
-
-    def _sent_command(self, speed_mps: float) -> tuple[float, float | None]:
-        """The commanded speed and acceleration the host reports in STATUS."""
-        command = self._command
-        last = self.services.last_command
-        sent: tuple[float, float] | None = None
-        if last is not None:
-            demand = self.params.speed_gain_per_s * (last.speed_mps - speed_mps)
-            sent = max(last.speed_mps, 0.0), min(max(demand, -last.decel_limit_mps2), last.max_accel_mps2)
-        if command is not None and not command.uses_acc and command.accel_mps2 is not None:
-            law = max(command.speed_mps, 0.0), command.accel_mps2
-            # the forward-collision guard lowered the last command below the law's: the vehicle
-            # brakes as the guard says, and the members behind must hear that, not the law
-            if sent is not None and last.speed_mps < self._previous_law_speed_mps - 0.01 and sent[1] < law[1]:
-                return sent
-            return law
-        if sent is None:
-            return max(speed_mps, 0.0), None
-        return sent
 
     def _broadcast(self, now: float, cmd_speed: float, accel: float | None) -> None:
         negotiator = self.negotiator
@@ -334,7 +256,7 @@ class PlatooningPlugin(StrategicPlugin):
                                          max(vehicle.speed_mps, 0.0), roster.size, vehicle.downtrack_m), now)
 
     # -- following ---------------------------------------------------------------------
-    def _target_rear(self) -> _Heard | None:
+    def _target_rear(self) -> Heard | None:
         if self._target is None:
             return None
         platoon_id, rear_bsm = self._target
@@ -344,63 +266,6 @@ class PlatooningPlugin(StrategicPlugin):
         pool = by_bsm or ahead
         return min(pool, key=lambda h: h.downtrack_m, default=None)
 
-    def _follow(self, now: float) -> None:
-        """Run the follower controller for this period (the maneuver returns its command)."""
-        negotiator = self.negotiator
-        vehicle = self.services.vehicle
-        length = self.params.vehicle_length_m
-        heard: list[tuple[str, _Heard]] = []
-        if negotiator.state is PlatoonState.FOLLOWER:
-            host = negotiator.host_static_id
-            ahead_ids = [m.static_id for m in negotiator.roster.members if m.static_id != host
-                         and m.downtrack_m > vehicle.downtrack_m]
-            heard = [(sid, h) for sid in ahead_ids if (h := self._heard.get(sid)) is not None]
-        if not heard:
-            # a candidate, or a follower whose roster has not filled yet (it just joined): the
-            # vehicle directly ahead is the one to follow, whatever platoon id it sends under
-            front = self._front_heard()
-            heard = [] if front is None else [front]
-        views = [MemberView(sid, h.downtrack_m + h.speed_mps * max(now - h.sent_s, 0.0), h.speed_mps, length)
-                 for sid, h in heard]
-        radar = self.services.leader()
-        cruise = self._cruise_speed(now)
-        if not views:
-            gap = radar.gap_m if radar is not None and radar.gap_m is not None else math.inf
-            self._set_command(now, self.follower.step(now, vehicle.speed_mps, vehicle.accel_mps2,
-                                                      gap if math.isfinite(gap) else 1e3, None, cruise))
-            self._following_id = ""
-            return
-        index = self.selector.select(vehicle.downtrack_m, vehicle.speed_mps, views)
-        sid, followed = heard[index]
-        gaps = len(views) - index
-        v2x_gap = gap_to_member_m(vehicle.downtrack_m, views, index)
-        pred_sid, pred = heard[-1]
-        pred_gap_v2x = gap_to_member_m(vehicle.downtrack_m, views, len(views) - 1)
-        consistent = True
-        gap_rate = None
-        gap = v2x_gap
-        if radar is not None and radar.gap_m is not None:
-            matches = (pred.bsm_id and radar.bsm_id.upper() == pred.bsm_id.upper()) or \
-                abs(radar.gap_m - pred_gap_v2x) <= self.params.cut_in_tolerance_m
-            if not matches and radar.gap_m < pred_gap_v2x:
-                consistent = False  # something is between the host and its predecessor
-            elif matches and gaps == 1:
-                gap, gap_rate = radar.gap_m, radar.speed_mps - vehicle.speed_mps
-        data = _predecessor_data(followed)
-        # the vehicle the followed one follows (PF): its data bridge the followed one's lost STATUS
-        upstream = _predecessor_data(heard[index - 1][1]) if index >= 1 else None
-        self._following_id = sid
-        command = self.follower.step(now, vehicle.speed_mps, vehicle.accel_mps2, gap, data, cruise,
-                                     gap_rate_mps=gap_rate, gaps=gaps, radar_consistent=consistent,
-                                     upstream=upstream)
-        self._set_command(now, command)
-        # the guard's cooperative envelope covers the radar object directly ahead only when the
-        # law feeds forward that very vehicle's fresh data (PF, matched by BSM id)
-        cooperative = (not command.uses_acc and gap_rate is not None and data is not None and radar is not None
-                       and bool(pred.bsm_id) and radar.bsm_id.upper() == pred.bsm_id.upper())
-        self.services.declare_cooperative_following(radar.bsm_id if cooperative else "",
-                                                    data.stamp_s if cooperative else 0.0)
-
     def _is_ahead_follower(self, sender_id: str) -> bool:
         """True when ``sender_id`` is a follower (not the leader) ahead of the host."""
         negotiator = self.negotiator
@@ -408,7 +273,33 @@ class PlatooningPlugin(StrategicPlugin):
         mine, theirs = roster.position(negotiator.host_static_id), roster.position(sender_id)
         return mine is not None and theirs is not None and 0 < theirs < mine
 
-    def _front_heard(self) -> tuple[str, _Heard] | None:
+    def _follow(self, now: float) -> None:
+        """This period's following: the members ahead in roster order, else the vehicle the
+        radar sees directly ahead (a candidate, or a follower whose roster has not filled yet)."""
+        negotiator = self.negotiator
+        heard: list[tuple[str, Heard]] = []
+        if negotiator.state is PlatoonState.FOLLOWER:
+            host = negotiator.host_static_id
+            downtrack = self.services.vehicle.downtrack_m
+            ahead_ids = [m.static_id for m in negotiator.roster.members if m.static_id != host
+                         and m.downtrack_m > downtrack]
+            heard = [(sid, h) for sid in ahead_ids if (h := self._heard.get(sid)) is not None]
+        if not heard:
+            # the vehicle directly ahead is the one to follow, whatever platoon id it sends under
+            front = self._front_heard()
+            heard = [] if front is None else [front]
+        self.following.follow(now, heard)
+
+    @property
+    def follower_uses_acc(self) -> bool:
+        """The follower's command needs the platform's ACC (fallback, or no fresh command)."""
+        return self.following.uses_acc
+
+    def follower_command(self, inputs: ManeuverInputs) -> LongitudinalCommand:
+        """The command :class:`PlatoonFollowing` sends (the loop's, or the cruise speed under ACC)."""
+        return self.following.maneuver_command(inputs)
+
+    def _front_heard(self) -> tuple[str, Heard] | None:
         """The newest STATUS of the vehicle the radar sees directly ahead (matched by BSM id),
         else of the platoon rear the host asked to join behind."""
         radar = self.services.leader()
@@ -421,43 +312,6 @@ class PlatooningPlugin(StrategicPlugin):
         if rear is None:
             return None
         return next(((sid, h) for sid, h in self._heard.items() if h is rear), None)
-
-    def _cruise_speed(self, now: float) -> float:
-        """What a member on the platform's ACC asks for: the route's limit, the operator's if lower."""
-        route = self.services.route
-        cap = self.services.maneuver_planner.limits.speed_cap_mps
-        operator = self.services.operator_speed_limit
-        if operator is not None:
-            cap = min(cap, operator.speed_mps)
-        if route is None:
-            return cap
-        return min(route.speed_limit_at(self.services.vehicle.downtrack_m, now), cap)
-
-    def _set_command(self, now: float, command: FollowerCommand) -> None:
-        previous = self._command.mode if self._command is not None else None
-        if command.mode is FollowMode.FALLBACK and previous is not FollowMode.FALLBACK:
-            self._event(now, "fallback_started", self._following_id, command.reason)
-            self.services.log.warning(f"Platooning: falling back to ACC: {command.reason}")
-        elif previous is FollowMode.FALLBACK and command.mode is not FollowMode.FALLBACK:
-            self._event(now, "fallback_ended", self._following_id, "platoon data fresh again")
-        self._previous_law_speed_mps = self._command.speed_mps if self._command is not None else math.inf
-        self._command = command
-        self._command_at_s = now
-
-    @property
-    def follower_uses_acc(self) -> bool:
-        """The follower's command needs the platform's ACC (fallback, or no fresh command)."""
-        command = self._command
-        return command is None or command.uses_acc or self.services.now() - self._command_at_s > _COMMAND_VALID_S
-
-    def follower_command(self, inputs: ManeuverInputs) -> LongitudinalCommand:
-        """The command :class:`PlatoonFollowing` sends (the loop's, or the cruise speed under ACC)."""
-        command = self._command
-        if command is None or inputs.now_s - self._command_at_s > _COMMAND_VALID_S:
-            limits = self.services.maneuver_planner.limits
-            return LongitudinalCommand(self._cruise_speed(inputs.now_s), limits.max_accel_mps2,
-                                       max_decel_mps2=limits.max_decel_mps2)
-        return LongitudinalCommand(command.speed_mps, command.max_accel_mps2, max_decel_mps2=command.max_decel_mps2)
 
     # -- planning ----------------------------------------------------------------------
     def plan_trajectory(self, trajectory: Trajectory, expected_entry_speed_mps: float) -> PlanResponse | None:
@@ -493,7 +347,7 @@ class PlatooningPlugin(StrategicPlugin):
         try:
             if params.startswith("STATUS|"):
                 status = parse_status(params)
-                self._heard[header.sender_id] = _Heard(header.sender_bsm_id, header.plan_id, status.downtrack_m,
+                self._heard[header.sender_id] = Heard(header.sender_bsm_id, header.plan_id, status.downtrack_m,
                                                        status.speed_mps, status.cmd_speed_mps, status.accel_mps2,
                                                        min(header.timestamp_ms / 1000.0, now), now)
                 negotiator.on_status(header.sender_id, header.sender_bsm_id, header.plan_id, params, now)
@@ -614,10 +468,10 @@ class PlatooningPlugin(StrategicPlugin):
     def _publish_info(self, now: float) -> None:
         vehicle = self.services.vehicle
         radar = self.services.leader()
-        command = self._command
-        cmd_speed, accel = self._sent_command(vehicle.speed_mps)
+        command = self.following.command
+        cmd_speed, accel = self.following.sent_command(vehicle.speed_mps)
         self.reporter.info(now, self.negotiator, radar_gap_m=radar.gap_m if radar is not None else None,
-                           cmd_speed_mps=cmd_speed, accel_mps2=accel, following_id=self._following_id,
+                           cmd_speed_mps=cmd_speed, accel_mps2=accel, following_id=self.following.following_id,
                            cacc_active=None if command is None else not command.uses_acc,
                            desired_gap_m=None if command is None else self.policy.desired_gap_m(vehicle.speed_mps),
                            data_age_s=None if command is None else command.data_age_s)
