@@ -4,6 +4,7 @@
     python bench/bench_platoon.py --seeds 1-20 --vehicles 12
     python bench/bench_platoon.py --seeds 1-20 --loss 0.2
     python bench/bench_platoon.py --seeds 1-20 --lag-s 0.8 --time-gap-s 1.0
+    python bench/bench_platoon.py --seeds 1-20 --scenario platoon
 
 Runs ``platoon_disturbance`` (8 CARMA vehicles, REFERENCE "Standard platoon disturbance")
 once per seed, optionally changed: ``--vehicles N`` (leader + N-1 followers, 22 m apart;
@@ -14,6 +15,12 @@ error RMS and time gap, and the peak spacing error per follower during the distu
 then the worst peak per follower over the seeds beside the SUMO figures of the reference,
 the verdicts of issue 11's acceptance, and the real-time factor.  ``--json FILE`` writes
 every figure.  Exit status 1 when a run collided.
+
+``--scenario NAME`` runs a shipped scenario instead (``platoon``: issue 11's life cycle, 6 CARMA
+vehicles that form one platoon, run the disturbance, lose a member and hand the platoon
+over); it also counts per run the joins, leaves and leader handovers of every platoon and
+the take-over requests, and prints in how many runs a single platoon of all the CARMA
+vehicles formed and join, leave and handover all happened.
 """
 
 from __future__ import annotations
@@ -67,6 +74,10 @@ def run_one(args: tuple[str, int, tuple[str, ...], float | None]) -> dict[str, A
     main = platoons[0] if platoons else {}
     vehicles = report["vehicles"]
     return {
+        "joins": sum(len(p.get("joins") or []) for p in platoons),
+        "leaves": sum(len(p.get("leaves") or []) for p in platoons),
+        "handovers": sum(len(p.get("handovers") or []) for p in platoons),
+        "takeover_requests": sum(len(v.get("takeover_requests") or []) for v in vehicles.values()),
         "seed": seed, "collisions": int(report["collisions"]), "sim_s": report["sim_time_s"], "wall_s": round(wall, 1),
         "real_time_factor": round(report["sim_time_s"] / wall, 2) if wall > 0 else None,
         "platoons": len(platoons), "size": main.get("max_size"), "formed_at_s": main.get("formed_at_s"),
@@ -97,21 +108,37 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's 200)")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="a Platooning plug-in parameter on every vehicle (repeatable), e.g. max_decel_mps2=3.5")
+    ap.add_argument("--scenario", default=None,
+                    help="a shipped scenario instead of platoon_disturbance (e.g. platoon); --vehicles and "
+                         "--loss do not apply")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     if args.vehicles < 3:
         ap.error("--vehicles must be at least 3")
+    if args.scenario is not None and (args.loss is not None or args.vehicles != 8):
+        ap.error("--vehicles and --loss change platoon_disturbance only, not --scenario")
     with tempfile.TemporaryDirectory(prefix="bench_platoon_") as tmp:
-        path = str(scenario_file(Path(tmp), args.vehicles, args.loss))
+        if args.scenario is None:
+            path = str(scenario_file(Path(tmp), args.vehicles, args.loss))
+            carma_ids = [f"veh{k}" for k in range(args.vehicles)]
+        else:
+            from carma.sim.scenario import SCENARIOS_DIR
+
+            scenario = SCENARIOS_DIR / f"{args.scenario}.yaml"
+            if not scenario.is_file():
+                ap.error(f"--scenario {args.scenario!r}: no {scenario}")
+            path = str(scenario)
+            carma_ids = [v["id"] for v in yaml.safe_load(scenario.read_text())["vehicles"] if v.get("type") == "carma"]
+            args.vehicles = len(carma_ids)
         sets: list[str] = []
-        for k in range(args.vehicles):
+        for vid in carma_ids:
             if args.lag_s is not None:
-                sets.append(f"veh{k}.characteristics.actuator_lag_s={args.lag_s}")
+                sets.append(f"{vid}.characteristics.actuator_lag_s={args.lag_s}")
             if args.vehicles > 10:  # CARMA v2's maximum platoon size is 10
-                sets.append(f"veh{k}.guidance.plugin_params.Platooning.max_platoon_size={args.vehicles}")
+                sets.append(f"{vid}.guidance.plugin_params.Platooning.max_platoon_size={args.vehicles}")
             if args.time_gap_s is not None:
-                sets.append(f"veh{k}.guidance.plugin_params.Platooning.time_gap_s={args.time_gap_s}")
-            sets.extend(f"veh{k}.guidance.plugin_params.Platooning.{item}" for item in args.param)
+                sets.append(f"{vid}.guidance.plugin_params.Platooning.time_gap_s={args.time_gap_s}")
+            sets.extend(f"{vid}.guidance.plugin_params.Platooning.{item}" for item in args.param)
         jobs = [(path, seed, tuple(sets), args.duration) for seed in _seeds(args.seeds)]
         t0 = time.perf_counter()
         with ProcessPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
@@ -123,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
                       f"formed {r['formed_at_s']} s, gap rms {r['gap_error_rms_m']} m, time gap {r['time_gap_mean_s']} s, "
                       f"peaks {' '.join(f'{p:.2f}' for p in peaks)}, stable {r['string_stable']}, "
                       f"fallback {r['fallback_s']} s, overrides {r['overrides']}, max decel {r['max_decel_mps2']:.2f}, "
+                      f"joins {r['joins']}, leaves {r['leaves']}, handovers {r['handovers']}, "
+                      f"take-overs {r['takeover_requests']}, guard {r['guard']}, "
                       f"RTF {r['real_time_factor']}", flush=True)
         wall = time.perf_counter() - t0
     n = len(results)
@@ -134,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     single = sum(1 for r in results if r["size"] == args.vehicles)
     stable = sum(1 for r in results if r["string_stable"])
     f1_ok = sum(1 for r in results if r["max_spacing_error_m"] and r["max_spacing_error_m"][0] <= 1.5)
-    print(f"\n{n} runs ({args.vehicles} vehicles, loss {args.loss}, lag {args.lag_s}, time gap {args.time_gap_s}"
+    print(f"\n{n} runs ({args.scenario or 'platoon_disturbance'}, {args.vehicles} vehicles, loss {args.loss}, "
+          f"lag {args.lag_s}, time gap {args.time_gap_s}"
           f"{''.join(', ' + item for item in args.param)}); "
           f"wall {wall:.0f} s")
     print("follower            " + " ".join(f"{k + 1:>6d}" for k in range(followers)))
@@ -145,6 +175,10 @@ def main(argv: list[str] | None = None) -> int:
     if rms:
         print(f"steady gap error rms: mean {sum(rms) / len(rms):.3f} m, worst {max(rms):.3f} m (limit 0.5, goal 0.2)")
     print(f"follower 1 peak <= 1.5 m: {f1_ok} of {n}; last <= first (string stable): {stable} of {n}")
+    lifecycle = sum(1 for r in results if r["joins"] and r["leaves"] and r["handovers"])
+    print(f"join, leave and handover all happen: {lifecycle} of {n}; take-over requests: "
+          f"{sum(r['takeover_requests'] for r in results)}; runs with a guard intervention: "
+          f"{sum(1 for r in results if r['guard'])} of {n}")
     rtf = [r["real_time_factor"] for r in results if r["real_time_factor"]]
     if rtf:
         print(f"real-time factor per run (with {args.jobs} jobs on this machine): mean {sum(rtf) / len(rtf):.2f}x")

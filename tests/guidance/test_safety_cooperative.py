@@ -194,3 +194,17 @@ def test_the_supervisor_hands_the_ids_to_the_guard() -> None:
     sup.guarded(0.1, None, vehicle, _objects())
     sup.guarded(0.5, None, vehicle, _objects())
     assert seen == [frozenset({LEAD}), frozenset()]
+
+
+def test_a_held_level_still_brakes_a_cooperative_plan_that_does_not_answer() -> None:
+    # LIMIT raised on a plan that did not brake; 0.1 s later the leader has eased (21.5 m/s),
+    # the need is below the threshold, but the plan (sure of 0.4 m/s^2) covers less than 80 %
+    # of it: the held level brakes as before, at 1.2 x the need
+    guard, first = _seed1(True, 0.5)
+    assert first.level is InterventionLevel.LIMIT
+    lead = GuardObject(LEAD, 15.4 - 0.135, 21.5, 1, 0.0)
+    held = guard.step(GuardInput(4.1, 22.85, 0.0, 0.0, frozenset({1}), (lead,), _command(22.85, -0.5),
+                                 frozenset({LEAD})))
+    assert held.level is InterventionLevel.LIMIT and held.cooperative
+    assert 0.0 < held.needed_decel_mps2 <= 2.4 and held.plan_decel_mps2 < 0.8 * held.needed_decel_mps2
+    assert held.decel_mps2 == pytest.approx(1.2 * held.needed_decel_mps2)

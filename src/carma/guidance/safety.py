@@ -534,9 +534,10 @@ class ForwardCollisionGuard:
                                  plan_decel_mps2=plan, cooperative=cooperative, **details)
         if level >= InterventionLevel.EMERGENCY_STOP:
             decel = p.max_decel_mps2
-        elif passes and (plan >= need or cooperative):
-            # a held level whose need the plan now answers: keep the level (no acceleration)
-            # but add no braking to the plan's -- the guard acts only on a shortfall
+        elif passes and (plan >= need or (cooperative and plan >= p.limit_fraction * need)):
+            # a held level whose need the plan now answers (as _raw_level judges it): keep the
+            # level (no acceleration) but add no braking to the plan's -- the guard acts only
+            # on a shortfall
             decel = 0.0
         elif level is InterventionLevel.BRAKE:
             decel = min(need * p.brake_margin, p.max_decel_mps2)
