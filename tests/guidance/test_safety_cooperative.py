@@ -95,29 +95,36 @@ def test_above_comfort_the_cooperative_envelope_is_the_standard_one() -> None:
     assert coop.command == plain.command
 
 
-def test_a_plan_that_covers_the_need_passes_for_any_vehicle() -> None:
-    # no cooperation: an ACC plan asking for its comfort 3 m/s^2 (2.77 sure by the end of the
-    # response time) covers a need in the LIMIT band; one that asks for 2 m/s^2 does not
+def test_a_plan_that_covers_the_need_passes_only_when_followed_cooperatively() -> None:
+    # a plan asking for 3 m/s^2 (2.77 sure by the end of the response time) covers a need in
+    # the LIMIT band: it passes for a CACC member, while without cooperation the standard
+    # envelope is kept exactly (an ACC plan: LIMIT, as before)
     plan = LongitudinalCommand(22.85 - 3.0, 2.5, max_decel_mps2=3.0)
-    _, decision = _seed1(False, -3.0, final_gap=13.0)
+    _, decision = _seed1(True, -3.0, final_gap=13.0)
     assert decision.command == plan
     assert 2.4 < decision.needed_decel_mps2 <= decision.plan_decel_mps2
     assert decision.level is InterventionLevel.NONE and not decision.safety_override
-    _, short = _seed1(False, -2.0, final_gap=13.0)
-    assert short.level is InterventionLevel.LIMIT
+    _, plain = _seed1(False, -3.0, final_gap=13.0)
+    assert plain.needed_decel_mps2 == decision.needed_decel_mps2
+    assert plain.level is InterventionLevel.LIMIT and plain.safety_override
 
 
 def test_a_held_level_adds_no_braking_to_a_plan_that_covers_the_need() -> None:
-    guard, first = _seed1(False, -2.25)
+    guard, first = _seed1(True, 0.5)  # a CACC command that did not brake: LIMIT
     assert first.level is InterventionLevel.LIMIT
     # 0.1 s later the plan brakes at 2.6 m/s^2, more than the need: the level is held for
     # release_s, the command is the plan's
     lead = GuardObject(LEAD, 15.4 - 0.156, 21.29 - 0.24, 1, 0.0)
     plan = _command(22.66, -2.6)
-    held = guard.step(GuardInput(4.1, 22.66, -2.5, 0.0, frozenset({1}), (lead,), plan))
+    held = guard.step(GuardInput(4.1, 22.66, -2.5, 0.0, frozenset({1}), (lead,), plan, frozenset({LEAD})))
     assert held.plan_decel_mps2 >= held.needed_decel_mps2 > 0.0
     assert held.level is InterventionLevel.LIMIT
     assert held.command.speed_mps == plan.speed_mps and held.decel_mps2 == 0.0
+    # the same without cooperation: the standard held level brakes at 1.2 x the need
+    guard, _ = _seed1(False, 0.5)
+    plain = guard.step(GuardInput(4.1, 22.66, -2.5, 0.0, frozenset({1}), (lead,), plan))
+    assert plain.level is InterventionLevel.LIMIT
+    assert plain.decel_mps2 == pytest.approx(1.2 * plain.needed_decel_mps2)
 
 
 def test_the_cooperative_envelope_does_not_cover_another_object() -> None:

@@ -24,7 +24,7 @@ match, which the guard evaluates exactly (piecewise-constant accelerations).
 
 Levels (hysteresis: a level is held ``release_s`` after its need goes away)::
 
-    b_plan >= b_req                                NONE: the plan already brakes enough
+    cooperative and b_plan >= b_req                NONE: the plan already brakes enough
     b_req <= limit_fraction * comfort              NONE: the plan's command goes through
     cooperative and b_plan >= limit_fraction*b_req and b_req <= comfort
                                                    NONE: a CACC plan braking on fresh data
@@ -33,17 +33,15 @@ Levels (hysteresis: a level is held ``release_s`` after its need goes away)::
     more (or not avoidable)                        EMERGENCY_STOP: full braking to a stop
     gap <= contact_gap_m to an object in path      COLLISION
 
-The plan is judged, not only the state: ``b_plan`` (:meth:`ForwardCollisionGuard.plan_decel_mps2`)
-is the braking the command about to be sent is sure to have built through the actuator lag
-by the end of the response time, and keeps while it is held.  When it covers ``b_req`` the
-plan is inside the envelope and passes; the guard acts only on a shortfall, and while a level
-is held after its need fell it adds no braking to a plan that covers the need.
-
 An object the guidance plug-in follows cooperatively on fresh data (``GuardInput.cooperative_ids``:
 a platoon member's CACC, whose plan brakes on its predecessor's *sent* acceleration before
-the radar sees the deceleration) has the comfort band as a plan-quality band, not an
-override: the guard passes a plan that covers at least ``limit_fraction`` of the need up to
-comfort.  Above comfort no plan can answer (plans are capped below it) and BRAKE and
+the radar sees the deceleration) is judged by the plan, not only the state: ``b_plan``
+(:meth:`ForwardCollisionGuard.plan_decel_mps2`) is the braking the command about to be sent
+is sure to have built through the actuator lag by the end of the response time, and keeps
+while it is held.  Up to comfort the band is the plan's: the guard passes a plan that covers
+at least ``limit_fraction`` of the need (all of it: the plan is inside the envelope), and
+while a level is held after its need fell it adds no braking to such a plan; it acts only
+on a shortfall.  Every other object keeps the standard levels exactly.  Above comfort no plan can answer (plans are capped below it) and BRAKE and
 EMERGENCY_STOP act exactly as for any object.  Why: docs/SAFETY.md, "Plans that already brake".
 """
 
@@ -467,7 +465,7 @@ class ForwardCollisionGuard:
     def _raw_level(self, need: float, plan_decel: float = 0.0, cooperative: bool = False) -> InterventionLevel:
         """The level a need asks for, given the plan's sure braking (module docstring)."""
         p = self.params
-        if plan_decel >= need:
+        if cooperative and plan_decel >= need:
             return InterventionLevel.NONE  # the plan covers the need: inside the envelope
         if need > p.emergency_fraction * p.max_decel_mps2:
             return InterventionLevel.EMERGENCY_STOP
@@ -534,7 +532,7 @@ class ForwardCollisionGuard:
                                  plan_decel_mps2=plan, cooperative=cooperative, **details)
         if level >= InterventionLevel.EMERGENCY_STOP:
             decel = p.max_decel_mps2
-        elif passes and (plan >= need or (cooperative and plan >= p.limit_fraction * need)):
+        elif passes and cooperative and plan >= p.limit_fraction * need:
             # a held level whose need the plan now answers (as _raw_level judges it): keep the
             # level (no acceleration) but add no braking to the plan's -- the guard acts only
             # on a shortfall
