@@ -24,7 +24,6 @@ match, which the guard evaluates exactly (piecewise-constant accelerations).
 
 Levels (hysteresis: a level is held ``release_s`` after its need goes away)::
 
-    cooperative and b_plan >= b_req                NONE: the plan already brakes enough
     b_req <= limit_fraction * comfort              NONE: the plan's command goes through
     cooperative and b_plan >= limit_fraction*b_req and b_req <= comfort
                                                    NONE: a CACC plan braking on fresh data
@@ -38,11 +37,13 @@ a platoon member's CACC, whose plan brakes on its predecessor's *sent* accelerat
 the radar sees the deceleration) is judged by the plan, not only the state: ``b_plan``
 (:meth:`ForwardCollisionGuard.plan_decel_mps2`) is the braking the command about to be sent
 is sure to have built through the actuator lag by the end of the response time, and keeps
-while it is held.  Up to comfort the band is the plan's: the guard passes a plan that covers
-at least ``limit_fraction`` of the need (all of it: the plan is inside the envelope), and
-while a level is held after its need fell it adds no braking to such a plan; it acts only
-on a shortfall.  Every other object keeps the standard levels exactly.  Above comfort no plan can answer (plans are capped below it) and BRAKE and
-EMERGENCY_STOP act exactly as for any object.  Why: docs/SAFETY.md, "Plans that already brake".
+while it is held (``b_plan >= b_req``: the plan, held, is inside the envelope).  Up to
+comfort the band is the plan's: the guard passes a plan that covers at least
+``limit_fraction`` of the need, and while a level is held after its need fell it adds no
+braking to such a plan; it acts only on a shortfall.  Above comfort no plan can answer
+(plans are capped below it) and BRAKE and EMERGENCY_STOP act exactly as for any object.
+Every other object keeps the standard levels exactly.  Why: docs/SAFETY.md, "Plans that
+already brake".
 """
 
 from __future__ import annotations
@@ -465,14 +466,14 @@ class ForwardCollisionGuard:
     def _raw_level(self, need: float, plan_decel: float = 0.0, cooperative: bool = False) -> InterventionLevel:
         """The level a need asks for, given the plan's sure braking (module docstring)."""
         p = self.params
-        if cooperative and plan_decel >= need:
-            return InterventionLevel.NONE  # the plan covers the need: inside the envelope
         if need > p.emergency_fraction * p.max_decel_mps2:
             return InterventionLevel.EMERGENCY_STOP
         if need > p.comfort_decel_mps2:
             return InterventionLevel.BRAKE
         if cooperative and plan_decel >= p.limit_fraction * need:
-            return InterventionLevel.NONE  # a CACC plan braking on fresh data: comfort is its band
+            # a CACC plan braking on fresh data: the comfort band is its own (a plan with
+            # b_plan >= need is inside the envelope; 80 % is the standard envelope's reserve)
+            return InterventionLevel.NONE
         if need > p.limit_fraction * p.comfort_decel_mps2:
             return InterventionLevel.LIMIT
         return InterventionLevel.NONE
