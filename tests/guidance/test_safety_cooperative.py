@@ -203,15 +203,19 @@ def test_the_supervisor_hands_the_ids_to_the_guard() -> None:
     assert seen == [frozenset({LEAD}), frozenset()]
 
 
-def test_a_held_level_still_brakes_a_cooperative_plan_that_does_not_answer() -> None:
-    # LIMIT raised on a plan that did not brake; 0.1 s later the leader has eased (21.5 m/s),
-    # the need is below the threshold, but the plan (sure of 0.4 m/s^2) covers less than 80 %
-    # of it: the held level brakes as before, at 1.2 x the need
+def test_a_held_level_over_a_cooperative_plan_adds_no_braking_once_the_need_is_low() -> None:
+    # LIMIT raised on a plan that did not brake; 0.1 s later the leader has eased (21.5 m/s)
+    # and the need is below the threshold: the held level keeps its speed cap but adds no
+    # braking to the CACC's (a standard held level brakes at 1.2 x the need)
+    lead = GuardObject(LEAD, 15.4 - 0.135, 21.5, 1, 0.0)
+    plan = _command(22.85, -0.5)
     guard, first = _seed1(True, 0.5)
     assert first.level is InterventionLevel.LIMIT
-    lead = GuardObject(LEAD, 15.4 - 0.135, 21.5, 1, 0.0)
-    held = guard.step(GuardInput(4.1, 22.85, 0.0, 0.0, frozenset({1}), (lead,), _command(22.85, -0.5),
-                                 frozenset({LEAD})))
+    held = guard.step(GuardInput(4.1, 22.85, 0.0, 0.0, frozenset({1}), (lead,), plan, frozenset({LEAD})))
     assert held.level is InterventionLevel.LIMIT and held.cooperative
     assert 0.0 < held.needed_decel_mps2 <= 2.4 and held.plan_decel_mps2 < 0.8 * held.needed_decel_mps2
-    assert held.decel_mps2 == pytest.approx(1.2 * held.needed_decel_mps2)
+    assert held.decel_mps2 == 0.0 and held.command.speed_mps == plan.speed_mps
+    guard, _ = _seed1(False, 0.5)
+    plain = guard.step(GuardInput(4.1, 22.85, 0.0, 0.0, frozenset({1}), (lead,), plan))
+    assert plain.level is InterventionLevel.LIMIT
+    assert plain.decel_mps2 == pytest.approx(1.2 * plain.needed_decel_mps2)

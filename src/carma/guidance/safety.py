@@ -39,8 +39,8 @@ the radar sees the deceleration) is judged by the plan, not only the state: ``b_
 is sure to have built through the actuator lag by the end of the response time, and keeps
 while it is held (``b_plan >= b_req``: the plan, held, is inside the envelope).  Up to
 comfort the band is the plan's: the guard passes a plan that covers at least
-``limit_fraction`` of the need, and while a level is held after its need fell it adds no
-braking to such a plan; it acts only on a shortfall.  Above comfort no plan can answer
+``limit_fraction`` of the need, and while a level is held after the need alone asks for no
+level it adds no braking to the plan; it acts only on a shortfall.  Above comfort no plan can answer
 (plans are capped below it) and BRAKE and EMERGENCY_STOP act exactly as for any object.
 Every other object keeps the standard levels exactly.  Why: docs/SAFETY.md, "Plans that
 already brake".
@@ -533,10 +533,12 @@ class ForwardCollisionGuard:
                                  plan_decel_mps2=plan, cooperative=cooperative, **details)
         if level >= InterventionLevel.EMERGENCY_STOP:
             decel = p.max_decel_mps2
-        elif passes and cooperative and plan >= p.limit_fraction * need:
-            # a held level whose need the plan now answers (as _raw_level judges it): keep the
-            # level (no acceleration) but add no braking to the plan's -- the guard acts only
-            # on a shortfall
+        elif passes and cooperative:
+            # a held level over a cooperative plan whose need alone asks for no level (it is
+            # below the LIMIT threshold, or the plan covers 80 % of it): keep the level (no
+            # acceleration) but add no braking to the plan's -- the guard acts only on a
+            # shortfall.  Braking at 1.2 x such a need opened the gap beyond the CACC's
+            # (follower 1's peak 0.43 -> 1.03 m, bench_platoon seed 3).
             decel = 0.0
         elif level is InterventionLevel.BRAKE:
             decel = min(need * p.brake_margin, p.max_decel_mps2)
