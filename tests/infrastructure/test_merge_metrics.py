@@ -12,7 +12,7 @@ import pytest
 from carma import msgs
 from carma.msgs import carma_msgs, std_msgs
 from carma.report.merge import MergeMetrics, ramp_lanes
-from carma.sim.roads import get_road
+from carma.sim.road_catalog import get_road
 
 
 def world(t: float, rows: list[tuple[str, int, int, float, float]]):

@@ -32,7 +32,7 @@ from carma.infrastructure.speed_harmonization.app import SpeedHarmonizationNode,
 from carma.infrastructure.speed_harmonization.corridor import load_corridor
 from carma.infrastructure.speed_harmonization.errors import RequestError, SpeedHarmonizationError
 from carma.msgs import carma_msgs
-from carma.sim.roads import get_road
+from carma.sim.road_catalog import get_road
 
 ROAD = get_road("freeway_speed_zones")
 

@@ -12,7 +12,7 @@ import uvicorn
 
 from carma.cli import main as cli_main
 from carma.infrastructure.speed_harmonization.http_app import create_app, load_service
-from carma.sim.roads import get_road
+from carma.sim.road_catalog import get_road
 
 ROAD = get_road("freeway_speed_zones")
 

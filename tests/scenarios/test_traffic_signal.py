@@ -9,7 +9,7 @@ import pytest
 from carma.core.params import load_yaml
 from carma.environment.geometry import LocalFrame
 from carma.session import Session
-from carma.sim.roads import get_road
+from carma.sim.road_catalog import get_road
 from carma.sim.scenario import load_scenario, parse_scenario
 
 

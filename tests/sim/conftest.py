@@ -3,7 +3,7 @@
 import pytest
 
 from carma.sim.rng import RngStreams
-from carma.sim.roads import ROADS
+from carma.sim.road_catalog import ROADS
 from carma.sim.traffic import IdmParams, MobilParams
 from carma.sim.vehicles import (
     KIND_CARMA,

@@ -8,7 +8,7 @@ import pytest
 from carma.sim import phases
 from carma.sim.errors import SimError
 from carma.sim.fleet import FLEET_COLUMNS, Fleet
-from carma.sim.roads import ROADS
+from carma.sim.road_catalog import ROADS
 from carma.sim.traffic import LaneIndex
 
 

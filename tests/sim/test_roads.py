@@ -8,16 +8,14 @@ from conftest import carma, human, state
 
 from carma.environment.route.files import load_route_file, load_route_text
 from carma.sim.errors import RoadError
+from carma.sim.road_catalog import ROADS, get_road, shipped_routes
 from carma.sim.roads import (
-    ROADS,
     ROUTES_DIR,
     SIGNAL_GREEN,
     SIGNAL_RED,
     SIGNAL_YELLOW,
-    get_road,
     route_document,
     route_file_text,
-    shipped_routes,
 )
 
 SHIPPED = [(road.name, lane) for road, lane in shipped_routes()]

@@ -26,7 +26,8 @@ from carma.sim.errors import (
 )
 from carma.sim.radio import CellularConfig, Degradation, DsrcConfig, Frame, RadioChannel
 from carma.sim.rng import RngStreams
-from carma.sim.roads import ROADS, Road, get_road, write_route_files
+from carma.sim.road_catalog import ROADS, get_road, write_route_files
+from carma.sim.roads import Road
 from carma.sim.scenario import Scenario, VehicleSpec, build_world, load_scenario
 from carma.sim.world import World, WorldConfig
 

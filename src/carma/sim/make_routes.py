@@ -5,7 +5,7 @@
 
 from __future__ import annotations
 
-from carma.sim.roads import write_route_files
+from carma.sim.road_catalog import write_route_files
 
 
 def main() -> None:

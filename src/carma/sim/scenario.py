@@ -14,7 +14,7 @@ Schema (every key but ``name`` and ``road`` optional)::
 
     name: freeway_idm
     description: one CARMA vehicle in IDM traffic
-    road: freeway_straight            # carma.sim.roads.ROADS
+    road: freeway_straight            # carma.sim.road_catalog.ROADS
     duration_s: 120.0
     step_s: 0.1                       # fixed world step
     world: {collision_policy: stop, surroundings_range_m: 300, world_state_rate_hz: 10,
@@ -98,7 +98,8 @@ from carma.sim.errors import RoadError, ScenarioError
 from carma.sim.events import AccSwitch, BrakeTap, DriverFault, SpeedDisturbance
 from carma.sim.operator import SpeedLimitEntry
 from carma.sim.radio import CellularConfig, Degradation, DsrcConfig
-from carma.sim.roads import ROADS, Road, get_road
+from carma.sim.road_catalog import ROADS, get_road
+from carma.sim.roads import Road
 from carma.sim.scenario_build import build_world, dynamics_from_characteristics
 from carma.sim.scenario_checks import (
     ROUTE_ON_ROAD_TOLERANCE_M,
