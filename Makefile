@@ -21,7 +21,7 @@ run: $(STAMP)
 	$(BIN)/carma sim run $(RUN_ARGS)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --maxprocesses 4
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_runtime.py

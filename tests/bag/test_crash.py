@@ -90,17 +90,21 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path):
 
 def test_sigkill_of_carma_sim_run_record(tmp_path):
     out = tmp_path / "run.mcap"
-    proc = subprocess.Popen([sys.executable, "-m", "carma", "sim", "run", "platoon", "--duration", "120",
-                             "--record", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            env=_env())
-    deadline = time.monotonic() + 60.0
-    # wait for several seconds of simulated time on disk, then kill
-    while time.monotonic() < deadline:
-        time.sleep(0.3)
-        if out.exists() and BagReader(out).info().duration_s >= 2.0:
-            break
-    proc.send_signal(signal.SIGKILL)
-    proc.wait(timeout=10)
+    err = tmp_path / "stderr.txt"
+    with err.open("w") as err_file:
+        proc = subprocess.Popen([sys.executable, "-m", "carma", "sim", "run", "platoon", "--duration", "120",
+                                 "--record", str(out)], stdout=subprocess.DEVNULL, stderr=err_file,
+                                env=_env())
+        deadline = time.monotonic() + 60.0
+        # wait for several seconds of simulated time on disk, then kill
+        while time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.3)
+            if out.exists() and BagReader(out).info().duration_s >= 2.0:
+                break
+        exited = proc.poll()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    assert exited is None and out.exists(), f"the run exited ({exited}) or wrote nothing: {err.read_text()[-2000:]}"
     info = BagReader(out).info()
     assert info.duration_s >= 2.0 and not info.truncated and not info.has_summary
     topics = {t.topic: t.count for t in info.topics}
