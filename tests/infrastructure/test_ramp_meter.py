@@ -23,7 +23,7 @@ from carma.infrastructure.ramp_meter import (
     RampMeter,
     travel_time_s,
 )
-from carma.infrastructure.ramp_meter.protocol import (
+from carma.msgs.cooperative_merge import (
     Command,
     MergeProtocolError,
     MergeRequest,

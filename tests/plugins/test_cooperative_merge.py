@@ -31,14 +31,13 @@ from carma.guidance.plugins import (
     Trajectory,
     VehicleState,
 )
-from carma.infrastructure.ramp_meter import protocol as rsu_protocol
+from carma.msgs import cooperative_merge as rsu_protocol
 from carma.msgs import carma_msgs, std_msgs
 from carma.plugins.cooperative_merge import (
     CooperativeMergePlugin,
     MergeState,
     RampMeterManeuver,
 )
-from carma.plugins.cooperative_merge import messages as veh_messages
 from tests.plugins.fakes import Clock, services
 
 METER_LAT, METER_LON = 38.94, -77.165
@@ -53,8 +52,9 @@ class RampRoute(PiecewiseRoute):
         super().__init__(2000.0, ((0.0, 20.0), (400.0, 29.0)), ((0.0, 1, None), (400.0, 3, 1), (700.0, 2, 0)),
                          reference_lane=0, lane_ends={0: 700.0})
 
-    def locate_geodetic(self, latitude_deg: float, longitude_deg: float):
-        if abs(latitude_deg - METER_LAT) < 1e-6 and abs(longitude_deg - METER_LON) < 1e-6:
+    def locate_ecef(self, x_m: float, y_m: float, z_m: float):
+        mx, my, mz = geodetic_to_ecef(METER_LAT, METER_LON, 0.0)
+        if math.dist((x_m, y_m, z_m), (float(mx), float(my), float(mz))) < 0.1:
             return METER_M, -4.0
         return None
 
@@ -274,16 +274,11 @@ def test_params_are_validated():
         Host(stale_command_s=-1.0)
 
 
-def test_vehicle_and_rsu_formats_agree():
-    assert veh_messages.STRATEGY == rsu_protocol.STRATEGY
-    assert veh_messages.parse_info(rsu_protocol.format_info(5.0, 220.0, 230.0)) == veh_messages.Info(5.0, 220.0, 230.0)
-    assert veh_messages.parse_command(rsu_protocol.format_command(2.2, 1.5, 0.0)) == veh_messages.Command(2.2, 1.5, 0.0)
-    assert rsu_protocol.parse_status(veh_messages.format_status(1.0, -2.5, 3.25, 1)) == \
+def test_every_string_reads_back_as_written():
+    assert rsu_protocol.parse_info(rsu_protocol.format_info(5.0, 220.0, 230.0)) == rsu_protocol.Info(5.0, 220.0, 230.0)
+    assert rsu_protocol.parse_command(rsu_protocol.format_command(2.2, 1.5, 0.0)) == rsu_protocol.Command(2.2, 1.5, 0.0)
+    assert rsu_protocol.parse_status(rsu_protocol.format_status(1.0, -2.5, 3.25, 1)) == \
         rsu_protocol.Status(1.0, -2.5, 3.25, 1)
-    assert rsu_protocol.parse_merge(veh_messages.format_merge(2.0, 1.3, 140.0)) == rsu_protocol.MergeRequest(2.0, 1.3, 140.0)
-
-
-def test_ecef_to_geodetic_inverts_the_platform_geodesy():
-    x, y, z = geodetic_to_ecef(METER_LAT, METER_LON, 80.0)
-    lat, lon = veh_messages.ecef_to_geodetic(float(x), float(y), float(z))
-    assert lat == pytest.approx(METER_LAT, abs=1e-8) and lon == pytest.approx(METER_LON, abs=1e-8)
+    assert rsu_protocol.parse_merge(rsu_protocol.format_merge(2.0, 1.3, 140.0)) == rsu_protocol.MergeRequest(2.0, 1.3, 140.0)
+    with pytest.raises(rsu_protocol.MergeProtocolError, match="STATUS: LANE"):
+        rsu_protocol.parse_status("STATUS|METER_DIST:1.00,MERGE_DIST:2.00,SPEED:3.00,LANE:x")

@@ -116,6 +116,14 @@ class RouteAdapter:
             return None
         return pos.downtrack_m, pos.crosstrack_m
 
+    def locate_ecef(self, x_m: float, y_m: float, z_m: float) -> tuple[float, float] | None:
+        """``(downtrack_m, crosstrack_m)`` of an ECEF point [m] (a mobility message's
+        location), None when it cannot be located."""
+        try:
+            return self.to_route_space((float(x_m), float(y_m), float(z_m)))
+        except RouteConversionError:
+            return None
+
     # -- conversions for the mobility router -------------------------------------------
     def to_route_space(self, ecef_xyz: tuple[float, float, float]) -> tuple[float, float]:
         """``(downtrack_m, crosstrack_m)`` of an ECEF position [m]."""

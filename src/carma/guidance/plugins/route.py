@@ -100,6 +100,11 @@ class RouteView(Protocol):
         when it cannot be placed on the route."""
         ...
 
+    def locate_ecef(self, x_m: float, y_m: float, z_m: float) -> tuple[float, float] | None:
+        """``(downtrack_m, crosstrack_m)`` of an ECEF point [m] (a mobility message's
+        location, e.g. an RSU's), None when it cannot be placed on the route."""
+        ...
+
     def is_algorithm_disabled_at(self, downtrack_m: float, algorithm: str) -> bool:
         """True when the route disables guidance ``algorithm`` (e.g. ``"PLATOONING"``,
         case-insensitive) on the segment at ``downtrack_m``."""

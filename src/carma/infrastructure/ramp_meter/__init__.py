@@ -3,7 +3,7 @@
 The infrastructure app ``ramp_meter`` (:func:`add_ramp_meter`); the node is
 :class:`~carma.infrastructure.ramp_meter.node.RampMeterNode`, the transport-free logic
 :class:`~carma.infrastructure.ramp_meter.meter.RampMeter`, the message strings
-:mod:`~carma.infrastructure.ramp_meter.protocol`.  See docs/COOPERATIVE_MERGE.md.
+:mod:`carma.msgs.cooperative_merge`.  See docs/COOPERATIVE_MERGE.md.
 """
 
 from carma.infrastructure.ramp_meter.meter import (

@@ -47,7 +47,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from carma.infrastructure.ramp_meter.protocol import Command, MergeRequest, Status
+from carma.msgs.cooperative_merge import Command, MergeRequest, Status
 
 __all__ = ["MainlineVehicle", "MeterConfig", "MeterState", "PlatoonRear", "RampMeter", "Session", "travel_time_s"]
 

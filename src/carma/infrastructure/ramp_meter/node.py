@@ -52,7 +52,7 @@ from carma.infrastructure.ramp_meter.meter import (
     PlatoonRear,
     RampMeter,
 )
-from carma.infrastructure.ramp_meter.protocol import (
+from carma.msgs.cooperative_merge import (
     STRATEGY,
     MergeProtocolError,
     format_command,

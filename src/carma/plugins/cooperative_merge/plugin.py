@@ -58,12 +58,11 @@ from carma.guidance.plugins import (
     Trajectory,
 )
 from carma.msgs import carma_msgs
-from carma.plugins.cooperative_merge.messages import (
+from carma.msgs.cooperative_merge import (
     STRATEGY,
     Command,
     Info,
-    MergeMessageError,
-    ecef_to_geodetic,
+    MergeProtocolError,
     format_merge,
     format_status,
     parse_command,
@@ -236,7 +235,7 @@ class CooperativeMergePlugin(StrategicPlugin):
             return
         try:
             info = parse_info(params)
-        except MergeMessageError as exc:
+        except MergeProtocolError as exc:
             self.counts["bad_messages"] += 1
             self.services.log.debug(f"CooperativeMerge: {exc}")
             return
@@ -252,8 +251,7 @@ class CooperativeMergePlugin(StrategicPlugin):
         if self.meter is not None and self.meter.rsu_id == rsu_id:
             self.meter.heard_s = now
         else:
-            lat, lon = ecef_to_geodetic(location.ecef_x_m, location.ecef_y_m, location.ecef_z_m)
-            placed = route.locate_geodetic(lat, lon)
+            placed = route.locate_ecef(location.ecef_x_m, location.ecef_y_m, location.ecef_z_m)
             if placed is None:
                 return  # the meter is not on our route
             meter_m = float(placed[0])
@@ -312,7 +310,7 @@ class CooperativeMergePlugin(StrategicPlugin):
             return
         try:
             command = parse_command(msg.operation_params)
-        except MergeMessageError as exc:
+        except MergeProtocolError as exc:
             self.counts["bad_messages"] += 1
             self.services.log.debug(f"CooperativeMerge: {exc}")
             return

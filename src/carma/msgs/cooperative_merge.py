@@ -19,9 +19,9 @@ Strategy ``"Carma/CooperativeMerge"``; four strings, each ``KIND|KEY:value,KEY:v
   MobilityOperation back, 10 Hz: distance to the meter and to the merge point [m]
   (negative once past), speed [m/s], lane index (0 = the ramp / acceleration lane).
 
-The vehicle plug-in (:mod:`carma.plugins.cooperative_merge`) has its own copy of these
-formats: a plug-in imports only the plug-in API, never infrastructure code; a test
-checks that the two agree.
+One definition for both ends: the RSU's ramp meter (:mod:`carma.infrastructure.ramp_meter`)
+and the vehicle's plug-in (:mod:`carma.plugins.cooperative_merge`) import it from ``msgs``,
+the layer both may use.
 """
 
 from __future__ import annotations
