@@ -32,7 +32,8 @@ __all__ = [
 #: Entry-point group third-party drivers register under.
 ENTRY_POINT_GROUP = "carma.drivers"
 
-#: Drivers shipped with carma (``carma.drivers.sim``).
+#: Drivers shipped with carma: the simulated ones (``carma.drivers.sim``) and the hardware
+#: ones (``carma.drivers.hardware``: python-can + cantools, NMEA 0183, an OBU over UDP).
 BUILTIN_DRIVERS: dict[str, str] = {
     "sim_gnss": "carma.drivers.sim.gnss:SimGnssDriver",
     "sim_can": "carma.drivers.sim.can:SimCanDriver",
@@ -41,6 +42,8 @@ BUILTIN_DRIVERS: dict[str, str] = {
     "sim_radar": "carma.drivers.sim.radar:SimRadarDriver",
     "sim_dsrc": "carma.drivers.sim.comms:SimDsrcDriver",
     "sim_cellular": "carma.drivers.sim.comms:SimCellularDriver",
+    "hw_can": "carma.drivers.hardware.can_bus:HardwareCanDriver",
+    "hw_j1939": "carma.drivers.hardware.j1939:J1939CanDriver",
 }
 
 

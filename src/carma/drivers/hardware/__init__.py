@@ -1,0 +1,9 @@
+"""Drivers for real devices over real protocols; the platform above cannot tell them from
+the simulated ones (the same topics, message types, services and capabilities).
+
+* ``hw_can`` (:mod:`.can_bus`): an OEM vehicle bus on python-can, signals from a DBC (cantools);
+* ``hw_j1939`` (:mod:`.j1939`): a heavy truck's J1939 bus, PGNs from a DBC;
+
+Shared pieces (bad-input counting, bus opening, DBC signal maps) are in :mod:`.common`.
+Adding a vehicle is configuration: see docs/HARDWARE.md.
+"""
