@@ -44,6 +44,7 @@ BUILTIN_DRIVERS: dict[str, str] = {
     "sim_cellular": "carma.drivers.sim.comms:SimCellularDriver",
     "hw_can": "carma.drivers.hardware.can_bus:HardwareCanDriver",
     "hw_j1939": "carma.drivers.hardware.j1939:J1939CanDriver",
+    "hw_gnss_nmea": "carma.drivers.hardware.gnss_nmea:NmeaGnssDriver",
 }
 
 
