@@ -45,6 +45,7 @@ BUILTIN_DRIVERS: dict[str, str] = {
     "hw_can": "carma.drivers.hardware.can_bus:HardwareCanDriver",
     "hw_j1939": "carma.drivers.hardware.j1939:J1939CanDriver",
     "hw_gnss_nmea": "carma.drivers.hardware.gnss_nmea:NmeaGnssDriver",
+    "hw_dsrc_obu": "carma.drivers.hardware.dsrc_obu:DsrcObuDriver",
 }
 
 
