@@ -107,7 +107,7 @@ def stack_characteristics(config: StackConfig, source: str = "vehicle config") -
 
 
 #: Controller drivers whose ``control`` limits come from the vehicle characteristics.
-VEHICLE_LIMITED_CONTROLLERS = ("sim_controller",)
+VEHICLE_LIMITED_CONTROLLERS = ("sim_controller", "hw_controller_can")
 
 
 def controller_limits(vehicle: VehicleCharacteristics, control: Any, source: str,

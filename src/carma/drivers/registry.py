@@ -46,6 +46,9 @@ BUILTIN_DRIVERS: dict[str, str] = {
     "hw_j1939": "carma.drivers.hardware.j1939:J1939CanDriver",
     "hw_gnss_nmea": "carma.drivers.hardware.gnss_nmea:NmeaGnssDriver",
     "hw_dsrc_obu": "carma.drivers.hardware.dsrc_obu:DsrcObuDriver",
+    "hw_radar_can": "carma.drivers.hardware.radar_can:CanRadarDriver",
+    "hw_controller_can": "carma.drivers.hardware.controller_can:CanControllerDriver",
+    "hw_lights_can": "carma.drivers.hardware.controller_can:CanLightsDriver",
 }
 
 

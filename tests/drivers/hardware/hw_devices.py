@@ -138,3 +138,18 @@ class UdpDevice(Node):
 
     def resume(self) -> None:
         self.enabled = True
+
+
+def demo_driver_params(section: str, **bus: Any) -> dict[str, Any]:
+    """The params of driver ``section`` in the shipped carma_demo_sedan stack, with its CAN bus
+    replaced by ``bus`` (e.g. ``interface="virtual", channel=...``): the tests run the example's
+    own signal maps."""
+    import copy
+
+    from carma.core.params import load_yaml
+
+    stack = load_yaml(resolve_config_path("carma_demo_sedan/stack.yaml", "test"))
+    params = copy.deepcopy(stack["drivers"][section].get("params", {}))
+    if bus:
+        params["bus"] = dict(bus)
+    return params

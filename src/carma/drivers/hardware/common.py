@@ -196,15 +196,16 @@ class DbcSignalMap:
         for quantity, ref in refs.items():
             if ref is None:
                 continue
+            path = f"{key}.{quantity}" if key else quantity
             try:
                 message = db.get_message_by_name(ref.message)
             except KeyError:
                 known = ", ".join(sorted(m.name for m in db.messages)[:12])
-                raise DriverConfigError(f"{owner}: key '{key}.{quantity}.message': no message {ref.message!r} in the DBC "
+                raise DriverConfigError(f"{owner}: key '{path}.message': no message {ref.message!r} in the DBC "
                                         f"(messages: {known})") from None
             names = [s.name for s in message.signals]
             if ref.signal not in names:
-                raise DriverConfigError(f"{owner}: key '{key}.{quantity}.signal': message {ref.message!r} has no signal "
+                raise DriverConfigError(f"{owner}: key '{path}.signal': message {ref.message!r} has no signal "
                                         f"{ref.signal!r} (signals: {', '.join(names)})")
             self.refs[quantity] = ref
             self.messages[ref.message] = message
