@@ -54,7 +54,7 @@ class ControllerEcu:
         return bool(commands and commands[0]["Enable"])
 
     def values(self, message: str, now: float) -> dict[str, Any]:
-        return {"RobotEnabled": int(self.enabled), "RobotActive": int(self.enabled), "OverrideActive":
+        return {"RobotEnabled": int(not self.fault), "RobotActive": int(self.enabled), "OverrideActive":
                 int(self.override), "ControllerFault": int(self.fault), "MeasuredSpeed": 10.0}
 
 

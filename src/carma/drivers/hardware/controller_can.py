@@ -14,8 +14,10 @@ Watchdog: the command frame keeps going out (a heartbeat the controller checks),
 enable flag is set only while guidance commands: ``control.command_timeout_s`` after the
 last SpeedAccel the flag drops and the pedals are released to the controller's own
 fallback; it comes back with the next command.  Robot status (enabled, active, override,
-fault, measured speed) is read from the controller's status message; an override latches
-robotic control off until re-enabled, a reported fault is FAULT.
+fault, measured speed) is read from the controller's status message: ``robot_enabled`` is
+the controller's readiness (arming is refused while it reports 0), ``robot_active`` whether
+it applies the commands; an override latches robotic control off until re-enabled, a
+reported fault is FAULT.
 
 :class:`CanLightsDriver` (registry ``hw_lights_can``, capability ``lightbar``) drives the
 ancillary devices the seed names -- the CACC light bar and the exterior (hazard) lights --
@@ -178,7 +180,10 @@ class CanControllerDriver(CanDeviceDriver):
                                 c.max_decel_mps2)
 
     def _on_enable(self, request: Any) -> Any:
-        success, message = self._logic.request_enable(bool(request.enable), self.now())
+        if request.enable and self._bus_enabled is False:
+            success, message = False, "the controller reports it is not ready (robot_enabled 0 on the bus)"
+        else:
+            success, message = self._logic.request_enable(bool(request.enable), self.now())
         (self.log.info if success else self.log.warn)(message)
         try:
             self._send_command()
