@@ -51,9 +51,32 @@ def start_ecu(ctx: Context, vehicle: str) -> CanDevice:
 HARNESS = DriverHarness("hw_can", "hw_can", "can", frozenset({"can"}), start_ecu, can_params(CONTRACT_CHANNEL))
 
 
+J1939_CHANNEL = fresh_channel("hw_j1939_contract")
+
+
+def truck_values(message: str, now: float) -> dict[str, Any]:
+    return {"CCVS1": {"WheelBasedVehicleSpeed": 88.5, "BrakeSwitch": 0, "CruiseControlActive": 1,
+                      "ParkingBrakeSwitch": 0},
+            "EEC2": {"AccelPedalPosition1": 42.0, "EngineLoad": 50}}[message]
+
+
+def start_truck_ecus(ctx: Context, vehicle: str) -> CanDevice:
+    return start_can_device(ctx, dbc=J1939_DBC, channel=J1939_CHANNEL, messages=["CCVS1", "EEC2"],
+                            values=truck_values)
+
+
+HARNESSES = [
+    HARNESS,
+    DriverHarness("hw_j1939", "hw_j1939", "can", frozenset({"can"}), start_truck_ecus,
+                  {"bus": {"interface": "virtual", "channel": J1939_CHANNEL}, "dbc_path": J1939_DBC,
+                   "signals": {"wheel_speed": {"message": "CCVS1", "signal": "WheelBasedVehicleSpeed"}}}),
+]
+
+
 @pytest.mark.parametrize("check", CONTRACT_CHECKS, ids=lambda c: c.__name__.removeprefix("check_"))
-def test_hw_can_contract(check) -> None:
-    check(HARNESS)
+@pytest.mark.parametrize("harness", HARNESSES, ids=lambda h: h.id)
+def test_hw_can_contract(harness: DriverHarness, check) -> None:
+    check(harness)
 
 
 def _rig(params: dict[str, Any], messages: list[str] = MESSAGES, values=ecu_values, dbc: str = DEMO_POWERTRAIN_DBC,
@@ -202,14 +225,9 @@ J1939_SIGNALS = {
 def test_j1939_matches_by_pgn_from_any_source_and_priority() -> None:
     channel = fresh_channel("j1939")
 
-    def values(message: str, now: float) -> dict[str, Any]:
-        return {"CCVS1": {"WheelBasedVehicleSpeed": 88.5, "BrakeSwitch": 0, "CruiseControlActive": 1,
-                          "ParkingBrakeSwitch": 0},
-                "EEC2": {"AccelPedalPosition1": 42.0, "EngineLoad": 50}}[message]
-
     params = {"bus": {"interface": "virtual", "channel": channel}, "dbc_path": J1939_DBC,
               "signals": J1939_SIGNALS, "source_addresses": [0, 0x17]}
-    ctx, device, node, out = _rig(params, messages=["CCVS1", "EEC2"], values=values, dbc=J1939_DBC,
+    ctx, device, node, out = _rig(params, messages=["CCVS1", "EEC2"], values=truck_values, dbc=J1939_DBC,
                                   driver="hw_j1939")
     try:
         ctx.spin_for(1.0)

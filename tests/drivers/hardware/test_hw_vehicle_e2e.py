@@ -110,7 +110,6 @@ def test_every_builtin_hardware_driver_runs_the_contract_suite() -> None:
     import test_hw_gnss_nmea
     import test_hw_radar_controller
 
-    covered = {test_hw_can.HARNESS.driver, test_hw_gnss_nmea.HARNESS.driver, test_hw_dsrc_obu.HARNESS.driver,
-               *(h.driver for h in test_hw_radar_controller.HARNESSES)}
-    # hw_j1939 is hw_can with a PGN lookup: its behaviour is tested in test_hw_can
-    assert {n for n in BUILTIN_DRIVERS if n.startswith("hw_")} - covered == {"hw_j1939"}
+    covered = {test_hw_gnss_nmea.HARNESS.driver, test_hw_dsrc_obu.HARNESS.driver,
+               *(h.driver for h in test_hw_can.HARNESSES + test_hw_radar_controller.HARNESSES)}
+    assert {n for n in BUILTIN_DRIVERS if n.startswith("hw_")} == covered
