@@ -49,7 +49,7 @@ class CanDevice(Node):
         p = self.params
         self.enabled = True
         self.db = load(p["dbc"])
-        self.bus = can.Bus(interface="virtual", channel=p["channel"], receive_own_messages=False)
+        self.bus = can.Bus(interface=p.get("interface", "virtual"), channel=p["channel"], receive_own_messages=False)
         self.values: Callable[[str, float], dict[str, Any] | None] = p["values"]
         self.received: list[can.Message] = []
         self.sent = 0
@@ -91,9 +91,10 @@ class CanDevice(Node):
 
 
 def start_can_device(ctx: Context, *, dbc: str, channel: str, messages: list[str],
-                     values: Callable[[str, float], dict[str, Any] | None], name: str = "ecu") -> CanDevice:
+                     values: Callable[[str, float], dict[str, Any] | None], name: str = "ecu",
+                     interface: str = "virtual") -> CanDevice:
     return ctx.add_node(CanDevice, name, "/test", {"dbc": dbc, "channel": channel, "messages": messages,
-                                                   "values": values})
+                                                   "values": values, "interface": interface})
 
 
 class UdpDevice(Node):

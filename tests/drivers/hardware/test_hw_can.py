@@ -97,6 +97,30 @@ class _Sink(Node):
         self.create_subscription(carma_msgs.CanVehicleData, self.params["topic"], self.params["sink"].append)
 
 
+def _vcan() -> str | None:
+    """A SocketCAN virtual interface, if the kernel has one up (vcan0)."""
+    return "vcan0" if Path("/sys/class/net/vcan0").exists() else None
+
+
+@pytest.mark.skipif(_vcan() is None, reason="no vcan0 (modprobe vcan; ip link add dev vcan0 type vcan; "
+                                            "ip link set up vcan0)")
+def test_signals_over_socketcan_vcan() -> None:
+    from carma.drivers.registry import load_driver
+
+    ctx = Context.simulated(seed=3)
+    try:
+        start_can_device(ctx, dbc=DEMO_POWERTRAIN_DBC, channel="vcan0", messages=MESSAGES, values=ecu_values,
+                         interface="socketcan")
+        out: list[Any] = []
+        params = {**can_params("vcan0"), "bus": {"interface": "socketcan", "channel": "vcan0"}}
+        node = ctx.add_node(load_driver("hw_can"), "can", "/veh1/drivers", {"post_timeout_s": 1.0, **params})
+        ctx.add_node(_Sink, "sink", "/test", {"topic": "/veh1/drivers/can/vehicle_data", "sink": out})
+        ctx.spin_for(1.0)
+        assert out and out[-1].wheel_speed == pytest.approx(90.0) and node.health.state.name == "OPERATIONAL"
+    finally:
+        ctx.shutdown()
+
+
 def test_signals_decoded_in_bus_units() -> None:
     ctx, _device, node, out = _rig(can_params(fresh_channel("vals")))
     try:

@@ -89,8 +89,8 @@ def _udp_stream(port: int, *, bad_every: int = 0, state: dict | None = None):
     state = state if state is not None else {}
 
     def datagrams(now: float) -> list[bytes]:
-        lines = epoch_sentences(36000.0 + now, quality=state.get("quality", 4),
-                                gst=state.get("gst", True))
+        lines = epoch_sentences(36000.0 + now, quality=state.get("quality", 4), gst=state.get("gst", True),
+                                speed_kn=state.get("speed_kn", 48.6), course_deg=state.get("course_deg", 45.0))
         if state.get("frozen"):
             lines = epoch_sentences(36000.0, quality=state.get("quality", 4))
         count["n"] += 1
@@ -142,6 +142,19 @@ def test_fix_with_gst_covariance_speed_in_knots_and_heading() -> None:
         cov = np.asarray(f.position_covariance).reshape(3, 3)
         assert np.allclose(cov, ellipse_covariance_enu(0.6, 0.3, 30.0, 0.9).reshape(3, 3))
         assert driver.health.state.name == "OPERATIONAL"
+    finally:
+        ctx.shutdown()
+
+
+def test_course_at_a_standstill_is_held_and_uninformative() -> None:
+    ctx, _device, _driver, sink, state = _rig()
+    try:
+        ctx.spin_for(0.5)
+        assert sink.fixes[-1].heading_variance_deg2 == pytest.approx(4.0)
+        state.update(speed_kn=0.2, course_deg=300.0)  # stopped: the course wanders
+        ctx.spin_for(0.5)
+        assert sink.fixes[-1].heading_deg == pytest.approx(45.0)  # the last good course
+        assert sink.fixes[-1].heading_variance_deg2 == pytest.approx(180.0**2)
     finally:
         ctx.shutdown()
 

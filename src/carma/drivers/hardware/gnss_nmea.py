@@ -20,7 +20,9 @@ that is silent for five epochs is FAULT (the driver base's stale required stream
 
 An epoch is published when a sentence of a new UTC time arrives or ``epoch_gap_s`` after
 the epoch's last sentence, whichever is first.  Speed is published in knots, the unit NMEA
-reports it in (sensor fusion normalises units).
+reports it in (sensor fusion normalises units); the heading is the course over ground,
+held with a 180 deg sigma below ``course_min_speed_mps``.  Stamps are the reception time
+on the platform's clock (the receiver's UTC time only groups sentences).
 
 Sources (``source``): ``udp://HOST:PORT`` (listen; ``0.0.0.0`` for a receiver on the
 network), ``tcp://HOST:PORT`` (connect to a receiver's NMEA server, reconnect every
@@ -47,6 +49,7 @@ __all__ = ["NmeaError", "NmeaSentence", "parse_sentence", "nmea_checksum", "Nmea
            "ellipse_covariance_enu", "NmeaGnssParams", "NmeaGnssDriver", "NmeaSource"]
 
 _MAX_LINE_BYTES = 120  # NMEA 0183 allows 82; proprietary sentences run longer
+_MPS_PER_KNOT = 1852.0 / 3600.0
 
 
 class NmeaError(ValueError):
@@ -397,6 +400,9 @@ class NmeaGnssParams(DriverParams):
                                "help": "floor on every reported sigma (a receiver never knows better)"})
     heading_sigma_deg: float = field(default=2.0, metadata={"min": 0.0, "unit": "deg",
                                      "help": "course-over-ground sigma reported"})
+    course_min_speed_mps: float = field(default=1.0, metadata={"min": 0.0, "unit": "m/s", "help": (
+        "below this speed (or without a course) the last course is held and reported with a 180 deg "
+        "sigma: a receiver's course over ground means nothing at a standstill")})
     speed_sigma_knots: float = field(default=0.1, metadata={"min": 0.0, "unit": "kn"})
     stale_fix_s: float = field(default=2.0, metadata={"min": 0.1, "unit": "s",
                                "help": "no valid, advancing fix for this long: DEGRADED"})
@@ -424,6 +430,7 @@ class NmeaGnssDriver(Driver):
         self._last_sentence_s = -math.inf
         self._last_valid_s: float | None = None
         self._last_utc_s: float | None = None
+        self._course_deg = 0.0
         self._opened = False
         self.epochs_published = 0
         self.sentences_read = 0
@@ -503,13 +510,19 @@ class NmeaGnssDriver(Driver):
                                                      status=carma_msgs.GnssFix.STATUS_NO_FIX, speed_unit="kn"))
             return
         self._last_valid_s = now
+        speed_kn = max(0.0, epoch.speed_knots or 0.0)
+        if epoch.course_deg is not None and speed_kn * _MPS_PER_KNOT >= p.course_min_speed_mps:
+            self._course_deg = epoch.course_deg % 360.0
+            heading_var = p.heading_sigma_deg**2
+        else:
+            heading_var = 180.0**2
         self._fix_pub.publish(carma_msgs.GnssFix(
             header=header(now, "gnss"), status=carma_msgs.GnssFix.STATUS_FIX,
             latitude_deg=float(epoch.latitude_deg), longitude_deg=float(epoch.longitude_deg),  # type: ignore[arg-type]
             altitude_m=(epoch.altitude_msl_m or 0.0) + epoch.geoid_separation_m,
             position_covariance=self._covariance(epoch),
-            heading_deg=(epoch.course_deg or 0.0) % 360.0, heading_variance_deg2=p.heading_sigma_deg**2,
-            speed=max(0.0, epoch.speed_knots or 0.0), speed_unit="kn", speed_variance=p.speed_sigma_knots**2,
+            heading_deg=self._course_deg, heading_variance_deg2=heading_var,
+            speed=speed_kn, speed_unit="kn", speed_variance=p.speed_sigma_knots**2,
         ))
 
     def _covariance(self, epoch: NmeaEpoch) -> np.ndarray:
