@@ -167,3 +167,17 @@ def test_garbage_udp_is_counted_logged_once_and_never_crashes() -> None:
         assert len(radio.inbound) > n  # still forwarding good frames
     finally:
         ctx.shutdown()
+
+
+def test_an_obu_that_may_be_silent_is_operational_without_traffic() -> None:
+    from carma.drivers.registry import load_driver
+
+    ctx = Context.simulated(seed=2)
+    try:
+        driver = ctx.add_node(load_driver("hw_dsrc_obu"), "dsrc", "/veh1/drivers",
+                              {**OBU_PARAMS, "listen_port": free_udp_port(), "require_rx": False,
+                               "post_timeout_s": 1.0})
+        ctx.spin_for(3.0)
+        assert driver.health.state.name == "OPERATIONAL" and driver.rx_frames == 0
+    finally:
+        ctx.shutdown()

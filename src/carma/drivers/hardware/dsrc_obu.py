@@ -174,7 +174,8 @@ class DsrcObuDriver(Driver):
     capabilities = ("comms", "dsrc")
 
     def declared_streams(self) -> tuple[StreamSpec, ...]:
-        return (StreamSpec("obu", self.params.rx_rate_hz, required=self.params.require_rx),)
+        # an OBU that is silent when nobody is in range: no stream, health is the socket's
+        return (StreamSpec("obu", self.params.rx_rate_hz),) if self.params.require_rx else ()
 
     def setup_device(self) -> None:
         p = self.params
@@ -283,5 +284,5 @@ class DsrcObuDriver(Driver):
             self._inbound_pub.publish(carma_msgs.V2xFrame(
                 header=header(now), psid=psid, channel="dsrc", peer_id="",
                 payload=np.frombuffer(payload, dtype=np.uint8).copy()))
-        if heard:
+        if heard and p.require_rx:
             self.device_data("obu")
