@@ -1,10 +1,12 @@
 """A loopback "vehicle" for the end-to-end test: the devices of carma_demo_sedan, played on
-this machine by one thread over the drivers' real protocols.
+this machine over the drivers' real protocols, in a thread (CAN on python-can's ``virtual``
+bus) or in its own process (``python loopback_vehicle.py ...``: CAN served over TCP in the
+socketcand protocol, which python-can's ``socketcand`` interface speaks).
 
-* the vehicle bus (a python-can ``virtual`` channel): VEHICLE_SPEED, PEDALS, ACC_STATUS
+* the vehicle bus: VEHICLE_SPEED, PEDALS, ACC_STATUS
   from the plant; it reads CONTROL_COMMAND and answers CONTROL_STATUS like the low-level
   controller; LIGHTS_STATUS echoes the light bar's mode;
-* the radar bus (another channel): 16 empty track slots and RADAR_STATUS per 20 Hz scan;
+* the radar bus (another channel or server): 16 empty track slots and RADAR_STATUS per 20 Hz scan;
 * the GNSS receiver: one NMEA datagram per 10 Hz epoch (GGA, GST, RMC, VTG) to UDP;
 * the OBU: listens for immediate-forward envelopes, forwards a neighbour's BSM every 0.1 s.
 
@@ -60,14 +62,15 @@ def nmea_epoch(utc_s: float, lat: float, lon: float, alt_m: float, speed_mps: fl
 class LoopbackVehicle(threading.Thread):
     """Plays every device of the demo vehicle until :meth:`stop`."""
 
-    def __init__(self, *, powertrain_channel: str, radar_channel: str, gnss_port: int, obu_port: int,
-                 driver_port: int, origin: tuple[float, float, float], heading_deg: float,
-                 start_downtrack_m: float, speed_mps: float, neighbour_bsm: bytes, lag_s: float = 0.4) -> None:
+    def __init__(self, *, gnss_port: int, obu_port: int, driver_port: int, origin: tuple[float, float, float],
+                 heading_deg: float, start_downtrack_m: float, speed_mps: float, neighbour_bsm: bytes,
+                 powertrain_channel: str = "", radar_channel: str = "", powertrain_bus: Any = None,
+                 radar_bus: Any = None, lag_s: float = 0.4) -> None:
         super().__init__(name="loopback-vehicle", daemon=True)
         self.pt_db = cantools.database.load_file(str(resolve_config_path("carma_demo_sedan/powertrain.dbc", "e2e")))
         self.radar_db = cantools.database.load_file(str(resolve_config_path("carma_demo_sedan/radar.dbc", "e2e")))
-        self.pt = can.Bus(interface="virtual", channel=powertrain_channel)
-        self.radar = can.Bus(interface="virtual", channel=radar_channel)
+        self.pt = powertrain_bus or can.Bus(interface="virtual", channel=powertrain_channel)
+        self.radar = radar_bus or can.Bus(interface="virtual", channel=radar_channel)
         self.gnss = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.obu = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.obu.bind(("127.0.0.1", obu_port))
@@ -176,3 +179,151 @@ class LoopbackVehicle(threading.Thread):
                 next_due["bsm"] += 0.1
                 self.obu.sendto(self.neighbour_bsm, ("127.0.0.1", self.driver_port))
             self._stop_event.wait(0.004)
+
+
+# --------------------------------------------------------------- socketcand server
+
+class SocketcandServer:
+    """One CAN bus served over TCP on 127.0.0.1 in socketcand's raw mode, for python-can's
+    ``socketcand`` clients: ``< hi >``, ``< open CHANNEL >`` / ``< ok >``, ``< rawmode >`` /
+    ``< ok >``, then ``< frame ID SECONDS HEX >`` to the clients and ``< send ID DLC B0 B1 .. >``
+    from them.  :meth:`send` puts a frame on the bus (to every client); :meth:`recv` returns
+    the next frame a client sent (also relayed to the other clients, as a bus would)."""
+
+    def __init__(self, port: int = 0) -> None:
+        import select
+
+        self._select = select.select
+        self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.listener.bind(("127.0.0.1", port))
+        self.listener.listen(8)
+        self.listener.setblocking(False)
+        self.port = self.listener.getsockname()[1]
+        self.clients: dict[socket.socket, dict[str, Any]] = {}
+        self.inbox: list[can.Message] = []
+
+    def _pump(self) -> None:
+        try:
+            while True:
+                conn, _ = self.listener.accept()
+                conn.setblocking(True)
+                conn.sendall(b"< hi >")
+                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                self.clients[conn] = {"stage": "open", "buffer": ""}
+        except BlockingIOError:
+            pass
+        if not self.clients:
+            return
+        readable, _, _ = self._select(list(self.clients), [], [], 0.0)
+        for conn in readable:
+            try:
+                data = conn.recv(65536)
+            except OSError:
+                data = b""
+            if not data:
+                self._drop(conn)
+                continue
+            state = self.clients[conn]
+            state["buffer"] += data.decode("ascii", "replace")
+            while ">" in state["buffer"]:
+                text, _, state["buffer"] = state["buffer"].partition(">")
+                self._command(conn, state, text.strip().lstrip("<").strip())
+
+    def _command(self, conn: socket.socket, state: dict[str, Any], command: str) -> None:
+        words = command.split()
+        if not words:
+            return
+        if words[0] in ("open", "rawmode"):
+            conn.sendall(b"< ok >")
+            state["stage"] = "raw" if words[0] == "rawmode" else "opened"
+            # python-can's client reads each handshake answer with one recv(): no frame may
+            # share the segment of the last "< ok >", so frames start a moment later
+            state["frames_from"] = time.monotonic() + 0.2
+        elif words[0] == "send" and len(words) >= 3:
+            can_id = int(words[1], 16)
+            frame = can.Message(arbitration_id=can_id, is_extended_id=len(words[1]) > 3,
+                                data=bytes(int(b, 16) for b in words[3:3 + int(words[2], 16)]))
+            self.inbox.append(frame)
+            self._broadcast(frame, skip=conn)
+
+    def _broadcast(self, frame: can.Message, skip: socket.socket | None = None) -> None:
+        ident = f"{frame.arbitration_id:08X}" if frame.is_extended_id else f"{frame.arbitration_id:03X}"
+        line = f"< frame {ident} {time.time():.6f} {bytes(frame.data).hex().upper()} >".encode()
+        for conn, state in list(self.clients.items()):
+            if conn is skip or state["stage"] != "raw" or time.monotonic() < state["frames_from"]:
+                continue
+            try:
+                conn.sendall(line)
+            except OSError:
+                self._drop(conn)
+
+    def _drop(self, conn: socket.socket) -> None:
+        self.clients.pop(conn, None)
+        conn.close()
+
+    def send(self, frame: can.Message) -> None:
+        self._pump()
+        self._broadcast(frame)
+
+    def recv(self, timeout: float = 0.0) -> can.Message | None:
+        self._pump()
+        return self.inbox.pop(0) if self.inbox else None
+
+    def shutdown(self) -> None:
+        for conn in list(self.clients):
+            self._drop(conn)
+        self.listener.close()
+
+
+def main() -> None:
+    """The vehicle in its own process: prints one JSON line with its ports, then plays its
+    devices until stdin closes (the test's end) or ``--duration`` passes."""
+    import argparse
+    import json
+    import sys
+
+    parser = argparse.ArgumentParser(description="loopback vehicle for carma_demo_sedan")
+    parser.add_argument("--gnss-port", type=int, required=True)
+    parser.add_argument("--driver-port", type=int, required=True, help="the OBU driver's listen port")
+    parser.add_argument("--origin", type=float, nargs=3, required=True)
+    parser.add_argument("--heading-deg", type=float, required=True)
+    parser.add_argument("--speed-mps", type=float, default=15.0)
+    parser.add_argument("--downtrack-m", type=float, default=20.0)
+    parser.add_argument("--neighbour-bsm", default="")
+    parser.add_argument("--duration", type=float, default=60.0)
+    args = parser.parse_args()
+    pt, radar = SocketcandServer(), SocketcandServer()
+    obu = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    obu.bind(("127.0.0.1", 0))
+    obu_port = obu.getsockname()[1]
+    obu.close()
+    vehicle = LoopbackVehicle(gnss_port=args.gnss_port, obu_port=obu_port, driver_port=args.driver_port,
+                              origin=tuple(args.origin), heading_deg=args.heading_deg,
+                              start_downtrack_m=args.downtrack_m, speed_mps=args.speed_mps,
+                              neighbour_bsm=bytes.fromhex(args.neighbour_bsm), powertrain_bus=pt, radar_bus=radar)
+    vehicle.start()
+    print(json.dumps({"powertrain_port": pt.port, "radar_port": radar.port, "obu_port": obu_port}), flush=True)
+
+    def report_on_request() -> None:
+        for line in sys.stdin:  # "report": what the vehicle saw, as one JSON line
+            if line.strip() == "report":
+                with vehicle.lock:
+                    enabled = [c for _t, c in vehicle.commands if c["Enable"]]
+                    print(json.dumps({
+                        "commands": len(vehicle.commands), "enabled_commands": len(enabled),
+                        "max_speed_cmd_mps": max((c["SpeedCmd"] for c in enabled), default=0.0),
+                        "max_accel_limit_mps2": max((c["MaxAccel"] for c in enabled), default=0.0),
+                        "speed_mps": vehicle.v_mps, "lights": sorted(set(vehicle.lights)),
+                        "bsm_envelopes": sum(1 for p, psid in vehicle.obu_envelopes
+                                             if psid == 0x20 and p[:2] == b"\x00\x14"),
+                    }), flush=True)
+        vehicle.stop()
+    threading.Thread(target=report_on_request, daemon=True).start()
+    vehicle.join(args.duration)
+    vehicle.stop()
+    vehicle.join(2.0)
+
+
+if __name__ == "__main__":
+    main()

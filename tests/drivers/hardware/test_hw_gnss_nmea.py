@@ -259,24 +259,26 @@ def test_tcp_stream_with_reconnect() -> None:
 
 
 def test_serial_port_through_a_pty() -> None:
+    """pyserial on a pty's slave side; the test writes the receiver's output to the master.  On
+    the wall clock: the kernel hands pty data over asynchronously."""
     from carma.drivers.registry import load_driver
 
     master, slave = os.openpty()
     path = os.ttyname(slave)
-    ctx = Context.simulated(seed=1)
+    ctx = Context.realtime(seed=1)
     driver = ctx.add_node(load_driver("hw_gnss_nmea"), "gnss", "/veh1/drivers",
-                          {"source": f"serial://{path}", "baud_rate": 115200, "post_timeout_s": 1.0})
+                          {"source": f"serial://{path}", "baud_rate": 115200, "post_timeout_s": 2.0})
     sink = ctx.add_node(_Fixes, "sink", "/test")
 
     class Writer(Node):
         def on_configure(self) -> None:
-            self.create_timer(0.1, lambda: os.write(master, b"".join(epoch_sentences(500.0 + self.now()))))
+            self.create_timer(0.1, lambda: os.write(master, b"".join(epoch_sentences(500.0 + self.now() % 1000))))
 
     ctx.add_node(Writer, "pty_writer", "/test")
     try:
-        ctx.spin_for(1.5)
+        ctx.spin_until_done(lambda: len(sink.fixes) >= 12, timeout_s=8.0)
         assert len(sink.fixes) >= 12 and driver.health.state.name == "OPERATIONAL"
-        assert math.isclose(sink.fixes[-1].speed, 48.6)
+        assert math.isclose(sink.fixes[-1].speed, 48.6) and driver.errors.total == 0
     finally:
         ctx.shutdown()
         os.close(master)
