@@ -48,6 +48,8 @@ class CanDeviceParams(DriverParams):
     bus: CanBusConfig = field(default_factory=CanBusConfig)
     dbc_path: str = field(default="", metadata={
         "help": "DBC file: absolute, relative to carma/data/vehicles, or to the working directory"})
+    dbc_strict: bool = field(default=True, metadata={
+        "help": "refuse DBC files with overlapping signals (false for OEM files that have them)"})
     message_rates_hz: dict[str, float] = field(default_factory=dict, metadata={
         "help": "expected rate per DBC message name, where the DBC has no GenMsgCycleTime"})
     poll_period_s: float = field(default=0.005, metadata={"min": 0.0005, "max": 0.1, "unit": "s"})
@@ -114,7 +116,7 @@ class CanDeviceDriver(Driver):
         where = f"driver {self.name}"
         if not p.dbc_path:
             raise DriverConfigError(f"{where}: key 'dbc_path': a DBC file is required")
-        self.db = load_dbc(p.dbc_path, f"{where}: key 'dbc_path'")
+        self.db = load_dbc(p.dbc_path, f"{where}: key 'dbc_path'", p.dbc_strict)
         self.frames_read = 0
         self.frames_sent = 0
         self._dbc_ids = {(m.frame_id, m.is_extended_frame) for m in self.db.messages}

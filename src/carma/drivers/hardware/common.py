@@ -131,20 +131,22 @@ def resolve_config_path(path: str, what: str) -> Path:
     raise DriverConfigError(f"{what}: file {path!r} not found (looked at {tried})")
 
 
-_DBC_CACHE: dict[tuple[str, float], Any] = {}
+_DBC_CACHE: dict[tuple[str, float, bool], Any] = {}
 
 
-def load_dbc(path: str, what: str) -> Any:
+def load_dbc(path: str, what: str, strict: bool = True) -> Any:
     """The cantools database in ``path`` (see :func:`resolve_config_path`), parsed once per
-    process and file version; DriverConfigError naming ``what`` if it does not parse."""
+    process and file version; DriverConfigError naming ``what`` if it does not parse.
+    ``strict`` refuses overlapping or out-of-frame signals (cantools' check); some OEM files
+    need it off."""
     import cantools
 
     resolved = resolve_config_path(path, what)
-    key = (str(resolved), resolved.stat().st_mtime)
+    key = (str(resolved), resolved.stat().st_mtime, strict)
     db = _DBC_CACHE.get(key)
     if db is None:
         try:
-            db = cantools.database.load_file(str(resolved), strict=True)
+            db = cantools.database.load_file(str(resolved), strict=strict)
         except Exception as exc:  # noqa: BLE001 - cantools raises many kinds; all mean "bad file"
             raise DriverConfigError(f"{what}: cannot load DBC {resolved}: {type(exc).__name__}: {exc}") from exc
         _DBC_CACHE[key] = db
