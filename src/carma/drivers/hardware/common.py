@@ -38,8 +38,8 @@ class InputErrorCounter:
 
     ``log`` is called with one line (the driver's ``log.warn``).  Time is passed in, so the
     counter works on any clock.  :attr:`totals` keeps the counts since start-up (what a
-    test or a diagnostics page reads); :meth:`recent` counts within a trailing window (what
-    a driver uses to report DEGRADED while a device is sending garbage).
+    test or a diagnostics page reads); :meth:`last_seen_s` says when the latest bad input
+    arrived (what a driver uses to report DEGRADED while a device is sending garbage).
     """
 
     def __init__(self, what: str, log: Callable[[str], None], log_interval_s: float = 5.0) -> None:
