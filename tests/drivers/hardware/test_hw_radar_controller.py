@@ -213,6 +213,21 @@ def test_commands_become_frames_with_both_limits_and_the_watchdog_drops_enable()
         ctx.shutdown()
 
 
+def test_stopping_the_driver_releases_the_pedals_at_once() -> None:
+    ctx, ecu, driver, guidance = _controller_rig()
+    try:
+        ctx.spin_for(0.5)
+        guidance.enable.call(carma_msgs.SetEnableRobotic.Request(enable=True))
+        guidance.commanding = True
+        ctx.spin_for(0.5)
+        assert ecu.decoded("CONTROL_COMMAND")[-1]["Enable"] == 1
+        assert driver.deactivate()
+        ecu._read()
+        assert ecu.decoded("CONTROL_COMMAND")[-1]["Enable"] == 0 and not driver.logic.enabled
+    finally:
+        ctx.shutdown()
+
+
 def test_limits_are_clamped_to_the_vehicle() -> None:
     ctx, ecu, _driver_node, guidance = _controller_rig(vehicle_max_accel_mps2=1.0)
     try:

@@ -13,7 +13,8 @@ simulated controller, with the vehicle's limits (the platform passes them in ``c
 Watchdog: the command frame keeps going out (a heartbeat the controller checks), but its
 enable flag is set only while guidance commands: ``control.command_timeout_s`` after the
 last SpeedAccel the flag drops and the pedals are released to the controller's own
-fallback; it comes back with the next command.  Robot status (enabled, active, override,
+fallback; it comes back with the next command.  Stopping the driver sends one last frame
+with Enable 0.  Robot status (enabled, active, override,
 fault, measured speed) is read from the controller's status message: ``robot_enabled`` is
 the controller's readiness (arming is refused while it reports 0), ``robot_active`` whether
 it applies the commands; an override latches robotic control off until re-enabled, a
@@ -215,6 +216,29 @@ class CanControllerDriver(CanDeviceDriver):
                 self.log.warn("driver override: robotic control disabled until re-enabled")
                 self._send_command()
                 self._publish_robot_status()
+
+    # ------------------------------------------------------------- stopping
+    def on_deactivate(self) -> None:
+        self._release("driver stopped")
+        super().on_deactivate()
+
+    def teardown_device(self) -> None:
+        self._release("driver shut down")
+        super().teardown_device()
+
+    def _release(self, why: str) -> None:
+        """Disarm and send one last frame with Enable 0, so the pedals are released now rather
+        than when the controller's own heartbeat check notices that the frames stopped."""
+        logic = getattr(self, "_logic", None)
+        if logic is None or self.bus is None:
+            return
+        if logic.enabled:
+            self.log.warn(f"{why}: robotic control released")
+        logic.request_enable(False, self.now())
+        try:
+            self._send_command()
+        except Exception as exc:  # noqa: BLE001 - stopping must not raise
+            self.log.error(f"{why}: the releasing frame could not be sent: {exc}")
 
     # ---------------------------------------------------------------- outputs
     def _send_command(self) -> None:
