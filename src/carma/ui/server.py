@@ -19,8 +19,10 @@ nodes, carries the operation out and queues the answers on the connection.  So:
   executor's queue either.
 
 The server binds to loopback (``127.0.0.1``) unless told otherwise.  HTTP requests that are
-not websocket upgrades get 404 for now; the operator and observer pages will be served on
-the same port (``static_dir``), so one address serves the UI and its bridge.
+not websocket upgrades are answered from ``routes`` (generated documents such as the web
+UI's ``/config.json`` and ``/scene.json``) and then from ``static_dir`` (the operator and
+observer pages, :mod:`carma.ui.web`), so one address serves the UI and its bridge; a path
+without an extension is also tried as ``PATH.html`` (``/observer``).  Without either, 404.
 """
 
 from __future__ import annotations
@@ -33,14 +35,17 @@ import threading
 from collections import deque
 from http import HTTPStatus
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 from urllib.parse import unquote
 
 from carma.core.errors import ConfigError, EndpointInUse
 from carma.ui import protocol as P
 from carma.ui.bridge import Bridge
 
-__all__ = ["BridgeServer", "Connection", "DEFAULT_HOST", "DEFAULT_PORT"]
+__all__ = ["BridgeServer", "Connection", "DEFAULT_HOST", "DEFAULT_PORT", "Route"]
+
+#: A generated HTTP document: called for each request, returns (content type, body).
+Route = Callable[[], tuple[str, bytes]]
 
 _log = logging.getLogger("carma.ui.server")
 
@@ -136,7 +141,8 @@ class BridgeServer:
     def __init__(self, bridge: Bridge, *, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
                  max_frame_bytes: int = 1_000_000, max_queue: int = 1000, max_queue_chars: int = 16_000_000,
                  max_in_flight: int = 256,
-                 static_dir: str | Path | None = None, ping_interval_s: float | None = 20.0) -> None:
+                 static_dir: str | Path | None = None, ping_interval_s: float | None = 20.0,
+                 routes: dict[str, Route] | None = None) -> None:
         if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
             raise ConfigError(f"ui port: must be an integer in 0..65535 (0 = any free port), got {port!r}")
         for name, value in (("max_frame_bytes", max_frame_bytes), ("max_queue", max_queue),
@@ -153,6 +159,11 @@ class BridgeServer:
         self.max_queue_chars = max_queue_chars
         self.max_in_flight = max_in_flight
         self.static_dir = Path(static_dir).resolve() if static_dir is not None else None
+        for path in routes or {}:
+            if not path.startswith("/"):
+                raise ConfigError(f"ui route {path!r}: must start with '/'")
+        #: Generated documents by path (on the loop thread: keep them quick).
+        self.routes: dict[str, Route] = dict(routes or {})
         self.ping_interval_s = ping_interval_s
         self._executor = bridge.ctx.executor
         self._thread: threading.Thread | None = None
@@ -241,23 +252,41 @@ class BridgeServer:
         upgrade = request.headers.get("Upgrade", "")
         if upgrade.lower() == "websocket":
             return None
+        path = request.path.split("?", 1)[0]
+        route = self.routes.get(path)
+        if route is not None:
+            try:
+                ctype, body = route()
+            except Exception as exc:  # noqa: BLE001 - a failing document is a 500, not a dead server
+                _log.error("ui route %s failed: %s: %s", path, type(exc).__name__, exc)
+                return connection.respond(HTTPStatus.INTERNAL_SERVER_ERROR,
+                                          f"{path}: {type(exc).__name__}: {exc}\n")
+            return self._body(connection, body, ctype)
         if self.static_dir is None:
             return connection.respond(HTTPStatus.NOT_FOUND, "this port serves the rosbridge websocket protocol\n")
-        return self._static(connection, request.path)
+        return self._static(connection, path)
 
     def _static(self, connection: Any, path: str) -> Any:
-        relative = unquote(path.split("?", 1)[0]).lstrip("/") or "index.html"
+        relative = unquote(path).lstrip("/") or "index.html"
         target = (self.static_dir / relative).resolve()
+        if not target.suffix and not target.is_file():
+            target = target.with_name(target.name + ".html")  # /observer -> observer.html
         if self.static_dir not in target.parents or not target.is_file():  # never outside static_dir
             return connection.respond(HTTPStatus.NOT_FOUND, f"not found: /{relative}\n")
-        response = connection.respond(HTTPStatus.OK, "")
-        body = target.read_bytes()
-        response.body = body
         ctype = mimetypes.guess_type(target.name)[0] or "application/octet-stream"
+        if target.suffix == ".js":
+            ctype = "text/javascript"  # ES modules need a JavaScript type whatever the host's mime table says
+        return self._body(connection, target.read_bytes(), ctype)
+
+    @staticmethod
+    def _body(connection: Any, body: bytes, ctype: str) -> Any:
+        response = connection.respond(HTTPStatus.OK, "")
+        response.body = body
         del response.headers["Content-Type"]
         del response.headers["Content-Length"]
         response.headers["Content-Type"] = ctype
         response.headers["Content-Length"] = str(len(body))
+        response.headers["Cache-Control"] = "no-cache"
         return response
 
     # ------------------------------------------------------------------ one connection

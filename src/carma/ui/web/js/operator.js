@@ -1,0 +1,174 @@
+// The operator page: the shared views (app.js) plus the command controls: token entry
+// (rosbridge auth), route selection and start, plug-in activation switches, the engage
+// button and instruction acknowledgements.  Without the operator role every control is
+// disabled and says why; the server refuses commands from observers anyway.
+
+import { App, el, $, hashParams } from "./app.js";
+
+const NEED_TOKEN = "Commands need the operator token: enter it above (it is printed where the platform was started).";
+
+class OperatorApp extends App {
+  constructor() {
+    super("operator");
+    this.isOperator = false;
+  }
+
+  async start() {
+    $("#auth-form").addEventListener("submit", (e) => {
+      e.preventDefault();
+      this.authenticate($("#token").value.trim());
+    });
+    $("#engage").addEventListener("click", () => this.toggleEngage());
+    $("#route-select-btn").addEventListener("click", () => this.selectRoute());
+    $("#route-start").addEventListener("click", () => this.startRoute());
+    $("#route-abort").addEventListener("click", () => this.abortRoute());
+    $("#plugins").addEventListener("change", (e) => {
+      const input = e.target.closest("input.plugin-toggle");
+      if (input) this.setPlugin(input.dataset.plugin, input.checked, input);
+    });
+    $("#instructions").addEventListener("click", (e) => {
+      const button = e.target.closest("button.ack");
+      if (button) this.acknowledge(Number(button.dataset.index));
+    });
+    const token = hashParams().get("token");
+    if (token) {
+      $("#token").value = token;
+      this.ros.addEventListener("connection", (e) => {
+        if (e.detail.connected && !this.isOperator) this.authenticate(token);
+      }, { once: true });
+    }
+    await super.start();
+    this.applyRole();
+  }
+
+  onRole(role) {
+    super.onRole(role);
+    this.isOperator = role === "operator";
+    this.applyRole();
+  }
+
+  applyRole() {
+    const on = this.isOperator;
+    for (const node of document.querySelectorAll(".command")) {
+      node.disabled = !on || node.dataset.blocked === "1";
+      node.title = on ? "" : NEED_TOKEN;
+    }
+    for (const note of document.querySelectorAll(".command-note")) {
+      note.textContent = on ? "" : NEED_TOKEN;
+      note.hidden = on;
+    }
+    if ($("#auth-status") && !on && !this.authError) $("#auth-status").textContent = "observer: read-only";
+    this.renderPlugins();
+    this.renderInstructions();
+  }
+
+  async authenticate(token) {
+    const status = $("#auth-status");
+    if (!token) {
+      status.textContent = "enter the operator token";
+      return;
+    }
+    status.textContent = "authenticating…";
+    try {
+      await this.ros.authenticate(token);
+      this.authError = "";
+      status.textContent = "operator: commands enabled";
+      this.log("ui", "authenticated as the operator", 20);
+    } catch (e) {
+      this.authError = e.message;
+      this.ros.forgetToken();
+      status.textContent = `refused: ${e.message}`;
+      this.log("ui", `auth refused: ${e.message}`, 40);
+    }
+  }
+
+  async command(what, service, args) {
+    const out = $("#command-result");
+    try {
+      const values = await this.ros.callService(service, args);
+      const ok = values.success !== undefined ? values.success : (values.error_status === undefined || values.error_status === 0);
+      const text = `${what}: ${ok ? "done" : "refused"}${values.message ? ` (${values.message})` : ""}`;
+      out.textContent = text;
+      out.className = ok ? "ok-text" : "bad-text";
+      this.log("operator", text, ok ? 20 : 30);
+      return ok;
+    } catch (e) {
+      out.textContent = `${what}: ${e.message}`;
+      out.className = "bad-text";
+      this.log("operator", `${what}: ${e.message}`, 40);
+      return false;
+    }
+  }
+
+  // ------------------------------------------------------------------ engage
+  onGuidanceChanged(m) {
+    const button = $("#engage");
+    const engaged = m.state_name === "ENGAGED";
+    button.textContent = engaged ? "Disengage guidance" : "Engage CAV guidance";
+    button.classList.toggle("engaged", engaged);
+    button.dataset.blocked = !engaged && m.engage_blocker ? "1" : "0";
+    button.disabled = !this.isOperator || button.dataset.blocked === "1";
+  }
+
+  toggleEngage() {
+    const engaged = this.guidance && this.guidance.state_name === "ENGAGED";
+    this.command(engaged ? "disengage" : "engage", `/${this.vehicle}/guidance/engage`, { engage: !engaged });
+  }
+
+  // ------------------------------------------------------------------ routes
+  renderRoutes() {
+    const select = $("#route-select");
+    const current = select.value || (this.routeState && this.routeState.route_name) || "";
+    select.replaceChildren(...this.routes.map((r) => el("option", { value: r.name, text: `${r.name} (${(r.length_m / 1000).toFixed(2)} km)` })));
+    if (!this.routes.length) select.append(el("option", { value: "", text: "no routes available" }));
+    if (current) select.value = current;
+  }
+
+  async selectRoute() {
+    const name = $("#route-select").value;
+    if (name) await this.command(`select route ${name}`, `/${this.vehicle}/environment/set_active_route`, { route_name: name });
+  }
+
+  startRoute() {
+    this.command("start route", `/${this.vehicle}/environment/start_active_route`, {});
+  }
+
+  abortRoute() {
+    this.command("abort route", `/${this.vehicle}/environment/abort_active_route`, {});
+  }
+
+  // ------------------------------------------------------------------ plug-ins
+  pluginControl(p) {
+    const reason = !this.isOperator ? "NEED" : p.required ? "required plug-ins stay on" : "";
+    return el("label", { class: "switch", title: reason === "NEED" ? "needs the operator token" : reason },
+      el("input", { type: "checkbox", class: "plugin-toggle command", "data-plugin": p.name,
+                    checked: p.activated, disabled: reason !== "", "data-blocked": p.required ? "1" : "0",
+                    "aria-label": `activate ${p.name}` }),
+      el("span", { class: "slider" }));
+  }
+
+  async setPlugin(name, on, input) {
+    input.disabled = true;
+    const ok = await this.command(`${on ? "activate" : "deactivate"} ${name}`, `/${this.vehicle}/guidance/set_plugin_activation`, { name, activated: on });
+    if (!ok) input.checked = !on;
+    await this.refreshPlugins();
+  }
+
+  // ------------------------------------------------------------------ instructions
+  ackControl(item) {
+    if (item.type !== "ACK_REQUIRED" || item.acked) return null;
+    const index = this.instructions.indexOf(item);
+    return el("button", { class: "ack command", "data-index": index, disabled: !this.isOperator,
+                          title: this.isOperator ? "" : "needs the operator token", text: "Acknowledge" });
+  }
+
+  acknowledge(index) {
+    const item = this.instructions[index];
+    if (!item || !this.isOperator) return;
+    item.acked = true;
+    this.log("operator", `acknowledged: ${item.msg}`, 20);
+    this.renderInstructions();
+  }
+}
+
+new OperatorApp().start();
