@@ -42,7 +42,15 @@ def register(sub) -> None:
     play.add_argument("--topics", nargs="*", help="only these topics (exact names)")
     play.add_argument("--exclude", nargs="*", default=[], help="not these topics")
     play.add_argument("--hub", default=None, metavar="ENDPOINT",
-                      help="Zenoh hub to join or become (default tcp/127.0.0.1:7447)")
+                      help="Zenoh hub to join or become (default tcp/127.0.0.1:7447; with --ui: only if given)")
+    play.add_argument("--ui", action="store_true",
+                      help="serve the observer page (and its rosbridge websocket) over the recording's topics "
+                           "while it plays, paced by the recording's clock (--rate); in this process only, "
+                           "unless --hub is given; prints the addresses")
+    play.add_argument("--ui-port", type=int, default=9090, metavar="PORT",
+                      help="with --ui: the port on 127.0.0.1 (default %(default)s, 0 = any free port)")
+    play.add_argument("--ui-hold", type=float, default=None, metavar="S",
+                      help="with --ui: keep serving S seconds after the recording ends (default: until Ctrl-C)")
     play.set_defaults(func=play_bag)
 
     exp = verbs.add_parser("export", help="per-vehicle time series CSV at the world step (like SUMO FCD)")
@@ -118,20 +126,36 @@ def play_bag(args) -> int:
     from carma.bag.player import BagPlayer
     from carma.bag.reader import BagReader
     from carma.core.context import Context
-    from carma.core.transport.zenoh import DEFAULT_HUB, ZenohTransport
+    from carma.core.errors import ConfigError
 
+    ui_on = getattr(args, "ui", False)
+    hold_s = getattr(args, "ui_hold", None)
+    if hold_s is not None and (not ui_on or hold_s < 0):
+        raise ConfigError(f"--ui-hold: needs --ui and a time >= 0 s, got {hold_s:g}")
     reader = BagReader(args.bag)
-    transport = ZenohTransport(hub=args.hub or DEFAULT_HUB)
-    ctx = Context.realtime(transport=transport, rosout=False)
+    if ui_on and args.hub is None:
+        ctx = Context.realtime(rosout=False)  # the bridge is the only listener: no Zenoh
+    else:
+        from carma.core.transport.zenoh import DEFAULT_HUB, ZenohTransport
+
+        ctx = Context.realtime(transport=ZenohTransport(hub=args.hub or DEFAULT_HUB), rosout=False)
     stop = threading.Event()
     previous = {}
     try:
+        ui = _bag_ui(args, reader, ctx) if ui_on else None
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 previous[sig] = signal.signal(sig, lambda s, f: stop.set())
         player = ctx.add_node(BagPlayer, "bag_player", "/", None, reader=reader, rate=args.rate,
                               topics=args.topics, exclude=args.exclude)
-        result = player.play_realtime(stop=stop.is_set)
+        # With the UI the executor runs between messages (the bridge lives on it).
+        result = player.play_realtime(stop=stop.is_set, spin=ctx.spin_for if ui is not None else None)
+        if ui is not None and not stop.is_set():
+            print(f"bag play: the recording ended; serving the last state "
+                  f"{'until Ctrl-C' if hold_s is None else f'for {hold_s:g} s'}", file=sys.stderr, flush=True)
+            deadline = None if hold_s is None else time.monotonic() + hold_s
+            while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
+                ctx.spin_for(0.2 if deadline is None else max(0.0, min(0.2, deadline - time.monotonic())))
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old)
@@ -141,6 +165,25 @@ def play_bag(args) -> int:
           f"{' (stopped)' if stop.is_set() else ''}"
           f"{f'; {result.skipped_undecodable} skipped (unknown type or bad bytes)' if result.skipped_undecodable else ''}")
     return 0
+
+
+def _bag_ui(args, reader, ctx):
+    """The UI service over a recording's playback: the observer page first (a recording
+    cannot be commanded), the scene of the scenario it was made from when it names one."""
+    import os
+
+    from carma.cli._ui import recording_scene
+    from carma.ui.service import UiService
+
+    scene, scenario = recording_scene(reader.read_metadata())
+    if scene is None:
+        print(f"ui: {scenario}", file=sys.stderr)
+        scenario = ""
+    ui = UiService(port=args.ui_port, token=os.environ.get("CARMA_UI_TOKEN") or None, scene=scene,
+                   config={"source": "recording", "recording": str(args.bag), "scenario": scenario,
+                           "pacing": f"the recording's clock x {args.rate:g}", "speed": args.rate})
+    ui.attach(ctx)
+    return ui
 
 
 def export_bag(args) -> int:

@@ -49,10 +49,16 @@ def register(sub) -> None:
                      help="write report figures (PNG) and an HTML page with the metrics to DIR "
                           "(as 'carma report')")
     run.add_argument("--ui", action="store_true",
-                     help="serve the rosbridge websocket (operator and observer UI) while the run lasts; "
-                          "prints its address and the operator token (CARMA_UI_TOKEN sets it); use with --realtime")
+                     help="serve the operator and observer pages and their rosbridge websocket while the run "
+                          "lasts; prints the addresses and the operator token (CARMA_UI_TOKEN sets it). "
+                          "Without --realtime the run is paced to real time for viewing (--ui-speed, --fast)")
     run.add_argument("--ui-port", type=int, default=9090, metavar="PORT",
                      help="with --ui: the port on 127.0.0.1 (default %(default)s, 0 = any free port)")
+    run.add_argument("--ui-speed", type=float, default=None, metavar="X",
+                     help="with --ui, without --realtime: hold the simulated run to X times real time "
+                          "(default 1; 4 = four times faster)")
+    run.add_argument("--fast", action="store_true",
+                     help="with --ui: do not pace the run (as fast as it can; pages see it only while it lasts)")
     run.set_defaults(func=run_scenario)
     lst = verbs.add_parser("list", help="list shipped scenarios")
     lst.set_defaults(func=list_scenarios)
@@ -185,8 +191,7 @@ def run_scenario(args) -> int:
                               record=str(record_path) if record_path else None,
                               record_topics=args.record_topics)
             stopper.attach(session)
-            if args.ui:
-                _add_ui(session, args)
+            _add_ui(session, args)
             report = session.run(args.duration, progress)
     except StackConfigureError as exc:
         _write_report(report_path, exc.report)
@@ -251,14 +256,40 @@ def _after_recording(args, record_path: Path | None, report: dict) -> None:
 
 
 def _add_ui(session, args) -> None:
-    """The rosbridge server starts with the session's nodes and stops with them (carma.ui);
-    its figures land in the report under metrics.ui."""
+    """With ``--ui``: the rosbridge server and the pages start with the session's nodes and
+    stop with them (carma.ui); its figures land in the report under metrics.ui.  Without
+    ``--realtime`` the simulated clock is paced to ``--ui-speed`` x real time (metrics.pacing)
+    unless ``--fast``; the choice is printed."""
+    speed, fast = getattr(args, "ui_speed", None), getattr(args, "fast", False)
+    if not args.ui:
+        if speed is not None or fast:
+            raise ConfigError("--ui-speed and --fast pace a run for the UI: give them with --ui")
+        return
+    from carma.cli._ui import scene_provider
+    from carma.ui.pacing import Pacer
     from carma.ui.service import UiService
 
-    if not args.realtime:
-        print("ui: without --realtime the simulation runs as fast as it can; clients see it only while it lasts",
-              file=sys.stderr)
-    session.runner.metrics.append(UiService(port=args.ui_port, token=os.environ.get("CARMA_UI_TOKEN") or None))
+    pacer = None
+    if args.realtime:
+        if speed is not None or fast:
+            raise ConfigError("--ui-speed / --fast: not with --realtime (the run follows the wall clock)")
+        pacing = "real time (wall clock, --realtime)"
+    elif fast:
+        if speed is not None:
+            raise ConfigError("--ui-speed and --fast: give one of them")
+        pacing = "not paced (--fast): the run goes as fast as it can, pages see it only while it lasts"
+    else:
+        pacer = Pacer(1.0 if speed is None else speed)
+        pacing = (f"paced to {pacer.speed:g}x real time on the simulated clock "
+                  f"(--ui-speed X to change, --fast for none, --realtime for the wall clock)")
+    print(f"ui: {pacing}", file=sys.stderr)
+    scenario = session.scenario
+    config = {"source": "simulation", "scenario": scenario.name, "pacing": pacing,
+              "speed": pacer.speed if pacer is not None else (None if fast else 1.0)}
+    session.runner.metrics.append(UiService(port=args.ui_port, token=os.environ.get("CARMA_UI_TOKEN") or None,
+                                            scene=scene_provider(scenario), config=config))
+    if pacer is not None:
+        session.runner.metrics.append(pacer)
 
 
 def summary_text(report: dict, report_path: str | None) -> str:
