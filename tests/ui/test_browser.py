@@ -92,7 +92,7 @@ def paced_run(operator_scenario):
     runner.join(20.0)
     assert reports, "the session did not end"
     pacing = reports[0]["metrics"]["pacing"]
-    assert pacing["speed"] == 1.0 and pacing["slept_s"] > 0.0
+    assert pacing["speed"] == 1.0 and pacing["ticks"] > 100  # paced every 50 ms of simulated time
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +104,7 @@ def browser():
 
 
 def open_page(browser, url: str):
-    page = browser.new_page(viewport={"width": 1280, "height": 900})
+    page = browser.new_page(viewport={"width": 1280, "height": 1100})
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
     page.goto(url)
@@ -120,7 +120,7 @@ def test_operator_page_selects_a_route_activates_a_plugin_engages_and_the_speed_
     try:
         page.wait_for_function("window.carma && window.carma.view.guidance_state", timeout=15000)
         # without the token every command control is disabled and says why
-        assert page.is_disabled("#engage") and page.is_disabled("#route-start")
+        assert page.is_disabled("#engage") and page.is_disabled("#route-select-btn")
         assert "operator token" in page.inner_text(".command-note")
         assert page.inner_text("#role") == "observer"
 
@@ -134,8 +134,12 @@ def test_operator_page_selects_a_route_activates_a_plugin_engages_and_the_speed_
         page.select_option("#route-select", ROUTE)
         page.click("#route-select-btn")
         page.wait_for_function("window.carma.view.route_state === 'WAITING_TO_START'", timeout=5000)
+        page.wait_for_selector("#route-start:not([disabled])", timeout=5000)  # once the host is on the route
         page.click("#route-start")
-        page.wait_for_function("window.carma.view.route_state === 'FOLLOWING_ROUTE'", timeout=5000)
+        try:
+            page.wait_for_function("window.carma.view.route_state === 'FOLLOWING_ROUTE'", timeout=5000)
+        except sync_api.TimeoutError:
+            raise AssertionError(f"the route did not start: {page.inner_text('#command-result')}") from None
 
         page.wait_for_selector("input.plugin-toggle[data-plugin='Platooning']:not([disabled])", timeout=5000)
         assert view(page, "plugins")["Platooning"] is False
@@ -176,15 +180,26 @@ def test_observer_page_has_no_command_controls_and_draws_every_vehicle(paced_run
         total = page.evaluate("window.carma.birdseye.world.vehicles.length")
         assert drawn == total  # the whole road fits: every vehicle is drawn
         page.wait_for_function("window.carma.view.speed_mps > 0", timeout=5000)  # the read-only driver view too
-        # zoom in on veh1 (follow), then the wheel zooms and a drag pans
+        # follow veh1 (zooms in on it), then the wheel zooms out around the cursor
+        scale = page.evaluate("window.carma.birdseye.view.scale")
         page.check("#follow")
+        page.wait_for_function(f"window.carma.birdseye.view.scale > {scale * 2}", timeout=3000)
         scale = page.evaluate("window.carma.birdseye.view.scale")
         box = page.query_selector("#world-canvas").bounding_box()
         page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
-        page.mouse.wheel(0, -300)
-        page.wait_for_function(f"window.carma.birdseye.view.scale > {scale * 1.2}", timeout=3000)
+        page.mouse.wheel(0, 300)
+        page.wait_for_function(f"window.carma.birdseye.view.scale < {scale / 1.2}", timeout=3000)
+        assert page.evaluate("window.carma.birdseye.follow") == "veh1"
         page.wait_for_timeout(500)
         assert screenshot(page, tmp_path, "ui_observer.png").stat().st_size > 10_000
+        # a drag pans the view and stops following
+        cx = page.evaluate("window.carma.birdseye.view.cx")
+        page.mouse.down()
+        page.mouse.move(box["x"] + box["width"] / 2 - 150, box["y"] + box["height"] / 2, steps=5)
+        page.mouse.up()
+        assert page.evaluate("window.carma.birdseye.follow") is None
+        moved_m = page.evaluate("window.carma.birdseye.view.cx") - cx
+        assert moved_m > 100 / page.evaluate("window.carma.birdseye.view.scale")
         assert errors == []
     finally:
         page.close()

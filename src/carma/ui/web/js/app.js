@@ -196,6 +196,7 @@ export class App {
     this.routeState = null;
     this.plugins = [];
     this.routes = [];
+    this.routeTouched = false;
     $("#vehicle-picker").value = id;
     const params = hashParams();
     params.set("vehicle", id);
@@ -300,7 +301,7 @@ export class App {
       return now ? `${now.planner} (${now.kind})` : "";
     };
     const engaged = g && g.state_name === "ENGAGED";
-    const unplanned = (kind) => (kind ? `${kind} (the next plan names its plug-in)` : "");
+    const unplanned = (kind) => kind || "";  // no plan heard yet (a page that joined late): the kind only
     const lon = engaged ? pick([0, 2]) || unplanned(g.longitudinal_maneuver) : "none (not engaged)";
     const lat = engaged ? pick([1, 2]) || unplanned(g.lateral_maneuver) : "none (not engaged)";
     this.view.lon_plugin = lon;
@@ -414,10 +415,10 @@ export class App {
     const box = $("#platoon");
     if (!box) return;
     box.hidden = false;
-    const gap = Number.isFinite(m.actual_gap_m) ? `gap ${fmt(m.actual_gap_m, 1)} m (policy ${fmt(m.desired_gap_m, 1)} m)` : "";
-    setText("#platoon-text", m.platoon_id
-      ? `${state} in platoon ${m.platoon_id.slice(0, 8)}: ${m.size} member${m.size === 1 ? "" : "s"}, position ${m.host_position + 1}; ${gap}${m.cacc_active ? "; CACC" : ""}${m.fallback ? "; ACC fallback" : ""}`
-      : state);
+    const parts = [`${m.size} member${m.size === 1 ? "" : "s"}`, `position ${m.host_position + 1}`,
+      Number.isFinite(m.actual_gap_m) ? `gap ${fmt(m.actual_gap_m, 1)} m (policy ${fmt(m.desired_gap_m, 1)} m)` : "",
+      m.cacc_active ? "CACC" : "", m.fallback ? "ACC fallback" : ""].filter(Boolean);
+    setText("#platoon-text", m.platoon_id ? `${state} in platoon ${m.platoon_id.slice(0, 8)}: ${parts.join(", ")}` : state);
   }
 
   // ------------------------------------------------------------------ plug-ins and routes
@@ -439,11 +440,11 @@ export class App {
   renderPlugins() {
     const body = $("#plugins");
     body.replaceChildren(...this.plugins.map((p) => el("tr", { "data-plugin": p.name },
-      el("td", {}, el("strong", { text: p.name }), el("div", { class: "muted small", text: p.description })),
-      el("td", { text: [p.strategic ? "strategic" : "", p.tactical ? "tactical" : ""].filter(Boolean).join(", ") }),
+      el("td", { title: p.description }, el("strong", { text: p.name }),
+        el("div", { class: "muted small", text: [p.strategic ? "strategic" : "", p.tactical ? "tactical" : "", p.state,
+                                                  p.version ? `v${p.version}` : ""].filter(Boolean).join(" · ") })),
       el("td", {}, el("span", { class: `badge ${p.available ? "ok" : "bad"}`, text: p.available ? "available" : "unavailable" }),
         p.fault ? el("div", { class: "muted small", text: p.fault }) : null),
-      el("td", { text: p.state }),
       el("td", { class: "plugin-switch" }, this.pluginControl(p), p.required ? el("div", { class: "muted small", text: "required" }) : null))));
     setText("#plugins-note", this.plugins.length ? "" : "no plug-ins reported");
     this.view.plugins = Object.fromEntries(this.plugins.map((p) => [p.name, p.activated]));

@@ -296,8 +296,8 @@ export class BirdsEye {
       pos.set(v.vehicle_id, [x, y]);
       if (x < -20 || y < -20 || x > this.w + 20 || y > this.h + 20) return;
       const yaw = (90 - v.heading_deg) * Math.PI / 180;  // heading clockwise from north -> screen angle
-      const L = Math.max(v.length_m * this.view.scale, kind === KIND_CARMA ? 9 : 6);
-      const W = Math.max(v.width_m * this.view.scale, kind === KIND_CARMA ? 5 : 4);
+      const L = Math.max(v.length_m * this.view.scale, kind === KIND_CARMA ? 12 : 8);
+      const W = Math.max(v.width_m * this.view.scale, kind === KIND_CARMA ? 6 : 5);
       ctx.save();
       ctx.translate(x, y);
       ctx.rotate(-yaw);

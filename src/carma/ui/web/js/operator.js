@@ -19,6 +19,7 @@ class OperatorApp extends App {
       this.authenticate($("#token").value.trim());
     });
     $("#engage").addEventListener("click", () => this.toggleEngage());
+    $("#route-select").addEventListener("change", () => { this.routeTouched = true; });
     $("#route-select-btn").addEventListener("click", () => this.selectRoute());
     $("#route-start").addEventListener("click", () => this.startRoute());
     $("#route-abort").addEventListener("click", () => this.abortRoute());
@@ -30,8 +31,11 @@ class OperatorApp extends App {
       const button = e.target.closest("button.ack");
       if (button) this.acknowledge(Number(button.dataset.index));
     });
-    const token = hashParams().get("token");
-    if (token) {
+    const params = hashParams();
+    const token = params.get("token");
+    if (token) {  // from the printed address: used once, then taken out of the address bar
+      params.delete("token");
+      history.replaceState(null, "", params.toString() ? `#${params.toString()}` : location.pathname);
       $("#token").value = token;
       this.ros.addEventListener("connection", (e) => {
         if (e.detail.connected && !this.isOperator) this.authenticate(token);
@@ -116,9 +120,27 @@ class OperatorApp extends App {
   }
 
   // ------------------------------------------------------------------ routes
+  onRouteState(m) {
+    super.onRouteState(m);
+    // each route control is enabled only in the route states that accept it
+    const block = (sel, blocked, why) => {
+      const node = $(sel);
+      node.dataset.blocked = blocked ? "1" : "0";
+      node.disabled = !this.isOperator || blocked;
+      if (this.isOperator) node.title = blocked ? why : "";
+    };
+    block("#route-select-btn", !(m.state === 1 || m.state === 2), "a route is being followed: abort it first");
+    block("#route-start", !(m.state === 2 && m.position_valid),
+      m.state === 2 ? "waiting for the host position on the route" : "select a route first");
+    block("#route-abort", !(m.state === 2 || m.state === 3), "no active route");
+    const select = $("#route-select");
+    if (!this.routeTouched && m.route_name && select.value !== m.route_name
+        && [...select.options].some((o) => o.value === m.route_name)) select.value = m.route_name;
+  }
+
   renderRoutes() {
     const select = $("#route-select");
-    const current = select.value || (this.routeState && this.routeState.route_name) || "";
+    const current = (this.routeTouched && select.value) || (this.routeState && this.routeState.route_name) || "";
     select.replaceChildren(...this.routes.map((r) => el("option", { value: r.name, text: `${r.name} (${(r.length_m / 1000).toFixed(2)} km)` })));
     if (!this.routes.length) select.append(el("option", { value: "", text: "no routes available" }));
     if (current) select.value = current;
@@ -126,6 +148,7 @@ class OperatorApp extends App {
 
   async selectRoute() {
     const name = $("#route-select").value;
+    this.routeTouched = false;  // from now on the selector follows the route state again
     if (name) await this.command(`select route ${name}`, `/${this.vehicle}/environment/set_active_route`, { route_name: name });
   }
 

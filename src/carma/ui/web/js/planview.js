@@ -134,7 +134,7 @@ export class PlanView {
       for (const [name, colour] of [...this.planners].reverse()) {
         if (!p.maneuvers.some((m) => m.planner === name)) continue;
         ctx.fillStyle = colour;
-        ctx.fillText(name, lx, h - 6);
+        ctx.fillText(name, lx, top + 14);
         lx -= ctx.measureText(name).width + 12;
       }
       ctx.textAlign = "left";
