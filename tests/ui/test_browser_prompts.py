@@ -1,7 +1,7 @@
 """The operator page on a two-vehicle run (the lane-change scenario, paced to twice real
 time): the vehicle picker lists both CARMA vehicles, the fake steering driver's lane change
-prompt is shown as it comes, and an instruction that needs acknowledging gets an
-Acknowledge button that only the operator can press."""
+prompt is shown as it comes, an instruction that needs acknowledging gets an Acknowledge
+button, and the operator's speed limit is published and heard back."""
 
 from __future__ import annotations
 
@@ -72,5 +72,13 @@ def test_vehicle_picker_lane_change_prompt_and_acknowledge(lane_change_run, tmp_
         page.select_option("#vehicle-picker", "veh2")
         page.wait_for_function("window.carma.vehicle === 'veh2' && window.carma.view.speed_mps > 0", timeout=5000)
         assert "vehicle=veh2" in page.url
+
+        # the operator's speed limit for veh2: published by the page, heard back on the topic
+        page.fill("#speed-limit-input", "18.5")
+        page.click("#speed-limit-set")
+        page.wait_for_function("window.carma.view.operator_limit_mps === 18.5", timeout=5000)
+        assert "18.5 m/s" in page.inner_text("#operator-limit")
+        page.click("#speed-limit-clear")
+        page.wait_for_function("window.carma.view.operator_limit_mps === null", timeout=5000)
         browser.close()
     assert errors == []

@@ -19,6 +19,7 @@ export const TYPES = {
   DriverStatus: "carma_msgs/msg/DriverStatus",
   SystemCapability: "carma_msgs/msg/SystemCapability",
   PlatooningInfo: "carma_msgs/msg/PlatooningInfo",
+  OperatorSpeedLimit: "carma_msgs/msg/OperatorSpeedLimit",
   Log: "carma_msgs/msg/Log",
   SimWorldState: "carma_msgs/msg/SimWorldState",
   SimSignalState: "carma_msgs/msg/SimSignalState",
@@ -214,6 +215,8 @@ export class App {
     sub(`${v}/drivers/discovery`, TYPES.DriverStatus, (m) => this.onDriverStatus(m), { queue_length: 20 });
     sub(`${v}/interface_manager/capabilities`, TYPES.SystemCapability, (m) => this.onCapabilities(m), { throttle_rate: 500 });
     sub(`${v}/guidance/platooning/info`, TYPES.PlatooningInfo, (m) => this.onPlatooning(m), { throttle_rate: 500 });
+    sub(`${v}/ui/speed_limit`, TYPES.OperatorSpeedLimit, (m) => this.onOperatorLimit(m), { queue_length: 5 });
+    setText("#operator-limit", "none heard");
     for (const sel of ["#speed", "#speed-mph", "#limit", "#cmd-speed", "#guidance-state", "#lon-plugin", "#lat-plugin"]) setText(sel, "–");
     this.renderInstructions();
     this.renderAlerts();
@@ -262,6 +265,13 @@ export class App {
     setText("#cmd-speed", fmt(m.speed_mps, 1));
     const flags = [m.acc_active ? "ACC following" : "", m.safety_override ? "collision guard" : ""].filter(Boolean);
     setText("#cmd-flags", flags.join(", "));
+  }
+
+  /** The operator's speed limit (the latest holds; active false clears it). */
+  onOperatorLimit(m) {
+    this.view.operator_limit_mps = m.active ? m.speed_mps : null;
+    setText("#operator-limit", m.active ? `${fmt(m.speed_mps, 1)} m/s (${fmt(m.speed_mps * MPS_TO_MPH, 0)} mph) from ${m.source || "?"}`
+      : "none (the route's limits)");
   }
 
   onGuidanceState(m) {

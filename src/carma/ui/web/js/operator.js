@@ -19,6 +19,11 @@ class OperatorApp extends App {
       this.authenticate($("#token").value.trim());
     });
     $("#engage").addEventListener("click", () => this.toggleEngage());
+    $("#speed-limit-form").addEventListener("submit", (e) => {
+      e.preventDefault();
+      this.setSpeedLimit(Number($("#speed-limit-input").value));
+    });
+    $("#speed-limit-clear").addEventListener("click", () => this.clearSpeedLimit());
     $("#route-select").addEventListener("change", () => { this.routeTouched = true; });
     $("#route-select-btn").addEventListener("click", () => this.selectRoute());
     $("#route-start").addEventListener("click", () => this.startRoute());
@@ -117,6 +122,30 @@ class OperatorApp extends App {
   toggleEngage() {
     const engaged = this.guidance && this.guidance.state_name === "ENGAGED";
     this.command(engaged ? "disengage" : "engage", `/${this.vehicle}/guidance/engage`, { engage: !engaged });
+  }
+
+  // ------------------------------------------------------------------ operator speed limit
+  setSpeedLimit(speed) {
+    const out = $("#command-result");
+    if (!Number.isFinite(speed) || speed < 0 || $("#speed-limit-input").value === "") {
+      out.textContent = "speed limit: give a speed in m/s (0 or more)";
+      out.className = "bad-text";
+      return;
+    }
+    this.publishLimit({ active: true, speed_mps: speed }, `speed limit ${speed.toFixed(1)} m/s`);
+  }
+
+  clearSpeedLimit() {
+    this.publishLimit({ active: false, speed_mps: 0 }, "speed limit cleared");
+  }
+
+  publishLimit(fields, what) {
+    const msg = { ...fields, accel_mps2: 0, decel_mps2: 0, source: `/${this.vehicle}/ui/operator_page` };
+    const sent = this.ros.publish(`/${this.vehicle}/ui/speed_limit`, "carma_msgs/msg/OperatorSpeedLimit", msg);
+    const out = $("#command-result");
+    out.textContent = sent ? `${what}: sent (guidance plans within it from its next trajectory)` : `${what}: not connected`;
+    out.className = sent ? "ok-text" : "bad-text";
+    this.log("operator", `${what}${sent ? "" : " (not connected)"}`, sent ? 20 : 40);
   }
 
   // ------------------------------------------------------------------ routes
