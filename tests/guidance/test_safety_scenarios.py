@@ -32,6 +32,17 @@ def test_leader_braking_at_8_to_a_stop_is_not_rear_ended() -> None:
     assert out.max_level >= 2  # the guard, not ACC's comfort braking, stopped it
 
 
+def test_a_stopped_car_met_at_35_m_s_is_stopped_behind_at_the_standstill_gap() -> None:
+    """Without a take-over, guidance itself stops the car behind a stationary one: the guard's
+    standstill gap (2 m) is kept in ground truth, not only in the tracker's picture.  Before,
+    the radar-only stopped car was reported facing north (its length across the road) and the
+    car stopped 0.6 m behind it, the guard believing 2.0 m."""
+    case = bench.Case("stationary", 35.0, 101, READY + ("veh1.guidance.takeover_on_intervention=false",))
+    out = bench.run_case(case)
+    assert out.engaged and not out.errors and not out.collision_any
+    assert out.min_gap_m > 1.5
+
+
 def test_leader_braking_with_a_1_s_actuator_lag_is_not_rear_ended() -> None:
     case = bench.Case("brake6", 15.0, 102, READY + ("veh1.characteristics.actuator_lag_s=1.0",), lag_s=1.0)
     out = bench.run_case(case)

@@ -18,7 +18,7 @@ EXPECTED = {
     "HostPosition", "HttpClient", "HttpResult", "HttpResponse",
     "Trajectory", "Dimension", "ManeuverPlanner", "VehicleLimits", "LongitudinalManeuver", "SpeedUp", "SlowDown",
     "SteadySpeed", "LateralManeuver", "LaneKeeping", "LaneChange", "ComplexManeuver", "ManeuverInputs",
-    "LongitudinalCommand",
+    "LongitudinalCommand", "speed_loop_accel_mps2",  # what a speed command makes the vehicle do
     "ConflictSpace", "RequestDecision", "RequestOutcome", "MobilityAnswer", "ResponseReason",
     "ENTRY_POINT_GROUP",
     "PluginError", "ManeuverError", "TrajectoryError",

@@ -152,3 +152,17 @@ def test_safety_driver_overrides_on_low_time_to_collision(make_world):
 def test_invalid_dynamics_rejected(field, value):
     with pytest.raises(InvalidValueError, match=field):
         VehicleDynamics(**{field: value})
+
+
+def test_a_stop_command_brakes_at_its_limit_to_standstill(make_world):
+    """Speed 0 is a stop: the limit, not the proportional taper (gain * v below limit / gain),
+    sets the braking to standstill, so the stop takes v^2 / (2 d), not d / (2 gain^2) more."""
+    w = make_world()
+    w.add_vehicle(carma("veh1", 1, 500.0, 8.0, VehicleDynamics(actuator_lag_s=0.0)))
+    start = w.fleet.s_m[w.fleet.row("veh1")]
+    trace = _hold(w, "veh1", MODE_SPEED, 4.0, speed=0.0, accel=4.0)
+    assert trace[-1].speed_mps == 0.0
+    travelled = w.fleet.s_m[w.fleet.row("veh1")] - start
+    assert travelled == pytest.approx(8.0 ** 2 / (2 * 4.0), abs=0.05)  # 8 m; the taper took 10 m
+    braking = [t.accel_mps2 for t in trace if t.speed_mps > 0.0]
+    assert max(braking) == pytest.approx(-4.0)  # full limit down to the last moving step

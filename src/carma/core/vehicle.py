@@ -8,9 +8,28 @@ from pathlib import Path
 
 from carma.core.params import ConfigLayers
 
-__all__ = ["VehicleCharacteristics", "load_vehicle_characteristics", "VEHICLES_DIR"]
+__all__ = ["VehicleCharacteristics", "load_vehicle_characteristics", "VEHICLES_DIR", "speed_loop_accel_mps2"]
 
 VEHICLES_DIR = Path(__file__).resolve().parent.parent / "data" / "vehicles"
+
+
+def speed_loop_accel_mps2(target_speed_mps: float, speed_mps: float, accel_limit_mps2: float,
+                          decel_limit_mps2: float, gain_per_s: float) -> float:
+    """The acceleration [m/s^2] the vehicle's low-level speed controller asks for a speed
+    command (``SpeedAccel``: target speed, acceleration and deceleration limits).
+
+    Proportional within the limits, ``gain * (v_cmd - v)``, except for a *stop*: a target of
+    0 while moving brakes at the deceleration limit until the vehicle stands, then holds
+    (the stop-and-hold of production stop-and-go ACC).  The proportional law alone tapers
+    its braking to ``gain * v`` below ``decel / gain`` and so stops ``decel / (2 gain^2)``
+    later than the constant deceleration a stop command asks for -- 4 m from 8 m/s^2 with
+    the simulator's gain of 1 /s, enough for the forward-collision guard's full-braking
+    stop to touch a stopped leader.  The simulated plant, the guard's envelope and the
+    platoon's reported commands all use this one definition.
+    """
+    if target_speed_mps <= 0.0 and speed_mps > 0.0:
+        return -decel_limit_mps2
+    return min(max(gain_per_s * (target_speed_mps - max(speed_mps, 0.0)), -decel_limit_mps2), accel_limit_mps2)
 
 
 @dataclass

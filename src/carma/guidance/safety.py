@@ -53,6 +53,7 @@ import math
 from dataclasses import dataclass, field
 
 from carma.guidance.errors import GuidanceError
+from carma.core.vehicle import speed_loop_accel_mps2
 from carma.guidance.maneuvers import LongitudinalCommand
 
 __all__ = [
@@ -383,8 +384,8 @@ class ForwardCollisionGuard:
         now_accel = inputs.host_accel_mps2
         command = inputs.command
         if command is not None and now_accel < 0.0:
-            demand = p.speed_gain_per_s * (command.speed_mps - max(inputs.host_speed_mps, 0.0))
-            commanded = min(max(demand, -command.decel_limit_mps2), command.max_accel_mps2)
+            commanded = speed_loop_accel_mps2(command.speed_mps, inputs.host_speed_mps, command.max_accel_mps2,
+                                              command.decel_limit_mps2, p.speed_gain_per_s)
             if commanded < now_accel:
                 rho, tau = p.response_time_s, p.actuator_lag_s
                 if rho <= 0.0 or tau <= 0.0:
@@ -410,8 +411,8 @@ class ForwardCollisionGuard:
         command = inputs.command
         if command is None:
             return 0.0
-        demand = p.speed_gain_per_s * (command.speed_mps - max(inputs.host_speed_mps, 0.0))
-        commanded = min(max(demand, -command.decel_limit_mps2), command.max_accel_mps2)
+        commanded = speed_loop_accel_mps2(command.speed_mps, inputs.host_speed_mps, command.max_accel_mps2,
+                                          command.decel_limit_mps2, p.speed_gain_per_s)
         if commanded >= 0.0:
             return 0.0
         rho, tau = p.response_time_s, p.actuator_lag_s

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from carma.core.vehicle import speed_loop_accel_mps2
 from carma.sim.errors import SimError, UnknownVehicleError
 from carma.sim.fleet import Fleet
 from carma.sim.phases import LaneTable, target_lane_check
@@ -207,8 +208,8 @@ class HumanDrivers:
                     up, down = f.accel_max_mps2[k], f.decel_max_mps2[k]
                     lim_up = min(cmd.accel_mps2, up) if cmd.accel_mps2 > 0 else up
                     lim_dn = min(cmd.accel_mps2, down) if cmd.accel_mps2 > 0 else down
-                    acc[k] = float(np.clip(st.dynamics.speed_gain_per_s * (cmd.speed_mps - f.v_mps[k]),
-                                           -lim_dn, lim_up))
+                    acc[k] = speed_loop_accel_mps2(cmd.speed_mps, float(f.v_mps[k]), lim_up, lim_dn,
+                                                   st.dynamics.speed_gain_per_s)
                 else:
                     acc[k] = cmd.accel_mps2
                 f.brake[k] = 0.0

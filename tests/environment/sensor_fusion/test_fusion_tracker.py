@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from carma.environment.geometry.geodesy import GeoPoint, LocalFrame
 from carma.environment.sensor_fusion import testing as synth
 from carma.environment.sensor_fusion.errors import FusionConfigError, FusionInputError
-from carma.environment.sensor_fusion.inputs import RadarDetection, RadarScan
+from carma.environment.sensor_fusion.inputs import RadarDetection, RadarMount, RadarScan
 from carma.environment.sensor_fusion.measurement import (
     V2xNoise,
     center_offset_m,
@@ -586,3 +586,28 @@ def test_the_scan_wide_pair_bound_never_skips_a_pair_the_per_pair_bound_keeps():
                     size, std = tracker._radar_size(track, g.detection)
                     assert surely_outside_gate(x0, y0, bound, reach[j], size, std, gate)
     assert skipped > 500
+
+
+# ---------------------------------------------------------------- stopped radar-only objects
+
+@pytest.mark.parametrize("host_yaw_rad", [0.0, 0.7, -2.0])
+def test_a_stopped_radar_only_object_faces_the_way_its_footprint_was_assumed(host_yaw_rad):
+    """The tracker places a radar return's centre half a length behind the nearest face,
+    assuming the object aligned with the host; it must report that heading and size too.
+    (It reported north and no size: a stopped car ahead on an east-bound road came out
+    with its length across the road, its bumper-to-bumper gap 1.45 m too long.)"""
+    from carma.environment.geometry.geodesy import heading_deg_to_enu_yaw_rad
+
+    tracker = MultiObjectTracker(TrackerConfig(confirm_hits=1, confirm_window=1))
+    host = synth.host_pose(0.0, speed_mps=0.0, yaw_rad=host_yaw_rad)
+    tracker.update_radar(one_scan(0.0, det(30.0, length_m=4.8, width_m=1.9), det(50.0, azimuth_rad=0.1)), host)
+    sized, unsized = sorted(tracker.objects(0.0), key=lambda o: math.hypot(o.x_m - host.x_m, o.y_m - host.y_m))
+    for obj in (sized, unsized):
+        yaw = heading_deg_to_enu_yaw_rad(obj.heading_deg)
+        assert math.cos(yaw - host_yaw_rad) == pytest.approx(1.0, abs=1e-9)
+    assert (sized.length_m, sized.width_m) == (4.8, 1.9)
+    assert (unsized.length_m, unsized.width_m) == TrackerConfig().default_sizes_m[0]  # not 0 x 0
+    # the reported centre is half the reported length beyond the nearest face (30 m from the
+    # radar, which sits RadarMount().x_m ahead of the host's reference point)
+    along = (sized.x_m - host.x_m) * math.cos(host_yaw_rad) + (sized.y_m - host.y_m) * math.sin(host_yaw_rad)
+    assert along - sized.length_m / 2 == pytest.approx(30.0 + RadarMount().x_m, abs=0.05)

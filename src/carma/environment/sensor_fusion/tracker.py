@@ -66,7 +66,7 @@ from carma.environment.sensor_fusion.measurement import (
     radar_model,
 )
 from carma.environment.sensor_fusion.tracks import (
-    DEFAULT_SIZES_M,
+    default_size_m,
     SOURCE_RADAR,
     SOURCE_V2X,
     Track,
@@ -280,10 +280,7 @@ class MultiObjectTracker:
         return size, std
 
     def _default_size(self, *classes: int) -> tuple[float, float]:
-        for cls in classes:
-            if cls != CLASS_UNKNOWN and cls in self.config.default_sizes_m:
-                return self.config.default_sizes_m[cls]
-        return self.config.default_sizes_m.get(CLASS_UNKNOWN, DEFAULT_SIZES_M[CLASS_UNKNOWN])
+        return default_size_m(self.config, *classes)
 
     def _birth_from_radar(self, geom: RadarGeometry, t: float, host: HostPose) -> None:
         cfg = self.config
@@ -317,6 +314,10 @@ class MultiObjectTracker:
              var_u * (u0 * u0) + var_n * (u1 * u1), (var_u - var_n) * (u0 * u1),
              var_u * (u1 * u1) + var_n * (u0 * u0))
         track = self._new_track(x, p, t, det.object_class, hits=1)
+        # the footprint above assumed it aligned with the host: so does its reported heading
+        # until it moves (a stopped radar-only object reported facing north turned its length
+        # across the road: its gap came out (length - width) / 2 too long, 1.45 m for a car)
+        track.heading_yaw_rad = host.yaw_rad
         if det.length_m > 0.0 and det.width_m > 0.0:
             track.radar_size_m = (det.length_m, det.width_m)
         track.last_radar_s = t

@@ -31,6 +31,7 @@ __all__ = [
     "SOURCE_RADAR",
     "SOURCE_V2X",
     "DEFAULT_SIZES_M",
+    "default_size_m",
     "TrackerConfig",
     "TrackerStats",
     "TrackedObject",
@@ -254,6 +255,15 @@ def state_at(track: Track, now_s: float, cfg: TrackerConfig) -> tuple[cv_filter.
     return track.x, track.p
 
 
+def default_size_m(cfg: TrackerConfig, *classes: int) -> tuple[float, float]:
+    """The ``(length, width)`` [m] assumed for an object of the first known class in
+    ``classes`` whose size nobody reported (``cfg.default_sizes_m``, else the unknown class's)."""
+    for cls in classes:
+        if cls != CLASS_UNKNOWN and cls in cfg.default_sizes_m:
+            return cfg.default_sizes_m[cls]
+    return cfg.default_sizes_m.get(CLASS_UNKNOWN, DEFAULT_SIZES_M[CLASS_UNKNOWN])
+
+
 def snapshots(tracks: list[Track], now_s: float, cfg: TrackerConfig) -> list[TrackedObject]:
     """:func:`snapshot` of each track, their covariances made by one array construction
     (read-only views of one ``(n, 4, 4)`` array)."""
@@ -285,7 +295,10 @@ def snapshot(track: Track, now_s: float, cfg: TrackerConfig,
         sources |= SOURCE_RADAR
     if track.last_v2x_s is not None and now_s - track.last_v2x_s <= cfg.source_recent_s:
         sources |= SOURCE_V2X
-    size = track.v2x_size_m or track.radar_size_m or (0.0, 0.0)
+    # no reported size: the class default the tracker placed the centre with (half a default
+    # length behind a radar's nearest face), so that consumers' bumper-to-bumper gaps end at
+    # that face -- reporting 0 here put every unsized radar-only object 2.25 m farther away
+    size = track.v2x_size_m or track.radar_size_m or default_size_m(cfg, track.object_class)
     position_var = 0.5 * (p[0] + p[4])
     ref2 = cfg.confidence_reference_m ** 2
     if covariance is None:

@@ -13,7 +13,8 @@ guidance restarts.  See docs/PLUGINS.md.
 
 This module exports what a plug-in author uses and nothing else: the base classes and
 responses, the services and the types they hand out, the plan vocabulary (trajectory,
-maneuvers, the commands a complex maneuver computes), the mobility types a handler sees
+maneuvers, the commands a complex maneuver computes and ``speed_loop_accel_mps2``, what
+such a command makes the vehicle's speed loop do), the mobility types a handler sees
 and returns, the entry-point group and the errors a plug-in raises or catches.  The
 machinery behind it lives in its own modules: the manager (:mod:`.manager`), lifecycle
 states (:mod:`.lifecycle`), deadlines (:mod:`.deadline`), the registry (:mod:`.registry`:
@@ -88,8 +89,11 @@ from carma.guidance.plugins.services import (
     VehicleState,
 )
 from carma.guidance.trajectory import Trajectory
+from carma.core.vehicle import speed_loop_accel_mps2
 
 __all__ = [
+    # the vehicle's speed loop (what a speed command does)
+    "speed_loop_accel_mps2",
     # base classes and responses
     "Plugin",
     "StrategicPlugin",

@@ -39,6 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from carma.guidance.plugins import speed_loop_accel_mps2
+
 __all__ = [
     "FUTURE_STAMP_TOLERANCE_S",
     "CaccInputs",
@@ -436,16 +438,22 @@ class CaccLaw:
             ref = v + gap_rate  # the followed vehicle's speed as the radar sees it
         lo, hi = max(ref - p.speed_window_mps, 0.0), max(ref + p.speed_window_mps, 0.0)
         v_clipped = min(max(v_cmd, lo), hi)
+        decel_limit = p.max_decel_mps2
         if v_clipped != v_cmd:
             # the window (or standstill) cut the command: what the speed loop will do is the
             # acceleration to send and to keep as the filter state
             limited = True
-            u = min(max((v_clipped - v) * p.speed_gain_per_s, -p.max_decel_mps2), p.max_accel_mps2)
+            if v_clipped <= 0.0 < v and u < 0.0:
+                # a stop: the speed loop brakes at the command's deceleration limit until the
+                # vehicle stands (speed_loop_accel_mps2), so the limit carries the law's braking
+                decel_limit = -u
+            else:
+                u = speed_loop_accel_mps2(v_clipped, v, p.max_accel_mps2, p.max_decel_mps2, p.speed_gain_per_s)
             self._u_mps2 = u
         self._time_s = inputs.time_s
         self._last_gap_m = inputs.gap_m
         return CaccOutput(speed_mps=v_clipped, max_accel_mps2=p.max_accel_mps2,
-                          max_decel_mps2=p.max_decel_mps2, accel_mps2=u, spacing_error_m=e,
+                          max_decel_mps2=decel_limit, accel_mps2=u, spacing_error_m=e,
                           stale=stale, data_age_s=age, limited=limited)
 
 

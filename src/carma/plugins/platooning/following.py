@@ -33,6 +33,7 @@ from carma.guidance.plugins import (
     LongitudinalCommand,
     ManeuverInputs,
     PluginServices,
+    speed_loop_accel_mps2,
 )
 from carma.plugins.platooning.control import (
     GapPolicy,
@@ -221,8 +222,8 @@ class MemberFollowing:
         last = self.services.last_command
         sent: tuple[float, float] | None = None
         if last is not None:
-            demand = self.params.speed_gain_per_s * (last.speed_mps - speed_mps)
-            sent = max(last.speed_mps, 0.0), min(max(demand, -last.decel_limit_mps2), last.max_accel_mps2)
+            sent = max(last.speed_mps, 0.0), speed_loop_accel_mps2(
+                last.speed_mps, speed_mps, last.max_accel_mps2, last.decel_limit_mps2, self.params.speed_gain_per_s)
         if command is not None and not command.uses_acc and command.accel_mps2 is not None:
             law = max(command.speed_mps, 0.0), command.accel_mps2
             # the forward-collision guard lowered the last command below the law's: the vehicle
