@@ -271,3 +271,25 @@ def test_without_lateral_control_a_lane_change_command_becomes_keep_lane(rig) ->
     vehicle.lateral.clear()
     ctx.spin_for(1.0)
     assert vehicle.lateral and set(vehicle.lateral) == {carma_msgs.LateralControl.KEEP_LANE}
+
+
+def test_a_take_over_request_is_acknowledged_once_through_its_service(rig) -> None:
+    """An ACK_REQUIRED instruction carries an id and the service that answers it; the operator's
+    answer is accepted once, a repeated or unknown id is refused with the reason."""
+    ctx, vehicle, recorder, start, seen = rig
+    guidance = start()
+    assert engage(ctx, recorder).success
+    ctx.spin_for(15.0)
+    recorder.obstacle_at_m = vehicle.x + 45.0  # stopped car, too close for comfort braking
+    ctx.spin_for(8.0)
+    takeover = [u for u in seen["ui"] if u.action == carma_msgs.UiInstruction.ACTION_TAKE_CONTROL]
+    assert takeover and takeover[0].id > 0
+    assert takeover[0].response_service == f"{VEH}/guidance/acknowledge_instruction"
+    ack = recorder.create_client(carma_msgs.AcknowledgeInstruction, takeover[0].response_service)
+    first = ack.call(carma_msgs.AcknowledgeInstruction.Request(id=takeover[0].id, accepted=True))
+    assert first.success and "acknowledged" in first.message
+    again = ack.call(carma_msgs.AcknowledgeInstruction.Request(id=takeover[0].id, accepted=True))
+    assert not again.success and "awaits" in again.message
+    assert guidance.instructions.acknowledged == 1 and guidance.instructions.response_times_s[0] > 0.0
+    assert all(u.id == 0 and u.response_service == "" for u in seen["ui"]
+               if u.type != carma_msgs.UiInstruction.ACK_REQUIRED)

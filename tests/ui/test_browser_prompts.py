@@ -14,6 +14,7 @@ import pytest
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is in the test extra (pip install -e '.[test]')")
 
 from carma.cli._ui import scene_provider  # noqa: E402
+from carma.guidance.plugins.services import InstructionType  # noqa: E402
 from carma.session import Session  # noqa: E402
 from carma.ui.pacing import Pacer  # noqa: E402
 from carma.ui.service import UiService  # noqa: E402
@@ -34,6 +35,7 @@ def lane_change_run():
     runner = threading.Thread(target=lambda: session.run(60.0), daemon=True)
     runner.start()
     assert ui.ready.wait(30.0), "the session did not start the UI"
+    ui.session = session  # the test asks veh1's guidance for an instruction on the executor thread
     yield ui
     session.stop()
     runner.join(20.0)
@@ -56,17 +58,21 @@ def test_vehicle_picker_lane_change_prompt_and_acknowledge(lane_change_run, tmp_
         assert "change lane left" in page.inner_text("#instructions")
         page.screenshot(path=str(tmp_path / "prompt.png"))
 
-        # an instruction that needs acknowledging (published by the operator page itself) gets a button
-        instruction = {"type": 1, "action": 0, "source": "/veh1/guidance/guidance", "msg": "confirm the test instruction"}
+        # an instruction that needs acknowledging (guidance's own, with its id and response
+        # service) gets a button; the acknowledgement goes to guidance, which accepts it once
         page.fill("#token", TOKEN)
         page.click("#auth-btn")
         page.wait_for_function("document.querySelector('#role').textContent === 'operator'", timeout=5000)
-        page.evaluate(f"window.carma.ros.publish('/veh1/ui/instructions', 'carma_msgs/msg/UiInstruction', {instruction!r})")
+        session = lane_change_run.session
+        guidance = session.runner.stacks["veh1"].nodes["guidance"]
+        session.runner.ctx.executor.call_soon_threadsafe(guidance.instruct, "confirm the test instruction",
+                                                         InstructionType.ACK_REQUIRED)
         page.wait_for_selector("button.ack:not([disabled])", timeout=5000)
         page.click("button.ack")
         page.wait_for_function("window.carma.instructions.some(i => i.msg === 'confirm the test instruction' && i.acked)",
-                               timeout=3000)
+                               timeout=5000)
         assert "acknowledged" in page.inner_text("#instructions")
+        assert guidance.instructions.acknowledged == 1 and not guidance.instructions.pending
 
         # switching vehicles resubscribes: veh2's own speed and guidance state
         page.select_option("#vehicle-picker", "veh2")

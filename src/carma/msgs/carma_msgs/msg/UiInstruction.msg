@@ -12,3 +12,5 @@ uint8 type
 uint8 action
 string source
 string msg
+uint32 id                 # > 0 on ACK_REQUIRED: the acknowledgement names it (0: none awaited)
+string response_service   # where the operator acknowledges it (carma_msgs/AcknowledgeInstruction); empty: nowhere

@@ -331,9 +331,10 @@ export class App {
       this.renderPrompt();
     }
     const item = { msg: m.msg, type: INSTRUCTION_TYPES[m.type] || String(m.type), action: m.action,
-                   source: m.source, t_s: stampSeconds(m.header), acked: false, arrived: now };
+                   source: m.source, t_s: stampSeconds(m.header), acked: false, arrived: now,
+                   id: m.id || 0, service: m.response_service || "" };
     const last = this.instructions[0];
-    if (last && last.msg === item.msg && last.source === item.source && !last.acked) {
+    if (last && last.msg === item.msg && last.source === item.source && !last.acked && !item.id) {
       last.t_s = item.t_s;  // a repeated instruction (the steering driver repeats every few s)
       last.arrived = now;
       last.count = (last.count || 1) + 1;

@@ -214,11 +214,18 @@ class OperatorApp extends App {
                           title: this.isOperator ? "" : "needs the operator token", text: "Acknowledge" });
   }
 
-  acknowledge(index) {
+  async acknowledge(index) {
     const item = this.instructions[index];
     if (!item || !this.isOperator) return;
+    if (item.id && item.service) {
+      // the platform's answer decides (guidance/acknowledge_instruction): an expired or
+      // already answered instruction is refused and stays unacknowledged here
+      const ok = await this.command("acknowledge", item.service, { id: item.id, accepted: true });
+      if (!ok) return;
+    } else {
+      this.log("operator", `acknowledged on this page only (no response service): ${item.msg}`, 20);
+    }
     item.acked = true;
-    this.log("operator", `acknowledged: ${item.msg}`, 20);
     this.renderInstructions();
   }
 }
