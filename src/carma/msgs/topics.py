@@ -60,7 +60,12 @@ class TopicSpec:
 
 
 def _t(name: str, type_name: str, rate_hz: float, publisher: str, description: str = "") -> TopicSpec:
-    package = "tf2_msgs" if type_name == "TFMessage" else "carma_msgs"
+    """A spec; ``type_name`` is a carma_msgs name (``HostState``), ``TFMessage``, or
+    ``package/Name`` for another package's type (``std_msgs/String``)."""
+    if "/" in type_name:
+        package, _, type_name = type_name.partition("/")
+    else:
+        package = "tf2_msgs" if type_name == "TFMessage" else "carma_msgs"
     return TopicSpec(name, f"{package}/msg/{type_name}", rate_hz, publisher, description)
 
 
@@ -119,6 +124,9 @@ GNSS_FIX = _t("drivers/gnss/fix", "GnssFix", 10.0, "drivers/gnss")
 CAN_VEHICLE_DATA = _t("drivers/can/vehicle_data", "CanVehicleData", 20.0, "drivers/can")
 RADAR_OBJECTS = _t("drivers/radar/objects", "RadarObjectList", 10.0, "drivers/radar")
 COMMS_INBOUND = _t("drivers/comms/inbound", "V2xFrame", 0.0, "drivers/dsrc", "received V2X frames")
+LIGHTS_MODE = _t("drivers/lights/mode", "std_msgs/String", 0.0, "drivers/lights",
+                  "the condition the light bar is told to show (inactive, available, engaged, platoon_leader, "
+                  "platoon_follower, takeover), on change")
 COMMS_OUTBOUND = _t("drivers/comms/outbound", "V2xFrame", 0.0, "environment/message", "V2X frames to send")
 TF = _t("tf", "TFMessage", 10.0, "environment/roadway")
 TF_STATIC = _t("tf_static", "TFMessage", 0.0, "environment/roadway")
