@@ -22,6 +22,7 @@ line per driver; exit status 1 if any is wrong.  It needs no car.
 
 from __future__ import annotations
 
+import logging
 import signal
 import sys
 import threading
@@ -308,11 +309,14 @@ class VehicleMonitor:
     """Watches one vehicle through its topics, as an operator's console would: system alerts,
     driver status (discovery) and guidance state.  Prints each alert, each driver status change
     and each guidance state change as one line (``echo``), and keeps what the final summary
-    needs.  Runs as a node of the vehicle (``/<vehicle>/vehicle_monitor``), on any transport."""
+    needs.  Runs as a node of the vehicle (``/<vehicle>/vehicle_monitor``), on any transport;
+    its callbacks and the summary both run on the executor's thread."""
 
     ALERT_NAMES = {1: "CAUTION", 2: "WARNING", 3: "FATAL", 4: "NOT_READY", 5: "DRIVERS_READY", 6: "SHUTDOWN"}
     #: An alert repeating the same text from the same source is printed again only after this [s].
     repeat_after_s = 30.0
+    #: Alerts kept with their text (the summary shows the first ones; every alert is counted).
+    max_alerts_kept = 50
 
     def __init__(self, ctx: Any, vehicle_id: str, echo: Any = None) -> None:
         from carma.core.node import Node
@@ -336,7 +340,6 @@ class VehicleMonitor:
         #: Driver status changes are printed once this is set (the start-up summary shows
         #: each driver's status after POST; the changes during POST would repeat it).
         self.echo_drivers = False
-        self.lock = threading.Lock()
         monitor = self
         ns = f"/{vehicle_id}"
 
@@ -358,8 +361,8 @@ class VehicleMonitor:
     def _on_alert(self, msg: Any) -> None:
         t = self._t()
         level = self.ALERT_NAMES.get(int(msg.type), str(msg.type))
-        with self.lock:
-            self.alerts[level] = self.alerts.get(level, 0) + 1
+        self.alerts[level] = self.alerts.get(level, 0) + 1
+        if len(self.alert_log) < self.max_alerts_kept:
             self.alert_log.append((t, level, msg.source, msg.description))
         key = (level, msg.source, msg.description)
         last = self._printed.get(key)
@@ -374,9 +377,8 @@ class VehicleMonitor:
             state = DriverState(int(msg.status)).name
         except ValueError:
             state = str(msg.status)
-        with self.lock:
-            previous = self.driver_status.get(msg.name)
-            self.driver_status[msg.name] = (state, msg.message)
+        previous = self.driver_status.get(msg.name)
+        self.driver_status[msg.name] = (state, msg.message)
         if self.echo_drivers and previous is not None and previous[0] != state:
             self.echo(f"{self._t():7.1f} s  driver {msg.name.rsplit('/', 1)[-1]}: {previous[0]} -> {state}: "
                       f"{msg.message}")
@@ -384,31 +386,30 @@ class VehicleMonitor:
     def _on_guidance(self, msg: Any) -> None:
         t = self._t()
         state = msg.state_name or str(msg.state)
-        with self.lock:
-            previous = self.guidance_state
-            self.guidance_state = state
-            self.guidance_message = msg.message
-            self.engage_blocker = msg.engage_blocker
-            now = self.node.now()
-            if state == "ENGAGED" and previous != "ENGAGED":
-                self.engagements += 1
-                self._engaged_since = now
-            elif previous == "ENGAGED" and state != "ENGAGED":
-                self.disengagements += 1
-                if self._engaged_since is not None:
-                    self.engaged_s += now - self._engaged_since
-                self._engaged_since = None
-            if msg.takeover_requested and not self._takeover:
-                self.takeover_requests += 1
-            self._takeover = bool(msg.takeover_requested)
+        previous = self.guidance_state
+        self.guidance_state = state
+        self.guidance_message = msg.message
+        self.engage_blocker = msg.engage_blocker
+        now = self.node.now()
+        if state == "ENGAGED" and previous != "ENGAGED":
+            self.engagements += 1
+            self._engaged_since = now
+        elif previous == "ENGAGED" and state != "ENGAGED":
+            self.disengagements += 1
+            if self._engaged_since is not None:
+                self.engaged_s += now - self._engaged_since
+            self._engaged_since = None
+        if msg.takeover_requested and not self._takeover:
+            self.takeover_requests += 1
+        self._takeover = bool(msg.takeover_requested)
         if state != previous:
             detail = f" ({msg.message})" if msg.message else ""
             self.echo(f"{t:7.1f} s  guidance {previous or '(none)'} -> {state}{detail}")
 
     def engaged_time_s(self) -> float:
-        with self.lock:
-            extra = self.node.now() - self._engaged_since if self._engaged_since is not None else 0.0
-            return self.engaged_s + extra
+        """Seconds guidance was ENGAGED so far (the current engagement included)."""
+        extra = self.node.now() - self._engaged_since if self._engaged_since is not None else 0.0
+        return self.engaged_s + extra
 
 
 def _driver_nodes(stack: Any) -> dict[str, Any]:
@@ -430,9 +431,8 @@ def _io_text(node: Any) -> str:
     """A driver's device counters (what it read, sent and dropped), where it keeps them."""
     parts = []
     for attr, label in (("frames_read", "frames in"), ("frames_sent", "frames out"),
-("sentences_read", "NMEA sentences"),
-                        ("epochs_published", "fixes"), ("scans_published", "scans"),
-                        ("rx_frames", "V2X in"), ("tx_frames", "V2X out")):
+                        ("sentences_read", "NMEA sentences"), ("epochs_published", "fixes"),
+                        ("scans_published", "scans"), ("rx_frames", "V2X in"), ("tx_frames", "V2X out")):
         value = getattr(node, attr, None)
         if isinstance(value, int):
             parts.append(f"{value} {label}")
@@ -458,6 +458,36 @@ def _driver_lines(drivers: dict[str, Any], config: Any, with_io: bool) -> list[s
         io = _io_text(node) if with_io else ""
         lines.append(line + (f"  [{io}]" if io else ""))
     return lines
+
+
+class _ForwardHandler(logging.Handler):
+    """Passes each record to ``target`` (a logger), whose handlers then write it."""
+
+    def __init__(self, target: logging.Logger) -> None:
+        super().__init__()
+        self.target = target
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.target.handle(record)
+
+
+class _LibraryLogs:
+    """While a run lasts, the device libraries' loggers (python-can, cantools) write where the
+    platform's log goes (``--log FILE``, else nowhere) instead of the terminal: python-can
+    warns on every TCP segment boundary of a socketcand bus, which would bury the run's own
+    lines.  Their records pass to the ``carma.devices`` logger, whose handlers are carma's."""
+
+    LIBRARIES = ("can", "cantools")
+
+    def __enter__(self) -> "_LibraryLogs":
+        self._handler = _ForwardHandler(logging.getLogger("carma.devices"))
+        for name in self.LIBRARIES:
+            logging.getLogger(name).addHandler(self._handler)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for name in self.LIBRARIES:
+            logging.getLogger(name).removeHandler(self._handler)
 
 
 class _Stopper:
@@ -522,6 +552,7 @@ def run_vehicle(args) -> int:
     check_output_path("--log", args.log)
     config, source, _path = load_vehicle_stack(args.stack)
     route = check_route(config, args.route)
+    config.route["route_name"] = args.route  # the command line wins over a route_name in the stack file
     checks = check_drivers(config, source, args.vehicle_id)
     bad = [c for c in checks if not c.ok and c.loadable]
     if bad:
@@ -539,11 +570,10 @@ def run_vehicle(args) -> int:
     options = {"listen": [args.zenoh_listen], "connect": []} if args.transport == "zenoh" else None
     started = time.monotonic()
     deadline = started + args.duration if args.duration > 0 else None
-    with _Stopper() as stopper:
+    with _Stopper() as stopper, _LibraryLogs():
         ctx = Context.realtime(seed=args.seed, transport=args.transport, transport_options=options,
                                log_file=args.log)
         stopper.ctx = ctx
-        stack = None
         try:
             if ui is not None:
                 ui.attach(ctx)  # before any device opens: a taken port is one line, nothing else happened
