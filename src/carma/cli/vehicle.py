@@ -313,7 +313,10 @@ class VehicleMonitor:
     its callbacks and the summary both run on the executor's thread."""
 
     ALERT_NAMES = {1: "CAUTION", 2: "WARNING", 3: "FATAL", 4: "NOT_READY", 5: "DRIVERS_READY", 6: "SHUTDOWN"}
-    #: An alert repeating the same text from the same source is printed again only after this [s].
+    #: Readiness alerts: a state the interface manager re-announces (printed and counted on change).
+    READINESS = ("NOT_READY", "DRIVERS_READY")
+    #: An event alert repeating the same text from the same source is printed again only after
+    #: this [s] (every one is counted).
     repeat_after_s = 30.0
     #: Alerts kept with their text (the summary shows the first ones; every alert is counted).
     max_alerts_kept = 50
@@ -337,6 +340,7 @@ class VehicleMonitor:
         self._engaged_since: float | None = None
         self._takeover = False
         self._printed: dict[tuple[str, str, str], float] = {}
+        self._readiness: dict[str, tuple[str, str]] = {}
         #: Driver status changes are printed once this is set (the start-up summary shows
         #: each driver's status after POST; the changes during POST would repeat it).
         self.echo_drivers = False
@@ -361,6 +365,12 @@ class VehicleMonitor:
     def _on_alert(self, msg: Any) -> None:
         t = self._t()
         level = self.ALERT_NAMES.get(int(msg.type), str(msg.type))
+        if level in self.READINESS:
+            # the interface manager re-announces readiness every few seconds: news only on change
+            now_ready = (level, msg.description)
+            if self._readiness.get(msg.source) == now_ready:
+                return
+            self._readiness[msg.source] = now_ready
         self.alerts[level] = self.alerts.get(level, 0) + 1
         if len(self.alert_log) < self.max_alerts_kept:
             self.alert_log.append((t, level, msg.source, msg.description))
@@ -589,6 +599,10 @@ def run_vehicle(args) -> int:
             _spin(ctx, stopper, post_until if deadline is None else min(post_until, deadline),
                   lambda: _post_done(drivers))
             print(_startup_text(args, source, config, route, drivers, ui, deadline is not None), flush=True)
+            for node in drivers.values():  # changes are news from the states the summary printed
+                if node.is_active:
+                    report = node.health
+                    monitor.driver_status[node.fqn] = (report.state.name, report.message)
             monitor.echo_drivers = True
             _spin(ctx, stopper, deadline)
             ran_s = time.monotonic() - started
