@@ -205,6 +205,52 @@ def test_the_demo_drivers_create_only_topics_of_the_topic_table():
 
 # --------------------------------------------------------------------------------- run
 
+def test_the_monitor_prints_readiness_on_change_and_counts_every_event_alert():
+    """The interface manager re-announces readiness every 2 s: printed and counted on change
+    only; an event alert repeating its text is printed again only after 30 s, always counted;
+    guidance engagements are timed."""
+    from carma.cli.vehicle import VehicleMonitor
+    from carma.core import Context
+    from carma.msgs import carma_msgs, header
+
+    ctx = Context.simulated(seed=0, rosout=False)
+    printed: list[str] = []
+    monitor = VehicleMonitor(ctx, "veh1", echo=printed.append)
+    alerts = ctx.transport.advertise("/veh1/system_alert", carma_msgs.SystemAlert)
+    states = ctx.transport.advertise("/veh1/guidance/state", carma_msgs.GuidanceState)
+    A = carma_msgs.SystemAlert
+
+    def alert(kind: int, text: str) -> None:
+        alerts(A(header=header(ctx.now()), type=kind, source="/veh1/interface_manager", description=text))
+        ctx.spin_for(1.0)
+
+    try:
+        for text in ("ready", "ready", "ready"):
+            alert(A.DRIVERS_READY, text)
+        alert(A.NOT_READY, "missing position")
+        alert(A.NOT_READY, "missing position")
+        alert(A.DRIVERS_READY, "ready")
+        for _ in range(3):
+            alert(A.WARNING, "driver can FAULT")
+        states(carma_msgs.GuidanceState(header=header(ctx.now()), state=3, state_name="ENGAGED"))
+        ctx.spin_for(4.0)
+        states(carma_msgs.GuidanceState(header=header(ctx.now()), state=2, state_name="ACTIVE",
+                                        message="disengaged by the operator"))
+        ctx.spin_for(1.0)
+    finally:
+        ctx.shutdown()
+    texts = [line.split(" s  ", 1)[1] for line in printed]
+    assert texts == ["alert DRIVERS_READY: ready (/veh1/interface_manager)",
+                     "alert NOT_READY: missing position (/veh1/interface_manager)",
+                     "alert DRIVERS_READY: ready (/veh1/interface_manager)",
+                     "alert WARNING: driver can FAULT (/veh1/interface_manager)",
+                     "guidance (none) -> ENGAGED",
+                     "guidance ENGAGED -> ACTIVE (disengaged by the operator)"], printed
+    assert monitor.alerts == {"DRIVERS_READY": 2, "NOT_READY": 1, "WARNING": 3}
+    assert (monitor.engagements, monitor.disengagements) == (1, 1)
+    assert monitor.engaged_time_s() == pytest.approx(4.0, abs=0.05)
+
+
 def test_run_against_the_loopback_vehicle_in_process(tmp_path, capsys):
     """``carma vehicle run`` in this process for 5 s; the loopback vehicle plays the demo
     sedan's devices on python-can's virtual bus and 127.0.0.1 UDP in a thread."""
@@ -250,7 +296,13 @@ def test_run_against_the_loopback_vehicle_in_process(tmp_path, capsys):
 
 def test_run_with_a_device_missing_degrades_and_says_why(tmp_path, capsys):
     """No GNSS receiver and no CAN radar: the run goes on, those drivers are FAULT with the
-    reason, the interface manager's alerts are printed and counted; never a traceback."""
+    reason, the interface manager's alerts are printed and counted; never a traceback.  Over
+    Zenoh, so the monitor hears the vehicle through the transport's serialised messages."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
     origin, heading = _route_start()
     pt = fresh_channel("cli_pt")
     gnss_port, obu_port, driver_port = free_udp_port(), free_udp_port(), free_udp_port()
@@ -263,7 +315,8 @@ def test_run_with_a_device_missing_degrades_and_says_why(tmp_path, capsys):
                               start_downtrack_m=20.0, speed_mps=15.0, neighbour_bsm=NEIGHBOUR_BSM)
     vehicle.start()
     try:
-        code = main(["vehicle", "run", str(stack), "--route", ROUTE, "--duration", "4"])
+        code = main(["vehicle", "run", str(stack), "--route", ROUTE, "--duration", "4",
+                     "--transport", "zenoh", "--zenoh-listen", endpoint])
     finally:
         vehicle.stop()
         vehicle.join(2.0)
@@ -271,6 +324,7 @@ def test_run_with_a_device_missing_degrades_and_says_why(tmp_path, capsys):
     out = captured.out
     assert code == 0 and "Traceback" not in out + captured.err
     assert re.search(r"drivers after POST \([0-5] of 7 up\):", out), out
+    assert f"transport zenoh (listening on {endpoint})" in out
     radar = _driver_line(out, "drivers at the end", "radar")
     assert radar.split()[2] == "FAULT" and "cannot open CAN bus no_such_can_interface:can1" in radar
     gnss = _driver_line(out, "drivers at the end", "gnss")

@@ -376,7 +376,7 @@ class VehicleMonitor:
             self.alert_log.append((t, level, msg.source, msg.description))
         key = (level, msg.source, msg.description)
         last = self._printed.get(key)
-        if last is None or t - last >= self.repeat_after_s:
+        if level in self.READINESS or last is None or t - last >= self.repeat_after_s:
             self._printed[key] = t
             self.echo(f"{t:7.1f} s  alert {level}: {msg.description} ({msg.source})")
 
