@@ -134,6 +134,8 @@ def test_check_names_each_bad_driver_and_goes_on(tmp_path, capsys):
      "such route in"),
     (["vehicle", "run", "carma_demo_sedan", "--route", ROUTE, "--duration", "-1"], "error: --duration: must be "
      ">= 0 s, got -1"),
+    (["vehicle", "check", "carma_demo_sedan", "--vehicle-id", "veh 1"], "error: --vehicle-id 'veh 1': must be "
+     "letters, digits or '_'"),
 ])
 def test_bad_stack_route_or_option_is_one_line(args, expected, capsys):
     assert main(args) == 1

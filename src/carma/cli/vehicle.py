@@ -170,6 +170,20 @@ def load_vehicle_stack(given: str, known_drivers: bool = True) -> tuple[Any, str
     return config, source, path
 
 
+def check_vehicle_id(vehicle_id: str) -> str:
+    """``vehicle_id`` if it can be a namespace token; ConfigError naming the option otherwise."""
+    from carma.core import names
+
+    try:
+        names.validate_namespace(f"/{vehicle_id}")
+    except Exception as exc:  # noqa: BLE001 - names raises its own error kinds; the wording is ours
+        raise ConfigError(f"--vehicle-id {vehicle_id!r}: must be letters, digits or '_' and not start "
+                          f"with a digit (a namespace token)") from exc
+    if not vehicle_id:
+        raise ConfigError("--vehicle-id: must not be empty")
+    return vehicle_id
+
+
 def check_route(config: Any, route_name: str) -> Any:
     """The route ``route_name`` from the stack's route directory; ConfigError listing the known ones."""
     from carma.environment.route.store import RouteStore, route_directory_path
@@ -290,6 +304,7 @@ def check_drivers(config: Any, source: str, vehicle_id: str = "veh1") -> list[Dr
 
 
 def check_vehicle(args) -> int:
+    check_vehicle_id(args.vehicle_id)
     config, source, _path = load_vehicle_stack(args.stack, known_drivers=False)
     if args.route:
         check_route(config, args.route)
@@ -559,6 +574,7 @@ def run_vehicle(args) -> int:
 
     if args.duration < 0:
         raise ConfigError(f"--duration: must be >= 0 s, got {args.duration:g}")
+    check_vehicle_id(args.vehicle_id)
     check_output_path("--log", args.log)
     config, source, _path = load_vehicle_stack(args.stack)
     route = check_route(config, args.route)
