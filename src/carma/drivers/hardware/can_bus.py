@@ -91,12 +91,13 @@ class CanDeviceDriver(Driver):
         """The open python-can bus (None before POST or after shutdown)."""
         return self._bus
 
-    def send_frame(self, message: Any, values: dict[str, Any]) -> None:
-        """Encode ``values`` with the DBC message and send it; DeviceError if the bus refuses."""
+    def send_frame(self, message: Any, values: dict[str, Any]) -> bool:
+        """Encode ``values`` with the DBC message and send it: True when it went on the bus,
+        False without one (not open); DeviceError if the bus refuses."""
         import can
 
         if self._bus is None:
-            return
+            return False
         data = message.encode(values, strict=True)
         frame = can.Message(arbitration_id=message.frame_id, is_extended_id=message.is_extended_frame,
                             data=data, is_fd=bool(getattr(message, "is_fd", False)))
@@ -105,6 +106,7 @@ class CanDeviceDriver(Driver):
         except (can.CanError, OSError) as exc:
             raise DeviceError(f"CAN send of {message.name} on {self.params.bus.describe()} failed: {exc}") from exc
         self.frames_sent += 1
+        return True
 
     # ------------------------------------------------------------ driver hooks
     def declared_streams(self) -> tuple[StreamSpec, ...]:

@@ -260,8 +260,8 @@ class CanControllerDriver(CanDeviceDriver):
             values[r["max_decel_mps2"].signal] = bus_value(r["max_decel_mps2"], self._decel_limit)
         if self._counter is not None:
             values[r["counter"].signal] = self._counter.next()
-        self.send_frame(self._command_message, _frame_values(self._command_message, values))
-        self.commands_sent += 1
+        if self.send_frame(self._command_message, _frame_values(self._command_message, values)):
+            self.commands_sent += 1  # only what reached the bus
 
     def _publish_robot_status(self) -> None:
         out = self._logic.output(self.now())
