@@ -122,7 +122,8 @@ class Session:
                  overrides: Iterable[str] = (), platform: bool = True, log_file: str | None = None,
                  realtime: bool = False, transport: str = "inproc",
                  transport_options: dict[str, Any] | None = None, record: str | None = None,
-                 record_topics: Iterable[str] | None = None) -> None:
+                 record_topics: Iterable[str] | None = None, lockstep: bool = False,
+                 hosted: Iterable[str] | None = None, host_world: bool = True) -> None:
         from carma.platform import add_vehicle_stack
         from carma.report.metrics import VehicleMetrics
         from carma.report.platoon import PlatoonMetrics
@@ -133,6 +134,25 @@ class Session:
         prepared = prepare_vehicles(scenario, overrides)
         scenario = _vehicle_dynamics(scenario, prepared)
         self.prepared = prepared
+        # Lockstep delivery (carma.sim.distributed): messages between partitions (the world,
+        # each CARMA vehicle) at barriers (carma.sim.distributed.schedule), in one defined
+        # order, so that the run is the same in one process and spread over workers.
+        if lockstep and (realtime or transport != "inproc"):
+            raise ConfigError("session: lockstep delivery needs the simulated clock and the inproc transport")
+        self.lockstep = bool(lockstep)
+        self.hosted = set(prepared) if hosted is None else set(hosted)
+        unknown = sorted(self.hosted - set(prepared))
+        if unknown:
+            raise ConfigError(f"session: hosted vehicles {', '.join(unknown)} are not CARMA vehicles of the scenario")
+        self.host_world = host_world
+        if not host_world and not self.lockstep:
+            raise ConfigError("session: a process without the world runs only in lockstep")
+        self.lockstep_transport = None
+        self.lockstep_substeps = 1  # barriers strictly inside each world step (carma.sim.distributed.schedule)
+        self.barrier: Callable[[int], bool] | None = None  # set by a distributed coordinator or worker
+        self.finish_hook: Callable[[], None] | None = None  # runs after the loop, before the report
+        self.remote_vehicle_reports: dict[str, dict[str, Any]] = {}
+        self.remote_failures: list[tuple[list[list[str]], list[str]]] = []  # from lockstep workers
         self.stacks: dict[str, Any] = {}
         self.operators: dict[str, Any] = {}
         self.vehicle_metrics: list[Any] = []
@@ -140,6 +160,8 @@ class Session:
         self._stop_requested = False
 
         def factory(ctx: Any, spec: Any) -> None:
+            if spec.id not in self.hosted:
+                return
             p = prepared[spec.id]
             stack = add_vehicle_stack(ctx, spec.id, p.route.route_name, p.config, source=p.source,
                                       origins=p.origins)
@@ -164,8 +186,15 @@ class Session:
         ramps = ramp_lanes(scenario.road)
         self.merge_metrics = MergeMetrics(ramps, {v.id: v.lane for v in scenario.carma_vehicles if v.lane in ramps}
                                           ) if platform and metered else None
+        if not host_world:  # scenario-wide collectors live with the world
+            self.platoon_metrics = self.signal_metrics = self.merge_metrics = None
         collectors = [m for m in (self.platoon_metrics, self.signal_metrics, self.merge_metrics) if m is not None]
         options: dict[str, Any] = {"transport": transport, "transport_options": transport_options or {}}
+        if self.lockstep:
+            from carma.sim.distributed.transport import LockstepTransport
+
+            self.lockstep_transport = LockstepTransport([v.id for v in scenario.carma_vehicles])
+            options = {"transport": self.lockstep_transport}
         self.recorder = None
         self.recording = None  # the RecordingSummary once the run ended
         if record:
@@ -175,7 +204,8 @@ class Session:
             from carma.bag.recorder import Recorder
             from carma.core.transport import create_transport
 
-            instance = create_transport(transport, **(transport_options or {}))
+            instance = (self.lockstep_transport if self.lockstep_transport is not None
+                        else create_transport(transport, **(transport_options or {})))
             try:
                 self.recorder = Recorder(record, topics=record_topics, time_source="wall" if realtime else "sim",
                                          metadata={"scenario": scenario.name, "seed": seed,
@@ -190,7 +220,7 @@ class Session:
             options["log_file"] = log_file
         self.runner = ScenarioRunner(scenario, seed, vehicle_factory=factory if platform else None,
                                      step_s=step_s, context_options=options, realtime=realtime,
-                                     metrics=collectors)
+                                     metrics=collectors, host_world=host_world)
         self.runner.stacks = self.stacks
         self.runner.vehicle_metrics = self.vehicle_metrics
         self.scenario = scenario
@@ -263,42 +293,84 @@ class Session:
             for operator in self.operators.values():
                 operator.time_origin_s = origin
             wall0 = time.monotonic()
-            k = 0
-            while not self._stop_requested:
-                k += 1
-                target = min(duration, k * CHUNK_S)
-                ctx.spin_until(origin + target)
-                if progress is not None:
-                    progress(self._sim_time_s(), duration, time.monotonic() - wall0)
-                if target >= duration:
-                    break
+            self._origin_s = origin
+            if self.lockstep:
+                self._run_lockstep(ctx, origin, duration, progress, wall0)
+            else:
+                k = 0
+                while not self._stop_requested:
+                    k += 1
+                    target = min(duration, k * CHUNK_S)
+                    ctx.spin_until(origin + target)
+                    if progress is not None:
+                        progress(self._sim_time_s(), duration, time.monotonic() - wall0)
+                    if target >= duration:
+                        break
+            if self.finish_hook is not None:
+                self.finish_hook()
             self.interrupted = self._stop_requested and self._sim_time_s() < duration - 1e-9
             return self._report(time.monotonic() - wall0)
         finally:
             ctx.shutdown()
             self._close_recorder()
 
+    def _run_lockstep(self, ctx: Any, origin: float, duration: float, progress: ProgressCallback | None,
+                      wall0: float) -> None:
+        """Barrier by barrier (:func:`carma.sim.distributed.barrier_times`): spin to the
+        barrier's time, then exchange the cross-partition messages (in one process the
+        transport merges and delivers them; in a distributed run ``self.barrier`` exchanges
+        them with the other processes and returns False when the run must end)."""
+        from carma.sim.distributed.schedule import barrier_times
+
+        transport = self.lockstep_transport
+        barrier = self.barrier
+        if barrier is None:
+            transport.add_subscriptions(transport.local_subscriptions())
+
+            def barrier(_b: int) -> bool:
+                transport.barrier()
+                return True
+        elif not barrier(0):  # the start: every process built, subscriptions announced
+            return
+        times = barrier_times(self.runner.step_s, duration, self.lockstep_substeps)
+        every = max(1, int(round(CHUNK_S / self.runner.step_s)) * (self.lockstep_substeps + 1))
+        for b, t in enumerate(times, start=1):
+            if self._stop_requested:
+                return
+            ctx.spin_until(origin + t)
+            if not barrier(b):
+                return
+            if progress is not None and (b % every == 0 or b == len(times)):
+                progress(self._sim_time_s(), duration, time.monotonic() - wall0)
+        if not self._stop_requested and (not times or times[-1] < duration):
+            ctx.spin_until(origin + duration)
+
     def _close_recorder(self) -> None:
         if self.recorder is not None and not self.recorder.closed:
             self.recording = self.recorder.close()
 
     def _sim_time_s(self) -> float:
+        if self.runner.world_node is None:  # a lockstep worker: the clock it reached
+            ctx = self.runner.ctx
+            return ctx.now() - getattr(self, "_origin_s", 0.0) if ctx is not None else 0.0
         world = self.runner.world_node.world
         return world.time_s - world.start_time_s
 
-    def _report(self, wall_time_s: float) -> dict[str, Any]:
-        report = self.runner.report(wall_time_s)
-        report["interrupted"] = self.interrupted
+    def vehicle_reports(self) -> dict[str, dict[str, Any]]:
+        """What this process knows of each CARMA vehicle it hosts: platform metrics,
+        guidance's final state, node failures, callback errors, the operator's requests
+        (a lockstep worker sends these to the coordinator at the end)."""
+        out: dict[str, dict[str, Any]] = {}
         for metric in self.vehicle_metrics:
-            report["vehicles"].setdefault(metric.vehicle_id, {}).update(metric.finish())
+            out.setdefault(metric.vehicle_id, {}).update(metric.finish())
         failures = self.node_failures()
         callback_errors = list(self.runner.ctx.callback_errors) if self.runner.ctx else []
         for vid in self.prepared:
-            v = report["vehicles"].setdefault(vid, {})
             stack = self.stacks.get(vid)
-            v["vehicle"] = self.prepared[vid].config.vehicle
-            if stack is None:  # world only (--no-platform), or the build stopped before it
+            if stack is None:  # world only (--no-platform), another process, or the build stopped
                 continue
+            v = out.setdefault(vid, {})
+            v["vehicle"] = self.prepared[vid].config.vehicle
             guidance = stack.nodes.get("guidance")
             state_machine = getattr(guidance, "state_machine", None)
             if state_machine is not None:
@@ -308,13 +380,46 @@ class Session:
             operator = self.operators.get(vid)
             if operator is not None and hasattr(operator, "disengagements"):
                 v["operator"] = {"engage_requests": operator.requests, "last_answer": operator.last_answer}
+        return out
+
+    def failure_lists(self) -> tuple[list[list[str]], list[str]]:
+        """This process's node failures ([fqn, what, error]) and callback errors."""
+        ctx = self.runner.ctx
+        failures = [[f["fqn"], f["what"], f["error"]] for f in self.node_failures()]
+        return failures, list(ctx.callback_errors) if ctx is not None else []
+
+    def _report(self, wall_time_s: float) -> dict[str, Any]:
+        if not self.host_world:  # a lockstep worker: its vehicles' parts, for the coordinator
+            failures, callback_errors = self.failure_lists()
+            return {"vehicles": self.vehicle_reports(), "node_failures": failures,
+                    "callback_errors": callback_errors, "sim_time_s": round(self._sim_time_s(), 9),
+                    "interrupted": self.interrupted}
+        report = self.runner.report(wall_time_s)
+        report["interrupted"] = self.interrupted
+        parts = dict(self.remote_vehicle_reports)
+        parts.update(self.vehicle_reports())
+        for vid in self.prepared:
+            v = report["vehicles"].setdefault(vid, {})
+            v.update(parts.get(vid, {}))
+            v["vehicle"] = self.prepared[vid].config.vehicle
+        failures, callback_errors = self.failure_lists()
+        for remote in self.remote_failures:
+            failures.extend(remote[0])
+            callback_errors.extend(remote[1])
+        if self.lockstep:
+            # Per partition in the order the partition produced them: the same lists
+            # whether the partitions ran in one process or several.
+            part = self.lockstep_transport.partition_of
+            failures.sort(key=lambda f: part(f[0]))
+            callback_errors.sort(key=lambda e: part(e.split(":", 1)[0]))
+        report["callback_errors"] = callback_errors
         if self.platoon_metrics is not None:  # top-level "platoons", per-vehicle "platooning"
             self.platoon_metrics.merge_into(report, report["metrics"].pop(self.platoon_metrics.name, {}))
         if self.signal_metrics is not None:  # top-level "signals", per-vehicle "signal_approaches"
             self.signal_metrics.merge_into(report, report["metrics"].pop(self.signal_metrics.name, {}))
         if self.merge_metrics is not None:  # top-level "merges", per-vehicle "merge" (after "platooning")
             self.merge_metrics.merge_into(report, report["metrics"].pop(self.merge_metrics.name, {}))
-        report["node_failures"] = [[f["fqn"], f["what"], f["error"]] for f in failures]
+        report["node_failures"] = failures
         return report
 
 

@@ -53,9 +53,116 @@ def register(sub) -> None:
                           "prints its address and the operator token (CARMA_UI_TOKEN sets it); use with --realtime")
     run.add_argument("--ui-port", type=int, default=9090, metavar="PORT",
                      help="with --ui: the port on 127.0.0.1 (default %(default)s, 0 = any free port)")
+    _add_lockstep_options(run)
     run.set_defaults(func=run_scenario)
+    _add_worker_verb(verbs)
     lst = verbs.add_parser("list", help="list shipped scenarios")
     lst.set_defaults(func=list_scenarios)
+
+
+def _add_lockstep_options(run) -> None:
+    """Distributed runs (carma.sim.distributed): the CARMA vehicles' stacks in worker
+    processes, in lockstep with the world."""
+    group = run.add_argument_group("lockstep (one scenario across processes; docs/ARCHITECTURE.md 'Lockstep')")
+    group.add_argument("--workers", type=int, metavar="N",
+                       help="run the CARMA vehicles' stacks in N local worker processes, in lockstep with the "
+                            "world (same report as --lockstep in one process); exit status 4 when a worker is "
+                            "lost, refused or never joins (partial report naming it)")
+    group.add_argument("--placement", metavar="FILE",
+                       help="YAML pinning vehicles to named workers (vehicles: {veh1: w1, veh2: lab-pc}); "
+                            "workers not started here join with 'carma sim worker --connect ... --name NAME'")
+    group.add_argument("--lockstep", action="store_true",
+                       help="in one process, deliver messages between the world and each vehicle at the "
+                            "lockstep barriers (the reference a distributed run reproduces)")
+    group.add_argument("--lockstep-listen", metavar="ENDPOINT",
+                       help="where the coordinator listens for workers (default: a free port on 127.0.0.1; "
+                            "e.g. tcp/0.0.0.0:7450 for workers on other machines)")
+    group.add_argument("--join-timeout", type=float, default=30.0, metavar="S",
+                       help="seconds to wait for every worker to join (default %(default)s)")
+    group.add_argument("--barrier-timeout", type=float, default=60.0, metavar="S",
+                       help="seconds a worker may take to reach a barrier before it is declared lost "
+                            "(default %(default)s)")
+
+
+def _add_worker_verb(verbs) -> None:
+    worker = verbs.add_parser(
+        "worker", help="join a lockstep run (carma sim run --workers/--placement) and host its vehicles",
+        epilog="exit status: 0 the run ended and the report part was sent; 4 no run answered, the handshake "
+               "refused this worker (platform version, message definitions, scenario) or the coordinator was lost")
+    worker.add_argument("--connect", required=True, metavar="tcp/HOST:PORT", help="the coordinator's endpoint")
+    worker.add_argument("--name", required=True, help="this worker's name (as in the placement file)")
+    worker.add_argument("--join-timeout", type=float, default=30.0, metavar="S",
+                        help="seconds to keep trying to join (default %(default)s)")
+    worker.add_argument("--parent-pid", type=int, help=argparse_suppress())
+    worker.add_argument("--log", help="write this worker's platform log to this file")
+    worker.set_defaults(func=run_worker_verb)
+
+
+def argparse_suppress():
+    import argparse
+
+    return argparse.SUPPRESS
+
+
+def run_worker_verb(args) -> int:
+    from carma.sim.distributed.placement import WORKER_NAME
+    from carma.sim.distributed.worker import run_worker
+
+    if not WORKER_NAME.match(args.name):
+        raise ConfigError(f"--name {args.name!r}: letters, digits, _ . - only (at most 63)")
+    if not args.connect.startswith("tcp/"):
+        raise ConfigError(f"--connect {args.connect}: expected tcp/HOST:PORT")
+    return run_worker(args.connect, args.name, join_timeout_s=args.join_timeout, parent_pid=args.parent_pid,
+                      log_file=args.log)
+
+
+def _run_distributed(args, report_path, progress) -> int:
+    from carma.session import StackConfigureError
+    from carma.sim.distributed.coordinator import DistributedRunError, run_distributed
+
+    for option, bad in (("--realtime", args.realtime), ("--transport zenoh", args.transport != "inproc"),
+                        ("--record/--trace/--plots", args.record or args.trace or args.plots),
+                        ("--ui", args.ui), ("--no-platform", args.no_platform)):
+        if bad:
+            raise ConfigError(f"{option} is not available with --workers/--placement (lockstep on the simulated clock)")
+    try:
+        with _StopOnSignals() as stopper:
+            report = run_distributed(args.scenario, workers=args.workers or 0, placement_file=args.placement,
+                                     seed=args.seed, duration_s=args.duration, step_s=args.step, overrides=args.set,
+                                     endpoint=args.lockstep_listen, join_timeout_s=args.join_timeout,
+                                     barrier_timeout_s=args.barrier_timeout, log_file=args.log,
+                                     progress=progress, on_session=stopper.attach)
+    except StackConfigureError as exc:
+        _write_report(report_path, exc.report)
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except DistributedRunError as exc:
+        _write_report(report_path, exc.report)
+        print(summary_text(exc.report, args.report))
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    finally:
+        progress.clear()
+    _write_report(report_path, report)
+    print(summary_text(report, args.report))
+    print(distributed_line(report["distributed"]))
+    if report.get("interrupted"):
+        print(f"interrupted by {stopper.received or 'a stop request'} at {report['sim_time_s']:.1f} s simulated",
+              file=sys.stderr)
+        return 130 if stopper.received == "SIGINT" else 143
+    return 0
+
+
+def distributed_line(d: dict) -> str:
+    """One line per run: workers, their vehicles, CPU and barrier wait."""
+    parts = []
+    for name, w in d.get("workers", {}).items():
+        cpu = "n/a" if w.get("cpu_s") is None else f"{w['cpu_s']:.1f} s"
+        wait = "n/a" if w.get("barrier_wait_per_step_ms") is None else f"{w['barrier_wait_per_step_ms']:.2f} ms/step"
+        parts.append(f"{name} ({len(w['vehicles'])} vehicles, cpu {cpu}, wait {wait})")
+    c = d.get("coordinator", {})
+    return (f"  lockstep: {d.get('barriers', 0)} barriers; " + "; ".join(parts)
+            + f"; world cpu {c.get('cpu_s', 0.0):.1f} s, wait {c.get('barrier_wait_per_step_ms', 0.0):.2f} ms/step")
 
 
 def list_scenarios(args) -> int:
@@ -174,6 +281,8 @@ def run_scenario(args) -> int:
 
     report_path = check_output_path("--report", args.report)
     check_output_path("--log", args.log)
+    if args.workers is not None or args.placement:
+        return _run_distributed(args, report_path, Progress())
     record_path = _recording_path(args)
     options = {"listen": [args.zenoh_listen], "connect": []} if args.transport == "zenoh" else None
     progress = Progress()
@@ -183,7 +292,7 @@ def run_scenario(args) -> int:
                               platform=not args.no_platform, log_file=args.log, realtime=args.realtime,
                               transport=args.transport, transport_options=options,
                               record=str(record_path) if record_path else None,
-                              record_topics=args.record_topics)
+                              record_topics=args.record_topics, lockstep=args.lockstep)
             stopper.attach(session)
             if args.ui:
                 _add_ui(session, args)

@@ -54,7 +54,8 @@ class ScenarioRunner:
     def __init__(self, scenario: Scenario | str | Path, seed: int,
                  vehicle_factory: VehicleFactory | None = None, step_s: float | None = None,
                  metrics: Iterable[MetricCollector] = (), wall_clock: Any = None,
-                 context_options: dict[str, Any] | None = None, realtime: bool = False) -> None:
+                 context_options: dict[str, Any] | None = None, realtime: bool = False,
+                 host_world: bool = True) -> None:
         if not isinstance(scenario, Scenario):
             scenario = load_scenario(scenario)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -69,6 +70,9 @@ class ScenarioRunner:
         self._wall_clock = wall_clock
         self._context_options = dict(context_options or {})
         self.realtime = realtime  # wall clock instead of the deterministic simulated clock
+        # False in a lockstep worker (carma.sim.distributed): only the CARMA vehicles the
+        # factory builds run here; the world and the infrastructure run in the coordinator.
+        self.host_world = host_world
         self.ctx: Context | None = None
         self.world_node: WorldNode | None = None
         #: Radio driver nodes of every launched infrastructure node, by id.
@@ -81,13 +85,14 @@ class ScenarioRunner:
         factory = Context.realtime if self.realtime else Context.simulated
         ctx = factory(seed=self.seed, **self._context_options)
         try:
-            world = build_world(self.scenario, self.seed, self.step_s)
-            self.world_node = ctx.add_node(
-                WorldNode, "world", namespace="/sim", world=world,
-                params={"step_s": self.step_s,
-                        "world_state_rate_hz": self.scenario.world.world_state_rate_hz,
-                        "signal_rate_hz": self.scenario.world.signal_rate_hz})
-            self.launch_infrastructure(ctx)
+            if self.host_world:
+                world = build_world(self.scenario, self.seed, self.step_s)
+                self.world_node = ctx.add_node(
+                    WorldNode, "world", namespace="/sim", world=world,
+                    params={"step_s": self.step_s,
+                            "world_state_rate_hz": self.scenario.world.world_state_rate_hz,
+                            "signal_rate_hz": self.scenario.world.signal_rate_hz})
+                self.launch_infrastructure(ctx)
             if self.vehicle_factory is not None:
                 for spec in self.scenario.carma_vehicles:
                     self.vehicle_factory(ctx, spec)
