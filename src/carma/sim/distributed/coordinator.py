@@ -154,16 +154,18 @@ class Coordinator:
 
     # ------------------------------------------------------------------ events
     def _wait(self, done: Any, timeout_s: float, what: str) -> bool:
+        """Handle events until ``done()``; False on a failure (unless ending: then only on
+        the timeout), a stop request or the timeout (which names the worker)."""
         deadline = time.monotonic() + timeout_s
         while not done():
-            if self.error is not None:
+            if self.error is not None and not self.ending:
                 return False
             if self.session.stop_requested and not self.ending:
                 return False
             for peer in self.peers.values():
                 if peer.proc is not None and peer.final is None and not peer.lost and peer.proc.poll() is not None:
                     self._lose(peer, _exit_text(peer.proc.returncode) + _last_line(peer.log_path))
-            if self.error is not None:
+            if self.error is not None and not self.ending:
                 return False
             remaining = deadline - time.monotonic()
             if remaining <= 0:
