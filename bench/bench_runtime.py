@@ -4,7 +4,14 @@ and throughput between two OS processes on 127.0.0.1 for a ~200-byte typed messa
     .venv/bin/python bench/bench_runtime.py [--quick] [--compare] [--repeat N] [--json out.json]
 
 Targets (issue 2): in-process >= 1,000,000 deliveries/s; Zenoh >= 100,000 typed
-messages/s and p50 < 300 us on loopback.
+messages/s and p50 < 300 us on loopback; issue 16: >= 150,000 typed messages/s received.
+
+Every run also measures, right after the typed throughput, a raw-bytes Zenoh baseline
+(``zenoh_raw_throughput``): the same number of samples of the typed message's CDR size,
+published with a bare Zenoh publisher and counted by a bare Zenoh subscriber callback in
+the other process -- what Zenoh itself carries on this machine at this moment, with no
+CARMA code, so that ``typed_over_raw`` compares the two under the same load.  Both report
+the receiver's CPU time per message.
 
 ``--compare`` also measures, in the same run and interleaved, the Zenoh throughput of the
 receive paths this repository had before (bench-only patches, applied in both processes):
@@ -175,9 +182,77 @@ def _endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
+def raw_sink(endpoint: str, count: int) -> None:
+    """The baseline's receiver: a bare Zenoh subscriber callback that counts samples (and
+    touches the payload, as a decoder would) -- no CARMA code."""
+    import threading
+
+    import zenoh
+
+    from carma.core.transport.zenoh import loopback_config
+
+    session = zenoh.open(loopback_config([], [endpoint], "peer"))
+    state = {"received": 0, "first": 0.0, "cpu0": 0.0, "last": time.perf_counter()}
+    done = threading.Event()
+
+    def on_sample(sample):
+        if state["received"] == 0:
+            state["first"], state["cpu0"] = time.perf_counter(), time.process_time()
+        sample.payload.to_bytes()
+        state["received"] += 1
+        state["last"] = time.perf_counter()
+        if state["received"] == count:
+            done.set()
+
+    sub = session.declare_subscriber("bench/raw", on_sample)
+    print("ready", flush=True)
+    while not done.wait(0.5):
+        if state["received"] and time.perf_counter() - state["last"] > 5.0:
+            break
+    elapsed = (state["last"] if not done.is_set() else time.perf_counter()) - state["first"]
+    cpu = time.process_time() - state["cpu0"]
+    print(json.dumps({"received": state["received"], "elapsed_s": elapsed, "cpu_s": cpu}), flush=True)
+    sub.undeclare()
+    session.close()
+
+
+def zenoh_raw_throughput(count: int, size: int) -> dict:
+    """The raw-bytes baseline: ``count`` samples of ``size`` bytes, bare Zenoh both ends."""
+    import zenoh
+
+    from carma.core.transport.zenoh import loopback_config
+
+    endpoint = _endpoint()
+    session = zenoh.open(loopback_config([endpoint], [], "peer"))
+    child = subprocess.Popen([sys.executable, __file__, "--child", "rawsink", endpoint, str(count), VARIANTS[0]],
+                             stdout=subprocess.PIPE, text=True)
+    assert child.stdout.readline().strip() == "ready"
+    pub = session.declare_publisher("bench/raw", congestion_control=zenoh.CongestionControl.BLOCK)
+    time.sleep(1.0)
+    payload = bytes(size)
+    put = pub.put
+    t0 = time.perf_counter()
+    for _ in range(count):
+        put(payload)
+    send_s = time.perf_counter() - t0
+    line = child.stdout.readline()
+    child.wait(timeout=60)
+    pub.undeclare()
+    session.close()
+    result = json.loads(line)
+    return {"payload_bytes": size, "sent_per_s": count / send_s,
+            "received_per_s": result["received"] / result["elapsed_s"],
+            "receiver_cpu_us_per_msg": result["cpu_s"] / max(1, result["received"]) * 1e6,
+            "received": result["received"], "lost": count - result["received"]}
+
+
 def zenoh_child(role: str, endpoint: str, count: int, variant: str) -> None:
     """Runs in the second process: 'echo' answers pings; 'sink' counts a burst and reports
-    when all arrived or after 5 s without a message (then some were lost)."""
+    when all arrived or after 5 s without a message (then some were lost); 'rawsink' is
+    the raw-bytes baseline's receiver."""
+    if role == "rawsink":
+        raw_sink(endpoint, count)
+        return
     apply_variant(variant)
     ctx = Context.realtime(transport="zenoh", rosout=False,
                            transport_options={"connect": [endpoint], "listen": []})
@@ -329,6 +404,9 @@ def main() -> None:
     results["zenoh_latency_us"] = {"p50": pct(zlat, 0.5) * 1e6, "p99": pct(zlat, 0.99) * 1e6,
                                    "mean": statistics.fmean(zlat) * 1e6, "samples": len(zlat)}
     results["zenoh_throughput"] = zenoh_throughput(int(200_000 * scale))
+    results["zenoh_raw_throughput"] = zenoh_raw_throughput(int(200_000 * scale), size)
+    results["typed_over_raw"] = (results["zenoh_throughput"]["received_per_s"]
+                                 / results["zenoh_raw_throughput"]["received_per_s"])
     if args.compare:
         results["zenoh_throughput_variants"] = compare_throughput(int(200_000 * scale), args.repeat)
     text = json.dumps(results, indent=2)

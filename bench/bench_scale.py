@@ -20,6 +20,17 @@ is measured on the same (noisy, shared) machine::
     python bench/bench_scale.py --src old=/tmp/base/src --src new=src
     python bench/bench_scale.py --cases 5,20 --duration 60       # quicker
     python bench/bench_scale.py --json out/scale.json
+
+``--workers LIST`` (e.g. ``0,1,2``) runs every case once per entry: ``0`` in one process as
+above (no lockstep), ``L`` in one process with lockstep delivery (``carma sim run
+--lockstep``, the reference of a distributed run), ``N >= 1`` with the CARMA vehicles' stacks
+in N local worker processes in lockstep with the world (``carma sim run --workers N``;
+start-up then includes the workers' own build, in parallel).  For distributed entries it
+also prints the CPU time of the world and of each worker, and the barrier figures: how long
+a worker waits per step (for the world and the slowest worker, plus the exchange) and the
+coordinator's exchange per barrier (merge, frame, answer)::
+
+    python bench/bench_scale.py --cases 20 --duration 60 --workers 1,2
 """
 
 from __future__ import annotations
@@ -64,7 +75,22 @@ else:
                         "flows": [{"lane": 0, "rate_vph": 700, "entry_speed_mps": 24.0},
                                   {"lane": 1, "rate_vph": 800, "entry_speed_mps": 27.0}]}}
     scenario = parse_scenario(data, "bench_scale")
-report = run_session(scenario, seed=seed, duration_s=duration)
+workers = sys.argv[4] if len(sys.argv) > 4 else "0"
+if workers == "0":
+    report = run_session(scenario, seed=seed, duration_s=duration)
+elif workers == "L":
+    from carma.session import Session
+    report = Session(scenario, seed=seed, lockstep=True).run(duration)
+else:  # the workers load the scenario from a file
+    import tempfile, yaml
+    from carma.sim.distributed.coordinator import run_distributed
+    ref = "platoon_disturbance"
+    if case != "platoon":
+        tmp = tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False)
+        yaml.safe_dump(data, tmp)
+        tmp.close()
+        ref = tmp.name
+    report = run_distributed(ref, workers=int(workers), seed=seed, duration_s=duration, barrier_timeout_s=120.0)
 t_end = time.perf_counter()
 loop = float(report["wall_time_s"])
 collisions = report.get("collisions", report.get("events", {}).get("collision", 0))
@@ -72,14 +98,16 @@ print(json.dumps({"case": case, "carma": carma_n, "sim_s": float(report["sim_tim
                   "startup_s": t_end - t_start - loop,
                   "vehicles_max": report.get("vehicles_max", report.get("vehicle_count_max")),
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-                  "collisions": collisions if isinstance(collisions, int) else len(collisions)}))
+                  "collisions": collisions if isinstance(collisions, int) else len(collisions),
+                  "workers": workers, "distributed": report.get("distributed")}))
 """.replace("@FIRST@", repr(CARMA_FIRST_M)).replace("@SPACING@", repr(CARMA_SPACING_M)).replace(
     "@DENSITY@", repr(TRAFFIC_PER_KM_PER_LANE))
 
 
-def run_case(src: str, case: str, duration: float, seed: int) -> dict:
+def run_case(src: str, case: str, duration: float, seed: int, workers: str = "0") -> dict:
     env = dict(os.environ, PYTHONPATH=str(Path(src).resolve()), PYTHONHASHSEED="0")
-    proc = subprocess.run([sys.executable, "-c", WORKER, case, str(duration), str(seed)],
+    args = [case, str(duration), str(seed)] + ([workers] if workers != "0" else [])
+    proc = subprocess.run([sys.executable, "-c", WORKER, *args],
                           capture_output=True, text=True, env=env, cwd=str(ROOT))
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
     if proc.returncode != 0 or not lines:
@@ -98,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--src", action="append", default=[], metavar="NAME=DIR",
                         help="source tree(s) to measure (default: this checkout's src)")
     parser.add_argument("--json", help="write every measurement to this file")
+    parser.add_argument("--workers", default="0",
+                        help="comma-separated: 0 (one process), L (one process, lockstep), N (N worker processes)")
     args = parser.parse_args(argv)
 
     trees = []
@@ -111,27 +141,51 @@ def main(argv: list[str] | None = None) -> int:
         if c != "platoon" and not (c.isdigit() and int(c) >= 1):
             parser.error(f"--cases: {c!r} is neither a positive number nor 'platoon'")
 
+    workers_list = [w.strip() for w in args.workers.split(",") if w.strip()]
+    for w in workers_list:
+        if w != "L" and not w.isdigit():
+            parser.error(f"--workers: {w!r} is neither a count nor L")
     print(f"# bench_scale {time.strftime('%Y-%m-%d')} on {platform.node()} ({os.cpu_count()} cores), "
           f"python {platform.python_version()}, seed {args.seed}")
     rows = []
     for case in cases:
         duration = args.platoon_duration if case == "platoon" else args.duration
         for name, src in trees:  # interleaved: the trees see the same machine state
-            r = run_case(src, case, duration, args.seed)
-            r["tree"] = name
-            rows.append(r)
-            rtf = r["sim_s"] / r["loop_wall_s"]
-            per = r["loop_wall_s"] / (r["carma"] * r["sim_s"])
-            print(f"{name:>8}  {case:>7}  CARMA {r['carma']:>2}  {r['sim_s']:6.1f} s in {r['loop_wall_s']:7.1f} s"
-                  f"  RTF {rtf:6.2f}x  {per * 1000:6.1f} ms/vehicle/sim-s  start-up {r['startup_s']:5.2f} s"
-                  f"  peak RSS {r['peak_rss_mb']:6.0f} MB  collisions {r['collisions']}", flush=True)
+            for workers in workers_list:
+                r = run_case(src, case, duration, args.seed, workers)
+                r["tree"] = name
+                rows.append(r)
+                rtf = r["sim_s"] / r["loop_wall_s"]
+                per = r["loop_wall_s"] / (r["carma"] * r["sim_s"])
+                label = {"0": "1 proc", "L": "lockstep"}.get(workers, f"{workers} wrk")
+                print(f"{name:>8}  {case:>7}  {label:>8}  CARMA {r['carma']:>2}  {r['sim_s']:6.1f} s in "
+                      f"{r['loop_wall_s']:7.1f} s  RTF {rtf:6.2f}x  {per * 1000:6.1f} ms/vehicle/sim-s  "
+                      f"start-up {r['startup_s']:5.2f} s  peak RSS {r['peak_rss_mb']:6.0f} MB  "
+                      f"collisions {r['collisions']}", flush=True)
+                d = r.get("distributed")
+                if d:
+                    c = d["coordinator"]
+                    ws = "; ".join(f"{n} cpu {w['cpu_s']:.1f} s wait {w['barrier_wait_per_step_ms']:.2f} ms/step"
+                                   for n, w in d["workers"].items())
+                    print(f"{'':>8}  {'':>7}  {'':>8}  world cpu {c['cpu_s']:.1f} s, wait "
+                          f"{c['barrier_wait_per_step_ms']:.2f} ms/step, exchange {c['exchange_per_barrier_ms']:.3f} "
+                          f"ms/barrier x {d['barriers_per_step']}/step; {ws}", flush=True)
+        if len(workers_list) > 1:
+            for name, _ in trees:
+                ref = next(r for r in rows if r["case"] == case and r["tree"] == name
+                           and r.get("workers", "0") == workers_list[0])
+                for r in rows:
+                    if r["case"] == case and r["tree"] == name and r.get("workers", "0") != workers_list[0]:
+                        print(f"  {case:>7} {name}: workers {r['workers']} vs {workers_list[0]}: "
+                              f"{ref['loop_wall_s'] / r['loop_wall_s']:5.2f}x faster loop", flush=True)
     if len(trees) > 1:
         base = trees[0][0]
         print(f"\nspeed-up against {base} (loop wall time ratio, same run):")
         for case in cases:
             ref = next(r for r in rows if r["case"] == case and r["tree"] == base)
             for name, _ in trees[1:]:
-                r = next(x for x in rows if x["case"] == case and x["tree"] == name)
+                r = next(x for x in rows if x["case"] == case and x["tree"] == name
+                         and x.get("workers", "0") == ref.get("workers", "0"))
                 print(f"  {case:>7}  {name}: {ref['loop_wall_s'] / r['loop_wall_s']:5.2f}x loop, "
                       f"start-up {ref['startup_s']:.2f} -> {r['startup_s']:.2f} s")
     if args.json:

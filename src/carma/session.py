@@ -292,11 +292,14 @@ class Session:
                 metric.time_origin_s = origin
             for operator in self.operators.values():
                 operator.time_origin_s = origin
-            wall0 = time.monotonic()
             self._origin_s = origin
-            if self.lockstep:
+            # A distributed run's start barrier: every worker has built its vehicles (the
+            # loop's wall time starts after it, as it does after the build in one process).
+            started = self.barrier is None or self.barrier(0)
+            wall0 = time.monotonic()
+            if started and self.lockstep:
                 self._run_lockstep(ctx, origin, duration, progress, wall0)
-            else:
+            elif started:
                 k = 0
                 while not self._stop_requested:
                     k += 1
@@ -324,14 +327,12 @@ class Session:
 
         transport = self.lockstep_transport
         barrier = self.barrier
-        if barrier is None:
+        if barrier is None:  # one process: the start barrier announces the subscriptions
             transport.add_subscriptions(transport.local_subscriptions())
 
             def barrier(_b: int) -> bool:
                 transport.barrier()
                 return True
-        elif not barrier(0):  # the start: every process built, subscriptions announced
-            return
         times = barrier_times(self.runner.step_s, duration, self.lockstep_substeps)
         every = max(1, int(round(CHUNK_S / self.runner.step_s)) * (self.lockstep_substeps + 1))
         for b, t in enumerate(times, start=1):

@@ -163,3 +163,28 @@ def test_no_worker_at_all_is_a_configuration_error():
 
     with pytest.raises(ConfigError, match="at least one worker"):
         run_distributed("lane-change", workers=0, duration_s=1.0)
+
+
+def test_a_worker_started_by_hand_joins_through_the_placement_file(tmp_path):
+    """'Another machine': a worker process started on its own (carma sim worker --connect),
+    pinned by the placement file; the local worker hosts the rest; same report."""
+    endpoint = free_endpoint()
+    placement = tmp_path / "placement.yaml"
+    placement.write_text("vehicles: {veh1: lab-pc}\n")
+    worker = subprocess.Popen([sys.executable, "-m", "carma", "sim", "worker", "--connect", endpoint,
+                               "--name", "lab-pc", "--join-timeout", "25"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              env=dict(os.environ, PYTHONPATH=str(SRC)))
+    try:
+        report = run_distributed("lane-change", workers=1, placement_file=str(placement), seed=3, duration_s=3.0,
+                                 endpoint=endpoint, barrier_timeout_s=20.0)
+        _out, err = worker.communicate(timeout=10)
+    finally:
+        if worker.poll() is None:
+            worker.kill()
+    assert worker.returncode == 0, err
+    d = report["distributed"]
+    assert d["placement"] == {"veh1": "lab-pc", "veh2": "w1"}
+    assert d["workers"]["lab-pc"]["local"] is False and d["workers"]["lab-pc"]["pid"] == worker.pid
+    reference = Session("lane-change", seed=3, lockstep=True).run(3.0)
+    assert _comparable(report) == _comparable(reference)
