@@ -22,10 +22,12 @@ def run_list(args) -> int:
     finally:
         transport.close()
     nodes = sorted({node for kind, node, _n, _t in entries if kind == "node"})
+    # A lockstep run (carma sim run --workers) also says which process hosts each node.
+    hosts = {node: name for kind, node, name, _t in entries if kind == "host"}
     for node in nodes:
-        print(node)
+        print(f"{node}  [{hosts[node]}]" if node in hosts else node)
         if args.verbose:
             for kind, owner, name, type_ in entries:
-                if owner == node and kind != "node":
+                if owner == node and kind not in ("node", "host"):
                     print(f"  {kind:<12} {name}  [{type_}]")
     return 0

@@ -188,3 +188,34 @@ def test_a_worker_started_by_hand_joins_through_the_placement_file(tmp_path):
     assert d["workers"]["lab-pc"]["local"] is False and d["workers"]["lab-pc"]["pid"] == worker.pid
     reference = Session("lane-change", seed=3, lockstep=True).run(3.0)
     assert _comparable(report) == _comparable(reference)
+
+
+def test_node_list_names_the_worker_of_each_node():
+    import threading
+
+    from carma.core.transport.zenoh import ZenohTransport
+
+    endpoint = free_endpoint()
+    result = {}
+    run = threading.Thread(target=lambda: result.update(
+        report=run_distributed("lane-change", workers=2, duration_s=30.0, endpoint=endpoint, barrier_timeout_s=20.0)))
+    run.start()
+    hosts = {}
+    try:
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and not {"w1", "w2"} <= set(hosts.values()):
+            time.sleep(0.5)
+            try:
+                tools = ZenohTransport(connect=[endpoint], mode="client")
+            except Exception:
+                continue
+            try:
+                hosts = {node: name for kind, node, name, _t in tools.graph_snapshot(1.0) if kind == "host"}
+            finally:
+                tools.close()
+    finally:
+        run.join(timeout=60)
+    assert hosts["/sim/world"] == "coordinator"
+    placement = result["report"]["distributed"]["placement"]
+    assert hosts["/veh1/guidance/guidance"] == placement["veh1"]
+    assert hosts["/veh2/guidance/guidance"] == placement["veh2"]

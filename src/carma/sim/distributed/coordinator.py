@@ -35,7 +35,7 @@ from carma.core.errors import CarmaError
 from carma.core.transport.zenoh import loopback_config, zenoh_reason
 from carma.sim.distributed.placement import Placement
 from carma.sim.distributed.protocol import (ALIVE_PREFIX, KEY_BARRIER, KEY_FINAL, KEY_JOIN, ProtocolError,
-                                            check_hello, decode_frame, encode_frame, message_definitions_hash,
+                                            announce_nodes, check_hello, decode_frame, encode_frame, message_definitions_hash,
                                             platform_version)
 from carma.sim.distributed.schedule import barrier_times
 from carma.sim.distributed.transport import _order
@@ -117,7 +117,7 @@ class Coordinator:
     def start(self) -> None:
         """Listen, then start the local workers (they connect to ``endpoint``)."""
         try:
-            self._zenoh = zenoh.open(loopback_config([self.endpoint], [], "peer"))
+            self._zenoh = zenoh.open(loopback_config([self.endpoint], [], "router"))
         except zenoh.ZError as exc:
             raise CarmaError(f"lockstep: cannot listen on {self.endpoint}: {zenoh_reason(exc)}") from None
         put = self._events.put
@@ -282,6 +282,8 @@ class Coordinator:
             return False
         if b == 0 and not self.join():
             return False
+        if b == 0:
+            self._decls.extend(announce_nodes(self._zenoh, self.session.runner.ctx, "coordinator"))
         transport = self.session.lockstep_transport
         local = transport.take_outbox()
         subs = list(transport.local_subscriptions())

@@ -117,3 +117,17 @@ def free_endpoint(host: str = "127.0.0.1") -> str:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.bind((host, 0))
         return f"tcp/{host}:{sock.getsockname()[1]}"
+
+
+def announce_nodes(zsession: Any, ctx: Any, host: str) -> list[Any]:
+    """Liveliness tokens for every node of ``ctx`` and the process hosting it, in the
+    graph's key space (``@carma/graph/node/<fqn>``, ``@carma/graph/host/<fqn>/<host>``), so
+    ``carma node list --connect <the run's endpoint>`` shows which worker hosts which node."""
+    from carma.core.transport.zenoh import graph_key
+
+    tokens = []
+    liveliness = zsession.liveliness()
+    for fqn in sorted(ctx.nodes):
+        tokens.append(liveliness.declare_token(graph_key("node", fqn)))
+        tokens.append(liveliness.declare_token(graph_key("host", fqn, host)))
+    return tokens

@@ -28,7 +28,7 @@ import zenoh
 from carma.core.errors import CarmaError
 from carma.core.transport.zenoh import loopback_config, zenoh_reason
 from carma.sim.distributed.protocol import (ALIVE_PREFIX, KEY_BARRIER, KEY_FINAL, KEY_JOIN, ProtocolError,
-                                            decode_frame, encode_frame, hello)
+                                            announce_nodes, decode_frame, encode_frame, hello)
 
 __all__ = ["run_worker", "WorkerError"]
 
@@ -149,9 +149,12 @@ def _run(zsession: Any, name: str, a: dict[str, Any], log_file: str | None, out:
         except ProtocolError as exc:
             raise WorkerError(f"worker {name}: {exc}") from None
 
+    tokens: list[Any] = []
+
     def barrier(b: int) -> bool:
         if b == 0:
             state["built"] = time.perf_counter() - t_build
+            tokens.extend(announce_nodes(zsession, session.runner.ctx, name))
         ctx = session.runner.ctx
         batch = transport.take_outbox()
         stats["messages_sent"] += len(batch)
@@ -173,6 +176,8 @@ def _run(zsession: Any, name: str, a: dict[str, Any], log_file: str | None, out:
         # Tell the coordinator why this worker cannot start; it ends the run with the lines.
         exchange({"name": name, "b": 0, "t": 0.0, "subs": [], "startup_failures": exc.failures}, [])
         part = {"vehicles": {}, "node_failures": [], "callback_errors": []}
+    for token in tokens:
+        token.undeclare()
     stats["cpu_s"] = round(time.process_time(), 3)
     stats["build_s"] = round(state["built"], 3) if state["built"] is not None else None
     stats["barrier_wait_s"] = round(stats["barrier_wait_s"], 6)
