@@ -120,7 +120,7 @@ def _run_distributed(args, report_path, progress) -> int:
     from carma.session import StackConfigureError
     from carma.sim.distributed.coordinator import DistributedRunError, run_distributed
 
-    for option, bad in (("--realtime", args.realtime), ("--transport zenoh", args.transport != "inproc"),
+    for option, bad in (("--transport zenoh", args.transport != "inproc"),
                         ("--record/--trace/--plots", args.record or args.trace or args.plots),
                         ("--ui", args.ui), ("--no-platform", args.no_platform)):
         if bad:
@@ -131,7 +131,7 @@ def _run_distributed(args, report_path, progress) -> int:
                                      seed=args.seed, duration_s=args.duration, step_s=args.step, overrides=args.set,
                                      endpoint=args.lockstep_listen, join_timeout_s=args.join_timeout,
                                      barrier_timeout_s=args.barrier_timeout, log_file=args.log,
-                                     progress=progress, on_session=stopper.attach)
+                                     progress=progress, on_session=stopper.attach, realtime=args.realtime)
     except StackConfigureError as exc:
         _write_report(report_path, exc.report)
         print(f"error: {exc}", file=sys.stderr)
@@ -159,10 +159,16 @@ def distributed_line(d: dict) -> str:
     for name, w in d.get("workers", {}).items():
         cpu = "n/a" if w.get("cpu_s") is None else f"{w['cpu_s']:.1f} s"
         wait = "n/a" if w.get("barrier_wait_per_step_ms") is None else f"{w['barrier_wait_per_step_ms']:.2f} ms/step"
-        parts.append(f"{name} ({len(w['vehicles'])} vehicles, cpu {cpu}, wait {wait})")
+        link = ""
+        if w.get("latency_ms"):
+            link = f", latency p50 {w['latency_ms']['p50']:.3f} ms, clock offset {w['clock_offset_ms']:+.3f} ms"
+        parts.append(f"{name} ({len(w['vehicles'])} vehicles, cpu {cpu}, wait {wait}{link})")
     c = d.get("coordinator", {})
+    rt = d.get("realtime")
+    paced = f"; real time: {rt['late_barriers']} barriers late, worst {rt['worst_lag_s']:.3f} s" if rt else ""
     return (f"  lockstep: {d.get('barriers', 0)} barriers; " + "; ".join(parts)
-            + f"; world cpu {c.get('cpu_s', 0.0):.1f} s, wait {c.get('barrier_wait_per_step_ms', 0.0):.2f} ms/step")
+            + f"; world cpu {c.get('cpu_s', 0.0):.1f} s, wait {c.get('barrier_wait_per_step_ms', 0.0):.2f} ms/step"
+            + paced)
 
 
 def list_scenarios(args) -> int:

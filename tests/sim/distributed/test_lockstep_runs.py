@@ -219,3 +219,19 @@ def test_node_list_names_the_worker_of_each_node():
     placement = result["report"]["distributed"]["placement"]
     assert hosts["/veh1/guidance/guidance"] == placement["veh1"]
     assert hosts["/veh2/guidance/guidance"] == placement["veh2"]
+
+
+def test_realtime_paces_the_barriers_and_measures_the_link():
+    """--realtime with workers: the barriers follow the wall clock (the nodes keep the
+    simulated clock, so the report is still the in-process one); each worker's clock
+    offset and one-way latency to the coordinator are measured."""
+    t0 = time.monotonic()
+    report = run_distributed("lane-change", workers=1, seed=2, duration_s=3.0, realtime=True, barrier_timeout_s=20.0)
+    assert report["wall_time_s"] >= 3.0 - 0.05
+    d = report["distributed"]
+    assert "late_barriers" in d["realtime"] and d["realtime"]["worst_lag_s"] >= 0.0
+    w1 = d["workers"]["w1"]
+    assert abs(w1["clock_offset_ms"]) < 50.0  # one machine: one clock, asymmetric processing only
+    assert 0.0 < w1["latency_ms"]["p50"] <= w1["latency_ms"]["p99"] and w1["latency_ms"]["samples"] == 61
+    assert time.monotonic() - t0 >= 3.0
+    assert _comparable(report) == _comparable(Session("lane-change", seed=2, lockstep=True).run(3.0))

@@ -72,6 +72,7 @@ class _Peer:
         self.lost = False
         self.sent = 0
         self.received = 0
+        self.received_wall_s = 0.0
 
 
 class Coordinator:
@@ -81,7 +82,7 @@ class Coordinator:
     def __init__(self, session: Any, placement: Placement, *, scenario_ref: str, duration_s: float,
                  seed: int, step_s: float | None, overrides: list[str], endpoint: str,
                  join_timeout_s: float = 30.0, barrier_timeout_s: float = 60.0,
-                 worker_log_dir: str | None = None) -> None:
+                 worker_log_dir: str | None = None, realtime: bool = False) -> None:
         self.session = session
         self.placement = placement
         self.scenario_ref = scenario_ref
@@ -93,6 +94,12 @@ class Coordinator:
         self.join_timeout_s = float(join_timeout_s)
         self.barrier_timeout_s = float(barrier_timeout_s)
         self.worker_log_dir = worker_log_dir
+        # Real time: barriers are released at their simulated time on the wall clock, so
+        # every process follows the world's clock (the nodes keep the simulated clock).
+        self.realtime = realtime
+        self._wall_origin: float | None = None
+        self.late_barriers = 0
+        self.worst_lag_s = 0.0
         self.peers = {name: _Peer(name, placement.hosted_by(name)) for name in placement.workers}
         self._partition_owner = {vid: w for vid, w in placement.vehicles.items()}
         self._events: queue.Queue = queue.Queue()
@@ -121,13 +128,17 @@ class Coordinator:
         except zenoh.ZError as exc:
             raise CarmaError(f"lockstep: cannot listen on {self.endpoint}: {zenoh_reason(exc)}") from None
         put = self._events.put
-        self._decls.append(self._zenoh.declare_queryable(KEY_JOIN, lambda q: put(("join", q, _payload(q)))))
-        self._decls.append(self._zenoh.declare_queryable(KEY_BARRIER, lambda q: put(("barrier", q, _payload(q)))))
-        self._decls.append(self._zenoh.declare_queryable(KEY_FINAL, lambda q: put(("final", q, _payload(q)))))
+        wall = time.time
+        # Each event carries the wall time it arrived (the receive stamp of the clock
+        # offset and latency measurement, taken on the Zenoh thread, before any queueing).
+        self._decls.append(self._zenoh.declare_queryable(KEY_JOIN, lambda q: put(("join", q, _payload(q), wall()))))
+        self._decls.append(self._zenoh.declare_queryable(
+            KEY_BARRIER, lambda q: put(("barrier", q, _payload(q), wall()))))
+        self._decls.append(self._zenoh.declare_queryable(KEY_FINAL, lambda q: put(("final", q, _payload(q), wall()))))
 
         def on_alive(sample: Any) -> None:
             if sample.kind == zenoh.SampleKind.DELETE:
-                put(("gone", None, str(sample.key_expr).rsplit("/", 1)[-1]))
+                put(("gone", None, str(sample.key_expr).rsplit("/", 1)[-1], wall()))
 
         self._decls.append(self._zenoh.liveliness().declare_subscriber(f"{ALIVE_PREFIX}/*", on_alive))
         if self.placement.local:
@@ -206,7 +217,7 @@ class Coordinator:
     def _barrier_time(self, b: int) -> float:
         return self._times[b - 1] if 0 < b <= len(self._times) else 0.0
 
-    def _handle(self, kind: str, query: Any, payload: Any) -> None:
+    def _handle(self, kind: str, query: Any, payload: Any, received_wall_s: float) -> None:
         if kind == "gone":
             peer = self.peers.get(payload)
             if peer is not None and peer.final is None and not peer.lost and peer.hello is not None:
@@ -215,7 +226,7 @@ class Coordinator:
         if kind == "join":
             self._on_join(query, payload)
         elif kind == "barrier":
-            self._on_barrier(query, payload)
+            self._on_barrier(query, payload, received_wall_s)
         elif kind == "final":
             try:
                 data = json.loads(payload.decode("utf-8"))
@@ -258,7 +269,7 @@ class Coordinator:
         }
         _reply(query, json.dumps(assignment).encode())
 
-    def _on_barrier(self, query: Any, payload: bytes) -> None:
+    def _on_barrier(self, query: Any, payload: bytes, received_wall_s: float) -> None:
         try:
             header, batch = decode_frame(payload)
             peer = self.peers[header["name"]]
@@ -273,6 +284,7 @@ class Coordinator:
         if header.get("startup_failures"):
             self.startup_failures.extend(header["startup_failures"])
         peer.pending = (query, header, batch)
+        peer.received_wall_s = received_wall_s
 
     # ------------------------------------------------------------------ barriers
     def barrier(self, b: int) -> bool:
@@ -319,16 +331,36 @@ class Coordinator:
                 self.peers[owner].topics.add(topic)
         transport.deliver_batch(merged)
         subs_json = [[t, p] for t, p in subs]
+        if self.realtime:
+            self._pace(b)
         for peer in self.peers.values():
             query = peer.pending[0]
             topics = peer.topics
             share = [m for m in merged if m[2] in topics]
             peer.received += len(share)
-            _reply(query, encode_frame({"b": b, "subs": subs_json}, share))
+            # t1/t2: when the frame arrived and when the answer leaves, on this clock; with
+            # the worker's send and receive times they give its clock offset and the latency.
+            _reply(query, encode_frame({"b": b, "subs": subs_json, "t1": peer.received_wall_s, "t2": time.time()},
+                                       share))
             peer.pending = None
         self.messages += len(merged)
         self.exchange_s += time.perf_counter() - t1
         return True
+
+    def _pace(self, b: int) -> None:
+        """Real time: release barrier ``b`` no earlier than its simulated time after the
+        start (wall clock); count how late the ones released late were."""
+        now = time.monotonic()
+        if b == 0 or self._wall_origin is None:
+            self._wall_origin = now
+            return
+        due = self._wall_origin + self._barrier_time(b)
+        if due > now:
+            time.sleep(due - now)
+        else:
+            lag = now - due
+            self.late_barriers += lag > 0.005
+            self.worst_lag_s = max(self.worst_lag_s, lag)
 
     # ------------------------------------------------------------------ the end
     def finish(self) -> None:
@@ -367,6 +399,7 @@ class Coordinator:
                                              if stats.get("barrier_wait_s") is not None else None),
                 "barrier_wait_max_ms": stats.get("barrier_wait_max_ms"),
                 "messages_sent": peer.sent, "messages_received": peer.received,
+                "clock_offset_ms": stats.get("clock_offset_ms"), "latency_ms": stats.get("latency_ms"),
             }
         return {
             "workers": workers,
@@ -380,6 +413,8 @@ class Coordinator:
                             "exchange_per_barrier_ms": round(1000.0 * self.exchange_s / barriers, 4),
                             "messages": self.messages},
             "error": self.error, "lost_worker": self.lost_worker,
+            **({"realtime": {"late_barriers": self.late_barriers, "worst_lag_s": round(self.worst_lag_s, 6)}}
+               if self.realtime else {}),
         }
 
     def close(self) -> None:
@@ -453,7 +488,7 @@ def run_distributed(scenario: str, *, workers: int = 2, placement_file: str | No
                     duration_s: float | None = None, step_s: float | None = None, overrides: list[str] = (),
                     endpoint: str | None = None, join_timeout_s: float = 30.0, barrier_timeout_s: float = 60.0,
                     substeps: int = 1, log_file: str | None = None, progress: Any = None,
-                    on_session: Any = None) -> dict[str, Any]:
+                    on_session: Any = None, realtime: bool = False) -> dict[str, Any]:
     """Run ``scenario`` with its CARMA vehicles on workers (``workers`` local processes
     plus any the placement file names); the report gains ``"distributed"``.
 
@@ -476,7 +511,8 @@ def run_distributed(scenario: str, *, workers: int = 2, placement_file: str | No
     duration = session.scenario.duration_s if duration_s is None else float(duration_s)
     coordinator = Coordinator(session, placement, scenario_ref=str(scenario), duration_s=duration, seed=seed,
                               step_s=step_s, overrides=list(overrides), endpoint=endpoint or free_endpoint(),
-                              join_timeout_s=join_timeout_s, barrier_timeout_s=barrier_timeout_s)
+                              join_timeout_s=join_timeout_s, barrier_timeout_s=barrier_timeout_s,
+                              realtime=realtime)
     if on_session is not None:
         on_session(session)
     try:

@@ -18,6 +18,7 @@ import ctypes
 import json
 import os
 import signal
+import statistics
 import sys
 import threading
 import time
@@ -135,9 +136,15 @@ def _run(zsession: Any, name: str, a: dict[str, Any], log_file: str | None, out:
     stats = {"barrier_wait_s": 0.0, "barrier_wait_max_ms": 0.0, "messages_sent": 0, "messages_received": 0}
     state = {"ended": None, "built": None}
 
+    offsets: list[float] = []
+    delays: list[float] = []
+
     def exchange(header: dict[str, Any], batch: list) -> tuple[dict[str, Any], list]:
+        data = encode_frame(header, batch)
         t0 = time.perf_counter()
-        answer = _ask(zsession, KEY_BARRIER, encode_frame(header, batch), timeout)
+        w0 = time.time()
+        answer = _ask(zsession, KEY_BARRIER, data, timeout)
+        w3 = time.time()
         waited = time.perf_counter() - t0
         stats["barrier_wait_s"] += waited
         stats["barrier_wait_max_ms"] = max(stats["barrier_wait_max_ms"], 1000.0 * waited)
@@ -145,9 +152,16 @@ def _run(zsession: Any, name: str, a: dict[str, Any], log_file: str | None, out:
             raise WorkerError(f"worker {name}: the coordinator did not answer barrier {header['b']} "
                               f"within {timeout:g} s")
         try:
-            return decode_frame(answer)
+            got = decode_frame(answer)
         except ProtocolError as exc:
             raise WorkerError(f"worker {name}: {exc}") from None
+        t1, t2 = got[0].get("t1"), got[0].get("t2")
+        if isinstance(t1, float) and isinstance(t2, float):
+            # NTP's estimate: the coordinator's clock minus this one, and the round trip
+            # without the time the coordinator held the frame (waiting for the others).
+            offsets.append(((t1 - w0) + (t2 - w3)) / 2.0)
+            delays.append(max(0.0, (w3 - w0) - (t2 - t1)))
+        return got
 
     tokens: list[Any] = []
 
@@ -179,6 +193,12 @@ def _run(zsession: Any, name: str, a: dict[str, Any], log_file: str | None, out:
     for token in tokens:
         token.undeclare()
     stats["cpu_s"] = round(time.process_time(), 3)
+    if offsets:
+        stats["clock_offset_ms"] = round(1000.0 * statistics.median(offsets), 3)
+        ordered = sorted(delays)
+        stats["latency_ms"] = {"p50": round(500.0 * ordered[len(ordered) // 2], 4),  # one way: half the trip
+                               "p99": round(500.0 * ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))], 4),
+                               "samples": len(ordered)}
     stats["build_s"] = round(state["built"], 3) if state["built"] is not None else None
     stats["barrier_wait_s"] = round(stats["barrier_wait_s"], 6)
     stats["barrier_wait_max_ms"] = round(stats["barrier_wait_max_ms"], 3)
