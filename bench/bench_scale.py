@@ -28,7 +28,9 @@ in N local worker processes in lockstep with the world (``carma sim run --worker
 start-up then includes the workers' own build, in parallel).  For distributed entries it
 also prints the CPU time of the world and of each worker, and the barrier figures: how long
 a worker waits per step (for the world and the slowest worker, plus the exchange) and the
-coordinator's exchange per barrier (merge, frame, answer)::
+coordinator's exchange per barrier (merge, frame, answer), the one-way latency to each
+worker (p50) and the barrier overhead per step (barriers per step x (exchange + the
+slowest worker's round trip))::
 
     python bench/bench_scale.py --cases 20 --duration 60 --workers 1,2
 """
@@ -165,11 +167,17 @@ def main(argv: list[str] | None = None) -> int:
                 d = r.get("distributed")
                 if d:
                     c = d["coordinator"]
-                    ws = "; ".join(f"{n} cpu {w['cpu_s']:.1f} s wait {w['barrier_wait_per_step_ms']:.2f} ms/step"
+                    ws = "; ".join(f"{n} cpu {w['cpu_s']:.1f} s wait {w['barrier_wait_per_step_ms']:.2f} ms/step "
+                                   f"latency p50 {w['latency_ms']['p50']:.3f} ms"
                                    for n, w in d["workers"].items())
+                    # The protocol's own cost per step: per barrier the coordinator's exchange
+                    # (merge, frame, answer) and a round trip on the link (2 x one-way p50).
+                    trip = max(2.0 * w["latency_ms"]["p50"] for w in d["workers"].values())
+                    r["barrier_overhead_ms_per_step"] = d["barriers_per_step"] * (c["exchange_per_barrier_ms"] + trip)
                     print(f"{'':>8}  {'':>7}  {'':>8}  world cpu {c['cpu_s']:.1f} s, wait "
                           f"{c['barrier_wait_per_step_ms']:.2f} ms/step, exchange {c['exchange_per_barrier_ms']:.3f} "
-                          f"ms/barrier x {d['barriers_per_step']}/step; {ws}", flush=True)
+                          f"ms/barrier x {d['barriers_per_step']}/step; barrier overhead "
+                          f"{r['barrier_overhead_ms_per_step']:.2f} ms/step; {ws}", flush=True)
         if len(workers_list) > 1:
             for name, _ in trees:
                 ref = next(r for r in rows if r["case"] == case and r["tree"] == name

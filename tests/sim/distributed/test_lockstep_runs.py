@@ -235,3 +235,31 @@ def test_realtime_paces_the_barriers_and_measures_the_link():
     assert 0.0 < w1["latency_ms"]["p50"] <= w1["latency_ms"]["p99"] and w1["latency_ms"]["samples"] == 61
     assert time.monotonic() - t0 >= 3.0
     assert _comparable(report) == _comparable(Session("lane-change", seed=2, lockstep=True).run(3.0))
+
+
+def test_a_worker_stops_when_the_coordinator_dies(tmp_path):
+    """A worker started by hand (no parent to die with) sees the coordinator's liveliness
+    token go and stops at once, in one line, instead of waiting for the barrier timeout."""
+    endpoint = free_endpoint()
+    placement = tmp_path / "placement.yaml"
+    placement.write_text("vehicles: {veh1: solo, veh2: solo}\n")
+    run = _cli("sim", "run", "lane-change", "--duration", "60", "--workers", "0", "--placement", str(placement),
+               "--lockstep-listen", endpoint, "--barrier-timeout", "60")
+    worker = subprocess.Popen([sys.executable, "-m", "carma", "sim", "worker", "--connect", endpoint, "--name", "solo"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              env=dict(os.environ, PYTHONPATH=str(SRC)))
+    try:
+        time.sleep(8.0)  # joined, built, stepping
+        assert worker.poll() is None and run.poll() is None
+        os.kill(run.pid, signal.SIGKILL)
+        t0 = time.monotonic()
+        _out, err = worker.communicate(timeout=15)
+        took = time.monotonic() - t0
+    finally:
+        for p in (worker, run):
+            if p.poll() is None:
+                p.kill()
+        run.wait()
+    assert worker.returncode == 4
+    assert err.strip().splitlines()[-1].startswith(f"error: worker solo: the coordinator at {endpoint} is gone")
+    assert took < 10.0

@@ -34,7 +34,7 @@ import zenoh
 from carma.core.errors import CarmaError
 from carma.core.transport.zenoh import loopback_config, zenoh_reason
 from carma.sim.distributed.placement import Placement
-from carma.sim.distributed.protocol import (ALIVE_PREFIX, KEY_BARRIER, KEY_FINAL, KEY_JOIN, ProtocolError,
+from carma.sim.distributed.protocol import (ALIVE_PREFIX, COORDINATOR_TOKEN, KEY_BARRIER, KEY_FINAL, KEY_JOIN, ProtocolError,
                                             announce_nodes, check_hello, decode_frame, encode_frame, message_definitions_hash,
                                             platform_version)
 from carma.sim.distributed.schedule import barrier_times
@@ -141,6 +141,8 @@ class Coordinator:
                 put(("gone", None, str(sample.key_expr).rsplit("/", 1)[-1], wall()))
 
         self._decls.append(self._zenoh.liveliness().declare_subscriber(f"{ALIVE_PREFIX}/*", on_alive))
+        # Workers watch this token: when the coordinator dies they stop at once.
+        self._decls.append(self._zenoh.liveliness().declare_token(COORDINATOR_TOKEN))
         if self.placement.local:
             self._tmp = tempfile.TemporaryDirectory(prefix="carma-workers-")
             log_dir = Path(self.worker_log_dir or self._tmp.name)
@@ -238,6 +240,9 @@ class Coordinator:
             _reply(query, b'{"ok":true}')
 
     def _on_join(self, query: Any, payload: bytes) -> None:
+        if self.ending:
+            _reply(query, json.dumps({"ok": False, "reason": f"the run ended ({self.error or 'stopped'})"}).encode())
+            return
         try:
             data = json.loads(payload.decode("utf-8"))
             if not isinstance(data, dict):

@@ -16,7 +16,8 @@ that asked:
 
 Each worker also holds the liveliness token ``carma/lockstep/alive/<name>``: when its
 process dies, Zenoh withdraws it and the coordinator names the worker at once instead of
-waiting for the barrier timeout.
+waiting for the barrier timeout.  The coordinator holds ``carma/lockstep/coordinator``;
+a worker that sees it withdrawn after joining stops at once (exit status 4).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from typing import Any
 
 from carma.sim.distributed.transport import Batch, decode_batch, encode_batch
 
-__all__ = ["KEY_JOIN", "KEY_BARRIER", "KEY_FINAL", "ALIVE_PREFIX", "message_definitions_hash",
+__all__ = ["KEY_JOIN", "KEY_BARRIER", "KEY_FINAL", "ALIVE_PREFIX", "COORDINATOR_TOKEN", "announce_nodes", "message_definitions_hash",
            "platform_version", "hello", "check_hello", "encode_frame", "decode_frame", "free_endpoint",
            "ProtocolError"]
 
@@ -38,6 +39,7 @@ KEY_JOIN = "carma/lockstep/join"
 KEY_BARRIER = "carma/lockstep/barrier"
 KEY_FINAL = "carma/lockstep/final"
 ALIVE_PREFIX = "carma/lockstep/alive"
+COORDINATOR_TOKEN = "carma/lockstep/coordinator"
 PROTOCOL = 1
 
 _LEN = struct.Struct("<I")

@@ -121,6 +121,7 @@ class LockstepTransport:
         # of the last barrier: what decides whether a publish goes to the outbox.
         self._subscribed: dict[str, set[int]] = {}
         self._announced: set[tuple[str, int]] = set()  # local (topic, partition) pairs told
+        self._fresh: list[_Sub] = []  # subscriptions since the last announcement
         self._last_sub: _Sub | None = None
         self._last_pub: _Pub | None = None
         self._seq = [0] * len(self.partitions)
@@ -214,6 +215,7 @@ class LockstepTransport:
         self._subs.setdefault(topic, []).append(sub)
         self._local_list(topic, 0).append(deliver)
         self._last_sub = sub
+        self._fresh.append(sub)
         return sub
 
     def unsubscribe(self, topic: str, token: Any) -> None:
@@ -226,10 +228,15 @@ class LockstepTransport:
 
     # ------------------------------------------------------------------ barrier
     def local_subscriptions(self) -> list[tuple[str, int]]:
-        """(topic, partition) pairs subscribed in this process not yet announced; marks
-        them announced.  Sorted, so what a process announces does not depend on set order."""
-        pairs = {(s.topic, s.part) for subs in self._subs.values() for s in subs}
-        new = sorted(pairs - self._announced)
+        """(topic, partition) pairs subscribed in this process since the last call and not
+        announced before; marks them announced.  Sorted, so what a process announces does
+        not depend on set order.  (A subscription's partition is final by then: the graph
+        event that names its node follows the subscribe call at once.)"""
+        fresh = self._fresh
+        if not fresh:
+            return []
+        new = sorted({(s.topic, s.part) for s in fresh} - self._announced)
+        fresh.clear()
         self._announced.update(new)
         return new
 

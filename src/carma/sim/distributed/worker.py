@@ -28,7 +28,7 @@ import zenoh
 
 from carma.core.errors import CarmaError
 from carma.core.transport.zenoh import loopback_config, zenoh_reason
-from carma.sim.distributed.protocol import (ALIVE_PREFIX, KEY_BARRIER, KEY_FINAL, KEY_JOIN, ProtocolError,
+from carma.sim.distributed.protocol import (ALIVE_PREFIX, COORDINATOR_TOKEN, KEY_BARRIER, KEY_FINAL, KEY_JOIN, ProtocolError,
                                             announce_nodes, decode_frame, encode_frame, hello)
 
 __all__ = ["run_worker", "WorkerError"]
@@ -106,7 +106,19 @@ def run_worker(connect: str, name: str, *, join_timeout_s: float = 30.0, parent_
         assignment = json.loads(answer.decode("utf-8"))
         if not assignment.get("ok"):
             raise WorkerError(f"worker {name}: refused: {assignment.get('reason')}")
-        return _run(session, name, assignment, log_file, out)
+
+        ending = threading.Event()  # set when the report part goes out: the coordinator may close
+
+        def on_coordinator(sample: Any) -> None:  # on a Zenoh thread
+            if sample.kind == zenoh.SampleKind.DELETE and not ending.is_set():
+                print(f"error: worker {name}: the coordinator at {connect} is gone", file=out, flush=True)
+                os._exit(4)
+
+        watch = session.liveliness().declare_subscriber(COORDINATOR_TOKEN, on_coordinator)
+        try:
+            return _run(session, name, dict(assignment, endpoint=connect), log_file, out, ending)
+        finally:
+            watch.undeclare()
     except WorkerError as exc:
         print(f"error: {exc}", file=out)
         return exc.exit_code
@@ -116,7 +128,8 @@ def run_worker(connect: str, name: str, *, join_timeout_s: float = 30.0, parent_
         session.close()
 
 
-def _run(zsession: Any, name: str, a: dict[str, Any], log_file: str | None, out: Any) -> int:
+def _run(zsession: Any, name: str, a: dict[str, Any], log_file: str | None, out: Any,
+         ending: threading.Event) -> int:
     from carma.session import Session, StackConfigureError
     from carma.sim.distributed.coordinator import scenario_digest
 
@@ -149,6 +162,9 @@ def _run(zsession: Any, name: str, a: dict[str, Any], log_file: str | None, out:
         stats["barrier_wait_s"] += waited
         stats["barrier_wait_max_ms"] = max(stats["barrier_wait_max_ms"], 1000.0 * waited)
         if answer is None:
+            if waited < 0.9 * timeout:  # the query ended without an answer: nobody serves it any more
+                raise WorkerError(f"worker {name}: the coordinator at {a['endpoint']} is gone "
+                                  f"(no answer to barrier {header['b']})")
             raise WorkerError(f"worker {name}: the coordinator did not answer barrier {header['b']} "
                               f"within {timeout:g} s")
         try:
@@ -203,6 +219,7 @@ def _run(zsession: Any, name: str, a: dict[str, Any], log_file: str | None, out:
     stats["barrier_wait_s"] = round(stats["barrier_wait_s"], 6)
     stats["barrier_wait_max_ms"] = round(stats["barrier_wait_max_ms"], 3)
     final = json.dumps({"name": name, "report": part, "stats": stats, "ended": state["ended"]}, default=_json_default)
+    ending.set()
     if _ask(zsession, KEY_FINAL, final.encode("utf-8"), 10.0) is None:
         print(f"error: worker {name}: the coordinator did not take the report part", file=out)
         return 4
