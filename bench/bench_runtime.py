@@ -11,7 +11,9 @@ Every run also measures, right after the typed throughput, a raw-bytes Zenoh bas
 published with a bare Zenoh publisher and counted by a bare Zenoh subscriber callback in
 the other process -- what Zenoh itself carries on this machine at this moment, with no
 CARMA code, so that ``typed_over_raw`` compares the two under the same load.  Both report
-the receiver's CPU time per message.
+the receiver's CPU time per message.  ``zenoh_throughput`` publishes from node callbacks
+(bursts coalesced into batch frames by the transport); ``zenoh_throughput_unbatched``
+publishes the same messages from a plain thread, one sample each.
 
 ``--compare`` also measures, in the same run and interleaved, the Zenoh throughput of the
 receive paths this repository had before (bench-only patches, applied in both processes):
@@ -327,10 +329,13 @@ def zenoh_latency(round_trips: int) -> list[float]:
     return samples[50:]  # drop warm-up
 
 
-def zenoh_throughput(count: int, variant: str = VARIANTS[0]) -> dict:
+def zenoh_throughput(count: int, variant: str = VARIANTS[0], from_executor: bool = True) -> dict:
     """One process publishes ``count`` messages as fast as it can; the other counts them.
     Publishers block on congestion, so the sender runs at the receiver's pace once the
-    buffers are full."""
+    buffers are full.  ``from_executor``: published by a node callback on the spinning
+    executor, 1,000 per callback (bursts are coalesced into batch frames, as every node's
+    publishing is); otherwise from the main thread while the executor does not spin (each
+    message its own sample, as before batching)."""
     endpoint = _endpoint()
     ctx = Context.realtime(transport="zenoh", rosout=False,
                            transport_options={"listen": [endpoint], "connect": []})
@@ -342,14 +347,30 @@ def zenoh_throughput(count: int, variant: str = VARIANTS[0]) -> dict:
     time.sleep(1.0)
     msg = sample_message()
     t0 = time.perf_counter()
-    for _ in range(count):
-        pub.publish(msg)
+    if from_executor:
+        left = [count]
+
+        def burst() -> None:
+            n = min(1000, left[0])
+            for _ in range(n):
+                pub.publish(msg)
+            left[0] -= n
+            if left[0]:
+                ctx.executor.call_soon(burst)
+
+        ctx.executor.call_soon_threadsafe(burst)
+        ctx.spin_until_done(lambda: left[0] == 0, timeout_s=120.0)
+        ctx.transport.flush()
+    else:
+        for _ in range(count):
+            pub.publish(msg)
     send_s = time.perf_counter() - t0
     line = child.stdout.readline()
     child.wait(timeout=60)
     ctx.shutdown()
     result = json.loads(line)
-    return {"variant": variant, "sent_per_s": count / send_s,
+    return {"variant": variant, "published_from": "executor" if from_executor else "thread",
+            "sent_per_s": count / send_s,
             "received_per_s": result["received"] / result["elapsed_s"],
             "receiver_cpu_us_per_msg": result["cpu_s"] / max(1, result["received"]) * 1e6,
             "received": result["received"], "lost": count - result["received"]}
@@ -404,6 +425,7 @@ def main() -> None:
     results["zenoh_latency_us"] = {"p50": pct(zlat, 0.5) * 1e6, "p99": pct(zlat, 0.99) * 1e6,
                                    "mean": statistics.fmean(zlat) * 1e6, "samples": len(zlat)}
     results["zenoh_throughput"] = zenoh_throughput(int(200_000 * scale))
+    results["zenoh_throughput_unbatched"] = zenoh_throughput(int(200_000 * scale), from_executor=False)
     results["zenoh_raw_throughput"] = zenoh_raw_throughput(int(200_000 * scale), size)
     results["typed_over_raw"] = (results["zenoh_throughput"]["received_per_s"]
                                  / results["zenoh_raw_throughput"]["received_per_s"])

@@ -16,6 +16,17 @@ threads from fighting over the GIL for every message (measured in
 ``docs/BENCHMARKS.md``).  Publishers block rather than drop when the link is
 congested (``CongestionControl.BLOCK``).
 
+Publishing coalesces: a message published on the executor's thread while it runs (every
+node callback) is serialised and kept; the first one of a burst schedules one flush on the
+executor, behind whatever is ready, and the flush puts the burst as one Zenoh sample (a
+*batch frame*: ``BATCH_MAGIC``, a count, then each CDR payload with its length; a burst of
+one goes out as the plain CDR sample).  A batch is put at once when it reaches
+``MAX_BATCH_MESSAGES`` or ``MAX_BATCH_BYTES``.  Per topic the order is publish order;
+receivers (``subscribe``, ``subscribe_raw``) split frames, so subscribers, the recorder and
+the CLI tools see one message per sample as before.  Publishing from another thread, or
+from the executor's thread while it does not spin, puts at once.  A CDR payload starts
+with a zero byte, so the frame's first byte (0xCB) cannot be mistaken for one.
+
 The default configuration is loopback only: peer mode, multicast and gossip scouting off,
 explicit ``tcp/127.0.0.1`` endpoints.  The first process to start listens on the hub port
 (7447 by default); later ones listen on an ephemeral port and connect to the hub.
@@ -25,6 +36,7 @@ from __future__ import annotations
 
 import json
 import re
+import struct
 import threading
 from collections import deque
 from typing import Any, Callable
@@ -35,10 +47,43 @@ from carma import msgs
 from carma.core.errors import EndpointInUse, NoSystemAt, ServiceError, ServiceTimeout, TransportError
 
 __all__ = ["ZenohTransport", "loopback_config", "graph_key", "parse_graph_key", "zenoh_reason", "GRAPH_PREFIX",
-           "DEFAULT_HUB"]
+           "DEFAULT_HUB", "BATCH_MAGIC", "pack_batch", "split_batch"]
 
 GRAPH_PREFIX = "@carma/graph"
 DEFAULT_HUB = "tcp/127.0.0.1:7447"
+
+BATCH_MAGIC = b"\xcbCB1"
+"""The first 4 bytes of a batch frame (several CDR payloads of one topic in one sample)."""
+MAX_BATCH_MESSAGES = 256
+MAX_BATCH_BYTES = 64 * 1024
+_U32 = struct.Struct("<I")
+
+
+def pack_batch(payloads: list[bytes]) -> bytes:
+    """A batch frame: ``BATCH_MAGIC``, the count, then each payload's length and bytes."""
+    pack = _U32.pack
+    parts = [BATCH_MAGIC, pack(len(payloads))]
+    for data in payloads:
+        parts.append(pack(len(data)))
+        parts.append(data)
+    return b"".join(parts)
+
+
+def split_batch(raw: bytes) -> list[memoryview]:
+    """The payloads of a batch frame (views into ``raw``); ``ValueError`` when it is cut."""
+    view = memoryview(raw)
+    (count,) = _U32.unpack_from(view, 4)
+    pos = 8
+    out = []
+    unpack = _U32.unpack_from
+    for _ in range(count):
+        (n,) = unpack(view, pos)
+        pos += 4
+        if pos + n > len(view):
+            raise ValueError(f"batch frame cut after {len(out)} of {count} payloads")
+        out.append(view[pos:pos + n])
+        pos += n
+    return out
 
 
 def loopback_config(listen: list[str] | None = None, connect: list[str] | None = None,
@@ -97,8 +142,10 @@ class ZenohTransport:
 
     def __init__(self, *, listen: list[str] | None = None, connect: list[str] | None = None,
                  hub: str | None = DEFAULT_HUB, prefix: str = "", mode: str = "peer",
-                 config: zenoh.Config | None = None) -> None:
+                 config: zenoh.Config | None = None, batch: bool = True) -> None:
         self.prefix = prefix.strip("/")
+        self.batch = batch  # coalesce bursts published on the executor (see the module docstring)
+        self._flushers: dict[int, Callable[[], None]] = {}
         self._servers: dict[str, Any] = {}
         self._pubs: dict[str, Any] = {}
         self._subs: dict[int, Any] = {}
@@ -189,17 +236,64 @@ class ZenohTransport:
         put = publisher.put
         serialize = msgs.serialize
         taps = self.taps
+        if not self.batch or self._executor is None:  # a tool's bare session: no executor to flush on
+            def publish(msg: Any) -> None:
+                put(serialize(msg))
+                if taps:
+                    for tap in taps:
+                        tap(topic, msg)
+
+            self._pubs[id(publish)] = publisher
+            return publish
+        executor = self._executor
+        call_soon = executor.call_soon
+        # A real-time executor says which thread spins it; a simulated one is only ever
+        # driven from the thread that builds and spins it.
+        has_owner = hasattr(executor, "_owner")
+        current_thread = threading.current_thread
+        pending: list[bytes] = []
+        size = [0]
+
+        def flush() -> None:
+            if not pending:
+                return
+            if len(pending) == 1:
+                put(pending[0])
+            else:
+                put(pack_batch(pending))
+            pending.clear()
+            size[0] = 0
 
         def publish(msg: Any) -> None:
-            put(serialize(msg))
+            data = serialize(msg)
+            if has_owner and executor._owner is not current_thread():
+                put(data)  # not inside a callback of the spinning executor: at once
+            else:
+                pending.append(data)
+                if len(pending) == 1:
+                    size[0] = len(data)
+                    call_soon(flush)
+                else:
+                    size[0] += len(data)
+                    if len(pending) >= MAX_BATCH_MESSAGES or size[0] >= MAX_BATCH_BYTES:
+                        flush()
             if taps:
                 for tap in taps:
                     tap(topic, msg)
 
         self._pubs[id(publish)] = publisher
+        self._flushers[id(publish)] = flush
         return publish
 
+    def flush(self) -> None:
+        """Put every burst still held (``close`` and ``unadvertise`` do it too)."""
+        for flush in list(self._flushers.values()):
+            flush()
+
     def unadvertise(self, topic: str, publish: Callable[[Any], None]) -> None:
+        flush = self._flushers.pop(id(publish), None)
+        if flush is not None:
+            flush()
         publisher = self._pubs.pop(id(publish), None)
         if publisher is not None:
             publisher.undeclare()
@@ -208,13 +302,33 @@ class ZenohTransport:
         deserialize = msgs.deserialize
         msgs.codec(msg_type)  # compile the decoder now, not on the first sample
 
+        report = self._executor.error_handler
+
         def handle(sample: zenoh.Sample) -> None:  # on the executor
-            try:
-                msg = deserialize(sample.payload.to_bytes(), msg_type)
-            except msgs.MessageError:
-                self.rejected_samples += 1  # a foreign or corrupt payload never reaches node code
+            raw = sample.payload.to_bytes()
+            if raw[:4] != BATCH_MAGIC:
+                try:
+                    msg = deserialize(raw, msg_type)
+                except msgs.MessageError:
+                    self.rejected_samples += 1  # a foreign or corrupt payload never reaches node code
+                    return
+                deliver(msg)
                 return
-            deliver(msg)
+            try:
+                parts = split_batch(raw)
+            except (ValueError, struct.error):
+                self.rejected_samples += 1
+                return
+            for part in parts:
+                try:
+                    msg = deserialize(part, msg_type)
+                except msgs.MessageError:
+                    self.rejected_samples += 1
+                    continue
+                try:
+                    deliver(msg)
+                except Exception as exc:  # one callback's error never drops the rest of the batch
+                    report(exc, deliver)
 
         handle.__wrapped__ = deliver  # type: ignore[attr-defined]  # what errors are reported against
         pending_append = self._pending.append
@@ -253,7 +367,17 @@ class ZenohTransport:
     def subscribe_raw(self, key_expr: str, on_sample: Callable[[str, bytes, str], None]) -> Any:
         """For tools: ``on_sample(key, payload, encoding)`` on a Zenoh thread."""
         def handler(sample: zenoh.Sample) -> None:
-            on_sample(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding))
+            raw = sample.payload.to_bytes()
+            key, encoding = str(sample.key_expr), str(sample.encoding)
+            if raw[:4] != BATCH_MAGIC:
+                on_sample(key, raw, encoding)
+                return
+            try:
+                parts = split_batch(raw)
+            except (ValueError, struct.error):
+                return
+            for part in parts:
+                on_sample(key, bytes(part), encoding)
         subscriber = self.session.declare_subscriber(key_expr, handler)
         self._subs[id(subscriber)] = subscriber
         return id(subscriber)
@@ -336,6 +460,10 @@ class ZenohTransport:
 
     # ------------------------------------------------------------------ teardown
     def close(self) -> None:
+        try:
+            self.flush()  # what the last callbacks published still goes out
+        except zenoh.ZError:
+            pass
         with self._lock:
             if self._closed:
                 return
