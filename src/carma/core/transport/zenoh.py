@@ -38,6 +38,7 @@ import json
 import re
 import struct
 import threading
+import time
 from collections import deque
 from typing import Any, Callable
 
@@ -56,6 +57,8 @@ BATCH_MAGIC = b"\xcbCB1"
 """The first 4 bytes of a batch frame (several CDR payloads of one topic in one sample)."""
 MAX_BATCH_MESSAGES = 256
 MAX_BATCH_BYTES = 64 * 1024
+DRAIN_BUDGET_S = 0.005
+"""How long one drain may deliver batch frames before it gives the executor back [s]."""
 _U32 = struct.Struct("<I")
 
 
@@ -318,7 +321,7 @@ class ZenohTransport:
                 parts = split_batch(raw)
             except (ValueError, struct.error):
                 self.rejected_samples += 1
-                return
+                return 0
             for part in parts:
                 try:
                     msg = deserialize(part, msg_type)
@@ -329,6 +332,7 @@ class ZenohTransport:
                     deliver(msg)
                 except Exception as exc:  # one callback's error never drops the rest of the batch
                     report(exc, deliver)
+            return len(parts)
 
         handle.__wrapped__ = deliver  # type: ignore[attr-defined]  # what errors are reported against
         pending_append = self._pending.append
@@ -353,12 +357,22 @@ class ZenohTransport:
         pending = self._pending
         popleft = pending.popleft
         report = self._executor.error_handler
+        clock = time.perf_counter
+        t_end = clock() + DRAIN_BUDGET_S
         for _ in range(len(pending)):
             handle, sample = popleft()
             try:
-                handle(sample)
+                n = handle(sample)
             except Exception as exc:  # a node callback never stops the other deliveries
                 report(exc, getattr(handle, "__wrapped__", handle))
+                n = 1
+            if n and n > 1:
+                # After a batch frame, let the Zenoh thread in (it needs the GIL to queue the
+                # next samples), and give the executor back when the budget is spent: the rest
+                # waits for the next batch, behind the timers.
+                time.sleep(0)
+                if clock() > t_end:
+                    break
         self._drain_posted = False
         if pending and not self._drain_posted:
             self._drain_posted = True
