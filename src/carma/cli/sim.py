@@ -20,6 +20,7 @@ def register(sub) -> None:
         "run", help="run a scenario (a shipped name or a YAML file)",
         epilog="exit status: 0 run completed; 1 bad scenario, config or path (one line, before the run); "
                "3 a vehicle's node failed to configure or activate (one line naming each failed node; the run does not start); "
+               "4 with --workers/--placement: a worker was lost, refused or never joined (one line naming it; partial report); "
                "130 / 143 stopped by Ctrl-C / SIGTERM (summary and report still written, marked interrupted). "
                "Runs longer than 20 s show a progress line when stderr is a terminal.")
     run.add_argument("scenario", help="scenario name (see 'carma sim list') or path")
