@@ -116,7 +116,14 @@ def _vehicle_dynamics(scenario: Any, prepared: dict[str, PreparedVehicle]) -> An
 
 
 class Session:
-    """A built scenario session: ``run()`` it once, ``stop()`` it from anywhere."""
+    """A built scenario session: ``run()`` it once, ``stop()`` it from anywhere.
+
+    Lockstep (``carma.sim.distributed``): ``lockstep=True`` delivers messages between
+    partitions (the world, each CARMA vehicle) at the barriers, in one order, so that the
+    run is the same in one process and over workers; ``hosted`` (vehicle ids) builds only
+    those vehicles' stacks and ``host_world=False`` leaves out the world, the
+    infrastructure and the scenario-wide metrics (a worker); ``barrier`` and
+    ``finish_hook`` are set by a coordinator or a worker."""
 
     def __init__(self, scenario: Any, *, seed: int = 1, step_s: float | None = None,
                  overrides: Iterable[str] = (), platform: bool = True, log_file: str | None = None,

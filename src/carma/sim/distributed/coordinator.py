@@ -38,7 +38,7 @@ from carma.sim.distributed.protocol import (ALIVE_PREFIX, COORDINATOR_TOKEN, KEY
                                             announce_nodes, check_hello, decode_frame, encode_frame, message_definitions_hash,
                                             platform_version)
 from carma.sim.distributed.schedule import barrier_times
-from carma.sim.distributed.transport import _order
+from carma.sim.distributed.transport import batch_order
 
 __all__ = ["Coordinator", "DistributedRunError", "scenario_digest"]
 
@@ -327,7 +327,7 @@ class Coordinator:
             merged.extend(batch)
             peer.sent += len(batch)
             subs.extend((str(t), int(p)) for t, p in header.get("subs", ()))
-        merged.sort(key=_order)
+        merged.sort(key=batch_order)
         transport.add_subscriptions(subs)
         partitions = transport.partitions
         for topic, part in subs:

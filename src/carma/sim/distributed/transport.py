@@ -35,7 +35,7 @@ from typing import Any, Callable, Iterable, Sequence
 from carma import msgs
 from carma.core.transport.inproc import InprocTransport
 
-__all__ = ["LockstepTransport", "WORLD", "encode_batch", "decode_batch", "Batch"]
+__all__ = ["LockstepTransport", "WORLD", "encode_batch", "decode_batch", "batch_order", "Batch"]
 
 WORLD = "world"
 """The partition of every node outside a CARMA vehicle's namespace."""
@@ -287,7 +287,7 @@ class LockstepTransport:
     def barrier(self) -> None:
         """One process holds every partition: merge, deliver, announce (``carma sim run``)."""
         batch = self.take_outbox()
-        batch.sort(key=_order)
+        batch.sort(key=batch_order)
         self.sent += len(batch)
         self.deliver_batch(batch)
         self.add_subscriptions(self.local_subscriptions())
@@ -314,5 +314,6 @@ class LockstepTransport:
         self.outbox.clear()
 
 
-def _order(item: tuple[int, int, str, bytes]) -> tuple[int, int]:
+def batch_order(item: tuple[int, int, str, bytes]) -> tuple[int, int]:
+    """The merge order of cross-partition messages: publishing partition, then publish order."""
     return item[0], item[1]
