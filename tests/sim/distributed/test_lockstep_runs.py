@@ -263,3 +263,24 @@ def test_a_worker_stops_when_the_coordinator_dies(tmp_path):
     assert worker.returncode == 4
     assert err.strip().splitlines()[-1].startswith(f"error: worker solo: the coordinator at {endpoint} is gone")
     assert took < 10.0
+
+
+def test_ctrl_c_stops_the_run_and_every_worker(tmp_path):
+    report_path = tmp_path / "r.json"
+    proc = _cli("sim", "run", "lane-change", "--duration", "60", "--workers", "2", "--report", str(report_path))
+    try:
+        workers = _wait_for(lambda: [p for p, c in _children(proc.pid).items() if "sim worker" in c and
+                                     len(_children(proc.pid)) >= 2], 15, "two workers")
+        time.sleep(5.0)  # running
+        os.kill(proc.pid, signal.SIGINT)
+        _out, err = proc.communicate(timeout=25)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "interrupted by SIGINT" in err
+    report = json.loads(report_path.read_text())
+    assert report["interrupted"] is True and report["distributed"]["error"] is None
+    # Both workers sent their part before they ended: their vehicles' metrics are there.
+    assert all(w["cpu_s"] is not None for w in report["distributed"]["workers"].values())
+    assert not any(_alive(pid) for pid in workers)
