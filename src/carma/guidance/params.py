@@ -113,6 +113,9 @@ class GuidanceParams:
              "data it rests on are at most this old; 0: never (docs/SAFETY.md)", 0.0))
     guard_release_s: float = field(default=1.0, metadata=_pos(
         "s", "the guard releases after this long with no need to brake", 0.0))
+    guard_object_accel_time_constant_s: float = field(default=0.6, metadata=_pos(
+        "s", "time constant of the guard's filter on an object's acceleration (from its tracked speed): "
+             "shorter sees a braking leader sooner and noise more", 0.0))
     guard_speed_gain_per_s: float = field(default=1.0, metadata=_pos(
         "1/s", "gain of the controller's speed loop: the guard commands speed - decel / gain"))
     takeover_on_intervention: bool = field(default=True, metadata={
@@ -210,6 +213,7 @@ class GuidanceParams:
             emergency_fraction=self.guard_emergency_fraction,
             release_s=self.guard_release_s,
             speed_gain_per_s=self.guard_speed_gain_per_s,
+            object_accel_time_constant_s=self.guard_object_accel_time_constant_s,
         )
 
     # -- component settings --------------------------------------------------------
