@@ -169,6 +169,20 @@ def radar_mount(vehicle: VehicleCharacteristics, radar: Any, source: str,
     return radar
 
 
+def driver_params(name: str, entry: DriverEntry, vehicle_id: str, vehicle: VehicleCharacteristics,
+                  source: str, origins: Any = None) -> dict[str, Any]:
+    """The parameters the platform gives driver ``name``: its own, the vehicle id, and for
+    controllers and radars the vehicle's limits and mount (checked against the vehicle)."""
+    params = {"vehicle_id": vehicle_id, **entry.params}
+    if entry.driver in VEHICLE_LIMITED_CONTROLLERS:
+        params["control"] = controller_limits(vehicle, entry.params.get("control"), source, origins,
+                                              f"drivers.{name}.params.control")
+    if entry.driver in VEHICLE_MOUNTED_RADARS:
+        params["radar"] = radar_mount(vehicle, entry.params.get("radar"), source, origins,
+                                      f"drivers.{name}.params.radar")
+    return params
+
+
 def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
                       config: StackConfig | dict[str, Any] | None = None, *,
                       source: str = "vehicle config", origins: dict[str, str] | None = None) -> VehicleStack:
@@ -200,13 +214,7 @@ def add_vehicle_stack(ctx: Any, vehicle_id: str, route_name: str | None,
     for name, entry in config.drivers.items():
         if not entry.enabled:
             continue
-        params = {"vehicle_id": vehicle_id, **entry.params}
-        if entry.driver in VEHICLE_LIMITED_CONTROLLERS:
-            params["control"] = controller_limits(vehicle, entry.params.get("control"), source, origins,
-                                                  f"drivers.{name}.params.control")
-        if entry.driver in VEHICLE_MOUNTED_RADARS:
-            params["radar"] = radar_mount(vehicle, entry.params.get("radar"), source, origins,
-                                          f"drivers.{name}.params.radar")
+        params = driver_params(name, entry, vehicle_id, vehicle, source, origins)
         nodes[f"drivers/{name}"] = start_driver(ctx, vehicle_id, DriverSpec(entry.driver, name, params),
                                                 origins=origins, prefix=f"drivers.{name}.params")
     nodes["interface_manager"] = ctx.add_node(

@@ -183,10 +183,10 @@ def test_a_taken_ui_port_is_one_line_before_any_device_opens(capsys):
 def test_the_demo_drivers_create_only_topics_of_the_topic_table():
     """Every topic the demo sedan's drivers create (lights/mode included) is in carma.msgs.topics,
     with the table's type."""
-    from carma.cli.vehicle import _driver_params, load_vehicle_stack
+    from carma.cli.vehicle import load_vehicle_stack
     from carma.core import Context
     from carma.drivers.registry import default_registry
-    from carma.platform import stack_characteristics
+    from carma.platform import driver_params, stack_characteristics
 
     config, source, _ = load_vehicle_stack("carma_demo_sedan")
     vehicle = stack_characteristics(config, source)
@@ -194,7 +194,7 @@ def test_the_demo_drivers_create_only_topics_of_the_topic_table():
     try:
         for name, entry in config.drivers.items():
             ctx.add_node(default_registry().load(entry.driver), name, "/veh1/drivers",
-                         _driver_params(config, name, entry, "veh1", vehicle, source), activate=False)
+                         driver_params(name, entry, "veh1", vehicle, source), activate=False)
         assert ctx.failures == []
         known = {t.under("/veh1"): t for t in topics.VEHICLE_TOPICS}
         used = dict(ctx.graph.topics.items())

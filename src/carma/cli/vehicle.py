@@ -242,27 +242,13 @@ def _failure_text(text: str) -> str:
     return rest if sep and kind.endswith("Error") and "Config" in kind else text
 
 
-def _driver_params(config: Any, name: str, entry: Any, vehicle_id: str, vehicle: Any, source: str) -> dict:
-    """The parameters the platform gives driver ``name`` (as :func:`carma.platform.add_vehicle_stack`)."""
-    from carma.platform import VEHICLE_LIMITED_CONTROLLERS, VEHICLE_MOUNTED_RADARS, controller_limits, radar_mount
-
-    params = {"vehicle_id": vehicle_id, **entry.params}
-    if entry.driver in VEHICLE_LIMITED_CONTROLLERS:
-        params["control"] = controller_limits(vehicle, entry.params.get("control"), source, None,
-                                              f"drivers.{name}.params.control")
-    if entry.driver in VEHICLE_MOUNTED_RADARS:
-        params["radar"] = radar_mount(vehicle, entry.params.get("radar"), source, None,
-                                      f"drivers.{name}.params.radar")
-    return params
-
-
 def check_drivers(config: Any, source: str, vehicle_id: str = "veh1") -> list[DriverCheck]:
     """Configure every enabled driver of ``config`` in a scratch context (simulated clock,
     in-process transport), never activating it: no device is opened, no port bound."""
     from carma.core import Context
     from carma.drivers.errors import DriverLoadError, UnknownDriverError
     from carma.drivers.registry import default_registry
-    from carma.platform import stack_characteristics
+    from carma.platform import driver_params, stack_characteristics
 
     vehicle = stack_characteristics(config, source)
     registry = default_registry()
@@ -282,7 +268,7 @@ def check_drivers(config: Any, source: str, vehicle_id: str = "veh1") -> list[Dr
                 results.append(DriverCheck(name, entry.driver, False, str(exc), loadable=False))
                 continue
             try:
-                params = _driver_params(config, name, entry, vehicle_id, vehicle, source)
+                params = driver_params(name, entry, vehicle_id, vehicle, source)
                 before = len(ctx.failures)
                 node = ctx.add_node(cls, name, f"/{vehicle_id}/drivers", params, activate=False,
                                     params_source=f"{source}: driver {name!r}",
