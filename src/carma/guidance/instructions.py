@@ -6,14 +6,20 @@ an id and names the service that answers it (``guidance/acknowledge_instruction`
 ``carma_msgs/AcknowledgeInstruction``).  :class:`InstructionBoard` is the transport-free
 bookkeeping: ids, what awaits an answer, the answers and how long the operator took.  An
 instruction not answered within ``expire_s`` stops waiting (it is counted as expired), so a
-stale take-over request cannot be acknowledged an hour later.
+stale take-over request cannot be acknowledged an hour later.  :class:`OperatorChannel` is the
+guidance node's side: the instruction topic and the acknowledgement service.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
-__all__ = ["Pending", "InstructionBoard"]
+from carma import msgs
+from carma.guidance.plugins.services import InstructionAction, InstructionType
+from carma.msgs import carma_msgs
+
+__all__ = ["Pending", "InstructionBoard", "OperatorChannel"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,3 +78,29 @@ class InstructionBoard:
     def pending(self) -> tuple[Pending, ...]:
         """What awaits the operator, oldest first."""
         return tuple(self._pending.values())
+
+
+class OperatorChannel:
+    """Guidance's instructions to the operator (``topic``, UiInstruction) and the service that
+    answers the ones requiring it (``<node>/acknowledge_instruction``); bookkeeping in ``board``."""
+
+    def __init__(self, node: Any, topic: str, board: InstructionBoard | None = None) -> None:
+        self._node = node
+        self.board = board if board is not None else InstructionBoard()
+        self._pub = node.create_publisher(carma_msgs.UiInstruction, topic)
+        self._service = node.create_service(carma_msgs.AcknowledgeInstruction, "acknowledge_instruction",
+                                            self._on_answer)
+
+    def instruct(self, text: str, kind: InstructionType, action: InstructionAction, source: str) -> None:
+        """Publish one instruction; an ACK_REQUIRED one gets an id and names the answering service."""
+        now = self._node.now()
+        ident, service = 0, ""
+        if kind is InstructionType.ACK_REQUIRED:
+            ident, service = self.board.issue(text, int(action), source, now), self._service.name
+        self._pub.publish(carma_msgs.UiInstruction(header=msgs.header(now), type=int(kind), action=int(action),
+                                                   source=source, msg=text, id=ident, response_service=service))
+
+    def _on_answer(self, request: Any) -> Any:
+        success, message, _ = self.board.answer(int(request.id), bool(request.accepted), self._node.now())
+        (self._node.log.info if success else self._node.log.warn)(f"operator: {message}")
+        return carma_msgs.AcknowledgeInstruction.Response(success=success, message=message)

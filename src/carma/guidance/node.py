@@ -46,7 +46,7 @@ from carma.guidance.cycle import PlanningCycle, lateral_within_capability
 from carma.guidance.engagement import Engagement, engage_blocker
 from carma.guidance.host_path import MobilityRouterSeam, planned_crosstrack_m
 from carma.guidance.host_view import HostView
-from carma.guidance.instructions import InstructionBoard
+from carma.guidance.instructions import OperatorChannel
 from carma.guidance.messages import MOBILITY_KINDS, trajectory_plan_msg
 from carma.guidance.mobility_link import make_mobility_router
 from carma.guidance.params import GuidanceParams
@@ -125,7 +125,7 @@ class GuidanceNode(Node):
         self.state_pub = self.create_publisher(carma_msgs.GuidanceState, topics.GUIDANCE_STATE.under(base))
         self.plan_pub = self.create_publisher(carma_msgs.TrajectoryPlan, topics.GUIDANCE_PLAN.under(base))
         self.alert_pub = self.create_publisher(carma_msgs.SystemAlert, topics.SYSTEM_ALERT.under(base))
-        self.ui_pub = self.create_publisher(carma_msgs.UiInstruction, topics.UI_INSTRUCTIONS.under(base))
+        self.operator = OperatorChannel(self, topics.UI_INSTRUCTIONS.under(base))
         self.intervention_pub = self.create_publisher(carma_msgs.SafetyIntervention,
                                                       topics.SAFETY_INTERVENTION.under(base))
         world = plugin_host.node_world(self)
@@ -163,9 +163,6 @@ class GuidanceNode(Node):
                             lambda r: plugin_host.activation_response(self.plugin_manager, r.name, bool(r.activated)))
         self.create_service(carma_msgs.GetPlugins, "get_plugins",
                             lambda r: plugin_host.plugins_response(self.plugin_manager))
-        self.instructions = InstructionBoard()
-        self._ack_service = self.create_service(carma_msgs.AcknowledgeInstruction, "acknowledge_instruction",
-                                                self._on_acknowledge)
         self.create_timer(1.0 / p.executor_rate_hz, self.tick)
         self.create_timer(p.state_period_s, self.publish_state)
 
@@ -188,6 +185,7 @@ class GuidanceNode(Node):
     vehicle = property(lambda self: self.host.vehicle, doc="The host in route space, as guidance knows it.")
     guard = property(lambda self: self.safety.guard, doc="The forward-collision guard.")
     takeover_requested = property(lambda self: self.safety.takeover_requested, doc="A take-over request is out.")
+    instructions = property(lambda self: self.operator.board, doc="Instructions awaiting the operator, answers.")
 
     # ------------------------------------------------------------------ outputs
     def raise_alert(self, alert_type: int, description: str) -> None:
@@ -197,20 +195,8 @@ class GuidanceNode(Node):
 
     def instruct(self, text: str, kind: InstructionType = InstructionType.INFO,
                  action: InstructionAction = InstructionAction.NONE, source: str = "") -> None:
-        """Publish an operator instruction; an ACK_REQUIRED one gets an id and names the service
-        that answers it (:class:`~carma.guidance.instructions.InstructionBoard`)."""
-        source = source or self.fqn
-        ident, service = 0, ""
-        if kind is InstructionType.ACK_REQUIRED:
-            ident, service = self.instructions.issue(text, int(action), source, self.now()), self._ack_service.name
-        self.ui_pub.publish(carma_msgs.UiInstruction(header=msgs.header(self.now()), type=int(kind),
-                                                     action=int(action), source=source, msg=text,
-                                                     id=ident, response_service=service))
-
-    def _on_acknowledge(self, request: Any) -> Any:
-        success, message, _ = self.instructions.answer(int(request.id), bool(request.accepted), self.now())
-        (self.log.info if success else self.log.warn)(f"operator: {message}")
-        return carma_msgs.AcknowledgeInstruction.Response(success=success, message=message)
+        """Publish an operator instruction (an ACK_REQUIRED one waits for its answer)."""
+        self.operator.instruct(text, kind, action, source or self.fqn)
 
     def publish_state(self) -> None:
         """Publish GuidanceState now."""
