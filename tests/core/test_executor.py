@@ -1,8 +1,11 @@
 """Deterministic executor: timer periods in simulated time, delivery order, identical traces."""
 
+import gc
+
 import pytest
 
 from carma.core import Context, Node
+from carma.core.executor import SIM_GC_THRESHOLD0, SimExecutor
 from carma.msgs import carma_msgs
 
 
@@ -136,3 +139,45 @@ def test_rearmed_timers_keep_creation_order_and_stay_cancellable(sim_ctx):
     order.clear()
     sim_ctx.spin_for(0.18)
     assert order == [(0.4, 0), (0.45, 2), (0.5, 0)]
+
+
+# ------------------------------------------------------------- the collector while spinning
+
+def _thresholds_seen_in_a_timer(executor: SimExecutor) -> list[tuple[int, int, int]]:
+    seen: list[tuple[int, int, int]] = []
+    executor.call_later(0.1, lambda: seen.append(gc.get_threshold()))
+    executor.spin_until(1.0)
+    return seen
+
+
+def test_spinning_raises_the_collector_threshold_and_restores_it():
+    saved = gc.get_threshold()
+    try:
+        gc.set_threshold(700, 11, 12)
+        executor = SimExecutor()
+        assert _thresholds_seen_in_a_timer(executor) == [(SIM_GC_THRESHOLD0, 11, 12)]
+        assert gc.get_threshold() == (700, 11, 12)
+        # nested spinning (a callback that spins) keeps the raised threshold until the outer ends
+        inner: list[tuple[int, int, int]] = []
+
+        def nested() -> None:
+            executor.spin_until_done(lambda: False, 0.1)
+            inner.append(gc.get_threshold())
+        executor.call_later(0.1, nested)
+        executor.spin_until(3.0)
+        assert inner == [(SIM_GC_THRESHOLD0, 11, 12)]
+        assert gc.get_threshold() == (700, 11, 12)
+    finally:
+        gc.set_threshold(*saved)
+
+
+def test_a_higher_or_disabled_threshold_is_left_alone():
+    saved = gc.get_threshold()
+    try:
+        gc.set_threshold(10 * SIM_GC_THRESHOLD0, 10, 10)
+        assert _thresholds_seen_in_a_timer(SimExecutor()) == [(10 * SIM_GC_THRESHOLD0, 10, 10)]
+        gc.set_threshold(0, 10, 10)          # threshold 0: automatic collection off
+        assert _thresholds_seen_in_a_timer(SimExecutor()) == [(0, 10, 10)]
+        assert gc.get_threshold() == (0, 10, 10)
+    finally:
+        gc.set_threshold(*saved)
