@@ -19,7 +19,7 @@ from carma.environment.transform import (
     quaternion_from_matrix,
     quaternion_to_matrix,
 )
-from carma.environment.transform.conversions import from_msg, to_msg
+from carma.environment.transform.conversions import deferred_from_msg, from_msg, to_msg
 
 
 def planar(x, y, yaw_deg, z=0.0):
@@ -201,3 +201,53 @@ def test_message_with_zero_quaternion_is_rejected():
     msg.transform.rotation.w = 0.0
     with pytest.raises(InvalidTransform):
         from_msg(msg)
+
+
+# ------------------------------------------------------------- deferred conversion
+
+def _eager_and_deferred(samples):
+    eager, deferred = TransformBuffer(), TransformBuffer()
+    made = []
+    for stamped in samples:
+        msg = to_msg(stamped)
+        eager.set_transform(from_msg(msg))
+        parent, child, stamp_s, make = deferred_from_msg(msg)
+
+        def counted(make=make):
+            made.append(1)
+            return make()
+        deferred.set_transform_deferred(parent, child, stamp_s, counted)
+    return eager, deferred, made
+
+
+def test_deferred_transforms_give_the_same_bits_and_are_made_only_when_read():
+    rng = np.random.default_rng(4)
+    samples = [StampedTransform("odom", "base_link", 0.05 * k,
+                                planar(*rng.normal(0.0, 100.0, 2), rng.uniform(-180.0, 180.0), rng.normal()))
+               for k in range(40)]
+    eager, deferred, made = _eager_and_deferred(samples)
+    assert made == []                                     # nothing built while storing
+    for t_s in (0.05 * 7, 0.05 * 7 + 0.013, 1.234, 0.05 * 39):
+        a, b = eager.lookup("odom", "base_link", t_s), deferred.lookup("odom", "base_link", t_s)
+        assert a.translation.tobytes() == b.translation.tobytes()
+        assert a.rotation.tobytes() == b.rotation.tobytes()
+    assert 0 < len(made) <= 8                             # only the samples the lookups read
+    before = len(made)
+    deferred.lookup("odom", "base_link", 0.05 * 7)
+    assert len(made) == before                            # made once, then kept
+
+
+def test_deferred_conversion_leaves_doubtful_messages_to_from_msg():
+    good = to_msg(StampedTransform("odom", "base_link", 1.0, planar(1.0, 2.0, 30.0)))
+    assert deferred_from_msg(good) is not None
+    for field, value in (("x", math.nan), ("w", 1.0 + 1e-3), ("w", 1.0 + 1e-3 - 1e-12), ("w", 1)):
+        msg = to_msg(StampedTransform("odom", "base_link", 1.0, Transform()))
+        target = msg.transform.rotation if field == "w" else msg.transform.translation
+        setattr(target, field, value)
+        assert deferred_from_msg(msg) is None, (field, value)
+    # frames and stamps are checked at once, with StampedTransform's words
+    buffer = TransformBuffer()
+    with pytest.raises(InvalidTransform, match="cannot be its own parent"):
+        buffer.set_transform_deferred("odom", "/odom", 1.0, Transform)
+    with pytest.raises(InvalidTransform, match="not finite"):
+        buffer.set_transform_deferred("odom", "base_link", math.inf, Transform)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
+from typing import Callable
 
 from carma.environment.transform.errors import (
     COULD_NOT_EXTRAPOLATE,
@@ -31,7 +32,7 @@ from carma.environment.transform.errors import (
     NoTransformExists,
     TransformError,
 )
-from carma.environment.transform.transform import StampedTransform, Transform
+from carma.environment.transform.transform import StampedTransform, Transform, check_link
 
 __all__ = ["TransformBuffer", "LookupResult"]
 
@@ -42,14 +43,24 @@ def _frame(name: str) -> str:
 
 @dataclass(slots=True)
 class _Link:
+    """One child's link to its parent: a static transform, or a history of stamped ones.
+    An entry is a :class:`Transform` or a function that makes it on first use
+    (:meth:`TransformBuffer.set_transform_deferred`), replaced by what it made."""
+
     parent: str
     static: bool
     stamps: list[float] = field(default_factory=list)
-    transforms: list[Transform] = field(default_factory=list)
+    transforms: list[Transform | Callable[[], Transform]] = field(default_factory=list)
+
+    def _get(self, i: int) -> Transform:
+        item = self.transforms[i]
+        if not isinstance(item, Transform):
+            item = self.transforms[i] = item()
+        return item
 
     def at(self, time_s: float, child: str) -> Transform:
         if self.static:
-            return self.transforms[0]
+            return self._get(0)
         stamps = self.stamps
         if time_s < stamps[0] or time_s > stamps[-1]:
             raise CouldNotExtrapolate(
@@ -58,9 +69,9 @@ class _Link:
             )
         i = bisect.bisect_left(stamps, time_s)
         if stamps[i] == time_s:
-            return self.transforms[i]
+            return self._get(i)
         t0, t1 = stamps[i - 1], stamps[i]
-        return self.transforms[i - 1].interpolate(self.transforms[i], (time_s - t0) / (t1 - t0))
+        return self._get(i - 1).interpolate(self._get(i), (time_s - t0) / (t1 - t0))
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,25 +104,39 @@ class TransformBuffer:
     def set_transform(self, stamped: StampedTransform, *, static: bool = False) -> None:
         """Add a transform.  A new parent for a known child re-parents it (no cycles);
         a static link replaced by a dynamic one (or back) starts a fresh history."""
-        parent, child = _frame(stamped.parent_frame), _frame(stamped.child_frame)
+        self._put(stamped.parent_frame, stamped.child_frame, stamped.stamp_s, stamped.transform, static)
+
+    def set_transform_deferred(self, parent_frame: str, child_frame: str, stamp_s: float,
+                               make: Callable[[], Transform], *, static: bool = False) -> None:
+        """:meth:`set_transform` of the transform ``make()`` returns, made only when a
+        lookup first reads it (most stored samples never are: a vehicle publishes its pose
+        at 20 Hz and nothing may ask).  The frames and stamp are checked now, as
+        :class:`StampedTransform` checks them; ``make`` must not raise (check its values
+        before), and its result is kept, so every lookup sees the same object."""
+        check_link(parent_frame, child_frame, stamp_s)
+        self._put(parent_frame, child_frame, stamp_s, make, static)
+
+    def _put(self, parent_frame: str, child_frame: str, stamp_s: float,
+             item: Transform | Callable[[], Transform], static: bool) -> None:
+        parent, child = _frame(parent_frame), _frame(child_frame)
         link = self._links.get(child)
         if link is None or link.parent != parent or link.static != static:
             self._check_no_cycle(parent, child)
             link = _Link(parent=parent, static=static)
             self._links[child] = link
         if static:
-            link.stamps[:] = [stamped.stamp_s]
-            link.transforms[:] = [stamped.transform]
+            link.stamps[:] = [stamp_s]
+            link.transforms[:] = [item]
             return
         stamps = link.stamps
-        if stamps and stamped.stamp_s < stamps[-1] - self.cache_time_s:
+        if stamps and stamp_s < stamps[-1] - self.cache_time_s:
             return  # older than anything we keep
-        i = bisect.bisect_left(stamps, stamped.stamp_s)
-        if i < len(stamps) and stamps[i] == stamped.stamp_s:
-            link.transforms[i] = stamped.transform
+        i = bisect.bisect_left(stamps, stamp_s)
+        if i < len(stamps) and stamps[i] == stamp_s:
+            link.transforms[i] = item
         else:
-            stamps.insert(i, stamped.stamp_s)
-            link.transforms.insert(i, stamped.transform)
+            stamps.insert(i, stamp_s)
+            link.transforms.insert(i, item)
         cutoff = stamps[-1] - self.cache_time_s
         drop = bisect.bisect_left(stamps, cutoff)
         if drop:

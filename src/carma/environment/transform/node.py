@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from carma import msgs
 from carma.core.node import Node
 from carma.environment.transform.buffer import TransformBuffer
-from carma.environment.transform.conversions import from_msg, transform_to_msg
+from carma.environment.transform.conversions import deferred_from_msg, from_msg, transform_to_msg
 from carma.environment.transform.errors import InvalidTransform
 from carma.msgs import carma_msgs, geometry_msgs, tf2_msgs
 
@@ -42,9 +42,15 @@ class TransformServerNode(Node):
         self.buffer.clear()
 
     def _store(self, message, *, static: bool) -> None:
+        # Checked now, converted to numpy on the first lookup that reads it: most samples
+        # (the pose at 20 Hz) are never looked up.
         for t in message.transforms:
             try:
-                self.buffer.set_transform(from_msg(t), static=static)
+                deferred = deferred_from_msg(t)
+                if deferred is None:
+                    self.buffer.set_transform(from_msg(t), static=static)
+                else:
+                    self.buffer.set_transform_deferred(*deferred, static=static)
             except InvalidTransform as exc:
                 key = (t.header.frame_id, t.child_frame_id)
                 if key not in self._warned:

@@ -17,6 +17,7 @@ from carma.environment.transform.errors import InvalidTransform
 __all__ = [
     "Transform",
     "StampedTransform",
+    "check_link",
     "quaternion_from_yaw",
     "quaternion_from_matrix",
     "quaternion_to_matrix",
@@ -187,11 +188,16 @@ class StampedTransform:
     transform: Transform
 
     def __post_init__(self) -> None:
-        for name in ("parent_frame", "child_frame"):
-            value = getattr(self, name)
-            if not isinstance(value, str) or not value.strip("/"):
-                raise InvalidTransform(f"{name} must be a non-empty frame name, got {value!r}")
-        if self.parent_frame.strip("/") == self.child_frame.strip("/"):
-            raise InvalidTransform(f"frame {self.child_frame!r} cannot be its own parent")
-        if not math.isfinite(self.stamp_s):
-            raise InvalidTransform(f"stamp of {self.parent_frame}->{self.child_frame} is not finite")
+        check_link(self.parent_frame, self.child_frame, self.stamp_s)
+
+
+def check_link(parent_frame: str, child_frame: str, stamp_s: float) -> None:
+    """What :class:`StampedTransform` checks of its frames and stamp (raises
+    :class:`InvalidTransform`)."""
+    for name, value in (("parent_frame", parent_frame), ("child_frame", child_frame)):
+        if not isinstance(value, str) or not value.strip("/"):
+            raise InvalidTransform(f"{name} must be a non-empty frame name, got {value!r}")
+    if parent_frame.strip("/") == child_frame.strip("/"):
+        raise InvalidTransform(f"frame {child_frame!r} cannot be its own parent")
+    if not math.isfinite(stamp_s):
+        raise InvalidTransform(f"stamp of {parent_frame}->{child_frame} is not finite")
