@@ -250,3 +250,58 @@ def test_metres_per_degree_match_the_map_frame_within_millimetres_at_the_track_r
         d_north = (float(lat) - ORIGIN.latitude_deg) * k_north
         d_east = (float(lon) - ORIGIN.longitude_deg) * k_east
         assert abs(np.hypot(d_east, d_north) - np.hypot(east, north)) < 0.01
+
+
+# ------------------------------------------------------------- BSM contents shared between receivers
+def _fusion_nodes(ctx, names):
+    params = {"map_origin_latitude_deg": ORIGIN.latitude_deg, "map_origin_longitude_deg": ORIGIN.longitude_deg,
+              "map_origin_altitude_m": ORIGIN.altitude_m}
+    return [ctx.add_node(SensorFusionNode, "sensor_fusion", namespace=f"/{n}/environment", params=params)
+            for n in names]
+
+
+def _bsm_stream():
+    """Forty BSMs of one sender, then one whose id is not hex."""
+    rng = np.random.default_rng(8)
+    out = [(t, synth.bsm(t - 0.03, LEAD, FRAME, rng)) for t in np.arange(1, 41) * 0.1]
+    bad = synth.bsm(4.07, LEAD, FRAME, rng)
+    bad.bsm_id = "zz00zz00"
+    return out + [(4.1, bad)]
+
+
+def _received(report, received_s, k):
+    """Receiver's copy; every other one without secMark (its state time is then the
+    reception time, which differs per receiver)."""
+    msg = bsm_msg(report, received_s)
+    msg.sec_mark_known = bool(k % 2)
+    return msg
+
+
+def _track_bits(node):
+    return [(o.id, o.bsm_id, o.x_m, o.y_m, o.vx_mps, o.vy_mps, o.covariance.tobytes(), o.heading_deg)
+            for o in node.tracker.objects(4.2, include_tentative=True)]
+
+
+def test_a_bsm_content_placed_by_one_receiver_gives_another_the_same_track(monkeypatch):
+    from carma.environment.sensor_fusion import node as fusion_node
+    fusion_node.PLACED_BSMS.clear()
+    ctx = Context.simulated(seed=1)
+    first, second = _fusion_nodes(ctx, ["veh1", "veh2"])
+    hits = fusion_node.PLACED_BSMS.hits
+    for k, (received_s, report) in enumerate(_bsm_stream()):
+        # each receiver its own message (its own reception time), the same content
+        first.on_bsm(_received(report, received_s, k))
+        second.on_bsm(_received(report, received_s + 0.002, k))
+    assert fusion_node.PLACED_BSMS.hits - hits == 40          # the second took every valid one
+    assert first.dropped == second.dropped == {"bsm": 1}      # the bad one: dropped by each
+    ctx.shutdown()
+
+    # the same stream without sharing: bit for bit the same tracks
+    monkeypatch.setattr(fusion_node, "PLACED_BSMS", fusion_node._PlacedBsms(limit=0))
+    ctx = Context.simulated(seed=1)
+    [alone] = _fusion_nodes(ctx, ["veh3"])
+    for k, (received_s, report) in enumerate(_bsm_stream()):
+        alone.on_bsm(_received(report, received_s + 0.002, k))
+    assert _track_bits(alone) == _track_bits(second)
+    assert alone.dropped == {"bsm": 1}
+    ctx.shutdown()

@@ -111,8 +111,9 @@ class OverrideBook:
         return [name for name in targets if self._sets[name].remove(override_id)]
 
     def expire(self, now: float) -> list[str]:
-        """Drop every override expired at ``now``."""
-        return [name for name, held in self._sets.items() if held.expire(now)]
+        """Drop every override expired at ``now``; the names of the routes that lost one.
+        (The route node asks on every host state: routes holding nothing are skipped.)"""
+        return [name for name, held in self._sets.items() if len(held) and held.expire(now)]
 
     def held(self, route_name: str, now: float | None = None) -> tuple[RouteOverride, ...]:
         """The overrides held for ``route_name`` (only those in force at ``now`` if given)."""

@@ -19,6 +19,7 @@ a re-initialisation of the position at a GNSS fix is logged as a warning.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,6 +44,7 @@ from carma.environment.sensor_fusion.inputs import (
 )
 from carma.environment.sensor_fusion.measurement import (
     V2xNoise,
+    V2xObservation,
     metres_per_degree,
     v2x_observation_at,
 )
@@ -151,6 +153,65 @@ def bsm_report_from_msg(msg: Any, max_latency_s: float = 1.0) -> BsmReport:
     )
 
 
+#: Every field of a ``carma_msgs/BSM`` that :func:`bsm_report_from_msg` reads except the
+#: reception stamp and ``secMark`` (which give each receiver its own state time).
+_BSM_CONTENT_FIELDS = (
+    "temporary_id", "position_known", "latitude_deg", "longitude_deg", "elevation_known", "elevation_m",
+    "speed_known", "speed_mps", "heading_known", "heading_deg", "accel_long_known", "accel_long_mps2",
+    "size_known", "length_m", "width_m", "semi_major_known", "semi_minor_known", "semi_major_m",
+    "semi_minor_m", "orientation_known", "orientation_deg",
+)
+_bsm_content = operator.attrgetter(*_BSM_CONTENT_FIELDS)
+
+
+class _PlacedBsms:
+    """What a BSM's content became in one map frame under one noise model, shared by
+    every fusion node of the process.
+
+    Every vehicle in radio range receives each BSM (twenty vehicles: each payload up to
+    nineteen times, within the radio's jitter of each other), and all that a receiver's
+    own reception changes is the state time (from its reception stamp and ``secMark``).
+    The first receiver validates the report, converts its position to the map frame and
+    builds the measurement; the others with the same map origin and noise take the result
+    (:meth:`SensorFusionNode.on_bsm`) -- the same floats, since the same function of the
+    same values made them.  Only reports that passed validation are kept, so every error
+    is still raised, worded and counted per receiver.  Bounded: the oldest entry goes
+    first (a broadcast is only useful within its latency of the first reception); a
+    ``limit`` of 0 keeps nothing.
+    """
+
+    __slots__ = ("limit", "_entries", "hits", "misses")
+
+    def __init__(self, limit: int = 4096) -> None:
+        self.limit = limit
+        self._entries: dict[tuple, tuple] = {}
+        self.hits = 0
+        self.misses = 0
+
+    def get(self, key: tuple) -> tuple | None:
+        entry = self._entries.get(key)
+        if entry is None:
+            self.misses += 1
+        else:
+            self.hits += 1
+        return entry
+
+    def put(self, key: tuple, entry: tuple) -> None:
+        if self.limit <= 0:
+            return                           # sharing off
+        entries = self._entries
+        if len(entries) >= self.limit:
+            del entries[next(iter(entries))]
+        entries[key] = entry
+
+    def clear(self) -> None:
+        self._entries.clear()
+
+
+#: The process's shared cache of placed BSM contents (see :class:`_PlacedBsms`).
+PLACED_BSMS = _PlacedBsms()
+
+
 class SensorFusionNode(Node):
     """Fuses GNSS, CAN, radar and BSMs into the host state and a tracked-object list."""
 
@@ -172,6 +233,8 @@ class SensorFusionNode(Node):
         # host state: the BSM range check's reference (see _beyond_range)
         self._range_ref: tuple[float, float, float, float] | None = None
         self._range2_m2 = p.v2x_track_range_m ** 2
+        # (map frame, the PLACED_BSMS key part of this node's frame and noise model)
+        self._placement: tuple[Any, tuple] | None = None
 
         ns = self.vehicle_ns
         self.host_pub = self.create_publisher(carma_msgs.HostState, topics.resolve(topics.HOST_STATE, ns,
@@ -233,31 +296,77 @@ class SensorFusionNode(Node):
             self._drop("radar", str(exc))
 
     def on_bsm(self, msg: Any) -> None:
+        # A content another receiver of this process already placed in the same map frame
+        # under the same noise model: only the state time is this node's (see _PlacedBsms).
+        frame = self.host.frame
+        if frame is not None:
+            placement = self._placement
+            if placement is None or placement[0] is not frame:
+                o, n = frame.origin, self.params.v2x_noise
+                placement = self._placement = (frame, (o.latitude_deg, o.longitude_deg, o.altitude_m,
+                                                       n.position_std_m, n.speed_std_mps, n.heading_std_deg))
+            key: tuple | None = (_bsm_content(msg), placement[1])
+            try:
+                placed = PLACED_BSMS.get(key)
+            except TypeError:                # a field holds something unhashable: no sharing
+                placed = key = None
+            if placed is not None:
+                self._fuse_placed(msg, placed)
+                return
+        else:
+            key = None
         try:
             report = bsm_report_from_msg(msg, self.params.max_bsm_latency_s)
         except SensorFusionError as exc:
             self._drop("bsm", str(exc))
             return
-        self.on_bsm_report(report)
+        obs = self.on_bsm_report(report)
+        if obs is not None and key is not None:
+            PLACED_BSMS.put(key, (report.latitude_deg, report.longitude_deg, obs))
 
-    def on_bsm_report(self, report: BsmReport) -> None:
-        """Fuse one decoded BSM (the subscription calls this; so may tests and adapters)."""
+    def _fuse_placed(self, msg: Any, placed: tuple) -> None:
+        """:meth:`on_bsm_report` of a BSM whose content was validated and placed before."""
+        lat, lon, template = placed
+        if self._beyond_range_at(lat, lon):
+            self.out_of_range_bsms += 1
+            return
+        received_s = stamp_to_s(msg.header.stamp)
+        stamp_s = (bsm_state_time_s(received_s, msg.sec_mark_ms, self.params.max_bsm_latency_s)
+                   if msg.sec_mark_known else received_s)
+        if not math.isfinite(stamp_s):       # what validation would say: the full path says it
+            self.on_bsm_report(bsm_report_from_msg(msg, self.params.max_bsm_latency_s))
+            return
+        t = template
+        try:
+            self.tracker.update_v2x(V2xObservation(
+                t.bsm_id, float(stamp_s), t.position_xy, t.position_covariance, t.velocity_xy,
+                t.velocity_covariance, t.heading_deg, t.length_m, t.width_m, t.object_class, t.accel_mps2))
+        except SensorFusionError as exc:
+            self._drop("bsm", str(exc))
+
+    def on_bsm_report(self, report: BsmReport) -> V2xObservation | None:
+        """Fuse one decoded BSM (the subscription calls this; so may tests and adapters).
+
+        Returns the measurement it fused (validated and placed in the map frame), or None
+        when the report was dropped before (no map frame, out of range, invalid)."""
         frame = self.host.frame
         if frame is None:
             self._drop("bsm", "no map origin yet (no origin parameter and no GNSS fix)")
-            return
+            return None
         if self._beyond_range(report):
             self.out_of_range_bsms += 1
-            return
+            return None
+        obs = None
         try:
             report.validate()
             east, north, _ = frame.to_enu(report.latitude_deg, report.longitude_deg,
                                           report.elevation_m if report.elevation_m is not None
                                           else frame.origin.altitude_m)
-            self.tracker.update_v2x(v2x_observation_at(report, float(east), float(north),
-                                                       self.params.v2x_noise))
+            obs = v2x_observation_at(report, float(east), float(north), self.params.v2x_noise)
+            self.tracker.update_v2x(obs)
         except SensorFusionError as exc:
             self._drop("bsm", str(exc))
+        return obs
 
     def _beyond_range(self, report: BsmReport) -> bool:
         """True when the sender is farther than ``v2x_track_range_m`` from the host.
@@ -269,10 +378,12 @@ class SensorFusionNode(Node):
         between reference updates (3.5 m at 35 m/s).  Without a valid host position, or a
         BSM position that is not a number, nothing is dropped here (validation decides).
         """
+        return self._beyond_range_at(report.latitude_deg, report.longitude_deg)
+
+    def _beyond_range_at(self, lat: Any, lon: Any) -> bool:
         ref = self._range_ref
         if ref is None:
             return False
-        lat, lon = report.latitude_deg, report.longitude_deg
         if type(lat) is not float or type(lon) is not float:
             return False
         lat0, lon0, k_north, k_east = ref
