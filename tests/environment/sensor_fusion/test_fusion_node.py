@@ -305,3 +305,15 @@ def test_a_bsm_content_placed_by_one_receiver_gives_another_the_same_track(monke
     assert _track_bits(alone) == _track_bits(second)
     assert alone.dropped == {"bsm": 1}
     ctx.shutdown()
+
+
+def test_the_shared_placements_are_bounded_oldest_out_first():
+    from carma.environment.sensor_fusion.node import _PlacedBsms
+    placed = _PlacedBsms(limit=2)
+    for k in range(3):
+        placed.put((k,), ("entry", k))
+    assert placed.get((0,)) is None and placed.get((1,)) == ("entry", 1) and placed.get((2,)) == ("entry", 2)
+    assert (placed.hits, placed.misses) == (2, 1)
+    off = _PlacedBsms(limit=0)
+    off.put((0,), ("entry", 0))
+    assert off.get((0,)) is None

@@ -176,13 +176,14 @@ class _PlacedBsms:
     (:meth:`SensorFusionNode.on_bsm`) -- the same floats, since the same function of the
     same values made them.  Only reports that passed validation are kept, so every error
     is still raised, worded and counted per receiver.  Bounded: the oldest entry goes
-    first (a broadcast is only useful within its latency of the first reception); a
-    ``limit`` of 0 keeps nothing.
+    first (a broadcast is only useful within its latency of the first reception: 1024
+    entries hold five seconds of twenty senders at 10 Hz, about 1.3 MB); a ``limit`` of
+    0 keeps nothing.
     """
 
     __slots__ = ("limit", "_entries", "hits", "misses")
 
-    def __init__(self, limit: int = 4096) -> None:
+    def __init__(self, limit: int = 1024) -> None:
         self.limit = limit
         self._entries: dict[tuple, tuple] = {}
         self.hits = 0
