@@ -134,9 +134,12 @@ def test_carma_ui_bridges_a_system_over_zenoh():
         assert token == "zenoh-bridge-token-0123"
         ros = connect(int(port))
         try:
-            deadline = time.monotonic() + 5.0
-            while "/veh1/environment/host_state" not in ros.get_topics():
-                assert time.monotonic() < deadline, "the system's topics never appeared"
+            # topics and services come from the graph every process announces (refreshed every
+            # second), each when its node announces it: wait for both on a loaded machine
+            deadline = time.monotonic() + 10.0
+            while ("/veh1/environment/host_state" not in ros.get_topics()
+                   or "/veh1/guidance/get_plugins" not in ros.get_services()):
+                assert time.monotonic() < deadline, "the system's topics and services never appeared"
                 time.sleep(0.5)
             assert ros.get_topic_type("/veh1/environment/host_state") == "carma_msgs/msg/HostState"
             hosts: list = []
