@@ -22,6 +22,7 @@ signal; the yaw rate is valid only while its frame is fresh.
 
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -59,8 +60,8 @@ class CanDeviceParams(DriverParams):
         "min": 0.1, "unit": "s", "help": "each kind of bad frame is logged at most once per interval"})
 
 
-class CanDeviceDriver(Driver):
-    """A driver whose device is a CAN bus described by a DBC file.
+class CanDeviceDriver(Driver, abc.ABC):
+    """A driver whose device is a CAN bus described by a DBC file (abstract).
 
     Subclasses build their signal map in :meth:`configure_signals` (returning the DBC
     messages they decode, each with whether it is a required stream) and receive decoded
@@ -69,13 +70,13 @@ class CanDeviceDriver(Driver):
     Params = CanDeviceParams
 
     # ------------------------------------------------------------ subclass API
+    @abc.abstractmethod
     def configure_signals(self, db: Any) -> list[tuple[Any, bool]]:
         """Check the configured map against ``db``; return (DBC message, required) pairs."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def on_frame(self, message: Any, decoded: dict[str, Any], now: float) -> None:
         """A frame of one of the configured messages arrived and decoded."""
-        raise NotImplementedError
 
     def lookup(self, arbitration_id: int, is_extended: bool) -> Any:
         """The configured DBC message for a frame id, ``UNUSED`` for a DBC message the driver
