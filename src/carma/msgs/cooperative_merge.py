@@ -29,6 +29,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from carma.msgs.mobility_params import MobilityParamsError, split_params
+
 __all__ = [
     "STRATEGY",
     "Command",
@@ -111,17 +113,10 @@ def format_status(meter_dist_m: float, merge_dist_m: float, speed_mps: float, la
 
 
 def _fields(kind: str, text: object, keys: tuple[str, ...]) -> dict[str, str]:
-    if not isinstance(text, str) or not text.startswith(kind + "|"):
-        raise MergeProtocolError(f"{kind}: expected a string starting {kind + '|'!r}, got {text!r:.80}")
-    out: dict[str, str] = {}
-    for item in text[len(kind) + 1:].split(","):
-        key, sep, value = item.partition(":")
-        if not sep:
-            raise MergeProtocolError(f"{kind}: field {item!r} is not KEY:value in {text!r:.80}")
-        out[key.strip()] = value.strip()
-    if tuple(out) != keys:
-        raise MergeProtocolError(f"{kind}: expected fields {', '.join(keys)}, got {', '.join(out) or 'none'}")
-    return out
+    try:
+        return split_params(text, kind + "|", keys)
+    except MobilityParamsError as exc:
+        raise MergeProtocolError(f"{kind}: {exc}") from None
 
 
 def _float(kind: str, key: str, value: str) -> float:

@@ -35,6 +35,7 @@ import re
 from dataclasses import dataclass
 
 from carma.guidance.plugins import PluginError
+from carma.msgs.mobility_params import MobilityParamsError, split_params
 
 __all__ = [
     "INFO_PERIOD_S",
@@ -137,21 +138,10 @@ def _ident(kind: str, field: str, value: str) -> str:
 def _fields(kind: str, text: object, prefix: str, keys: tuple[str, ...],
             optional_last: str | None = None) -> dict[str, str]:
     """Split ``<prefix>KEY:v,KEY:v`` into its values, checking order and presence of every key."""
-    if not isinstance(text, str):
-        raise PlatoonParamsError(f"platooning {kind}: expected a string, got {type(text).__name__} {text!r:.80}")
-    if not text.startswith(prefix):
-        raise PlatoonParamsError(f"platooning {kind}: expected prefix {prefix!r} in {text!r:.120}")
-    parts = text[len(prefix):].split(",")
-    allowed = keys + ((optional_last,) if optional_last else ())
-    if not len(keys) <= len(parts) <= len(allowed):
-        raise PlatoonParamsError(f"platooning {kind}: expected fields {','.join(allowed)} in {text!r:.120}")
-    values: dict[str, str] = {}
-    for key, part in zip(allowed, parts):
-        name, sep, value = part.partition(":")
-        if not sep or name != key:
-            raise PlatoonParamsError(f"platooning {kind}: field {key} expected, found {part!r} in {text!r:.120}")
-        values[key] = value
-    return values
+    try:
+        return split_params(text, prefix, keys, optional_last)
+    except MobilityParamsError as exc:
+        raise PlatoonParamsError(f"platooning {kind}: {exc}") from None
 
 
 def _number(kind: str, key: str, value: str, text: str, minimum: float | None = None) -> float:
