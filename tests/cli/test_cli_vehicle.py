@@ -419,7 +419,13 @@ def test_run_as_a_user_does_engage_from_the_ui_and_stop_with_sigterm(tmp_path):
             answer = {"success": False}
             deadline = time.monotonic() + 8.0
             while not answer["success"] and time.monotonic() < deadline:  # guidance may still be starting
-                answer = engage.call(roslibpy.ServiceRequest({"engage": True}), timeout=5)
+                try:
+                    answer = engage.call(roslibpy.ServiceRequest({"engage": True}), timeout=5)
+                except roslibpy.core.ServiceException as exc:
+                    # roslibpy sends the queued auth on its own 'ready' event, which a loaded
+                    # machine may run after this first call: refused as an observer, try again
+                    if "authenticate" not in str(exc):
+                        raise
                 if not answer["success"]:
                     time.sleep(0.3)
             assert answer["success"], answer

@@ -3,7 +3,7 @@
 // button and instruction acknowledgements.  Without the operator role every control is
 // disabled and says why; the server refuses commands from observers anyway.
 
-import { App, el, $, hashParams } from "./app.js";
+import { App, el, $, hashParams, stampSeconds } from "./app.js";
 
 const NEED_TOKEN = "Commands need the operator token: enter it above (it is printed where the platform was started).";
 
@@ -11,6 +11,7 @@ class OperatorApp extends App {
   constructor() {
     super("operator");
     this.isOperator = false;
+    this.routeStateStaleUntil = -Infinity;  // route states stamped up to this are older than the last selection
   }
 
   async start() {
@@ -159,7 +160,10 @@ class OperatorApp extends App {
       if (this.isOperator) node.title = blocked ? why : "";
     };
     block("#route-select-btn", !(m.state === 1 || m.state === 2), "a route is being followed: abort it first");
-    block("#route-start", !(m.state === 2 && m.position_valid),
+    // after a selection, only a route state computed after it shows the host on the new route
+    // (the route node publishes one per host state, the bridge throttles it to 5 Hz)
+    const fresh = stampSeconds(m.header) > this.routeStateStaleUntil;
+    block("#route-start", !(m.state === 2 && m.position_valid && fresh),
       m.state === 2 ? "waiting for the host position on the route" : "select a route first");
     block("#route-abort", !(m.state === 2 || m.state === 3), "no active route");
     const select = $("#route-select");
@@ -178,7 +182,12 @@ class OperatorApp extends App {
   async selectRoute() {
     const name = $("#route-select").value;
     this.routeTouched = false;  // from now on the selector follows the route state again
-    if (name) await this.command(`select route ${name}`, `/${this.vehicle}/environment/set_active_route`, { route_name: name });
+    if (!name) return;
+    this.routeStateStaleUntil = Infinity;  // no start until the node has placed the host on it
+    $("#route-start").disabled = true;
+    const ok = await this.command(`select route ${name}`, `/${this.vehicle}/environment/set_active_route`, { route_name: name });
+    const seen = Number.isFinite(this.view.t_s) ? this.view.t_s : -Infinity;
+    this.routeStateStaleUntil = ok ? seen + 0.25 : -Infinity;
   }
 
   startRoute() {
